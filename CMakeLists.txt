@@ -1,0 +1,52 @@
+cmake_minimum_required(VERSION 3.22)
+project(kfsim VERSION 0.1.0 LANGUAGES C CXX)
+
+# one project, one option per part; core/ must build without Embree, MuJoCo or OSMesa
+option(KF_BUILD_SIM "Build scenes/, sim/ and the kfsim program (needs Embree 3 and MuJoCo)" ON)
+option(KF_BUILD_TESTS "Build the GoogleTest suites under tests/" ON)
+option(KF_BUILD_BENCH "Build the Google Benchmark binaries under bench/" ON)
+
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+set(CMAKE_CXX_STANDARD 20)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+set(CMAKE_POSITION_INDEPENDENT_CODE ON)
+set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
+
+# warnings as errors for our own code only, in one place
+function(kf_warnings target)
+  target_compile_options(${target} PRIVATE -Wall -Wextra -Wpedantic -Wshadow -Wnon-virtual-dtor
+                                           -Wno-missing-field-initializers -Werror)
+endfunction()
+
+find_package(Eigen3 3.4 REQUIRED NO_MODULE)
+find_package(Threads REQUIRED)
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(XXHASH REQUIRED IMPORTED_TARGET libxxhash)
+find_path(RANDOM123_INCLUDE_DIR Random123/philox.h REQUIRED)
+
+add_subdirectory(core)
+if(KF_BUILD_SIM)
+  find_package(embree 3 REQUIRED)
+  find_package(mujoco REQUIRED)
+  find_package(yaml-cpp REQUIRED)
+  find_package(nlohmann_json 3 REQUIRED)
+  find_package(CLI11 REQUIRED)
+  find_package(PCL 1.13 REQUIRED COMPONENTS common io)
+  add_subdirectory(scenes)
+  add_subdirectory(sim)
+  add_subdirectory(reports)
+endif()
+
+if(KF_BUILD_TESTS)
+  enable_testing()
+  find_package(GTest REQUIRED)
+  add_subdirectory(tests)
+endif()
+if(KF_BUILD_BENCH AND KF_BUILD_SIM)
+  find_package(benchmark REQUIRED)
+  add_subdirectory(bench)
+endif()

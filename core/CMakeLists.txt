@@ -1,0 +1,6 @@
+# core: algorithms and geometry types; depends on Eigen only (plus header-only Random123)
+file(GLOB KF_CORE_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/*.cpp)
+add_library(kf_core STATIC ${KF_CORE_SOURCES})
+target_include_directories(kf_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include ${RANDOM123_INCLUDE_DIR})
+target_link_libraries(kf_core PUBLIC Eigen3::Eigen Threads::Threads)
+kf_warnings(kf_core)

@@ -1,0 +1,182 @@
+#pragma once
+/// @file scene.hpp
+/// A static world: triangle meshes with per-object reflectivity (what the LiDAR sees), terrain and primitive
+/// collision shapes (what the vehicle touches), and a drivable route. Everything is in the world frame, metres,
+/// z up. Generators are pure functions of (config, seed).
+
+#include <Eigen/Geometry>
+#include <cstdint>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "kf/core/geometry.hpp"
+
+namespace kf::scenes {
+
+/// What a surface is; used for default reflectivity, colours in snapshots and per-class statistics.
+enum class SurfaceKind : std::uint8_t {
+  Terrain, Trunk, Canopy, Shrub, Rock,                     // forest
+  Floor, Wall, Ceiling, Door, Pillar,                      // hallway
+  Building, Window, Sculpture, Lamp, Bench, Pavement,      // campus
+  Other
+};
+const char* to_string(SurfaceKind kind);
+
+/// One visible object. Its id for ray-hit ground truth is its index in Scene::objects plus one (0 = no hit).
+struct SceneObject {
+  std::string name;                        ///< unique, e.g. "tree_17/trunk"
+  SurfaceKind kind = SurfaceKind::Other;
+  TriangleMesh mesh;                       ///< world frame [m]
+  float reflectivity = 20.0f;              ///< Lambertian reflectivity [%], 0-100; above 100 is retro-reflective
+};
+
+/// Regular grid of terrain heights; the ground the vehicle drives on.
+struct Heightfield {
+  Vec2d origin = Vec2d::Zero();  ///< world xy of sample (0, 0) [m]
+  double cell = 0.5;             ///< sample spacing [m]
+  int nx = 0, ny = 0;            ///< samples along x and y
+  std::vector<float> z;          ///< heights [m], row-major: z[iy * nx + ix]
+
+  /// Bilinear height at world (x, y) [m]; clamps outside the grid.
+  double height(double x, double y) const;
+  /// Upward unit normal at world (x, y), from central differences.
+  Vec3d normal(double x, double y) const;
+  /// Triangulated surface (two triangles per cell).
+  TriangleMesh mesh() const;
+};
+
+/// Collision primitives for the physics engine (world frame). The visible meshes need not match exactly.
+struct CollisionBox {
+  Vec3d center = Vec3d::Zero();        ///< [m]
+  Vec3d half_extents = Vec3d::Ones();  ///< [m]
+  double yaw = 0.0;                    ///< rotation about z [rad]
+};
+struct CollisionCylinder {
+  Vec3d base = Vec3d::Zero();  ///< centre of the bottom disc [m]
+  double radius = 0.1;         ///< [m]
+  double height = 1.0;         ///< [m], along +z
+};
+
+/// How the vehicle follows the waypoints.
+enum class RouteMode : std::uint8_t { Loop, OutAndBack, Traverse };
+const char* to_string(RouteMode mode);
+
+/// A drivable route: waypoints on the terrain (xy; z comes from the terrain).
+struct Route {
+  std::vector<Vec2d> waypoints;      ///< world xy [m], at most a few metres apart
+  RouteMode mode = RouteMode::Loop;  ///< Loop closes back to the first waypoint
+  double length() const;             ///< path length of one pass [m], including the closing leg for Loop
+};
+
+/// A generated world.
+struct Scene {
+  std::string type;                          ///< "forest", "hallway" or "campus"
+  std::uint64_t seed = 0;
+  std::vector<SceneObject> objects;          ///< objects[0] is the terrain/floor mesh
+  Heightfield terrain;
+  std::vector<CollisionBox> boxes;
+  std::vector<CollisionCylinder> cylinders;
+  Route route;
+  std::optional<Vec3d> degenerate_axis;      ///< unit axis along which scan alignment is unconstrained (hallway)
+  Eigen::AlignedBox3d bounds;                ///< box holding every mesh [m]
+
+  std::size_t triangle_count() const;
+  /// All meshes merged, for export.
+  TriangleMesh merged_mesh() const;
+};
+
+// ---- generator configurations (defaults give a short scene that runs quickly) ----
+
+struct ForestConfig {
+  double extent = 80.0;              ///< square side of the forest [m]
+  double loop_radius = 25.0;         ///< mean radius of the trail loop [m]; up to ~2000 for kilometre loops
+  double trail_width = 3.0;          ///< clear width along the trail [m]
+  double tree_density = 0.04;        ///< trees per square metre
+  double trunk_radius_mean = 0.18;   ///< [m]
+  double trunk_radius_sd = 0.06;     ///< [m]
+  double tree_height_mean = 12.0;    ///< [m]
+  double tree_height_sd = 3.0;       ///< [m]
+  double undergrowth_density = 0.02; ///< shrubs per square metre
+  double rock_density = 0.005;       ///< rocks per square metre
+  double terrain_amplitude = 1.5;    ///< peak-to-peak height of the noise terrain [m]
+  double terrain_wavelength = 25.0;  ///< dominant wavelength of the terrain noise [m]
+
+  template <class V> void fields(V& v) {
+    v.num("extent", extent, 20.0, 5000.0, "m");
+    v.num("loop_radius", loop_radius, 5.0, 2000.0, "m");
+    v.num("trail_width", trail_width, 2.0, 20.0, "m");
+    v.num("tree_density", tree_density, 0.0, 1.0, "1/m^2");
+    v.num("trunk_radius_mean", trunk_radius_mean, 0.03, 2.0, "m");
+    v.num("trunk_radius_sd", trunk_radius_sd, 0.0, 1.0, "m");
+    v.num("tree_height_mean", tree_height_mean, 1.0, 60.0, "m");
+    v.num("tree_height_sd", tree_height_sd, 0.0, 20.0, "m");
+    v.num("undergrowth_density", undergrowth_density, 0.0, 1.0, "1/m^2");
+    v.num("rock_density", rock_density, 0.0, 1.0, "1/m^2");
+    v.num("terrain_amplitude", terrain_amplitude, 0.0, 20.0, "m");
+    v.num("terrain_wavelength", terrain_wavelength, 2.0, 500.0, "m");
+  }
+};
+
+struct HallwayConfig {
+  double length = 60.0;            ///< corridor length along +x [m]
+  double width = 3.0;              ///< [m]
+  double height = 3.0;             ///< [m]
+  double feature_density = 0.0;    ///< doors/pillars/openings per metre of wall; 0 = perfectly featureless
+  bool t_junction = false;         ///< a side corridor at mid-length
+  bool closed_end = false;         ///< a wall at the far end (constrains the long axis)
+  double wall_reflectivity = 60.0; ///< [%]
+
+  template <class V> void fields(V& v) {
+    v.num("length", length, 10.0, 2000.0, "m");
+    v.num("width", width, 2.0, 20.0, "m");
+    v.num("height", height, 2.0, 20.0, "m");
+    v.num("feature_density", feature_density, 0.0, 2.0, "1/m");
+    v.flag("t_junction", t_junction);
+    v.flag("closed_end", closed_end);
+    v.num("wall_reflectivity", wall_reflectivity, 1.0, 100.0, "%");
+  }
+};
+
+struct CampusConfig {
+  double extent = 120.0;        ///< square side of the campus [m]
+  int buildings = 6;            ///< number of buildings around the central plaza
+  double loop_radius = 30.0;    ///< radius of the path loop around the plaza [m]
+  int trees = 30;               ///< trees along paths and plazas
+  int lamp_posts = 16;
+  int benches = 10;
+  bool sculpture = true;        ///< a large sculpture in the central plaza
+
+  template <class V> void fields(V& v) {
+    v.num("extent", extent, 40.0, 2000.0, "m");
+    v.num("buildings", buildings, 0, 100, "");
+    v.num("loop_radius", loop_radius, 8.0, 900.0, "m");
+    v.num("trees", trees, 0, 5000, "");
+    v.num("lamp_posts", lamp_posts, 0, 1000, "");
+    v.num("benches", benches, 0, 1000, "");
+    v.flag("sculpture", sculpture);
+  }
+};
+
+/// Which scene to build and its parameters (one block per type; only the chosen one is used).
+struct SceneConfig {
+  std::string type = "hallway";  ///< "forest", "hallway" or "campus"
+  ForestConfig forest;
+  HallwayConfig hallway;
+  CampusConfig campus;
+
+  template <class V> void fields(V& v) {
+    v.choice("type", type, {"forest", "hallway", "campus"});
+    v.sub("forest", forest);
+    v.sub("hallway", hallway);
+    v.sub("campus", campus);
+  }
+};
+
+Scene make_forest(const ForestConfig& config, std::uint64_t seed);
+Scene make_hallway(const HallwayConfig& config, std::uint64_t seed);
+Scene make_campus(const CampusConfig& config, std::uint64_t seed);
+/// Dispatches on config.type.
+Scene make_scene(const SceneConfig& config, std::uint64_t seed);
+
+}  // namespace kf::scenes

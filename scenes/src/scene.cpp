@@ -1,0 +1,108 @@
+#include "kf/scenes/scene.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <stdexcept>
+
+namespace kf::scenes {
+
+const char* to_string(SurfaceKind kind) {
+  switch (kind) {
+    case SurfaceKind::Terrain: return "terrain";
+    case SurfaceKind::Trunk: return "trunk";
+    case SurfaceKind::Canopy: return "canopy";
+    case SurfaceKind::Shrub: return "shrub";
+    case SurfaceKind::Rock: return "rock";
+    case SurfaceKind::Floor: return "floor";
+    case SurfaceKind::Wall: return "wall";
+    case SurfaceKind::Ceiling: return "ceiling";
+    case SurfaceKind::Door: return "door";
+    case SurfaceKind::Pillar: return "pillar";
+    case SurfaceKind::Building: return "building";
+    case SurfaceKind::Window: return "window";
+    case SurfaceKind::Sculpture: return "sculpture";
+    case SurfaceKind::Lamp: return "lamp";
+    case SurfaceKind::Bench: return "bench";
+    case SurfaceKind::Pavement: return "pavement";
+    case SurfaceKind::Other: return "other";
+  }
+  return "other";
+}
+
+const char* to_string(RouteMode mode) {
+  switch (mode) {
+    case RouteMode::Loop: return "loop";
+    case RouteMode::OutAndBack: return "out_and_back";
+    case RouteMode::Traverse: return "traverse";
+  }
+  return "loop";
+}
+
+double Heightfield::height(double x, double y) const {
+  if (nx == 0 || ny == 0) return 0.0;
+  // continuous grid coordinates, clamped to the grid
+  const double gx = std::clamp((x - origin.x()) / cell, 0.0, static_cast<double>(nx - 1));
+  const double gy = std::clamp((y - origin.y()) / cell, 0.0, static_cast<double>(ny - 1));
+  const int ix = std::min(static_cast<int>(gx), std::max(nx - 2, 0));
+  const int iy = std::min(static_cast<int>(gy), std::max(ny - 2, 0));
+  const double fx = gx - ix, fy = gy - iy;
+  auto at = [&](int i, int j) {
+    return static_cast<double>(z[static_cast<size_t>(std::min(j, ny - 1) * nx + std::min(i, nx - 1))]);
+  };
+  // bilinear blend of the four surrounding samples
+  return (1 - fx) * (1 - fy) * at(ix, iy) + fx * (1 - fy) * at(ix + 1, iy) + (1 - fx) * fy * at(ix, iy + 1) +
+         fx * fy * at(ix + 1, iy + 1);
+}
+
+Vec3d Heightfield::normal(double x, double y) const {
+  const double h = 0.5 * cell;
+  const double dzdx = (height(x + h, y) - height(x - h, y)) / (2 * h);
+  const double dzdy = (height(x, y + h) - height(x, y - h)) / (2 * h);
+  return Vec3d(-dzdx, -dzdy, 1.0).normalized();
+}
+
+TriangleMesh Heightfield::mesh() const {
+  TriangleMesh m;
+  m.vertices.reserve(static_cast<size_t>(nx) * static_cast<size_t>(ny));
+  for (int j = 0; j < ny; ++j)
+    for (int i = 0; i < nx; ++i)
+      m.vertices.emplace_back(static_cast<float>(origin.x() + i * cell), static_cast<float>(origin.y() + j * cell),
+                              z[static_cast<size_t>(j * nx + i)]);
+  // two counter-clockwise (seen from above) triangles per cell
+  for (int j = 0; j + 1 < ny; ++j)
+    for (int i = 0; i + 1 < nx; ++i) {
+      const int a = j * nx + i, b = a + 1, c = a + nx, d = c + 1;
+      m.triangles.emplace_back(a, b, d);
+      m.triangles.emplace_back(a, d, c);
+    }
+  return m;
+}
+
+double Route::length() const {
+  double sum = 0.0;
+  for (size_t i = 1; i < waypoints.size(); ++i) sum += (waypoints[i] - waypoints[i - 1]).norm();
+  if (mode == RouteMode::Loop && waypoints.size() > 2) sum += (waypoints.front() - waypoints.back()).norm();
+  return sum;
+}
+
+std::size_t Scene::triangle_count() const {
+  std::size_t n = 0;
+  for (const auto& o : objects) n += o.mesh.triangles.size();
+  return n;
+}
+
+TriangleMesh Scene::merged_mesh() const {
+  TriangleMesh all;
+  for (const auto& o : objects) all.append(o.mesh);
+  return all;
+}
+
+Scene make_scene(const SceneConfig& config, std::uint64_t seed) {
+  if (config.type == "forest") return make_forest(config.forest, seed);
+  if (config.type == "hallway") return make_hallway(config.hallway, seed);
+  if (config.type == "campus") return make_campus(config.campus, seed);
+  throw std::invalid_argument("scene.type: unknown scene type '" + config.type +
+                              "' (expected forest, hallway or campus)");
+}
+
+}  // namespace kf::scenes

@@ -1,0 +1,142 @@
+#pragma once
+/// @file lidar.hpp
+/// Ouster OS0-32 / OS1-128 simulation with Embree 3. Frames: "lidar" is Ouster's lidar frame (beams fire from
+/// here, x toward column 0... see DESIGN.md 4); "sensor" is the housing frame, T_sensor_lidar = rotation of
+/// 180 deg about z plus a z offset. Scan points are written in the sensor frame, as Ouster's driver does.
+
+#include <embree3/rtcore.h>
+
+#include <cstdint>
+#include <functional>
+#include <string>
+#include <vector>
+
+#include "kf/core/geometry.hpp"
+#include "kf/scenes/scene.hpp"
+
+namespace kf::sim {
+
+/// Options of the simulated LiDAR (the scenario's `lidar:` block).
+struct LidarConfig {
+  std::string model = "os1-128";  ///< "os0-32" or "os1-128"
+  int columns = 1024;             ///< columns per revolution: 512, 1024 or 2048
+  int rate_hz = 20;               ///< revolutions per second: 10 or 20 (columns x rate <= 20480)
+  bool motion_distortion = true;  ///< cast each column from the pose at its own time; false: instantaneous scan
+  bool noise = true;              ///< range noise (range, reflectivity and incidence dependent)
+  bool dropouts = true;           ///< detection probability falling with range and reflectivity
+  double min_range = 0.3;         ///< [m]; closer returns are dropped
+  double max_range = 0.0;         ///< [m]; 0 = the model's own limit (OS0: 75 m, OS1: 200 m)
+
+  template <class V> void fields(V& v) {
+    v.choice("model", model, {"os0-32", "os1-128"});
+    v.num("columns", columns, 512, 2048, "");
+    v.num("rate_hz", rate_hz, 10, 20, "Hz");
+    v.flag("motion_distortion", motion_distortion);
+    v.flag("noise", noise);
+    v.flag("dropouts", dropouts);
+    v.num("min_range", min_range, 0.0, 5.0, "m");
+    v.num("max_range", max_range, 0.0, 500.0, "m");
+  }
+};
+
+/// Fixed sensor facts (beam tables, geometry, timing) of one model in one mode. Immutable once made.
+struct SensorIntrinsics {
+  std::string model;                 ///< "os0-32" or "os1-128"
+  int columns = 1024;                ///< W
+  int rate_hz = 10;                  ///< f
+  std::vector<double> altitude_rad;  ///< per beam, first beam highest [rad]
+  std::vector<double> azimuth_rad;   ///< per-beam azimuth offset [rad]
+  double beam_origin_offset = 0.0;   ///< n, lidar origin to beam origin [m]
+  Iso3d T_sensor_lidar = Iso3d::Identity();
+  double min_range = 0.3;            ///< [m]
+  double max_range = 120.0;          ///< [m]
+  double range_10pct = 15.0;         ///< 90% detection range on 10% targets [m]
+  double range_80pct = 45.0;         ///< 90% detection range on 80% targets [m]
+  double sigma_min = 0.01;           ///< 1-sigma range precision near, bright, head-on [m]
+  double sigma_max = 0.05;           ///< 1-sigma precision far, dark, grazing [m]
+
+  int rows() const { return static_cast<int>(altitude_rad.size()); }
+  TimeNs column_period_ns() const;   ///< 1e9 / (W * f), rounded to ns
+  TimeNs scan_period_ns() const;     ///< 1e9 / f
+};
+
+/// Builds the intrinsics for config.model in mode columns x rate_hz; throws std::invalid_argument naming the
+/// bad field and value (unknown model, mode not offered by the sensor).
+SensorIntrinsics make_intrinsics(const LidarConfig& config);
+
+/// One return, laid out as Ouster's ROS driver lays out its point fields (sensor frame).
+struct LidarPoint {
+  float x = 0, y = 0, z = 0;     ///< [m], sensor frame; all zero for no return
+  float intensity = 0;           ///< signal photons (∝ reflectivity * cos(incidence) / range^2)
+  std::uint32_t t = 0;           ///< [ns] since scan start (column time)
+  std::uint16_t reflectivity = 0;///< calibrated reflectivity, 0-255 (0-100 Lambertian %, above retro)
+  std::uint16_t ring = 0;        ///< beam index, 0 = highest
+  std::uint16_t ambient = 0;     ///< near-IR ambient
+  std::uint32_t range = 0;       ///< [mm]; 0 = no return
+};
+
+/// Ground truth for one pixel.
+struct PointTruth {
+  float range = 0;               ///< noiseless range [m] (same definition as LidarPoint::range); 0 = miss
+  Vec3f normal_world = Vec3f::Zero(); ///< surface normal at the hit, world frame, facing the ray
+  std::uint32_t object_id = 0;   ///< Scene::objects index + 1; 0 = miss
+  std::uint32_t primitive_id = 0;///< triangle index within the object mesh
+};
+
+/// One organised scan: rows x columns pixels, index = row * columns + column (Ouster's staggered layout).
+struct Scan {
+  int index = 0;                       ///< scan number in the sequence
+  TimeNs stamp = 0;                    ///< time of column 0 [ns]
+  int rows = 0, columns = 0;
+  std::vector<LidarPoint> points;      ///< rows * columns
+  std::vector<PointTruth> truth;       ///< rows * columns
+  std::vector<Iso3d> T_world_sensor;   ///< sensor pose at each column's time (columns)
+  std::size_t valid_count() const;     ///< pixels with a return
+};
+
+/// Sensor pose at a time: T_world_sensor(t).
+using PoseAt = std::function<Iso3d(TimeNs)>;
+
+/// The scene as Embree geometry, built once; shared read-only by all threads.
+class RayCaster {
+ public:
+  explicit RayCaster(const scenes::Scene& scene);
+  ~RayCaster();
+  RayCaster(const RayCaster&) = delete;
+  RayCaster& operator=(const RayCaster&) = delete;
+
+  RTCScene scene() const { return scene_; }
+  RTCDevice device() const { return device_; }
+  /// Reflectivity [%] of object id (Scene::objects index + 1).
+  float reflectivity(std::uint32_t object_id) const { return reflectivity_[object_id]; }
+  /// Unit normal of a triangle in the world frame.
+  Vec3f normal(std::uint32_t object_id, std::uint32_t primitive_id) const;
+
+ private:
+  RTCDevice device_ = nullptr;
+  RTCScene scene_ = nullptr;
+  std::vector<float> reflectivity_;       // by object id
+  std::vector<std::vector<Vec3f>> normals_;  // by object id, per triangle
+};
+
+/// Produces scans; immutable after construction, so one instance serves every thread.
+class LidarSimulator {
+ public:
+  LidarSimulator(const RayCaster& caster, const SensorIntrinsics& intrinsics, const LidarConfig& config,
+                 std::uint64_t seed);
+
+  /// Simulates scan @p index starting at @p stamp; columns are split across @p threads in fixed contiguous
+  /// blocks, and every random draw is keyed by (seed, stream, scan, column, row), so the output is identical
+  /// for any thread count.
+  void simulate(int index, TimeNs stamp, const PoseAt& T_world_sensor_at, int threads, Scan& out) const;
+
+  const SensorIntrinsics& intrinsics() const { return intrinsics_; }
+
+ private:
+  const RayCaster& caster_;
+  SensorIntrinsics intrinsics_;
+  LidarConfig config_;
+  std::uint64_t seed_;
+};
+
+}  // namespace kf::sim

@@ -1,0 +1,108 @@
+#pragma once
+/// @file vehicle.hpp
+/// A skid-steer vehicle of a Clearpath Warthog's size and mass (about 1.52 x 1.38 x 0.83 m, 280 kg), simulated
+/// in MuJoCo on the scene's terrain and obstacles, driven along the scene's route by a pure-pursuit follower.
+/// Frames: "base" is the vehicle body frame (x forward, z up, origin at the chassis centre); the IMU sits at the
+/// base origin (T_base_imu = identity); the LiDAR sensor frame is T_base_sensor.
+
+#include <cstdint>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "kf/core/geometry.hpp"
+#include "kf/scenes/scene.hpp"
+
+namespace kf::sim {
+
+/// The scenario's `vehicle:` block.
+struct VehicleConfig {
+  double speed = 2.0;               ///< target forward speed [m/s]
+  std::string route_mode = "scene"; ///< "scene" (the scene's own), "loop", "out_and_back" or "traverse"
+  double physics_dt = 0.002;        ///< MuJoCo time step [s]
+  double lookahead = 3.0;           ///< pure-pursuit look-ahead distance [m]
+  double max_cross_track = 2.0;     ///< farther than this from the route counts as off-route [m]
+  double stuck_timeout = 5.0;       ///< below 10% of target speed this long counts as stuck [s]
+  Vec3d sensor_xyz{0.3, 0.0, 0.6};  ///< LiDAR sensor frame origin in the base frame [m]
+  Vec3d sensor_rpy{0.0, 0.0, 0.0};  ///< LiDAR sensor frame roll, pitch, yaw in the base frame [deg]
+
+  template <class V> void fields(V& v) {
+    v.num("speed", speed, 0.1, 20.0, "m/s");
+    v.choice("route_mode", route_mode, {"scene", "loop", "out_and_back", "traverse"});
+    v.num("physics_dt", physics_dt, 0.0005, 0.01, "s");
+    v.num("lookahead", lookahead, 0.5, 20.0, "m");
+    v.num("max_cross_track", max_cross_track, 0.2, 50.0, "m");
+    v.num("stuck_timeout", stuck_timeout, 0.5, 600.0, "s");
+    v.vec3("sensor_xyz", sensor_xyz, "m");
+    v.vec3("sensor_rpy", sensor_rpy, "deg");
+  }
+  Iso3d T_base_sensor() const;
+};
+
+/// The scenario's `imu:` block. Noise densities follow the Kalibr convention.
+struct ImuConfig {
+  double rate_hz = 200.0;               ///< [Hz], 100-400
+  bool noise = true;
+  double accel_noise_density = 2.0e-3;  ///< [m/s^2/sqrt(Hz)]
+  double gyro_noise_density = 1.7e-4;   ///< [rad/s/sqrt(Hz)]
+  double accel_bias_sd = 0.02;          ///< initial bias 1-sigma [m/s^2]
+  double gyro_bias_sd = 1.0e-3;         ///< initial bias 1-sigma [rad/s]
+  double accel_random_walk = 3.0e-4;    ///< [m/s^3/sqrt(Hz)]
+  double gyro_random_walk = 2.0e-5;     ///< [rad/s^2/sqrt(Hz)]
+
+  template <class V> void fields(V& v) {
+    v.num("rate_hz", rate_hz, 100.0, 400.0, "Hz");
+    v.flag("noise", noise);
+    v.num("accel_noise_density", accel_noise_density, 0.0, 1.0, "m/s^2/sqrt(Hz)");
+    v.num("gyro_noise_density", gyro_noise_density, 0.0, 1.0, "rad/s/sqrt(Hz)");
+    v.num("accel_bias_sd", accel_bias_sd, 0.0, 5.0, "m/s^2");
+    v.num("gyro_bias_sd", gyro_bias_sd, 0.0, 1.0, "rad/s");
+    v.num("accel_random_walk", accel_random_walk, 0.0, 1.0, "m/s^3/sqrt(Hz)");
+    v.num("gyro_random_walk", gyro_random_walk, 0.0, 1.0, "rad/s^2/sqrt(Hz)");
+  }
+};
+
+/// One IMU sample in the IMU (= base) frame.
+struct ImuSample {
+  TimeNs t = 0;
+  Vec3d acc = Vec3d::Zero();   ///< specific force [m/s^2] (reads +9.81 z at rest, level)
+  Vec3d gyro = Vec3d::Zero();  ///< angular rate [rad/s]
+};
+
+/// How the drive is going.
+struct VehicleStatus {
+  bool finished = false;        ///< the route is complete (Traverse/OutAndBack end, Loop after one lap)
+  bool off_route = false;       ///< cross-track error exceeded max_cross_track at some point
+  bool stuck = false;           ///< speed stayed below 10% of target for stuck_timeout
+  double cross_track = 0.0;     ///< current distance to the route [m]
+  double max_cross_track = 0.0; ///< worst so far [m]
+  double distance = 0.0;        ///< travelled along the route [m]
+  std::string message;          ///< human-readable reason when off_route or stuck
+};
+
+/// Mutable simulation of the vehicle. Deterministic: the same scene, config and seed give the same poses.
+class Vehicle {
+ public:
+  /// Builds the MJCF (terrain as a height field, obstacles as primitives, the vehicle) and places the vehicle at
+  /// the route start facing along it. Throws std::runtime_error with MuJoCo's message if the model fails, and
+  /// std::invalid_argument if the route is impossible (fewer than two waypoints, waypoints off the terrain).
+  Vehicle(const scenes::Scene& scene, const VehicleConfig& config, const ImuConfig& imu, std::uint64_t seed);
+  ~Vehicle();
+  Vehicle(const Vehicle&) = delete;
+  Vehicle& operator=(const Vehicle&) = delete;
+
+  /// Steps physics up to time @p t; appends base poses at the physics rate (T_world_base) and IMU samples.
+  void advance_to(TimeNs t, std::vector<StampedPose>& base_poses, std::vector<ImuSample>& imu);
+
+  TimeNs time() const;
+  Iso3d T_world_base() const;
+  const VehicleStatus& status() const;
+  /// The MJCF text the model was built from (for the dataset and debugging).
+  const std::string& mjcf() const;
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+}  // namespace kf::sim
