@@ -58,6 +58,11 @@ struct CollisionCylinder {
   double height = 1.0;         ///< [m], along +z
 };
 
+/// Least horizontal distance every generator keeps between a route's centre line and any collision primitive [m]:
+/// half the 1.4 m vehicle width plus 0.5 m of margin. (A hallway narrower than 2 * kRouteClearance gets
+/// width / 2 instead: the walls themselves are closer.)
+inline constexpr double kRouteClearance = 1.2;
+
 /// How the vehicle follows the waypoints.
 enum class RouteMode : std::uint8_t { Loop, OutAndBack, Traverse };
 const char* to_string(RouteMode mode);

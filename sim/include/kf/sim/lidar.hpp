@@ -8,6 +8,7 @@
 
 #include <cstdint>
 #include <functional>
+#include <memory>
 #include <string>
 #include <vector>
 
@@ -61,8 +62,41 @@ struct SensorIntrinsics {
 };
 
 /// Builds the intrinsics for config.model in mode columns x rate_hz; throws std::invalid_argument naming the
-/// bad field and value (unknown model, mode not offered by the sensor).
+/// bad field and value (unknown model, mode not offered by the sensor, bad min/max range).
 SensorIntrinsics make_intrinsics(const LidarConfig& config);
+
+/// Time of column @p column since scan start: round(column * 1e9 / (W f)) [ns] (not column * rounded period,
+/// which drifts by up to a quarter microsecond over a revolution).
+TimeNs column_time_ns(const SensorIntrinsics& intrinsics, int column);
+
+/// One beam's ray in the lidar frame (DESIGN.md 4): theta_e = 2 pi (1 - m/W), theta_a = -az_i, phi = alt_i,
+/// origin = n [cos theta_e, sin theta_e, 0], direction = [cos(theta_e + theta_a) cos phi, sin(..) cos phi, sin phi].
+struct BeamRay {
+  Vec3d origin = Vec3d::Zero();     ///< beam origin, lidar frame [m]
+  Vec3d direction = Vec3d::UnitX(); ///< unit direction, lidar frame
+};
+BeamRay beam_ray(const SensorIntrinsics& intrinsics, int column, int row);
+
+// ---- the range model (the same functions the simulator uses per pixel) ----
+//
+// Everything is driven by one number, the normalised range u = R / R90(rho cos(alpha)), where R90(rho) is the
+// 90%-detection range of a head-on target of reflectivity rho [%], interpolated log-log through the datasheet
+// points (10%, range_10pct) and (80%, range_80pct): R90(rho) = range_10pct * (rho / 10)^gamma with
+// gamma = ln(range_80pct / range_10pct) / ln 8. The returned signal is proportional to rho cos(alpha) / R^2, so
+// at incidence alpha the same signal (the detection threshold) lies at R90(rho) sqrt(cos alpha):
+// u = R / (R90(rho) sqrt(cos alpha)).
+//   detection:  P(u) = 1 / (1 + exp(k (u - u50))), u50 = 1.25, k = ln 9 / (u50 - 1)  ->  P(1) = 0.9
+//               (tabulated for u < 4 and interpolated, within 2e-5 of the formula)
+//   precision:  sigma(u) = sigma_min + (sigma_max - sigma_min) * min(1, u^2)
+
+/// 90%-detection range [m] of a head-on target of reflectivity @p reflectivity [%].
+double detection_range_90(const SensorIntrinsics& intrinsics, double reflectivity);
+/// Probability that a return from range @p range [m] on a target of reflectivity [%] seen at incidence angle
+/// alpha (@p cos_incidence = cos alpha) is detected.
+double detection_probability(const SensorIntrinsics& intrinsics, double range, double reflectivity,
+                             double cos_incidence);
+/// 1-sigma range noise [m] for the same arguments; between sigma_min and sigma_max.
+double range_sigma(const SensorIntrinsics& intrinsics, double range, double reflectivity, double cos_incidence);
 
 /// One return, laid out as Ouster's ROS driver lays out its point fields (sensor frame).
 struct LidarPoint {
@@ -75,7 +109,8 @@ struct LidarPoint {
   std::uint32_t range = 0;       ///< [mm]; 0 = no return
 };
 
-/// Ground truth for one pixel.
+/// Ground truth for one pixel. Filled for every geometric hit within max_range, also where the sensor reports
+/// no return (closer than min_range, or a dropout): compare LidarPoint::range == 0 to tell them apart.
 struct PointTruth {
   float range = 0;               ///< noiseless range [m] (same definition as LidarPoint::range); 0 = miss
   Vec3f normal_world = Vec3f::Zero(); ///< surface normal at the hit, world frame, facing the ray
@@ -90,17 +125,26 @@ struct Scan {
   int rows = 0, columns = 0;
   std::vector<LidarPoint> points;      ///< rows * columns
   std::vector<PointTruth> truth;       ///< rows * columns
-  std::vector<Iso3d> T_world_sensor;   ///< sensor pose at each column's time (columns)
+  std::vector<Iso3d> T_world_sensor;   ///< pose each column was cast from (columns): T_world_sensor(stamp + t_m),
+                                       ///< or T_world_sensor(stamp) for every column without motion distortion
   std::size_t valid_count() const;     ///< pixels with a return
 };
 
 /// Sensor pose at a time: T_world_sensor(t).
 using PoseAt = std::function<Iso3d(TimeNs)>;
 
-/// The scene as Embree geometry, built once; shared read-only by all threads.
+/// The scene as Embree geometry, built once; shared read-only by all threads. Embree errors go through one
+/// handler installed right after rtcNewDevice that records them; construction failures throw
+/// std::runtime_error with Embree's message.
 class RayCaster {
  public:
-  explicit RayCaster(const scenes::Scene& scene);
+  /// The Embree ISA every RayCaster pins (see lidar.cpp for why): "avx2".
+  static constexpr const char* kIsa = "avx2";
+
+  /// Builds the scene's BVH once (static scene, RTC_BUILD_QUALITY_HIGH).
+  /// @param isa  Embree ISA to pin ("sse4.2", "avx2", "avx512"); empty = kIsa, or sse4.2 where the CPU lacks
+  ///             AVX2. Other values are for benchmarks: they change results in the last float bits.
+  explicit RayCaster(const scenes::Scene& scene, const std::string& isa = {});
   ~RayCaster();
   RayCaster(const RayCaster&) = delete;
   RayCaster& operator=(const RayCaster&) = delete;
@@ -111,8 +155,17 @@ class RayCaster {
   float reflectivity(std::uint32_t object_id) const { return reflectivity_[object_id]; }
   /// Unit normal of a triangle in the world frame.
   Vec3f normal(std::uint32_t object_id, std::uint32_t primitive_id) const;
+  /// Number of object ids including 0 (= Scene::objects.size() + 1).
+  std::size_t object_count() const { return reflectivity_.size(); }
+  /// The Embree device configuration string used ("isa=avx2"); differs only on CPUs without AVX2.
+  const std::string& device_config() const { return device_config_; }
+  /// Embree errors recorded by the handler since construction ("" if none), one per line.
+  std::string errors() const;
 
  private:
+  struct ErrorLog;
+  std::unique_ptr<ErrorLog> errors_;
+  std::string device_config_;
   RTCDevice device_ = nullptr;
   RTCScene scene_ = nullptr;
   std::vector<float> reflectivity_;       // by object id
@@ -131,12 +184,21 @@ class LidarSimulator {
   void simulate(int index, TimeNs stamp, const PoseAt& T_world_sensor_at, int threads, Scan& out) const;
 
   const SensorIntrinsics& intrinsics() const { return intrinsics_; }
+  const LidarConfig& config() const { return config_; }
 
  private:
+  struct ColumnFrame;
+  void trace_columns(int begin, int end, int index, const ColumnFrame* frames, Scan& out) const;
+
   const RayCaster& caster_;
   SensorIntrinsics intrinsics_;
   LidarConfig config_;
   std::uint64_t seed_;
+  // lookup tables: per column cos/sin theta_e, per beam cos/sin theta_a and phi
+  std::vector<double> cos_encoder_, sin_encoder_;
+  std::vector<double> cos_azimuth_, sin_azimuth_, cos_altitude_, sin_altitude_;
+  // per object id: 90%-detection range of the head-on object [m]
+  std::vector<double> range90_;
 };
 
 }  // namespace kf::sim

@@ -2,8 +2,17 @@
 /// @file vehicle.hpp
 /// A skid-steer vehicle of a Clearpath Warthog's size and mass (about 1.52 x 1.38 x 0.83 m, 280 kg), simulated
 /// in MuJoCo on the scene's terrain and obstacles, driven along the scene's route by a pure-pursuit follower.
-/// Frames: "base" is the vehicle body frame (x forward, z up, origin at the chassis centre); the IMU sits at the
-/// base origin (T_base_imu = identity); the LiDAR sensor frame is T_base_sensor.
+/// Frames: "base" is the vehicle body frame (x forward, z up, origin at the chassis centre, 0.54 m above the
+/// ground at rest); the IMU sits at the base origin (T_base_imu = identity); the LiDAR sensor frame is
+/// T_base_sensor.
+///
+/// Model: free chassis (240 kg box) plus four 10 kg sphere wheels (r = 0.30 m, track 1.14 m, wheelbase 0.92 m) on
+/// hinges, left/right pairs driven by MuJoCo velocity servos; wheels touch the terrain, the chassis touches the
+/// obstacles. Follower: pure pursuit on the route (turn on the spot when the look-ahead point is more than 60 deg
+/// off the heading, e.g. the turn-around of OutAndBack), PI control of forward speed and yaw rate, speed ramped
+/// at 1 m/s^2, limited by curvature (1.5 m/s^2 lateral) and by the distance left at the end of an open route.
+/// MuJoCo errors throw std::runtime_error from a handler installed once (the mjData is then unusable); MuJoCo
+/// warnings are counted (mujoco_warning_count()). Stepping runs at 100-230x real time on one core.
 
 #include <cstdint>
 #include <memory>
@@ -85,13 +94,18 @@ class Vehicle {
  public:
   /// Builds the MJCF (terrain as a height field, obstacles as primitives, the vehicle) and places the vehicle at
   /// the route start facing along it. Throws std::runtime_error with MuJoCo's message if the model fails, and
-  /// std::invalid_argument if the route is impossible (fewer than two waypoints, waypoints off the terrain).
+  /// std::invalid_argument if the route is impossible (fewer than two waypoints, waypoints off the terrain grid,
+  /// a waypoint inside an obstacle), naming the waypoint and what is wrong.
   Vehicle(const scenes::Scene& scene, const VehicleConfig& config, const ImuConfig& imu, std::uint64_t seed);
   ~Vehicle();
   Vehicle(const Vehicle&) = delete;
   Vehicle& operator=(const Vehicle&) = delete;
 
-  /// Steps physics up to time @p t; appends base poses at the physics rate (T_world_base) and IMU samples.
+  /// Steps physics until time() >= @p t; appends base poses at the physics rate (T_world_base, the first call
+  /// also the start pose at t = 0) and every IMU sample stamped at or before time(). Each IMU sample is the
+  /// average of MuJoCo's accelerometer/gyro over the sample period ending at its stamp (like a real IMU's
+  /// decimation filter), plus noise and bias when ImuConfig::noise. The route keeps looping after a Loop's first
+  /// lap (status().finished is set then); Traverse and OutAndBack stop and hold at the end.
   void advance_to(TimeNs t, std::vector<StampedPose>& base_poses, std::vector<ImuSample>& imu);
 
   TimeNs time() const;
@@ -99,10 +113,23 @@ class Vehicle {
   const VehicleStatus& status() const;
   /// The MJCF text the model was built from (for the dataset and debugging).
   const std::string& mjcf() const;
+  /// RMS of the cross-track error over all controller updates so far [m].
+  double cross_track_rms() const;
+  /// Terrain height under world (x, y) as MuJoCo sees it (a ray cast onto the terrain geom) [m]; NaN off it.
+  double ground_height(double x, double y) const;
+  /// Base-origin velocity in the world frame [m/s] (ground truth).
+  Vec3d velocity_world() const;
+  /// MuJoCo warnings raised in this vehicle's mjData (contact buffer full, bad accelerations, ...).
+  int warning_count() const;
 
  private:
   struct Impl;
   std::unique_ptr<Impl> impl_;
 };
+
+/// MuJoCo warnings seen by the process-wide handler (installed by the first Vehicle); tests require zero.
+int mujoco_warning_count();
+/// The last MuJoCo warning text ("" if none).
+std::string mujoco_last_warning();
 
 }  // namespace kf::sim

@@ -1,0 +1,153 @@
+#pragma once
+/// @file gicp.hpp
+/// Plane-to-plane GICP (Segal et al. 2009), source to target, and the translational Hessian H_tt used by the
+/// submap generator (paper Alg. 2).
+///
+/// Conventions (fixed for the whole file):
+///  - T_target_source maps source-frame points into the target frame: q = R a + t.
+///  - Residual of a correspondence (a in source, b in target): e = b - (R a + t), weight
+///    M = (C_b + R C_a R^T)^-1, cost = sum over correspondences of e^T M e.
+///  - Update: LEFT perturbation in the target frame with increment delta = [omega; v] (rotation first):
+///    T <- [Exp(omega) | v] * T, i.e. q' = Exp(omega) q + v. Its Jacobian is de/d(delta) = [ [q]x , -I ].
+///  - Hessian ordering is [rotation (rad), translation (m)]: H = sum J^T M J (6x6). H is the Gauss-Newton
+///    approximation of half the Hessian of the cost; its translational block H_tt = H.block<3,3>(3,3) equals
+///    sum of M exactly (the translation Jacobian is -I), in the target frame, units 1/m^2.
+///  - M is treated as constant during differentiation (standard GICP).
+/// Correspondences: nearest target point of q within max_correspondence_distance, searched again at every
+/// iterate with the target's kd-tree. Levenberg-Marquardt (optional) accepts a step when it lowers the cost of
+/// the current correspondences, then relinearises.
+/// Threads: source points are cut into fixed blocks of block_size; partial sums are added in block order, so
+/// every result is bit-identical for any num_threads.
+
+#include "kf/core/geometry.hpp"
+#include "kf/core/point_cloud.hpp"
+
+#include <Eigen/Core>
+#include <cstddef>
+#include <cstdint>
+#include <span>
+#include <string>
+#include <vector>
+
+namespace kf {
+
+using Mat6d = Eigen::Matrix<double, 6, 6>;
+using Vec6d = Eigen::Matrix<double, 6, 1>;
+
+/// GICP and H_tt options.
+struct GicpConfig {
+  double max_correspondence_distance_m = 1.0;  ///< nearest neighbours farther than this are ignored [m]
+  int max_iterations = 30;                     ///< upper bound on pose updates
+  double translation_tolerance_m = 1e-4;       ///< converged when |v| is below this ... [m]
+  double rotation_tolerance_rad = 1e-4;        ///< ... and |omega| below this [rad]
+  int min_correspondences = 20;                ///< fewer correspondences is a failure
+  double lm_initial_lambda = 0.0;              ///< Levenberg-Marquardt damping (H + lambda diag(H)); 0 = Gauss-Newton
+  int lm_max_retries = 10;                     ///< LM: rejected steps per iteration before giving up
+  int num_threads = 1;                         ///< <= 0 = all hardware threads; the answer never depends on it
+  int block_size = 256;                        ///< source points per reduction block (fixes the summation order)
+
+  template <class V> void fields(V& v) {
+    v.num("max_correspondence_distance", max_correspondence_distance_m, 1e-3, 100.0, "m");
+    v.num("max_iterations", max_iterations, 1, 1000, "");
+    v.num("translation_tolerance", translation_tolerance_m, 0.0, 1.0, "m");
+    v.num("rotation_tolerance", rotation_tolerance_rad, 0.0, 1.0, "rad");
+    v.num("min_correspondences", min_correspondences, 1, 1000000, "");
+    v.num("lm_initial_lambda", lm_initial_lambda, 0.0, 1e6, "");
+    v.num("lm_max_retries", lm_max_retries, 0, 100, "");
+    v.num("num_threads", num_threads, 0, 1024, "");
+    v.num("block_size", block_size, 1, 1 << 20, "");
+  }
+};
+
+/// Outcome of a registration call. Anything but kOk means the pose and Hessian must not be used.
+enum class RegistrationStatus {
+  kOk = 0,
+  kEmptySource,            ///< source has no points
+  kEmptyTarget,            ///< target has no points (or its tree is empty)
+  kMissingCovariances,     ///< a cloud lacks one covariance per point
+  kNonFiniteInput,         ///< NaN/inf in points, covariances or the initial guess
+  kTooFewPoints,           ///< source smaller than min_correspondences
+  kTooFewCorrespondences,  ///< fewer than min_correspondences matches at some iterate
+  kSingularSystem,         ///< the 6x6 normal equations could not be solved
+  kMaskSizeMismatch,       ///< the source mask is neither empty nor one entry per source point
+};
+
+/// Short name of a status ("ok", "empty_source", ...).
+const char* to_string(RegistrationStatus status);
+
+/// Smallest eigenvalue of a symmetric 3x3 matrix with its unit eigenvector (sign: largest |component| > 0).
+struct MinEigen {
+  double value = 0.0;
+  Vec3d vector = Vec3d::UnitX();
+};
+MinEigen min_eigen(const Mat3d& H);
+/// Largest eigenvalue of a symmetric 3x3 matrix.
+double max_eigenvalue(const Mat3d& H);
+
+/// Result of align_gicp. H, H_tt, cost and num_correspondences are evaluated at the returned pose (the loop
+/// relinearises after every accepted step, so no extra pass is needed). status == kOk with converged == false
+/// means the iteration limit (or, with LM, the retry limit) was hit: the pose is usable but not settled.
+struct GicpResult {
+  RegistrationStatus status = RegistrationStatus::kOk;
+  std::string message;                       ///< human-readable detail when status != kOk
+  Iso3d T_target_source = Iso3d::Identity();  ///< maps source points into the target frame
+  Mat6d H = Mat6d::Zero();                   ///< sum J^T M J, ordering [rotation, translation]
+  Mat3d H_tt = Mat3d::Zero();                ///< translational block of H (= sum of M) [1/m^2]
+  double lambda_min_tt = 0.0;                ///< smallest eigenvalue of H_tt [1/m^2]
+  Vec3d lambda_min_tt_vector = Vec3d::UnitX();  ///< its unit eigenvector, target frame
+  std::size_t num_correspondences = 0;
+  int iterations = 0;                        ///< accepted pose updates
+  bool converged = false;                    ///< increments fell below the tolerances
+  double cost = 0.0;                         ///< sum e^T M e (dimensionless)
+
+  bool ok() const { return status == RegistrationStatus::kOk; }
+};
+
+/// Aligns @p source (points and covariances in the source frame) to @p target (points and covariances in the
+/// target frame, @p target_tree built over target.points), starting from @p T_target_source_guess.
+/// Never throws on bad data: problems are reported through GicpResult::status.
+GicpResult align_gicp(const PointCloud& source, const PointCloud& target, const KdTree& target_tree,
+                      const Iso3d& T_target_source_guess, const GicpConfig& config = {});
+
+/// Result of hessian_tt.
+struct HessianTtResult {
+  RegistrationStatus status = RegistrationStatus::kOk;
+  Mat3d H_tt = Mat3d::Zero();  ///< sum of M over correspondences, target frame [1/m^2]
+  std::size_t num_correspondences = 0;
+};
+
+/// H_tt(source, target) at a fixed pose: the sum of M = (C_b + R C_a R^T)^-1 over the correspondences GICP would
+/// use (nearest target point within config.max_correspondence_distance_m). Only source points whose
+/// @p source_mask entry is non-zero are used (empty mask: all). If @p matched is given it is resized to the
+/// source size and set to 1 for every used point that found a correspondence, 0 otherwise. Uses
+/// config.num_threads and config.block_size (bit-identical for any thread count).
+HessianTtResult hessian_tt(const PointCloud& source, const PointCloud& target, const KdTree& target_tree,
+                           const Iso3d& T_target_source, const GicpConfig& config = {},
+                           std::span<const std::uint8_t> source_mask = {},
+                           std::vector<std::uint8_t>* matched = nullptr);
+
+/// The per-correspondence factor, written once and used by GICP, hessian_tt and the tests.
+struct GicpFactor {
+  Vec3d q = Vec3d::Zero();  ///< R a + t, target frame [m]
+  Vec3d e = Vec3d::Zero();  ///< b - q [m]
+  Mat3d M = Mat3d::Zero();  ///< (C_b + R C_a R^T)^-1 [1/m^2]
+};
+/// Computes the factor of one correspondence; false when the combined covariance is not invertible.
+bool gicp_factor(const Vec3d& a_source, const Mat3d& C_a, const Vec3d& b_target, const Mat3d& C_b,
+                 const Iso3d& T_target_source, GicpFactor* factor);
+
+/// Gauss-Newton system of a set of factors: H = sum J^T M J, g = sum J^T M e, cost = sum e^T M e.
+struct GicpLinearSystem {
+  Mat6d H = Mat6d::Zero();
+  Vec6d g = Vec6d::Zero();
+  double cost = 0.0;
+  std::size_t num_correspondences = 0;
+  /// Adds one factor (J = [ [q]x , -I ]).
+  void add(const GicpFactor& f);
+  GicpLinearSystem& operator+=(const GicpLinearSystem& other);
+};
+
+/// The left-perturbation retraction: [Exp(omega) | v] * T with delta = [omega; v].
+Iso3d apply_left_increment(const Vec6d& delta, const Iso3d& T);
+
+}  // namespace kf

@@ -1,0 +1,165 @@
+#pragma once
+/// @file metrics.hpp
+/// Accuracy and runtime metrics against ground truth (paper Sec. V): ATE with and without SE(3) alignment,
+/// KITTI-style relative drift, per-scan time statistics, voxel Jaccard overlap, and TUM / KITTI trajectory
+/// writers (both readable by evo).
+///
+/// Conventions: a trajectory is a time-sorted std::vector<StampedPose> whose poses are T_world_sensor (the
+/// estimate in its own world frame, the ground truth in the simulator's world frame). Time stamps are int64
+/// nanoseconds; estimate and ground truth are associated by time stamp (exact match, or nearest within a
+/// tolerance). Units: m, rad inside; drift is reported in % (translation) and deg/m (rotation). All functions
+/// are pure: same inputs, same outputs, bit for bit.
+
+#include "kf/core/geometry.hpp"
+
+#include <cstddef>
+#include <iosfwd>
+#include <string>
+#include <utility>
+#include <vector>
+
+namespace kf {
+
+// ---------------------------------------------------------------------------------------------------------------
+// association
+
+/// Index pairs (estimate index, ground-truth index) of poses that describe the same instant.
+using PoseAssociation = std::vector<std::pair<std::size_t, std::size_t>>;
+
+/// Associates each estimate pose with the ground-truth pose nearest in time, if |dt| <= @p max_dt_ns [ns]
+/// (0 = exact match only). Ties go to the earlier ground-truth pose; each ground-truth pose is used at most once
+/// (the first estimate that claims it). Both inputs must be sorted by time. Output is in estimate order.
+PoseAssociation associate_by_time(const std::vector<StampedPose>& estimate,
+                                  const std::vector<StampedPose>& ground_truth, TimeNs max_dt_ns = 0);
+
+// ---------------------------------------------------------------------------------------------------------------
+// absolute trajectory error
+
+/// ATE options.
+struct AteConfig {
+  bool align = true;          ///< align the estimate to the ground truth with SE(3) Umeyama/Horn (no scale)
+  TimeNs max_dt_ns = 0;       ///< association tolerance [ns]; 0 = exact time stamps
+
+  template <class V> void fields(V& v) {
+    v.flag("align", align);
+    v.num("max_dt", max_dt_ns, 0.0, 1e10, "ns");
+  }
+};
+
+/// ATE result. Errors are over associated poses, after applying T_gt_est when aligned.
+struct AteResult {
+  std::size_t num_matched = 0;      ///< associated pose pairs used
+  double rmse_m = 0.0;              ///< sqrt(mean |p_gt - T_gt_est p_est|^2) [m]
+  double mean_m = 0.0;              ///< mean position error [m]
+  double median_m = 0.0;            ///< median position error [m]
+  double max_m = 0.0;               ///< largest position error [m]
+  double rotation_rmse_deg = 0.0;   ///< RMS of the angle of R_gt^T (R_gt_est R_est) [deg]
+  Iso3d T_gt_est = Iso3d::Identity();  ///< alignment applied (identity when not aligned)
+};
+
+/// Rigid SE(3) transform T_dst_src minimising sum |dst_i - T src_i|^2 (Umeyama 1991 without scale; equals
+/// Horn's closed form). Fewer than 3 pairs, or a layout that leaves the rotation undetermined, still return a
+/// minimiser (Eigen's SVD picks one); empty inputs give the identity. Sizes must match.
+Iso3d align_rigid(const std::vector<Vec3d>& src, const std::vector<Vec3d>& dst);
+
+/// Absolute trajectory error of @p estimate against @p ground_truth. No match gives num_matched = 0 and zeros.
+AteResult absolute_trajectory_error(const std::vector<StampedPose>& estimate,
+                                    const std::vector<StampedPose>& ground_truth, const AteConfig& config = {});
+
+// ---------------------------------------------------------------------------------------------------------------
+// relative pose error, KITTI style
+
+/// Drift options. Segment lengths are first_length_m + i * length_step_m for i < num_lengths: the KITTI odometry
+/// benchmark uses 100, 200, .., 800 m (the defaults); short test runs use e.g. short_segments() = 10 .. 50 m.
+struct RpeConfig {
+  double first_length_m = 100.0;  ///< shortest segment [m]
+  double length_step_m = 100.0;   ///< spacing of segment lengths [m]
+  int num_lengths = 8;            ///< how many lengths
+  int step_frames = 10;           ///< a segment starts at every step_frames-th associated pose (KITTI: 10)
+  TimeNs max_dt_ns = 0;           ///< association tolerance [ns]; 0 = exact time stamps
+
+  /// 10, 20, .., 50 m segments starting at every pose, for short simulated runs.
+  static RpeConfig short_segments() { return RpeConfig{10.0, 10.0, 5, 1, 0}; }
+
+  template <class V> void fields(V& v) {
+    v.num("first_length", first_length_m, 1e-3, 1e6, "m");
+    v.num("length_step", length_step_m, 0.0, 1e6, "m");
+    v.num("num_lengths", num_lengths, 1, 1000, "");
+    v.num("step_frames", step_frames, 1, 1000000, "");
+    v.num("max_dt", max_dt_ns, 0.0, 1e10, "ns");
+  }
+};
+
+/// Drift over all segments of one length.
+struct RpeSegmentStats {
+  double length_m = 0.0;              ///< nominal segment length L [m]
+  std::size_t num_segments = 0;       ///< 0 when the trajectory is shorter than L
+  double translation_percent = 0.0;   ///< mean of 100 |t_err| / L over segments [%]
+  double rotation_deg_per_m = 0.0;    ///< mean of angle(R_err) / L over segments [deg/m]
+};
+
+/// Drift result: per length, and the mean over every segment of every length (the KITTI headline numbers).
+struct RpeResult {
+  std::vector<RpeSegmentStats> per_length;
+  std::size_t num_segments = 0;       ///< all segments together; 0 = trajectory too short for every length
+  double translation_percent = 0.0;   ///< [%]
+  double rotation_deg_per_m = 0.0;    ///< [deg/m]
+};
+
+/// KITTI odometry drift. Poses are associated by time; distance along the path is accumulated on the ground
+/// truth. For each start pose i (every step_frames-th) and length L, the end pose j is the first with
+/// dist[j] >= dist[i] + L (the devkit uses '>'; '>=' makes evenly sampled paths exact). The error of a segment
+/// is E = (T_est_i^-1 T_est_j)^-1 (T_gt_i^-1 T_gt_j); its translation error is |t(E)| / L and its rotation error
+/// angle(R(E)) / L. No alignment is needed (relative motions only).
+RpeResult relative_pose_error(const std::vector<StampedPose>& estimate,
+                              const std::vector<StampedPose>& ground_truth, const RpeConfig& config = {});
+
+// ---------------------------------------------------------------------------------------------------------------
+// time statistics
+
+/// Summary of per-scan times (any unit; the caller's, typically s or ms).
+struct TimeStats {
+  std::size_t count = 0;
+  double mean = 0.0;
+  double median = 0.0;
+  double p95 = 0.0;
+  double max = 0.0;
+};
+
+/// Percentile @p q in [0, 1] of @p values, linear interpolation between order statistics (NumPy's default:
+/// position q (n - 1) in the sorted values). Empty input gives 0.
+double percentile(std::vector<double> values, double q);
+
+/// Mean, median, 95th percentile (as percentile()) and max of @p samples; all zero for an empty input.
+TimeStats time_stats(const std::vector<double>& samples);
+
+// ---------------------------------------------------------------------------------------------------------------
+// Jaccard overlap
+
+/// J(A, B) = |A ∩ B| / |A ∪ B| over the occupied voxels (edge @p voxel_size_m [m], keys floor(p / size)) of two
+/// clouds given in the same (world) frame. Non-finite points are ignored. Two empty clouds, or voxel_size_m <= 0,
+/// give 0. Deterministic (sorted voxel keys, no hashing).
+double jaccard_overlap(const std::vector<Vec3d>& points_world_a, const std::vector<Vec3d>& points_world_b,
+                       double voxel_size_m = 0.5);
+
+/// Same, for clouds given in their own sensor frames with poses T_world_a and T_world_b.
+double jaccard_overlap(const std::vector<Vec3d>& points_a, const Iso3d& T_world_a,
+                       const std::vector<Vec3d>& points_b, const Iso3d& T_world_b, double voxel_size_m = 0.5);
+
+// ---------------------------------------------------------------------------------------------------------------
+// trajectory files
+
+/// TUM format, one pose per line: "t tx ty tz qx qy qz qw", t in seconds with 9 decimals (exact ns), unit
+/// quaternion with qw >= 0, values with 9 decimals.
+void write_tum(std::ostream& out, const std::vector<StampedPose>& poses);
+/// KITTI format, one pose per line: the top 3 x 4 of T row-major, 12 numbers, no time stamp.
+void write_kitti(std::ostream& out, const std::vector<StampedPose>& poses);
+
+/// Writes @p poses to @p path in TUM format via a temporary file renamed when complete. Returns false and a
+/// message naming the file in @p error on failure.
+bool write_tum_file(const std::string& path, const std::vector<StampedPose>& poses, std::string* error = nullptr);
+/// As write_tum_file, in KITTI format.
+bool write_kitti_file(const std::string& path, const std::vector<StampedPose>& poses,
+                      std::string* error = nullptr);
+
+}  // namespace kf

@@ -1,0 +1,333 @@
+#include "kf/core/gicp.hpp"
+
+#include "parallel_blocks.hpp"
+
+#include <Eigen/Cholesky>
+#include <Eigen/Eigenvalues>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdint>
+#include <utility>
+
+namespace kf {
+
+const char* to_string(RegistrationStatus status) {
+  switch (status) {
+    case RegistrationStatus::kOk: return "ok";
+    case RegistrationStatus::kEmptySource: return "empty_source";
+    case RegistrationStatus::kEmptyTarget: return "empty_target";
+    case RegistrationStatus::kMissingCovariances: return "missing_covariances";
+    case RegistrationStatus::kNonFiniteInput: return "non_finite_input";
+    case RegistrationStatus::kTooFewPoints: return "too_few_points";
+    case RegistrationStatus::kTooFewCorrespondences: return "too_few_correspondences";
+    case RegistrationStatus::kSingularSystem: return "singular_system";
+    case RegistrationStatus::kMaskSizeMismatch: return "mask_size_mismatch";
+  }
+  return "unknown";
+}
+
+MinEigen min_eigen(const Mat3d& H) {
+  const Eigen::SelfAdjointEigenSolver<Mat3d> eig(H);
+  MinEigen out;
+  out.value = eig.eigenvalues()(0);
+  out.vector = eig.eigenvectors().col(0);
+  // fixed sign: the largest-magnitude component is positive
+  Eigen::Index k = 0;
+  out.vector.cwiseAbs().maxCoeff(&k);
+  if (out.vector(k) < 0.0) out.vector = -out.vector;
+  return out;
+}
+
+double max_eigenvalue(const Mat3d& H) {
+  return Eigen::SelfAdjointEigenSolver<Mat3d>(H, Eigen::EigenvaluesOnly).eigenvalues()(2);
+}
+
+// ---------------------------------------------------------------------------------------------------------------
+// the per-correspondence factor
+
+namespace {
+
+// factor for a source point already mapped into the target frame (q = R a + t)
+bool factor_at(const Vec3d& q, const Mat3d& R, const Mat3d& C_a, const Vec3d& b, const Mat3d& C_b,
+               GicpFactor* f) {
+  const Mat3d C = C_b + R * C_a * R.transpose();
+  bool invertible = false;
+  double det = 0.0;
+  C.computeInverseAndDetWithCheck(f->M, det, invertible, 1e-300);
+  if (!invertible || !f->M.allFinite()) return false;
+  f->q = q;
+  f->e = b - q;
+  return true;
+}
+
+Mat3d skew(const Vec3d& v) {
+  Mat3d S;
+  S << 0.0, -v.z(), v.y(), v.z(), 0.0, -v.x(), -v.y(), v.x(), 0.0;
+  return S;
+}
+
+}  // namespace
+
+bool gicp_factor(const Vec3d& a_source, const Mat3d& C_a, const Vec3d& b_target, const Mat3d& C_b,
+                 const Iso3d& T_target_source, GicpFactor* factor) {
+  return factor_at(T_target_source * a_source, T_target_source.linear(), C_a, b_target, C_b, factor);
+}
+
+void GicpLinearSystem::add(const GicpFactor& f) {
+  // J = [ [q]x , -I ] for the left increment q' = Exp(omega) q + v
+  Eigen::Matrix<double, 3, 6> J;
+  J.leftCols<3>() = skew(f.q);
+  J.rightCols<3>() = -Mat3d::Identity();
+  const Eigen::Matrix<double, 3, 6> MJ = f.M * J;
+  H.noalias() += J.transpose() * MJ;
+  g.noalias() += MJ.transpose() * f.e;
+  cost += f.e.dot(f.M * f.e);
+  ++num_correspondences;
+}
+
+GicpLinearSystem& GicpLinearSystem::operator+=(const GicpLinearSystem& other) {
+  H += other.H;
+  g += other.g;
+  cost += other.cost;
+  num_correspondences += other.num_correspondences;
+  return *this;
+}
+
+Iso3d apply_left_increment(const Vec6d& delta, const Iso3d& T) {
+  const Vec3d omega = delta.head<3>();
+  const double angle = omega.norm();
+  const Mat3d dR = angle > 0.0 ? Eigen::AngleAxisd(angle, omega / angle).toRotationMatrix() : Mat3d::Identity();
+  // compose as quaternions and renormalise so the rotation stays orthonormal over many updates
+  const Eigen::Quaterniond q = (Eigen::Quaterniond(dR) * Eigen::Quaterniond(T.linear())).normalized();
+  Iso3d out = Iso3d::Identity();
+  out.linear() = q.toRotationMatrix();
+  out.translation() = dR * T.translation() + delta.tail<3>();
+  return out;
+}
+
+// ---------------------------------------------------------------------------------------------------------------
+// correspondence loop (one driver for GICP and hessian_tt)
+
+namespace {
+
+// checks shared by align_gicp and hessian_tt; empty message means ok
+RegistrationStatus validate(const PointCloud& source, const PointCloud& target, const KdTree& target_tree,
+                            const Iso3d& T, std::string* message) {
+  auto bad = [message](RegistrationStatus s, std::string text) {
+    *message = std::move(text);
+    return s;
+  };
+  if (source.empty()) return bad(RegistrationStatus::kEmptySource, "source cloud has no points");
+  if (target.empty() || target_tree.size() != target.size())
+    return bad(RegistrationStatus::kEmptyTarget, "target cloud has no points or its kd-tree does not match it (" +
+                                                     std::to_string(target.size()) + " points, tree " +
+                                                     std::to_string(target_tree.size()) + ")");
+  if (!source.has_covariances() || !target.has_covariances())
+    return bad(RegistrationStatus::kMissingCovariances,
+               "source and target need one covariance per point (run estimate_covariances)");
+  if (!T.matrix().allFinite()) return bad(RegistrationStatus::kNonFiniteInput, "initial pose is not finite");
+  // one pass over both clouds for NaN / inf
+  auto finite = [](const PointCloud& c) {
+    for (std::size_t i = 0; i < c.size(); ++i)
+      if (!c.points[i].allFinite() || !c.covariances[i].allFinite()) return false;
+    return true;
+  };
+  if (!finite(source))
+    return bad(RegistrationStatus::kNonFiniteInput, "source has non-finite points or covariances");
+  if (!finite(target))
+    return bad(RegistrationStatus::kNonFiniteInput, "target has non-finite points or covariances");
+  return RegistrationStatus::kOk;
+}
+
+// for every (masked) source point with a target neighbour j within range: on_factor(i, j, factor, acc)
+template <class Acc, class OnFactor>
+Acc reduce_correspondences(const PointCloud& source, const PointCloud& target, const KdTree& target_tree,
+                           const Iso3d& T_target_source, const GicpConfig& config,
+                           std::span<const std::uint8_t> mask, OnFactor&& on_factor) {
+  const Mat3d R = T_target_source.linear();
+  const double max_sq = config.max_correspondence_distance_m * config.max_correspondence_distance_m;
+  return detail::reduce_blocks<Acc>(
+      source.size(), static_cast<std::size_t>(config.block_size), config.num_threads,
+      [&](std::size_t i, Acc& acc) {
+        if (!mask.empty() && mask[i] == 0) return;
+        // nearest target point of the mapped source point
+        const Vec3d q = T_target_source * source.points[i];
+        std::uint32_t j = 0;
+        double d2 = 0.0;
+        if (!target_tree.nearest(q, max_sq, &j, &d2)) return;
+        // factor of the correspondence
+        GicpFactor f;
+        if (!factor_at(q, R, source.covariances[i], target.points[j], target.covariances[j], &f)) return;
+        on_factor(i, j, f, acc);
+      });
+}
+
+// Gauss-Newton system at T; if @p corr is given, records each source point's target index (kNoMatch if none)
+constexpr std::uint32_t kNoMatch = 0xffffffffu;
+
+GicpLinearSystem linearize(const PointCloud& source, const PointCloud& target, const KdTree& target_tree,
+                           const Iso3d& T_target_source, const GicpConfig& config,
+                           std::vector<std::uint32_t>* corr = nullptr) {
+  if (corr) corr->assign(source.size(), kNoMatch);
+  std::uint32_t* out = corr ? corr->data() : nullptr;
+  return reduce_correspondences<GicpLinearSystem>(
+      source, target, target_tree, T_target_source, config, {},
+      [out](std::size_t i, std::uint32_t j, const GicpFactor& f, GicpLinearSystem& acc) {
+        acc.add(f);
+        if (out) out[i] = j;
+      });
+}
+
+// cost sum e^T M e at T with the correspondences fixed (for the Levenberg-Marquardt acceptance test)
+double fixed_cost(const PointCloud& source, const PointCloud& target, const std::vector<std::uint32_t>& corr,
+                  const Iso3d& T_target_source, const GicpConfig& config) {
+  struct Sum {
+    double cost = 0.0;
+    Sum& operator+=(const Sum& o) {
+      cost += o.cost;
+      return *this;
+    }
+  };
+  const Mat3d R = T_target_source.linear();
+  return detail::reduce_blocks<Sum>(source.size(), static_cast<std::size_t>(config.block_size), config.num_threads,
+                                    [&](std::size_t i, Sum& acc) {
+                                      const std::uint32_t j = corr[i];
+                                      if (j == kNoMatch) return;
+                                      GicpFactor f;
+                                      if (!factor_at(T_target_source * source.points[i], R, source.covariances[i],
+                                                     target.points[j], target.covariances[j], &f))
+                                        return;
+                                      acc.cost += f.e.dot(f.M * f.e);
+                                    })
+      .cost;
+}
+
+struct HttSum {
+  Mat3d H = Mat3d::Zero();
+  std::size_t count = 0;
+  HttSum& operator+=(const HttSum& o) {
+    H += o.H;
+    count += o.count;
+    return *this;
+  }
+};
+
+}  // namespace
+
+HessianTtResult hessian_tt(const PointCloud& source, const PointCloud& target, const KdTree& target_tree,
+                           const Iso3d& T_target_source, const GicpConfig& config,
+                           std::span<const std::uint8_t> source_mask, std::vector<std::uint8_t>* matched) {
+  HessianTtResult out;
+  if (matched) matched->assign(source.size(), 0);
+  // input checks
+  std::string message;
+  out.status = validate(source, target, target_tree, T_target_source, &message);
+  if (out.status != RegistrationStatus::kOk) return out;
+  if (!source_mask.empty() && source_mask.size() != source.size()) {
+    out.status = RegistrationStatus::kMaskSizeMismatch;
+    return out;
+  }
+  // sum of M over correspondences (each point writes only its own matched flag)
+  std::uint8_t* flags = matched ? matched->data() : nullptr;
+  const HttSum sum = reduce_correspondences<HttSum>(
+      source, target, target_tree, T_target_source, config, source_mask,
+      [flags](std::size_t i, std::uint32_t, const GicpFactor& f, HttSum& acc) {
+        acc.H += f.M;
+        ++acc.count;
+        if (flags) flags[i] = 1;
+      });
+  out.H_tt = sum.H;
+  out.num_correspondences = sum.count;
+  return out;
+}
+
+// ---------------------------------------------------------------------------------------------------------------
+// GICP
+
+GicpResult align_gicp(const PointCloud& source, const PointCloud& target, const KdTree& target_tree,
+                      const Iso3d& T_target_source_guess, const GicpConfig& config) {
+  GicpResult result;
+  result.T_target_source = T_target_source_guess;
+  auto fail = [&](RegistrationStatus s, std::string message) {
+    result.status = s;
+    result.message = std::move(message);
+    return result;
+  };
+
+  // input checks
+  std::string message;
+  const RegistrationStatus valid = validate(source, target, target_tree, T_target_source_guess, &message);
+  if (valid != RegistrationStatus::kOk) return fail(valid, message);
+  const std::size_t min_corr = static_cast<std::size_t>(std::max(config.min_correspondences, 1));
+  if (source.size() < min_corr)
+    return fail(RegistrationStatus::kTooFewPoints, "source has " + std::to_string(source.size()) +
+                                                       " points, fewer than min_correspondences = " +
+                                                       std::to_string(min_corr));
+
+  // linearise at the guess
+  Iso3d T = T_target_source_guess;
+  double lambda = config.lm_initial_lambda;
+  const bool use_lm = lambda > 0.0;
+  std::vector<std::uint32_t> corr;  // LM only: the correspondences of the current linearisation
+  GicpLinearSystem lin = linearize(source, target, target_tree, T, config, use_lm ? &corr : nullptr);
+  int retries = 0;
+
+  for (;;) {
+    if (lin.num_correspondences < min_corr)
+      return fail(RegistrationStatus::kTooFewCorrespondences,
+                  std::to_string(lin.num_correspondences) + " correspondences after " +
+                      std::to_string(result.iterations) + " iterations, fewer than min_correspondences = " +
+                      std::to_string(min_corr));
+    if (result.converged || result.iterations >= config.max_iterations) break;
+
+    // solve (H + lambda diag(H)) delta = -g
+    Mat6d A = lin.H;
+    if (use_lm) A.diagonal() *= 1.0 + lambda;
+    const Eigen::LDLT<Mat6d> ldlt(A);
+    const Vec6d delta = ldlt.solve(-lin.g);
+    if (ldlt.info() != Eigen::Success || !delta.allFinite())
+      return fail(RegistrationStatus::kSingularSystem,
+                  "normal equations not solvable at iteration " + std::to_string(result.iterations));
+    const bool small_step = delta.head<3>().norm() < config.rotation_tolerance_rad &&
+                            delta.tail<3>().norm() < config.translation_tolerance_m;
+    const Iso3d T_new = apply_left_increment(delta, T);
+
+    // Gauss-Newton: always take the step, then relinearise with fresh correspondences
+    if (!use_lm) {
+      T = T_new;
+      lin = linearize(source, target, target_tree, T, config);
+      ++result.iterations;
+      result.converged = small_step;
+      continue;
+    }
+    // Levenberg-Marquardt: take the step only if it lowers the cost of the current correspondences
+    if (fixed_cost(source, target, corr, T_new, config) <= lin.cost) {
+      T = T_new;
+      lin = linearize(source, target, target_tree, T, config, &corr);
+      ++result.iterations;
+      result.converged = small_step;
+      lambda = std::max(lambda * 0.1, 1e-12);
+      retries = 0;
+    } else if (small_step) {
+      result.converged = true;  // the rejected step is already below tolerance: at the minimum
+    } else if (++retries > config.lm_max_retries) {
+      break;  // not converged
+    } else {
+      lambda *= 10.0;
+    }
+  }
+
+  // report at the returned pose
+  result.T_target_source = T;
+  result.H = lin.H;
+  result.H_tt = lin.H.block<3, 3>(3, 3);
+  const MinEigen e = min_eigen(result.H_tt);
+  result.lambda_min_tt = e.value;
+  result.lambda_min_tt_vector = e.vector;
+  result.num_correspondences = lin.num_correspondences;
+  result.cost = lin.cost;
+  return result;
+}
+
+}  // namespace kf

@@ -1,0 +1,253 @@
+#include "kf/core/point_cloud.hpp"
+
+#include "parallel_blocks.hpp"
+
+#include <Eigen/Eigenvalues>
+#include <nanoflann.hpp>
+
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <utility>
+
+namespace kf {
+
+PointCloud transform_cloud(const PointCloud& cloud_a, const Iso3d& T_b_a) {
+  PointCloud cloud_b;
+  const Mat3d R = T_b_a.linear();
+  cloud_b.points.reserve(cloud_a.points.size());
+  for (const Vec3d& p : cloud_a.points) cloud_b.points.push_back(T_b_a * p);
+  cloud_b.covariances.reserve(cloud_a.covariances.size());
+  for (const Mat3d& C : cloud_a.covariances) cloud_b.covariances.push_back(R * C * R.transpose());
+  return cloud_b;
+}
+
+// ---------------------------------------------------------------------------------------------------------------
+// kd-tree
+
+namespace {
+
+// nanoflann dataset adaptor over a contiguous buffer of Vec3d
+struct PointBuffer {
+  const Vec3d* data = nullptr;
+  std::size_t n = 0;
+  std::size_t kdtree_get_point_count() const { return n; }
+  double kdtree_get_pt(std::size_t i, std::size_t dim) const { return data[i][static_cast<Eigen::Index>(dim)]; }
+  template <class BBox> bool kdtree_get_bbox(BBox&) const { return false; }
+};
+
+using NanoTree = nanoflann::KDTreeSingleIndexAdaptor<nanoflann::L2_Simple_Adaptor<double, PointBuffer>,
+                                                     PointBuffer, 3, std::uint32_t>;
+
+}  // namespace
+
+struct KdTree::Impl {
+  PointBuffer buffer;
+  NanoTree index;  // holds a reference to buffer: Impl lives on the heap and never moves
+  explicit Impl(const std::vector<Vec3d>& points)
+      : buffer{points.data(), points.size()}, index(3, buffer, nanoflann::KDTreeSingleIndexAdaptorParams(10)) {}
+};
+
+KdTree::KdTree() = default;
+KdTree::KdTree(const std::vector<Vec3d>& points) : impl_(std::make_unique<Impl>(points)) {}
+KdTree::~KdTree() = default;
+KdTree::KdTree(KdTree&&) noexcept = default;
+KdTree& KdTree::operator=(KdTree&&) noexcept = default;
+
+std::size_t KdTree::size() const { return impl_ ? impl_->buffer.n : 0; }
+
+std::size_t KdTree::knn(const Vec3d& query, std::size_t k, std::uint32_t* indices, double* sq_dists) const {
+  if (!impl_ || impl_->buffer.n == 0 || k == 0) return 0;
+  return impl_->index.knnSearch(query.data(), k, indices, sq_dists);
+}
+
+bool KdTree::nearest(const Vec3d& query, double max_sq_dist, std::uint32_t* index, double* sq_dist) const {
+  if (!impl_ || impl_->buffer.n == 0) return false;
+  // a one-element result set whose initial worst distance is the radius prunes the search early
+  nanoflann::KNNResultSet<double, std::uint32_t> result(1);
+  std::uint32_t idx = 0;
+  double d2 = 0.0;
+  result.init(&idx, &d2);
+  d2 = max_sq_dist;
+  impl_->index.findNeighbors(result, query.data(), nanoflann::SearchParams());
+  if (result.size() == 0) return false;
+  *index = idx;
+  *sq_dist = d2;
+  return true;
+}
+
+// ---------------------------------------------------------------------------------------------------------------
+// filtering and downsampling
+
+std::vector<Vec3d> filter_points(const std::vector<Vec3d>& points_sensor, const PreprocessConfig& config,
+                                 PreprocessStats* stats) {
+  PreprocessStats local;
+  std::vector<Vec3d> kept;
+  kept.reserve(points_sensor.size());
+  const double min_sq = config.min_range_m * config.min_range_m;
+  const double max_sq = config.max_range_m > 0.0 ? config.max_range_m * config.max_range_m : 0.0;
+  for (const Vec3d& p : points_sensor) {
+    // invalid coordinates
+    if (!p.allFinite()) {
+      ++local.non_finite;
+      continue;
+    }
+    // range gate around the sensor origin
+    const double r2 = p.squaredNorm();
+    if (r2 < min_sq || (max_sq > 0.0 && r2 > max_sq)) {
+      ++local.out_of_range;
+      continue;
+    }
+    // the vehicle's own footprint
+    if (config.crop_footprint && (p.array() >= config.footprint_min_m.array()).all() &&
+        (p.array() <= config.footprint_max_m.array()).all()) {
+      ++local.in_footprint;
+      continue;
+    }
+    kept.push_back(p);
+  }
+  if (stats) {
+    stats->input_points += points_sensor.size();
+    stats->non_finite += local.non_finite;
+    stats->out_of_range += local.out_of_range;
+    stats->in_footprint += local.in_footprint;
+  }
+  return kept;
+}
+
+std::vector<Vec3d> voxel_downsample(const std::vector<Vec3d>& points, double voxel_size_m,
+                                    PreprocessStats* stats) {
+  if (!(voxel_size_m > 0.0)) return points;
+  // pack floor(p / voxel) into 21 bits per axis (x high, z low) so integer order is (x, y, z) order
+  constexpr std::int64_t kBias = std::int64_t{1} << 20;
+  const double inv = 1.0 / voxel_size_m;
+  std::vector<std::pair<std::uint64_t, std::uint32_t>> keyed;
+  keyed.reserve(points.size());
+  std::size_t dropped = 0;
+  for (std::size_t i = 0; i < points.size(); ++i) {
+    const Vec3d& p = points[i];
+    std::array<std::uint64_t, 3> k{};
+    bool ok = p.allFinite();
+    for (int a = 0; a < 3 && ok; ++a) {
+      const double c = std::floor(p[a] * inv);
+      ok = c >= -static_cast<double>(kBias) && c < static_cast<double>(kBias);
+      if (ok) k[static_cast<std::size_t>(a)] = static_cast<std::uint64_t>(static_cast<std::int64_t>(c) + kBias);
+    }
+    if (!ok) {
+      ++dropped;
+      continue;
+    }
+    keyed.emplace_back((k[0] << 42) | (k[1] << 21) | k[2], static_cast<std::uint32_t>(i));
+  }
+  // sort by (key, input index): ties keep input order, so centroids are summed in input order
+  std::sort(keyed.begin(), keyed.end());
+  // one centroid per run of equal keys
+  std::vector<Vec3d> out;
+  for (std::size_t begin = 0; begin < keyed.size();) {
+    std::size_t end = begin;
+    Vec3d sum = Vec3d::Zero();
+    while (end < keyed.size() && keyed[end].first == keyed[begin].first) sum += points[keyed[end++].second];
+    out.push_back(sum / static_cast<double>(end - begin));
+    begin = end;
+  }
+  if (stats) stats->out_of_voxel_grid += dropped;
+  return out;
+}
+
+// ---------------------------------------------------------------------------------------------------------------
+// covariances
+
+namespace {
+
+// partial sums for the density statistic
+struct DensitySum {
+  double sq_dist = 0.0;
+  std::size_t count = 0;
+  std::size_t degenerate = 0;
+  DensitySum& operator+=(const DensitySum& o) {
+    sq_dist += o.sq_dist;
+    count += o.count;
+    degenerate += o.degenerate;
+    return *this;
+  }
+};
+
+constexpr std::size_t kCovarianceBlock = 256;  // points per block (fixed: results do not depend on threads)
+constexpr std::size_t kMaxNeighbors = 256;
+
+}  // namespace
+
+void estimate_covariances(PointCloud& cloud, const KdTree& tree, const PreprocessConfig& config,
+                          PreprocessStats* stats) {
+  const std::size_t n = cloud.points.size();
+  cloud.covariances.assign(n, Mat3d::Identity());
+  const std::size_t k = std::clamp<std::size_t>(static_cast<std::size_t>(std::max(config.num_neighbors, 1)), 1,
+                                                kMaxNeighbors);
+  const Eigen::Vector3d plane_eigenvalues(config.plane_epsilon, 1.0, 1.0);
+
+  const DensitySum total = detail::reduce_blocks<DensitySum>(
+      n, kCovarianceBlock, config.num_threads, [&](std::size_t i, DensitySum& acc) {
+        std::array<std::uint32_t, kMaxNeighbors> idx{};
+        std::array<double, kMaxNeighbors> d2{};
+        const std::size_t found = tree.knn(cloud.points[i], k, idx.data(), d2.data());
+        // density: squared distance to the nearest other point (the first hit is the point itself)
+        if (found >= 2) {
+          acc.sq_dist += d2[1];
+          ++acc.count;
+        }
+        // too few neighbours for a plane: keep the identity
+        if (found < 3) {
+          ++acc.degenerate;
+          return;
+        }
+        // sample mean and covariance of the neighbourhood
+        Vec3d mean = Vec3d::Zero();
+        for (std::size_t j = 0; j < found; ++j) mean += cloud.points[idx[j]];
+        mean /= static_cast<double>(found);
+        Mat3d C = Mat3d::Zero();
+        for (std::size_t j = 0; j < found; ++j) {
+          const Vec3d d = cloud.points[idx[j]] - mean;
+          C += d * d.transpose();
+        }
+        C /= static_cast<double>(found);
+        // plane regularisation: keep the eigenvectors, eigenvalues (eps, 1, 1) with eps along the normal
+        const Eigen::SelfAdjointEigenSolver<Mat3d> eig(C);
+        if (eig.info() != Eigen::Success) {
+          ++acc.degenerate;
+          return;
+        }
+        const Mat3d& V = eig.eigenvectors();  // columns sorted by increasing eigenvalue: col(0) is the normal
+        cloud.covariances[i] = V * plane_eigenvalues.asDiagonal() * V.transpose();
+      });
+
+  if (stats) {
+    stats->degenerate_covariances = total.degenerate;
+    stats->mean_nn_sq_dist_m2 = total.count > 0 ? total.sq_dist / static_cast<double>(total.count) : 0.0;
+    stats->output_points = n;
+  }
+}
+
+PreparedCloud prepare_cloud(std::vector<Vec3d> points, const PreprocessConfig& config) {
+  PreparedCloud out;
+  out.stats.input_points = points.size();
+  out.cloud.points = std::move(points);
+  out.tree = KdTree(out.cloud.points);
+  estimate_covariances(out.cloud, out.tree, config, &out.stats);
+  return out;
+}
+
+PreparedCloud preprocess(const std::vector<Vec3d>& points_sensor, const PreprocessConfig& config) {
+  PreprocessStats stats;
+  // drop invalid points and the footprint, then downsample
+  std::vector<Vec3d> kept = filter_points(points_sensor, config, &stats);
+  kept = voxel_downsample(kept, config.voxel_size_m, &stats);
+  // one kd-tree for the cloud, then covariances from it
+  PreparedCloud out;
+  out.cloud.points = std::move(kept);
+  out.tree = KdTree(out.cloud.points);
+  estimate_covariances(out.cloud, out.tree, config, &stats);
+  out.stats = stats;
+  return out;
+}
+
+}  // namespace kf

@@ -1,0 +1,130 @@
+// kfsim: one program, one subcommand per stage.
+//   kfsim simulate [SCENARIO.yaml] --out DIR [--force] [--threads N]   write a dataset
+//   kfsim scene    [SCENARIO.yaml] --out FILE.ply [--force]            export the scene's triangles and route
+//   kfsim config   [SCENARIO.yaml]                                     print the resolved scenario as JSON
+// Without a scenario file the built-in default scenario is used.
+
+#include <CLI/CLI.hpp>
+#include <unistd.h>
+
+#include <chrono>
+#include <cstdio>
+#include <filesystem>
+#include <iostream>
+
+#include "kf/sim/dataset.hpp"
+#include "kf/sim/scenario.hpp"
+#include "kf/sim/simulation.hpp"
+
+namespace fs = std::filesystem;
+using namespace kf;
+
+namespace {
+
+/// One line that redraws itself on a terminal; silent otherwise.
+class ProgressBar {
+ public:
+  ProgressBar() : tty_(::isatty(STDERR_FILENO) != 0) {}
+  void update(int done, int total, double sim_s, double wall_s) {
+    if (!tty_ || total <= 0) return;
+    constexpr int kWidth = 30;
+    const int filled = done * kWidth / total;
+    const double speed = wall_s > 0 ? sim_s / wall_s : 0.0;
+    const double eta = speed > 0 ? (total - done) * (sim_s / std::max(done, 1)) / speed : 0.0;
+    std::fprintf(stderr, "\r[%s%s] %d/%d scans  %.1fx real time  ETA %.0f s ", std::string(filled, '#').c_str(),
+                 std::string(kWidth - filled, ' ').c_str(), done, total, speed, eta);
+    if (done == total) std::fprintf(stderr, "\n");
+  }
+
+ private:
+  bool tty_;
+};
+
+sim::Scenario scenario_from(const std::string& path) {
+  return path.empty() ? sim::Scenario{} : sim::load_scenario(path);
+}
+
+int cmd_simulate(const std::string& scenario_path, const std::string& out, bool force, int threads) {
+  const sim::Scenario scenario = scenario_from(scenario_path);
+  sim::check_output_dir(out, force);  // fail before any work is done
+
+  // build the world, then stream scans into the dataset
+  const scenes::Scene scene = scenes::make_scene(scenario.scene, scenario.seed);
+  const sim::SensorIntrinsics intrinsics = sim::make_intrinsics(scenario.lidar);
+  sim::DatasetWriter writer(out, force, scenario, intrinsics, scene);
+  ProgressBar bar;
+  const auto start = std::chrono::steady_clock::now();
+  const sim::SimulationSummary summary =
+      sim::run_simulation(scenario, scene, threads, [&](const sim::SimulationStep& step) {
+        writer.write(step);
+        const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+        bar.update(step.scan.index + 1, step.scan_count,
+                   to_sec(step.scan.stamp) + 1.0 / scenario.lidar.rate_hz, wall);
+      });
+  const std::string hash = writer.commit(summary);
+
+  std::printf("%s: %d scans, %zu points, %.2f s simulated in %.2f s (%.1fx real time), content hash %s\n",
+              out.c_str(), summary.scans, summary.points, summary.sim_seconds, summary.wall_seconds,
+              summary.sim_seconds / std::max(summary.wall_seconds, 1e-9), hash.c_str());
+  // a drive that left the route or got stuck is reported, and fails the command
+  if (summary.vehicle.off_route || summary.vehicle.stuck) {
+    std::fprintf(stderr, "kfsim: vehicle %s: %s\n", summary.vehicle.stuck ? "stuck" : "left the route",
+                 summary.vehicle.message.c_str());
+    return 3;
+  }
+  return 0;
+}
+
+int cmd_scene(const std::string& scenario_path, const std::string& out, bool force) {
+  const sim::Scenario scenario = scenario_from(scenario_path);
+  if (fs::exists(out) && !force) throw std::runtime_error(out + ": exists (use --force to replace it)");
+  const scenes::Scene scene = scenes::make_scene(scenario.scene, scenario.seed);
+  sim::export_scene_ply(scene, out);
+  std::printf("%s: %s scene, %zu objects, %zu triangles, route %.1f m\n", out.c_str(), scene.type.c_str(),
+              scene.objects.size(), scene.triangle_count(), scene.route.length());
+  return 0;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App app{"kfsim: deterministic LiDAR simulation and keyframe test harness"};
+  app.require_subcommand(1);
+  std::string scenario_path, out;
+  bool force = false;
+  int threads = 0;
+
+  auto* simulate = app.add_subcommand("simulate", "simulate a scenario and write a dataset folder");
+  simulate->add_option("scenario", scenario_path, "scenario YAML file (default: built-in default scenario)")
+      ->check(CLI::ExistingFile);
+  simulate->add_option("--out,-o", out, "output dataset folder")->required();
+  simulate->add_flag("--force", force, "replace an existing dataset folder");
+  simulate->add_option("--threads,-j", threads, "LiDAR threads (0 = scenario's value or all cores)")
+      ->check(CLI::Range(0, 256));
+
+  auto* scene = app.add_subcommand("scene", "export the scene's triangles and route as PLY");
+  scene->add_option("scenario", scenario_path, "scenario YAML file (default: built-in default scenario)")
+      ->check(CLI::ExistingFile);
+  scene->add_option("--out,-o", out, "output .ply file")->required();
+  scene->add_flag("--force", force, "replace an existing file");
+
+  auto* config = app.add_subcommand("config", "print the resolved scenario (defaults filled in) as JSON");
+  config->add_option("scenario", scenario_path, "scenario YAML file")->check(CLI::ExistingFile);
+
+  CLI11_PARSE(app, argc, argv);
+  try {
+    if (simulate->parsed()) return cmd_simulate(scenario_path, out, force, threads);
+    if (scene->parsed()) return cmd_scene(scenario_path, out, force);
+    if (config->parsed()) {
+      std::cout << sim::to_json(scenario_from(scenario_path)).dump(2) << "\n";
+      return 0;
+    }
+  } catch (const std::exception& e) {
+    // config errors already name the file and key; others get the scenario file for context
+    const bool is_config = dynamic_cast<const sim::ConfigError*>(&e) != nullptr;
+    std::fprintf(stderr, "kfsim: error: %s%s\n",
+                 is_config || scenario_path.empty() ? "" : (scenario_path + ": ").c_str(), e.what());
+    return 2;
+  }
+  return 1;
+}

@@ -1,0 +1,282 @@
+// Forest: noise terrain, a wobbly trail loop, trees (trunk + cone or sphere canopy), shrubs and rocks placed in
+// tiles within a band around the trail, so kilometre loops stay small in memory.
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <string>
+
+#include "kf/core/random.hpp"
+#include "kf/scenes/primitives.hpp"
+#include "kf/scenes/scene.hpp"
+#include "scene_util.hpp"
+
+namespace kf::scenes {
+
+namespace {
+
+using detail::uniform;
+
+// trail shape
+constexpr std::array<int, 3> kWobbleHarmonics = {2, 3, 4};  // radius r(a) = R (1 + sum_k a_k sin(k a + p_k))
+constexpr double kMaxWobble = 0.04;                          // largest relative amplitude a_k per harmonic
+constexpr double kWaypointSpacing = 1.5;                     // most distance between trail waypoints [m]
+constexpr int kMinWaypoints = 32;
+constexpr double kTerrainMargin = 10.0;  // terrain reaches at least this far beyond the trail [m]
+
+// placement
+constexpr double kBand = 50.0;           // objects and terrain triangles only within this distance of the trail [m]
+constexpr double kTile = 10.0;           // side of a placement tile [m]; draws are keyed by tile
+constexpr double kSink = 0.3;            // trunks reach this far below the terrain (slopes leave no gap) [m]
+constexpr double kVehicleHeadroom = 2.5; // foliage below this height is kept out of the trail corridor [m]
+
+// trees
+constexpr double kConiferShare = 0.6;
+constexpr double kMinTrunkRadius = 0.03;  // [m]
+constexpr double kMinTreeHeight = 2.0;    // [m]
+constexpr int kTrunkSegments = 12;
+constexpr int kConeSegments = 12;
+constexpr int kCanopySubdivisions = 1;    // 80-triangle icospheres
+constexpr double kBarkReflectivity[2] = {15.0, 30.0};     // [%]
+constexpr double kFoliageReflectivity[2] = {40.0, 60.0};  // near-IR foliage [%]
+
+// shrubs and rocks
+constexpr double kShrubRadius[2] = {0.3, 0.9};           // [m]
+constexpr double kShrubFlattening = 0.6;                 // vertical / horizontal radius
+constexpr double kRockRadius[2] = {0.25, 0.9};           // [m]
+constexpr double kRockJitter = 0.15;                     // relative radial jitter of rock vertices
+constexpr double kRockReflectivity[2] = {20.0, 40.0};    // [%]
+constexpr double kTerrainReflectivity = 25.0;            // soil and leaf litter [%]
+
+/// The trail: a wobbly circle around the origin, sampled at uniform angle (waypoint k at angle 2 pi k / n).
+struct Trail {
+  std::vector<Vec2d> points;  ///< closed loop; the last point connects back to the first [m]
+  double r_min = 0.0;         ///< least distance of any trail segment from the origin [m]
+  double r_max = 0.0;         ///< largest waypoint radius [m]
+
+  /// min(distance from @p p to the trail, @p cutoff) [m]; scans only the segments that can be nearer than cutoff.
+  double distance(const Vec2d& p, double cutoff) const {
+    const int n = static_cast<int>(points.size());
+    int first = 0, count = n;
+    // a trail point within cutoff of p lies within asin(cutoff / r_min) of p's angle (law of sines)
+    if (cutoff < r_min) {
+      const double step = 2.0 * M_PI / n;
+      const double alpha = std::asin(cutoff / r_min);
+      const double theta = std::atan2(p.y(), p.x());
+      first = static_cast<int>(std::floor((theta - alpha) / step));
+      count = std::min(n, static_cast<int>(std::floor((theta + alpha) / step)) - first + 1);
+    }
+    double best = cutoff;
+    for (int k = first; k < first + count; ++k) {
+      const int a = ((k % n) + n) % n, b = (a + 1) % n;
+      best = std::min(best, detail::distance_to_segment(p, points[static_cast<size_t>(a)],
+                                                        points[static_cast<size_t>(b)]));
+    }
+    return best;
+  }
+};
+
+Trail make_trail(double radius, std::uint64_t seed) {
+  // draw the wobble harmonics
+  CounterRng rng(seed, stream_id("forest/trail"));
+  std::array<double, kWobbleHarmonics.size()> amp{}, phase{};
+  double sum_amp = 0, sum_slope = 0;
+  for (size_t k = 0; k < kWobbleHarmonics.size(); ++k) {
+    amp[k] = uniform(rng, 0.0, kMaxWobble);
+    phase[k] = uniform(rng, 0.0, 2.0 * M_PI);
+    sum_amp += amp[k];
+    sum_slope += kWobbleHarmonics[k] * amp[k];
+  }
+  // enough waypoints that no leg exceeds kWaypointSpacing (|dP/da| <= R sqrt((1 + sum a)^2 + (sum k a)^2))
+  const double max_speed = radius * std::hypot(1.0 + sum_amp, sum_slope);
+  const int n = std::max(kMinWaypoints, static_cast<int>(std::ceil(2.0 * M_PI * max_speed / kWaypointSpacing)));
+  Trail trail;
+  trail.points.reserve(static_cast<size_t>(n));
+  double r_low = radius * 10;
+  for (int i = 0; i < n; ++i) {
+    const double a = 2.0 * M_PI * i / n;
+    double r = radius;
+    for (size_t k = 0; k < kWobbleHarmonics.size(); ++k)
+      r += radius * amp[k] * std::sin(kWobbleHarmonics[k] * a + phase[k]);
+    trail.points.emplace_back(r * std::cos(a), r * std::sin(a));
+    r_low = std::min(r_low, r);
+    trail.r_max = std::max(trail.r_max, r);
+  }
+  // a chord spanning angle step dips below its end points by at most a factor cos(step / 2)
+  trail.r_min = r_low * std::cos(M_PI / n);
+  return trail;
+}
+
+/// Terrain triangles of the cells whose tile is active (vertices re-indexed to those used).
+TriangleMesh band_terrain_mesh(const Heightfield& hf, const std::vector<char>& active, int tiles) {
+  TriangleMesh mesh;
+  std::vector<int> index(static_cast<size_t>(hf.nx) * static_cast<size_t>(hf.ny), -1);
+  auto vertex = [&](int i, int j) {
+    int& slot = index[static_cast<size_t>(j) * static_cast<size_t>(hf.nx) + static_cast<size_t>(i)];
+    if (slot < 0) {
+      slot = static_cast<int>(mesh.vertices.size());
+      mesh.vertices.emplace_back(static_cast<float>(hf.origin.x() + i * hf.cell),
+                                 static_cast<float>(hf.origin.y() + j * hf.cell),
+                                 hf.z[static_cast<size_t>(j) * static_cast<size_t>(hf.nx) + static_cast<size_t>(i)]);
+    }
+    return slot;
+  };
+  // two counter-clockwise triangles per kept cell, as Heightfield::mesh() does
+  for (int j = 0; j + 1 < hf.ny; ++j) {
+    const int ty = std::min(tiles - 1, static_cast<int>(((j + 0.5) * hf.cell) / kTile));
+    for (int i = 0; i + 1 < hf.nx; ++i) {
+      const int tx = std::min(tiles - 1, static_cast<int>(((i + 0.5) * hf.cell) / kTile));
+      if (!active[static_cast<size_t>(ty * tiles + tx)]) continue;
+      const int a = vertex(i, j), b = vertex(i + 1, j), c = vertex(i, j + 1), d = vertex(i + 1, j + 1);
+      mesh.triangles.emplace_back(a, b, d);
+      mesh.triangles.emplace_back(a, d, c);
+    }
+  }
+  return mesh;
+}
+
+/// Scales @p mesh about @p centre by @p s per axis.
+void scale_about(TriangleMesh& mesh, const Vec3d& centre, const Vec3d& s) {
+  const Eigen::Vector3f c = centre.cast<float>(), sf = s.cast<float>();
+  for (auto& v : mesh.vertices) v = c + (v - c).cwiseProduct(sf);
+}
+
+}  // namespace
+
+Scene make_forest(const ForestConfig& config, std::uint64_t seed) {
+  Scene scene;
+  scene.type = "forest";
+  scene.seed = seed;
+
+  // trail loop and the square that holds it (the configured extent, grown if the loop needs more room)
+  const Trail trail = make_trail(config.loop_radius, seed);
+  const double side = std::max(config.extent, 2.0 * (trail.r_max + kTerrainMargin));
+  const double half = 0.5 * side;
+  const double corridor = std::max(0.5 * config.trail_width, kRouteClearance);  // clear half-width [m]
+
+  // rough terrain
+  scene.terrain = detail::noise_terrain(side, detail::kMinTerrainCell, config.terrain_amplitude, config.terrain_wavelength, seed,
+                                        stream_id("forest/terrain"));
+  const Heightfield& hf = scene.terrain;
+
+  // tiles that can hold points within kBand of the trail
+  const int tiles = static_cast<int>(std::ceil(side / kTile));
+  const double tile_reach = kBand + kTile * M_SQRT1_2;
+  std::vector<char> active(static_cast<size_t>(tiles) * static_cast<size_t>(tiles), 0);
+  for (int ty = 0; ty < tiles; ++ty)
+    for (int tx = 0; tx < tiles; ++tx) {
+      const Vec2d centre(-half + (tx + 0.5) * kTile, -half + (ty + 0.5) * kTile);
+      active[static_cast<size_t>(ty * tiles + tx)] = trail.distance(centre, tile_reach) < tile_reach;
+    }
+  detail::add_object(scene, "terrain", SurfaceKind::Terrain, band_terrain_mesh(hf, active, tiles),
+                     kTerrainReflectivity);
+
+  // draws per tile: floor(expected) objects plus one more with the fractional probability
+  auto tile_count = [](CounterRng& rng, double density) {
+    const double expected = density * kTile * kTile;
+    return static_cast<int>(std::floor(expected)) + (rng.uniform() < expected - std::floor(expected) ? 1 : 0);
+  };
+  int tree_id = 0, shrub_id = 0, rock_id = 0;
+  for (int ty = 0; ty < tiles; ++ty)
+    for (int tx = 0; tx < tiles; ++tx) {
+      if (!active[static_cast<size_t>(ty * tiles + tx)]) continue;
+      const Vec2d tile0(-half + tx * kTile, -half + ty * kTile);
+      const auto utx = static_cast<std::uint64_t>(tx), uty = static_cast<std::uint64_t>(ty);
+      // a candidate position in this tile, its terrain height, and whether it lies in the band and the square
+      auto place = [&](CounterRng& rng, Vec2d& p, double& trail_distance) {
+        p = tile0 + Vec2d(uniform(rng, 0, kTile), uniform(rng, 0, kTile));
+        trail_distance = trail.distance(p, kBand);
+        return std::abs(p.x()) <= half && std::abs(p.y()) <= half && trail_distance < kBand;
+      };
+
+      // trees: trunk cylinder plus a cone (conifer) or sphere (broadleaf) canopy
+      CounterRng count_rng(seed, stream_id("forest/tree_count"), utx, uty);
+      const int n_trees = tile_count(count_rng, config.tree_density);
+      for (int k = 0; k < n_trees; ++k) {
+        CounterRng rng(seed, stream_id("forest/tree"), utx, uty, static_cast<std::uint64_t>(k));
+        Vec2d p;
+        double d = 0;
+        const bool inside = place(rng, p, d);
+        const double r = std::clamp(config.trunk_radius_mean + config.trunk_radius_sd * rng.normal(),
+                                    kMinTrunkRadius, config.trunk_radius_mean + 3 * config.trunk_radius_sd);
+        const double h = std::clamp(config.tree_height_mean + config.tree_height_sd * rng.normal(), kMinTreeHeight,
+                                    std::max(kMinTreeHeight, config.tree_height_mean + 3 * config.tree_height_sd));
+        const bool conifer = rng.uniform() < kConiferShare;
+        const double crown_base = h * (conifer ? uniform(rng, 0.25, 0.45) : uniform(rng, 0.40, 0.55));
+        const double crown_radius = std::max(3 * r, h * (conifer ? uniform(rng, 0.12, 0.20) : uniform(rng, 0.15, 0.25)));
+        const double bark = uniform(rng, kBarkReflectivity[0], kBarkReflectivity[1]);
+        const double leaves = uniform(rng, kFoliageReflectivity[0], kFoliageReflectivity[1]);
+        // keep the trunk, and foliage that hangs low, out of the trail corridor
+        const double reach = crown_base < kVehicleHeadroom ? std::max(r, crown_radius) : r;
+        if (!inside || d < corridor + reach) continue;
+
+        const double ground = hf.height(p.x(), p.y());
+        const double trunk_top = conifer ? 0.75 * h : crown_base + crown_radius;
+        const Vec3d base(p.x(), p.y(), ground - kSink);
+        const std::string name = "tree_" + std::to_string(tree_id++);
+        detail::add_object(scene, name + "/trunk", SurfaceKind::Trunk,
+                           make_cylinder(base, r, trunk_top + kSink, kTrunkSegments), bark);
+        scene.cylinders.push_back({base, r, trunk_top + kSink});
+        TriangleMesh canopy =
+            conifer ? make_cone(Vec3d(p.x(), p.y(), ground + crown_base), crown_radius, h - crown_base, kConeSegments)
+                    : make_sphere(Vec3d(p.x(), p.y(), ground + crown_base + crown_radius), crown_radius,
+                                  kCanopySubdivisions);
+        detail::add_object(scene, name + "/canopy", SurfaceKind::Canopy, std::move(canopy), leaves);
+      }
+
+      // shrubs: flattened icospheres sitting on the ground; no collision (the vehicle never reaches them)
+      CounterRng shrub_count_rng(seed, stream_id("forest/shrub_count"), utx, uty);
+      const int n_shrubs = tile_count(shrub_count_rng, config.undergrowth_density);
+      for (int k = 0; k < n_shrubs; ++k) {
+        CounterRng rng(seed, stream_id("forest/shrub"), utx, uty, static_cast<std::uint64_t>(k));
+        Vec2d p;
+        double d = 0;
+        const bool inside = place(rng, p, d);
+        const double r = uniform(rng, kShrubRadius[0], kShrubRadius[1]);
+        const double leaves = uniform(rng, kFoliageReflectivity[0], kFoliageReflectivity[1]);
+        if (!inside || d < corridor + r) continue;
+        const Vec3d centre(p.x(), p.y(), hf.height(p.x(), p.y()) + 0.5 * kShrubFlattening * r);
+        TriangleMesh mesh = make_sphere(centre, r, kCanopySubdivisions);
+        scale_about(mesh, centre, Vec3d(1, 1, kShrubFlattening));
+        detail::add_object(scene, "shrub_" + std::to_string(shrub_id++), SurfaceKind::Shrub, std::move(mesh), leaves);
+      }
+
+      // rocks: jittered, flattened, half-buried icospheres with a bounding collision box
+      CounterRng rock_count_rng(seed, stream_id("forest/rock_count"), utx, uty);
+      const int n_rocks = tile_count(rock_count_rng, config.rock_density);
+      for (int k = 0; k < n_rocks; ++k) {
+        CounterRng rng(seed, stream_id("forest/rock"), utx, uty, static_cast<std::uint64_t>(k));
+        Vec2d p;
+        double d = 0;
+        const bool inside = place(rng, p, d);
+        const double r = uniform(rng, kRockRadius[0], kRockRadius[1]);
+        const Vec3d radii = r * Vec3d(uniform(rng, 0.8, 1.2), uniform(rng, 0.7, 1.0), uniform(rng, 0.5, 0.8));
+        const double yaw = uniform(rng, 0, 2 * M_PI);
+        const double stone = uniform(rng, kRockReflectivity[0], kRockReflectivity[1]);
+        const Vec3d outer = (1 + kRockJitter) * radii;  // largest extent after jitter [m]
+        if (!inside || d < corridor + std::hypot(outer.x(), outer.y())) continue;
+
+        // unit icosphere, jittered radially, scaled to the radii, yawed and placed
+        const int id = rock_id++;
+        TriangleMesh mesh = make_sphere(Vec3d::Zero(), 1.0, kCanopySubdivisions);
+        for (size_t v = 0; v < mesh.vertices.size(); ++v) {
+          CounterRng jitter(seed, stream_id("forest/rock_shape"), static_cast<std::uint64_t>(id), v);
+          const double s = 1.0 + kRockJitter * (2 * jitter.uniform() - 1);
+          mesh.vertices[v] = (mesh.vertices[v].cast<double>().cwiseProduct(radii) * s).cast<float>();
+        }
+        const Vec3d centre(p.x(), p.y(), hf.height(p.x(), p.y()));
+        Iso3d T = Iso3d::Identity();
+        T.translate(centre).rotate(Eigen::AngleAxisd(yaw, Vec3d::UnitZ()));
+        mesh.transform(T);
+        detail::add_object(scene, "rock_" + std::to_string(id), SurfaceKind::Rock, std::move(mesh), stone);
+        scene.boxes.push_back({centre, outer, yaw});
+      }
+    }
+
+  // the trail is the route
+  scene.route.waypoints = trail.points;
+  scene.route.mode = RouteMode::Loop;
+  detail::update_bounds(scene);
+  return scene;
+}
+
+}  // namespace kf::scenes

@@ -1,0 +1,239 @@
+// Hallway: a closed tube (floor, two walls, ceiling) along +x from x = 0 to x = length, centred on y = 0.
+// The start end (x = 0) is always open so nothing there constrains x; closed_end adds a wall at x = length.
+// With feature_density > 0 each wall gets recessed doors, pillars and side openings (alcoves) at seeded positions.
+#include <algorithm>
+#include <cmath>
+#include <string>
+#include <vector>
+
+#include "kf/core/random.hpp"
+#include "kf/scenes/primitives.hpp"
+#include "kf/scenes/scene.hpp"
+#include "scene_util.hpp"
+
+namespace kf::scenes {
+
+namespace {
+
+using detail::uniform;
+
+constexpr double kWallThickness = 0.2;     // collision boxes behind each wall plane [m]
+constexpr double kEndMargin = 1.0;         // no features this close to either end [m]
+constexpr double kMinFeatureGap = 0.3;     // least wall between two features [m]
+constexpr double kJunctionMargin = 0.5;    // no features this close to the side corridor [m]
+constexpr double kSideCorridorLength = 15.0;  // t-junction side corridor length along +y [m]
+constexpr double kRouteStart = 1.0;        // first waypoint x [m]
+constexpr double kRouteEndOpen = 1.0;      // last waypoint this far before an open end [m]
+constexpr double kRouteEndClosed = 2.0;    // ... and before a closed end wall [m]
+constexpr double kWaypointSpacing = 1.0;   // [m]
+
+// features
+constexpr double kDoorShare = 0.45, kPillarShare = 0.35;  // the rest are side openings
+constexpr double kDoorWidth[2] = {0.9, 1.1};              // [m]
+constexpr double kDoorHeight = 2.1;                       // [m], capped below the ceiling
+constexpr double kDoorRecess = 0.15;                      // door panel behind the wall plane [m]
+constexpr double kPillarWidth[2] = {0.3, 0.5};            // along x [m]
+constexpr double kPillarProtrusion = 0.25;                // into the corridor, capped by the route clearance [m]
+constexpr double kMinPillarProtrusion = 0.05;             // below this pillars are replaced by doors [m]
+constexpr double kOpeningWidth[2] = {1.2, 2.0};           // [m]
+constexpr double kOpeningHeight = 2.4;                    // [m], capped below the ceiling
+constexpr double kAlcoveDepth = 2.0;                      // room behind a side opening [m]
+constexpr double kHeadroom = 0.2;                         // least wall above a door or opening [m]
+constexpr double kMeanFeatureWidth = 0.5 * (kDoorWidth[0] + kDoorWidth[1]);
+
+// reflectivities [%]
+constexpr double kFloorReflectivity = 35.0;    // concrete / linoleum
+constexpr double kCeilingReflectivity = 70.0;  // painted plaster
+constexpr double kDoorReflectivity[2] = {30.0, 50.0};
+constexpr double kPillarReflectivity[2] = {35.0, 50.0};  // concrete
+
+/// Axis-aligned rectangle in the plane y = const facing +y (facing > 0) or -y.
+TriangleMesh y_quad(double y, double x0, double x1, double z0, double z1, int facing) {
+  const Vec3d c(x0, y, z0), u(x1 - x0, 0, 0), v(0, 0, z1 - z0);
+  return facing > 0 ? make_quad(c, v, u) : make_quad(c, u, v);
+}
+/// Axis-aligned rectangle in the plane x = const facing +x (facing > 0) or -x.
+TriangleMesh x_quad(double x, double y0, double y1, double z0, double z1, int facing) {
+  const Vec3d c(x, y0, z0), u(0, y1 - y0, 0), v(0, 0, z1 - z0);
+  return facing > 0 ? make_quad(c, u, v) : make_quad(c, v, u);
+}
+/// Axis-aligned rectangle in the plane z = const facing +z (facing > 0) or -z.
+TriangleMesh z_quad(double z, double x0, double x1, double y0, double y1, int facing) {
+  const Vec3d c(x0, y0, z), u(x1 - x0, 0, 0), v(0, y1 - y0, 0);
+  return facing > 0 ? make_quad(c, u, v) : make_quad(c, v, u);
+}
+
+/// Box spanning the given ranges [m].
+CollisionBox range_box(double x0, double x1, double y0, double y1, double z0, double z1) {
+  return {Vec3d(0.5 * (x0 + x1), 0.5 * (y0 + y1), 0.5 * (z0 + z1)),
+          Vec3d(0.5 * std::abs(x1 - x0), 0.5 * std::abs(y1 - y0), 0.5 * std::abs(z1 - z0)), 0.0};
+}
+
+enum class FeatureKind { Door, Pillar, Opening };
+struct Feature {
+  FeatureKind kind;
+  double x0, x1;  ///< extent along the wall [m]
+};
+/// A hole in a wall plane from x0 to x1, from the floor up to top [m].
+struct Gap {
+  double x0, x1, top;
+};
+
+}  // namespace
+
+Scene make_hallway(const HallwayConfig& config, std::uint64_t seed) {
+  Scene scene;
+  scene.type = "hallway";
+  scene.seed = seed;
+  const double L = config.length, W = config.width, H = config.height, hw = 0.5 * W;
+  const double xj = 0.5 * L;  // t-junction centre [m]
+  const double door_h = std::min(kDoorHeight, H - kHeadroom);
+  const double opening_h = std::min(kOpeningHeight, H - kHeadroom);
+  const double pillar_p = std::min(kPillarProtrusion, hw - kRouteClearance);
+  const bool features = config.feature_density > 0;
+
+  // flat floor under the corridor, the alcoves and the side corridor
+  const double y_lo = -hw - (features ? kAlcoveDepth : 0.0);
+  const double y_hi = hw + std::max(features ? kAlcoveDepth : 0.0, config.t_junction ? kSideCorridorLength : 0.0);
+  Heightfield& floor = scene.terrain;
+  floor.cell = detail::kMinTerrainCell;
+  floor.origin = Vec2d(0.0, y_lo);
+  floor.nx = static_cast<int>(std::ceil(L / floor.cell)) + 1;
+  floor.ny = static_cast<int>(std::ceil((y_hi - y_lo) / floor.cell)) + 1;
+  floor.z.assign(static_cast<size_t>(floor.nx) * static_cast<size_t>(floor.ny), 0.0f);
+  detail::add_object(scene, "floor", SurfaceKind::Floor, floor.mesh(), kFloorReflectivity);
+
+  // seeded features along each wall (0 = left at +y, 1 = right at -y), walking from x = 0 towards x = L
+  std::vector<Feature> wall_features[2];
+  if (features) {
+    const double mean_gap = std::max(0.0, 1.0 / config.feature_density - kMeanFeatureWidth);
+    for (int w = 0; w < 2; ++w) {
+      double x = kEndMargin;
+      for (std::uint64_t k = 0;; ++k) {
+        CounterRng rng(seed, stream_id("hallway/feature"), static_cast<std::uint64_t>(w), k);
+        const double gap = kMinFeatureGap - mean_gap * std::log(1.0 - rng.uniform());
+        const double pick = rng.uniform();
+        FeatureKind kind = pick < kDoorShare                  ? FeatureKind::Door
+                           : pick < kDoorShare + kPillarShare ? FeatureKind::Pillar
+                                                              : FeatureKind::Opening;
+        if (kind == FeatureKind::Pillar && pillar_p < kMinPillarProtrusion) kind = FeatureKind::Door;
+        const double width = kind == FeatureKind::Door     ? uniform(rng, kDoorWidth[0], kDoorWidth[1])
+                             : kind == FeatureKind::Pillar ? uniform(rng, kPillarWidth[0], kPillarWidth[1])
+                                                           : uniform(rng, kOpeningWidth[0], kOpeningWidth[1]);
+        const double x0 = x + gap, x1 = x0 + width;
+        if (x1 > L - kEndMargin) break;
+        // skip the stretch of left wall opened by the side corridor
+        if (w == 0 && config.t_junction && x1 > xj - hw - kJunctionMargin && x0 < xj + hw + kJunctionMargin) {
+          x = std::max(x, xj + hw + kJunctionMargin);
+          continue;
+        }
+        wall_features[w].push_back({kind, x0, x1});
+        x = x1;
+      }
+    }
+  }
+
+  // the features: door recesses, pillars and alcoves (with their collision boxes)
+  int door_id = 0, pillar_id = 0, opening_id = 0;
+  std::vector<Gap> gaps[2];
+  for (int w = 0; w < 2; ++w) {
+    const double s = w == 0 ? 1.0 : -1.0;  // side: +y or -y
+    const int inward = w == 0 ? -1 : 1;    // wall normals face the corridor centre
+    for (size_t k = 0; k < wall_features[w].size(); ++k) {
+      const Feature& f = wall_features[w][k];
+      CounterRng rng(seed, stream_id("hallway/feature_look"), static_cast<std::uint64_t>(w), k);
+      const double y_wall = s * hw, y_back = s * (hw + (f.kind == FeatureKind::Door ? kDoorRecess : kAlcoveDepth));
+      const double y0 = std::min(y_wall, y_back), y1 = std::max(y_wall, y_back);
+      if (f.kind == FeatureKind::Door) {
+        // recessed panel with jambs and a head, in one object
+        TriangleMesh m = y_quad(y_back, f.x0, f.x1, 0.0, door_h, inward);
+        m.append(x_quad(f.x0, y0, y1, 0.0, door_h, +1));
+        m.append(x_quad(f.x1, y0, y1, 0.0, door_h, -1));
+        m.append(z_quad(door_h, f.x0, f.x1, y0, y1, -1));
+        detail::add_object(scene, "door_" + std::to_string(door_id++), SurfaceKind::Door, std::move(m),
+                           uniform(rng, kDoorReflectivity[0], kDoorReflectivity[1]));
+        scene.boxes.push_back(range_box(f.x0, f.x1, y_back, y_back + s * kWallThickness, 0.0, door_h));
+        gaps[w].push_back({f.x0, f.x1, door_h});
+      } else if (f.kind == FeatureKind::Pillar) {
+        // box standing against the wall, reaching pillar_p into the corridor
+        const double yi = s * (hw - pillar_p), yo = s * (hw + kWallThickness);
+        const CollisionBox box = range_box(f.x0, f.x1, yi, yo, 0.0, H);
+        detail::add_object(scene, "pillar_" + std::to_string(pillar_id++), SurfaceKind::Pillar,
+                           make_box(box.center, box.half_extents),
+                           uniform(rng, kPillarReflectivity[0], kPillarReflectivity[1]));
+        scene.boxes.push_back(box);
+      } else {
+        // alcove behind a wide opening: back wall, two side walls and a ceiling
+        TriangleMesh m = y_quad(y_back, f.x0, f.x1, 0.0, H, inward);
+        m.append(x_quad(f.x0, y0, y1, 0.0, H, +1));
+        m.append(x_quad(f.x1, y0, y1, 0.0, H, -1));
+        m.append(z_quad(H, f.x0, f.x1, y0, y1, -1));
+        detail::add_object(scene, "opening_" + std::to_string(opening_id++), SurfaceKind::Wall, std::move(m),
+                           config.wall_reflectivity);
+        const double yb = y_back + s * kWallThickness;
+        scene.boxes.push_back(range_box(f.x0, f.x1, y_back, yb, 0.0, H));
+        scene.boxes.push_back(range_box(f.x0 - kWallThickness, f.x0, y_wall, yb, 0.0, H));
+        scene.boxes.push_back(range_box(f.x1, f.x1 + kWallThickness, y_wall, yb, 0.0, H));
+        gaps[w].push_back({f.x0, f.x1, opening_h});
+      }
+    }
+  }
+  if (config.t_junction) gaps[0].push_back({xj - hw, xj + hw, H});
+
+  // the two long walls: full-height stretches between gaps plus lintels above them
+  for (int w = 0; w < 2; ++w) {
+    const double s = w == 0 ? 1.0 : -1.0;
+    const int inward = w == 0 ? -1 : 1;
+    const double y = s * hw, yb = s * (hw + kWallThickness);
+    std::sort(gaps[w].begin(), gaps[w].end(), [](const Gap& a, const Gap& b) { return a.x0 < b.x0; });
+    TriangleMesh m;
+    double x = 0.0;
+    auto stretch = [&](double x0, double x1, double z0, double z1) {
+      if (x1 <= x0 || z1 <= z0) return;
+      m.append(y_quad(y, x0, x1, z0, z1, inward));
+      scene.boxes.push_back(range_box(x0, x1, y, yb, z0, z1));
+    };
+    for (const Gap& g : gaps[w]) {
+      stretch(x, g.x0, 0.0, H);
+      stretch(g.x0, g.x1, g.top, H);
+      x = g.x1;
+    }
+    stretch(x, L, 0.0, H);
+    detail::add_object(scene, w == 0 ? "wall_left" : "wall_right", SurfaceKind::Wall, std::move(m),
+                       config.wall_reflectivity);
+  }
+
+  // ceiling over the whole corridor
+  detail::add_object(scene, "ceiling", SurfaceKind::Ceiling, z_quad(H, 0.0, L, -hw, hw, -1), kCeilingReflectivity);
+
+  // side corridor along +y at mid-length, closed at its far end
+  if (config.t_junction) {
+    const double xa = xj - hw, xb = xj + hw, ya = hw, yb = hw + kSideCorridorLength;
+    TriangleMesh m = x_quad(xa, ya, yb, 0.0, H, +1);
+    m.append(x_quad(xb, ya, yb, 0.0, H, -1));
+    m.append(y_quad(yb, xa, xb, 0.0, H, -1));
+    detail::add_object(scene, "side_corridor/walls", SurfaceKind::Wall, std::move(m), config.wall_reflectivity);
+    detail::add_object(scene, "side_corridor/ceiling", SurfaceKind::Ceiling, z_quad(H, xa, xb, ya, yb, -1),
+                       kCeilingReflectivity);
+    scene.boxes.push_back(range_box(xa - kWallThickness, xa, ya, yb, 0.0, H));
+    scene.boxes.push_back(range_box(xb, xb + kWallThickness, ya, yb, 0.0, H));
+    scene.boxes.push_back(range_box(xa, xb, yb, yb + kWallThickness, 0.0, H));
+  }
+
+  // optional wall closing the far end
+  if (config.closed_end) {
+    detail::add_object(scene, "end_wall", SurfaceKind::Wall, x_quad(L, -hw, hw, 0.0, H, -1), config.wall_reflectivity);
+    scene.boxes.push_back(range_box(L, L + kWallThickness, -hw, hw, 0.0, H));
+  }
+
+  // route along the centre line, stopping short of the far end
+  const double x_end = L - (config.closed_end ? kRouteEndClosed : kRouteEndOpen);
+  const int n = static_cast<int>(std::ceil((x_end - kRouteStart) / kWaypointSpacing)) + 1;
+  for (int i = 0; i < n; ++i) scene.route.waypoints.emplace_back(kRouteStart + (x_end - kRouteStart) * i / (n - 1), 0.0);
+  scene.route.mode = RouteMode::Traverse;
+  scene.degenerate_axis = Vec3d::UnitX();
+  detail::update_bounds(scene);
+  return scene;
+}
+
+}  // namespace kf::scenes

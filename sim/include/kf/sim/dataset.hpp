@@ -1,0 +1,71 @@
+#pragma once
+/// @file dataset.hpp
+/// A dataset folder a SLAM engineer can open with ordinary tools:
+///   scans/NNNNNN.pcd          organised scan (rows x columns), fields x y z intensity t reflectivity ring ambient
+///                             range, sensor frame, binary PCD (Ouster ROS driver layout, staggered columns)
+///   truth/NNNNNN.pcd          per pixel: range_true normal_x normal_y normal_z (world) object_id primitive_id
+///   truth/NNNNNN_columns.tum  T_world_sensor at every column time
+///   poses_tum.txt, poses_kitti.txt, times.txt   ground-truth T_world_sensor at each scan stamp
+///   base_poses_tum.txt        ground-truth T_world_base at the physics rate
+///   imu.csv                   IMU samples (base frame)
+///   metadata.json             Ouster-style sensor metadata
+///   scene.json                scene summary (objects, degenerate axis, route)
+///   manifest.json             scenario, seed, versions, counts, vehicle status, content hash (written last)
+/// Everything is written under DIR.partial-PID and renamed to DIR only when complete.
+
+#include <nlohmann/json.hpp>
+
+#include <cstdio>
+#include <filesystem>
+#include <string>
+#include <vector>
+
+#include "kf/sim/scenario.hpp"
+#include "kf/sim/simulation.hpp"
+
+namespace kf::sim {
+
+/// Prepares an output location: refuses an existing non-empty DIR unless @p force, and refuses to replace
+/// anything that is not a kfsim dataset even with force. Throws std::runtime_error naming the path.
+void check_output_dir(const std::filesystem::path& dir, bool force);
+
+/// Streams one dataset to disk. Not committed output is removed by the destructor.
+class DatasetWriter {
+ public:
+  /// Creates DIR.partial-PID next to @p dir and writes metadata.json and scene.json. Throws std::runtime_error.
+  DatasetWriter(const std::filesystem::path& dir, bool force, const Scenario& scenario,
+                const SensorIntrinsics& intrinsics, const scenes::Scene& scene);
+  ~DatasetWriter();
+  DatasetWriter(const DatasetWriter&) = delete;
+  DatasetWriter& operator=(const DatasetWriter&) = delete;
+
+  /// Writes one step's scan, truth, poses and IMU samples.
+  void write(const SimulationStep& step);
+  /// Writes manifest.json (with the content hash) and renames the folder into place. Returns the hash.
+  std::string commit(const SimulationSummary& summary);
+
+ private:
+  std::FILE* open_text(const std::string& name);
+  std::filesystem::path dir_, tmp_;
+  bool force_ = false;
+  bool committed_ = false;
+  nlohmann::json scenario_json_;
+  std::FILE* tum_ = nullptr;
+  std::FILE* kitti_ = nullptr;
+  std::FILE* times_ = nullptr;
+  std::FILE* base_ = nullptr;
+  std::FILE* imu_ = nullptr;
+};
+
+/// Content hash (XXH3-128, hex) of every file under @p dir except manifest.json, in sorted path order, over
+/// paths and bytes.
+std::string content_hash(const std::filesystem::path& dir);
+
+/// Ouster-style metadata for a sensor.
+nlohmann::json ouster_metadata(const SensorIntrinsics& intrinsics);
+
+/// Writes the scene's triangles (coloured by surface kind) and its route (a thin raised ribbon) as binary PLY,
+/// through a temporary name. Throws std::runtime_error.
+void export_scene_ply(const scenes::Scene& scene, const std::filesystem::path& file);
+
+}  // namespace kf::sim

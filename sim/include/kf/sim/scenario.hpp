@@ -1,0 +1,55 @@
+#pragma once
+/// @file scenario.hpp
+/// A scenario: everything that determines a simulated dataset (scene, vehicle, IMU, LiDAR, duration, seed).
+/// Read from YAML field by field; unknown keys, wrong types and out-of-range values are errors that name the
+/// file, the key, the value and what was expected.
+
+#include <nlohmann/json.hpp>
+
+#include <cstdint>
+#include <stdexcept>
+#include <string>
+
+#include "kf/scenes/scene.hpp"
+#include "kf/sim/lidar.hpp"
+#include "kf/sim/vehicle.hpp"
+
+namespace kf::sim {
+
+/// The top-level configuration; defaults are the built-in default scenario.
+struct Scenario {
+  std::string name = "default";  ///< free text, copied into the manifest
+  std::uint64_t seed = 1;        ///< master seed for the scene, the vehicle's IMU and the LiDAR noise
+  double duration = 10.0;        ///< simulated time [s]
+  int threads = 0;               ///< LiDAR worker threads; 0 = all hardware threads (output does not depend on it)
+  scenes::SceneConfig scene;
+  VehicleConfig vehicle;
+  ImuConfig imu;
+  LidarConfig lidar;
+
+  template <class V> void fields(V& v) {
+    v.text("name", name);
+    v.num("seed", seed, 0.0, 1.8e19, "");
+    v.num("duration", duration, 0.05, 86400.0, "s");
+    v.num("threads", threads, 0, 256, "");
+    v.sub("scene", scene);
+    v.sub("vehicle", vehicle);
+    v.sub("imu", imu);
+    v.sub("lidar", lidar);
+  }
+};
+
+/// A configuration problem, with the message ready for the user ("file: key: value: expected ...").
+class ConfigError : public std::runtime_error {
+ public:
+  using std::runtime_error::runtime_error;
+};
+
+/// Parses YAML text; @p source names it in messages (a file path or "<string>"). Throws ConfigError.
+Scenario parse_scenario(const std::string& yaml_text, const std::string& source = "<string>");
+/// Reads and parses a scenario file. Throws ConfigError (also for an unreadable file).
+Scenario load_scenario(const std::string& path);
+/// Every field of the resolved scenario, defaults included.
+nlohmann::json to_json(const Scenario& scenario);
+
+}  // namespace kf::sim

@@ -1,0 +1,44 @@
+#pragma once
+/// @file simulation.hpp
+/// The simulation loop: vehicle (MuJoCo) -> sensor poses -> LiDAR scans (Embree), streamed scan by scan so
+/// memory stays flat however long the run.
+
+#include <functional>
+#include <vector>
+
+#include "kf/scenes/scene.hpp"
+#include "kf/sim/lidar.hpp"
+#include "kf/sim/scenario.hpp"
+#include "kf/sim/vehicle.hpp"
+
+namespace kf::sim {
+
+/// What one step of the loop hands to its consumer. Views are valid only during the callback.
+struct SimulationStep {
+  const Scan& scan;                              ///< the scan, with per-column ground-truth poses
+  const Iso3d& T_world_sensor;                   ///< ground-truth sensor pose at the scan stamp
+  const std::vector<ImuSample>& imu;             ///< IMU samples since the previous step, in time order
+  const std::vector<StampedPose>& base_poses;    ///< ground-truth T_world_base at the physics rate, since the previous step
+  const VehicleStatus& vehicle;                  ///< how the drive is going
+  int scan_count;                                ///< total scans in the run
+};
+
+/// Summary of a finished run.
+struct SimulationSummary {
+  int scans = 0;
+  std::size_t points = 0;        ///< returns over all scans
+  double sim_seconds = 0.0;      ///< simulated time [s]
+  double wall_seconds = 0.0;     ///< wall-clock time of the loop [s]
+  VehicleStatus vehicle;         ///< final vehicle status (off-route / stuck are reported here)
+};
+
+/// Runs the scenario in @p scene: one scan every 1/rate_hz from t = 0 for scenario.duration. Calls @p on_step
+/// after each scan. @p threads overrides scenario.threads when > 0. Throws std::invalid_argument for bad
+/// sensor modes or impossible routes.
+SimulationSummary run_simulation(const Scenario& scenario, const scenes::Scene& scene, int threads,
+                                 const std::function<void(const SimulationStep&)>& on_step);
+
+/// Number of hardware threads to use for a requested count (0 = all).
+int resolve_threads(int requested);
+
+}  // namespace kf::sim

@@ -1,0 +1,212 @@
+#include "kf/sim/scenario.hpp"
+
+#include <yaml-cpp/yaml.h>
+
+#include <cmath>
+#include <fstream>
+#include <set>
+#include <sstream>
+#include <type_traits>
+
+namespace kf::sim {
+namespace {
+
+/// Reads one YAML mapping into a struct through its fields(); remembers which keys it consumed.
+class YamlReader {
+ public:
+  YamlReader(const YAML::Node& node, std::string source, std::string prefix)
+      : node_(node), source_(std::move(source)), prefix_(std::move(prefix)) {}
+
+  template <class T>
+  void num(const char* key, T& value, double lo, double hi, const char* unit) {
+    const YAML::Node n = take(key);
+    if (!n) return;
+    const std::string text = scalar(key, n, "a number");
+    // parse strictly: the whole scalar must be a number of the field's type
+    T parsed{};
+    bool ok = false;
+    try {
+      if constexpr (std::is_unsigned_v<T>) {
+        ok = !text.empty() && text[0] != '-';
+        std::size_t used = 0;
+        if (ok) parsed = static_cast<T>(std::stoull(text, &used, 10)), ok = used == text.size();
+      } else if constexpr (std::is_integral_v<T>) {
+        std::size_t used = 0;
+        parsed = static_cast<T>(std::stoll(text, &used, 10));
+        ok = used == text.size();
+      } else {
+        std::size_t used = 0;
+        parsed = static_cast<T>(std::stod(text, &used));
+        ok = used == text.size() && std::isfinite(static_cast<double>(parsed));
+      }
+    } catch (const std::exception&) {
+      ok = false;
+    }
+    if (!ok)
+      fail(n, key, text, std::string(std::is_integral_v<T> ? "an integer" : "a number") + range_text(lo, hi, unit));
+    if (static_cast<double>(parsed) < lo || static_cast<double>(parsed) > hi)
+      fail(n, key, text, "a value" + range_text(lo, hi, unit));
+    value = parsed;
+  }
+
+  void flag(const char* key, bool& value) {
+    const YAML::Node n = take(key);
+    if (!n) return;
+    const std::string text = scalar(key, n, "true or false");
+    if (text == "true") value = true;
+    else if (text == "false") value = false;
+    else fail(n, key, text, "true or false");
+  }
+
+  void text(const char* key, std::string& value) {
+    const YAML::Node n = take(key);
+    if (n) value = scalar(key, n, "a string");
+  }
+
+  void choice(const char* key, std::string& value, std::initializer_list<const char*> choices) {
+    const YAML::Node n = take(key);
+    if (!n) return;
+    const std::string text = scalar(key, n, "a string");
+    std::string expected = "one of";
+    for (const char* c : choices) {
+      if (text == c) {
+        value = text;
+        return;
+      }
+      expected += std::string(" ") + c;
+    }
+    fail(n, key, text, expected);
+  }
+
+  void vec3(const char* key, Vec3d& value, const char* unit) {
+    const YAML::Node n = take(key);
+    if (!n) return;
+    const std::string want = std::string("a list of 3 numbers [") + unit + "]";
+    if (!n.IsSequence() || n.size() != 3) fail(n, key, YAML::Dump(n), want);
+    for (int i = 0; i < 3; ++i) {
+      const YAML::Node& e = n[static_cast<std::size_t>(i)];
+      try {
+        value[i] = e.as<double>();
+      } catch (const YAML::Exception&) {
+        fail(e, key, YAML::Dump(e), want);
+      }
+      if (!std::isfinite(value[i])) fail(e, key, YAML::Dump(e), want);
+    }
+  }
+
+  template <class S>
+  void sub(const char* key, S& value) {
+    const YAML::Node n = take(key);
+    if (!n || n.IsNull()) return;
+    if (!n.IsMap()) fail(n, key, YAML::Dump(n), "a mapping of keys");
+    read_struct(n, source_, path(key), value);
+  }
+
+  /// Fails on the first key that no field consumed.
+  void finish() const {
+    for (const auto& kv : node_) {
+      const std::string key = kv.first.as<std::string>();
+      if (!seen_.count(key)) {
+        std::string known;
+        for (const auto& k : order_) known += (known.empty() ? "" : ", ") + k;
+        throw ConfigError(where(kv.first) + "unknown key '" + path(key.c_str()) + "' (known keys here: " + known +
+                          ")");
+      }
+    }
+  }
+
+  template <class S>
+  static void read_struct(const YAML::Node& node, const std::string& source, const std::string& prefix, S& value) {
+    YamlReader reader(node, source, prefix);
+    value.fields(reader);
+    reader.finish();
+  }
+
+ private:
+  YAML::Node take(const char* key) {
+    seen_.insert(key);
+    order_.emplace_back(key);
+    return node_[key];
+  }
+  std::string scalar(const char* key, const YAML::Node& n, const char* want) const {
+    if (!n.IsScalar()) fail(n, key, YAML::Dump(n), want);
+    return n.Scalar();
+  }
+  std::string path(const char* key) const { return prefix_.empty() ? key : prefix_ + "." + key; }
+  std::string where(const YAML::Node& n) const {
+    const YAML::Mark m = n.Mark();
+    return source_ + (m.line >= 0 ? ":" + std::to_string(m.line + 1) + ":" + std::to_string(m.column + 1) : "") +
+           ": ";
+  }
+  static std::string range_text(double lo, double hi, const char* unit) {
+    std::ostringstream s;
+    s << " in [" << lo << ", " << hi << "]" << (unit && *unit ? std::string(" ") + unit : "");
+    return s.str();
+  }
+  [[noreturn]] void fail(const YAML::Node& n, const char* key, const std::string& value,
+                         const std::string& expected) const {
+    throw ConfigError(where(n) + path(key) + ": got '" + value + "', expected " + expected);
+  }
+
+  const YAML::Node node_;
+  std::string source_, prefix_;
+  std::set<std::string> seen_;
+  std::vector<std::string> order_;
+};
+
+/// Writes a struct's fields into JSON.
+class JsonWriter {
+ public:
+  explicit JsonWriter(nlohmann::json& out) : out_(out) {}
+  template <class T>
+  void num(const char* key, T& value, double, double, const char*) { out_[key] = value; }
+  void flag(const char* key, bool& value) { out_[key] = value; }
+  void text(const char* key, std::string& value) { out_[key] = value; }
+  void choice(const char* key, std::string& value, std::initializer_list<const char*>) { out_[key] = value; }
+  void vec3(const char* key, Vec3d& value, const char*) { out_[key] = {value.x(), value.y(), value.z()}; }
+  template <class S>
+  void sub(const char* key, S& value) {
+    nlohmann::json child = nlohmann::json::object();
+    JsonWriter w(child);
+    value.fields(w);
+    out_[key] = std::move(child);
+  }
+
+ private:
+  nlohmann::json& out_;
+};
+
+}  // namespace
+
+Scenario parse_scenario(const std::string& yaml_text, const std::string& source) {
+  YAML::Node root;
+  try {
+    root = YAML::Load(yaml_text);
+  } catch (const YAML::Exception& e) {
+    throw ConfigError(source + ":" + std::to_string(e.mark.line + 1) + ":" + std::to_string(e.mark.column + 1) +
+                      ": malformed YAML: " + e.msg);
+  }
+  Scenario scenario;
+  if (root.IsNull()) return scenario;  // an empty file means all defaults
+  if (!root.IsMap()) throw ConfigError(source + ": expected a mapping of keys at the top level");
+  YamlReader::read_struct(root, source, "", scenario);
+  return scenario;
+}
+
+Scenario load_scenario(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw ConfigError(path + ": cannot open scenario file");
+  std::stringstream buffer;
+  buffer << in.rdbuf();
+  return parse_scenario(buffer.str(), path);
+}
+
+nlohmann::json to_json(const Scenario& scenario) {
+  nlohmann::json out = nlohmann::json::object();
+  Scenario copy = scenario;
+  JsonWriter w(out);
+  copy.fields(w);
+  return out;
+}
+
+}  // namespace kf::sim

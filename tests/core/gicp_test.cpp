@@ -1,0 +1,326 @@
+// tests for core/src/gicp.cpp: recovery of known transforms, analytic vs numerical Hessians, degenerate
+// corridors, thread-count determinism, and error reporting
+#include "kf/core/gicp.hpp"
+
+#include "synthetic_clouds.hpp"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstring>
+#include <ostream>
+#include <string>
+#include <limits>
+#include <utility>
+
+namespace kf {
+namespace {
+
+constexpr double kDeg = M_PI / 180.0;
+
+PreprocessConfig test_preprocess() {
+  PreprocessConfig c;
+  c.min_range_m = 0.0;
+  c.voxel_size_m = 0.3;
+  return c;
+}
+
+double rotation_error_deg(const Iso3d& a, const Iso3d& b) {
+  return Eigen::AngleAxisd(a.linear().transpose() * b.linear()).angle() / kDeg;
+}
+
+// cost sum e^T M e over fixed (source, target) index pairs at pose [Exp(omega) | v] * T
+double fixed_cost(const PointCloud& src, const PointCloud& tgt, const std::vector<std::pair<int, int>>& pairs,
+                  const Iso3d& T, const Vec6d& delta) {
+  const Iso3d Tp = apply_left_increment(delta, T);
+  double cost = 0.0;
+  for (const auto& [i, j] : pairs) {
+    GicpFactor f;
+    if (!gicp_factor(src.points[static_cast<std::size_t>(i)], src.covariances[static_cast<std::size_t>(i)],
+                     tgt.points[static_cast<std::size_t>(j)], tgt.covariances[static_cast<std::size_t>(j)], Tp, &f))
+      continue;
+    cost += f.e.dot(f.M * f.e);
+  }
+  return cost;
+}
+
+// central second differences of fixed_cost, halved (H approximates half the cost's Hessian)
+Mat6d numerical_half_hessian(const PointCloud& src, const PointCloud& tgt,
+                             const std::vector<std::pair<int, int>>& pairs, const Iso3d& T, double h) {
+  Mat6d H;
+  for (int a = 0; a < 6; ++a)
+    for (int b = a; b < 6; ++b) {
+      const Vec6d ea = Vec6d::Unit(a) * h, eb = Vec6d::Unit(b) * h;
+      const double d = fixed_cost(src, tgt, pairs, T, ea + eb) - fixed_cost(src, tgt, pairs, T, ea - eb) -
+                       fixed_cost(src, tgt, pairs, T, -ea + eb) + fixed_cost(src, tgt, pairs, T, -ea - eb);
+      H(a, b) = H(b, a) = 0.5 * d / (4 * h * h);
+    }
+  return H;
+}
+
+// nearest-neighbour correspondences GICP would use at pose T
+std::vector<std::pair<int, int>> correspondences(const PointCloud& src, const KdTree& tgt_tree, const Iso3d& T,
+                                                 double max_dist) {
+  std::vector<std::pair<int, int>> pairs;
+  for (std::size_t i = 0; i < src.size(); ++i) {
+    std::uint32_t j = 0;
+    double d2 = 0;
+    if (tgt_tree.nearest(T * src.points[i], max_dist * max_dist, &j, &d2))
+      pairs.emplace_back(static_cast<int>(i), static_cast<int>(j));
+  }
+  return pairs;
+}
+
+// room target in the world frame and a differently sampled source seen from T_world_source
+struct RoomPair {
+  PreparedCloud target;
+  PreparedCloud source;
+};
+RoomPair make_room_pair(const Iso3d& T_world_source, std::uint64_t seed_target = 1, std::uint64_t seed_source = 2) {
+  const PreprocessConfig pre = test_preprocess();
+  return {preprocess(test::room_points(seed_target), pre),
+          preprocess(test::transformed(test::room_points(seed_source), T_world_source.inverse()), pre)};
+}
+
+// ---------------------------------------------------------------------------------------------------------------
+// recovery of known transforms
+
+struct PoseCase {
+  double roll, pitch, yaw;  // [deg]
+  Vec3d t;                  // [m]
+  bool lm;
+};
+void PrintTo(const PoseCase& c, std::ostream* os) {
+  *os << "rpy(" << c.roll << ", " << c.pitch << ", " << c.yaw << ") deg t(" << c.t.transpose() << ") m"
+      << (c.lm ? " LM" : " GN");
+}
+
+class GicpRecovery : public ::testing::TestWithParam<PoseCase> {};
+
+TEST_P(GicpRecovery, RecoversKnownTransform) {
+  const PoseCase& c = GetParam();
+  const Iso3d T_true = test::make_pose(c.roll, c.pitch, c.yaw, c.t);
+  const RoomPair room = make_room_pair(T_true);
+  GicpConfig config;
+  config.max_correspondence_distance_m = 2.0;
+  if (c.lm) config.lm_initial_lambda = 1e-4;
+  const GicpResult r = align_gicp(room.source.cloud, room.target.cloud, room.target.tree, Iso3d::Identity(), config);
+  ASSERT_TRUE(r.ok()) << to_string(r.status) << ": " << r.message;
+  EXPECT_TRUE(r.converged);
+  EXPECT_LT((r.T_target_source.translation() - T_true.translation()).norm(), 0.01);
+  EXPECT_LT(rotation_error_deg(r.T_target_source, T_true), 0.1);
+  EXPECT_GT(r.num_correspondences, room.source.cloud.size() * 9 / 10);
+  // the reported H_tt is the translational block of H and symmetric positive definite
+  EXPECT_EQ(r.H_tt, (r.H.block<3, 3>(3, 3)));
+  EXPECT_GT(r.lambda_min_tt, 0.0);
+  EXPECT_NEAR(r.lambda_min_tt_vector.norm(), 1.0, 1e-12);
+}
+
+INSTANTIATE_TEST_SUITE_P(
+    KnownTransforms, GicpRecovery,
+    ::testing::Values(PoseCase{0, 0, 0, Vec3d(0, 0, 0), false}, PoseCase{0, 0, 15, Vec3d(0, 0, 0), false},
+                      PoseCase{0, 0, 0, Vec3d(1.0, 0, 0), false}, PoseCase{0, 0, -15, Vec3d(0.6, -0.8, 0), false},
+                      PoseCase{5, -5, 10, Vec3d(0.5, -0.7, 0.2), false}, PoseCase{-3, 4, 12, Vec3d(-0.7, 0.5, -0.3), false},
+                      PoseCase{0, 0, 15, Vec3d(0.6, -0.8, 0), true}, PoseCase{5, -5, 10, Vec3d(0.5, -0.7, 0.2), true}),
+    [](const ::testing::TestParamInfo<PoseCase>& param) { return "case" + std::to_string(param.index); });
+
+// ---------------------------------------------------------------------------------------------------------------
+// Hessians against finite differences
+
+TEST(GicpHessian, FullHessianMatchesFiniteDifferencesAtZeroResidual) {
+  // source = the target's own points seen from T_true: at the solution every residual is zero, so the exact
+  // Hessian of the cost (fixed correspondences) is 2 J^T M J
+  const Iso3d T_true = test::make_pose(4, -3, 12, Vec3d(0.4, -0.3, 0.1));
+  PreparedCloud target = preprocess(test::room_points(1), test_preprocess());
+  PreprocessConfig pre = test_preprocess();
+  pre.voxel_size_m = 0.0;
+  PreparedCloud source = prepare_cloud(test::transformed(target.cloud.points, T_true.inverse()), pre);
+  GicpConfig config;
+  const GicpResult r = align_gicp(source.cloud, target.cloud, target.tree, T_true, config);
+  ASSERT_TRUE(r.ok()) << r.message;
+  EXPECT_LT(r.cost, 1e-12);
+  const auto pairs = correspondences(source.cloud, target.tree, r.T_target_source, config.max_correspondence_distance_m);
+  ASSERT_EQ(pairs.size(), r.num_correspondences);
+  const Mat6d H_num = numerical_half_hessian(source.cloud, target.cloud, pairs, r.T_target_source, 1e-4);
+  const double rel = (H_num - r.H).norm() / r.H.norm();
+  EXPECT_LT(rel, 1e-3) << "analytic\n" << r.H << "\nnumerical\n" << H_num;
+  // each block separately too (the translational block is orders of magnitude apart from the rotational)
+  EXPECT_LT((H_num.block<3, 3>(3, 3) - r.H_tt).norm() / r.H_tt.norm(), 1e-3);
+  const Mat3d H_rr = r.H.topLeftCorner<3, 3>();
+  EXPECT_LT((H_num.topLeftCorner<3, 3>() - H_rr).norm() / H_rr.norm(), 1e-3);
+}
+
+TEST(GicpHessian, TranslationalBlockMatchesFiniteDifferencesWithNonZeroResiduals) {
+  // differently sampled source: residuals do not vanish, but the cost is exactly quadratic in the translation
+  const Iso3d T_true = test::make_pose(0, 0, 8, Vec3d(0.3, 0.2, 0));
+  const RoomPair room = make_room_pair(T_true);
+  GicpConfig config;
+  const GicpResult r = align_gicp(room.source.cloud, room.target.cloud, room.target.tree, T_true, config);
+  ASSERT_TRUE(r.ok()) << r.message;
+  EXPECT_GT(r.cost, 0.0);
+  const auto pairs =
+      correspondences(room.source.cloud, room.target.tree, r.T_target_source, config.max_correspondence_distance_m);
+  const Mat6d H_num = numerical_half_hessian(room.source.cloud, room.target.cloud, pairs, r.T_target_source, 1e-3);
+  EXPECT_LT((H_num.block<3, 3>(3, 3) - r.H_tt).norm() / r.H_tt.norm(), 1e-3)
+      << "analytic\n" << r.H_tt << "\nnumerical\n" << H_num.block<3, 3>(3, 3);
+}
+
+TEST(GicpHessian, HessianTtFunctionEqualsGicpBlock) {
+  const Iso3d T_true = test::make_pose(0, 0, 5, Vec3d(0.2, 0.1, 0));
+  const RoomPair room = make_room_pair(T_true);
+  GicpConfig config;
+  const GicpResult r = align_gicp(room.source.cloud, room.target.cloud, room.target.tree, Iso3d::Identity(), config);
+  ASSERT_TRUE(r.ok()) << r.message;
+  const HessianTtResult h = hessian_tt(room.source.cloud, room.target.cloud, room.target.tree, r.T_target_source, config);
+  ASSERT_EQ(h.status, RegistrationStatus::kOk);
+  EXPECT_EQ(h.num_correspondences, r.num_correspondences);
+  EXPECT_LT((h.H_tt - r.H_tt).norm(), 1e-12 * r.H_tt.norm());
+}
+
+TEST(GicpHessian, MaskSplitsTheSumAndReportsMatches) {
+  const RoomPair room = make_room_pair(Iso3d::Identity());
+  GicpConfig config;
+  const std::size_t n = room.source.cloud.size();
+  std::vector<std::uint8_t> even(n), odd(n);
+  for (std::size_t i = 0; i < n; ++i) (i % 2 == 0 ? even : odd)[i] = 1;
+  std::vector<std::uint8_t> matched_all, matched_even;
+  const auto all = hessian_tt(room.source.cloud, room.target.cloud, room.target.tree, Iso3d::Identity(), config, {},
+                              &matched_all);
+  const auto he = hessian_tt(room.source.cloud, room.target.cloud, room.target.tree, Iso3d::Identity(), config, even,
+                             &matched_even);
+  const auto ho = hessian_tt(room.source.cloud, room.target.cloud, room.target.tree, Iso3d::Identity(), config, odd);
+  EXPECT_EQ(he.num_correspondences + ho.num_correspondences, all.num_correspondences);
+  EXPECT_LT((he.H_tt + ho.H_tt - all.H_tt).norm(), 1e-9 * all.H_tt.norm());
+  // matched flags: only masked points, and exactly the counted ones
+  std::size_t count = 0;
+  for (std::size_t i = 0; i < n; ++i) {
+    count += matched_even[i];
+    if (matched_even[i]) {
+      EXPECT_TRUE(even[i] && matched_all[i]);
+    }
+  }
+  EXPECT_EQ(count, he.num_correspondences);
+  // a mask of the wrong size is reported
+  const std::vector<std::uint8_t> short_mask(3, 1);
+  EXPECT_EQ(hessian_tt(room.source.cloud, room.target.cloud, room.target.tree, Iso3d::Identity(), config, short_mask)
+                .status,
+            RegistrationStatus::kMaskSizeMismatch);
+}
+
+// ---------------------------------------------------------------------------------------------------------------
+// degenerate corridor
+
+TEST(GicpDegeneracy, CorridorIsWeakAlongItsAxisAndAnEndWallFixesIt) {
+  const PreprocessConfig pre = test_preprocess();
+  GicpConfig config;
+  auto lambda_of = [&](bool end_wall) {
+    const PreparedCloud target = preprocess(test::corridor_points(1, end_wall), pre);
+    const PreparedCloud source = preprocess(test::corridor_points(2, end_wall), pre);
+    const HessianTtResult h = hessian_tt(source.cloud, target.cloud, target.tree, Iso3d::Identity(), config);
+    EXPECT_EQ(h.status, RegistrationStatus::kOk);
+    return std::make_pair(min_eigen(h.H_tt), max_eigenvalue(h.H_tt));
+  };
+  const auto [open, open_max] = lambda_of(false);
+  const auto [closed, closed_max] = lambda_of(true);
+  // open corridor: lambda_min is tiny next to lambda_max, and its direction is the corridor axis x
+  EXPECT_LT(open.value, 1e-2 * open_max);
+  EXPECT_GT(std::abs(open.vector.x()), std::cos(10 * kDeg));
+  // an end wall constrains x: lambda_min grows by more than an order of magnitude
+  EXPECT_GT(closed.value, 10.0 * open.value);
+  (void)closed_max;
+}
+
+TEST(GicpDegeneracy, AlignmentReportsTheCorridorAxis) {
+  // GICP itself in the open corridor, started at the truth: it stays ok and reports x as the weak direction
+  const PreprocessConfig pre = test_preprocess();
+  const PreparedCloud target = preprocess(test::corridor_points(1, false), pre);
+  const PreparedCloud source = preprocess(test::corridor_points(2, false), pre);
+  const GicpResult r = align_gicp(source.cloud, target.cloud, target.tree, Iso3d::Identity(), GicpConfig{});
+  ASSERT_TRUE(r.ok()) << r.message;
+  EXPECT_GT(std::abs(r.lambda_min_tt_vector.x()), std::cos(10 * kDeg));
+  // the well-constrained directions (y, z) are still recovered from a perturbed start
+  const GicpResult r2 =
+      align_gicp(source.cloud, target.cloud, target.tree, test::make_pose(0, 0, 3, Vec3d(0, 0.2, -0.1)), GicpConfig{});
+  ASSERT_TRUE(r2.ok()) << r2.message;
+  EXPECT_LT(std::abs(r2.T_target_source.translation().y()), 0.01);
+  EXPECT_LT(std::abs(r2.T_target_source.translation().z()), 0.01);
+  EXPECT_LT(rotation_error_deg(r2.T_target_source, Iso3d::Identity()), 0.1);
+}
+
+// ---------------------------------------------------------------------------------------------------------------
+// determinism
+
+TEST(GicpDeterminism, OneAndTwoThreadsAreBitIdentical) {
+  const Iso3d T_true = test::make_pose(2, -2, 10, Vec3d(0.5, -0.4, 0.1));
+  const RoomPair room = make_room_pair(T_true);
+  GicpConfig one;
+  one.max_correspondence_distance_m = 2.0;
+  GicpConfig two = one;
+  two.num_threads = 2;
+  const GicpResult a = align_gicp(room.source.cloud, room.target.cloud, room.target.tree, Iso3d::Identity(), one);
+  ASSERT_TRUE(a.ok());
+  // 2 threads, an odd count and "all hardware threads" give the same bits
+  for (int threads : {2, 3, 0}) {
+    GicpConfig many = one;
+    many.num_threads = threads;
+    const GicpResult b = align_gicp(room.source.cloud, room.target.cloud, room.target.tree, Iso3d::Identity(), many);
+    ASSERT_TRUE(b.ok());
+    EXPECT_EQ(0, std::memcmp(a.T_target_source.data(), b.T_target_source.data(), sizeof(double) * 16)) << threads;
+    EXPECT_EQ(0, std::memcmp(a.H.data(), b.H.data(), sizeof(Mat6d))) << threads;
+    EXPECT_EQ(a.cost, b.cost);
+    EXPECT_EQ(a.iterations, b.iterations);
+    EXPECT_EQ(a.num_correspondences, b.num_correspondences);
+  }
+  const auto ha = hessian_tt(room.source.cloud, room.target.cloud, room.target.tree, T_true, one);
+  const auto hb = hessian_tt(room.source.cloud, room.target.cloud, room.target.tree, T_true, two);
+  EXPECT_EQ(0, std::memcmp(ha.H_tt.data(), hb.H_tt.data(), sizeof(Mat3d)));
+}
+
+// ---------------------------------------------------------------------------------------------------------------
+// bad input
+
+TEST(GicpBadInput, ReportsStatusInsteadOfCrashing) {
+  const RoomPair room = make_room_pair(Iso3d::Identity());
+  const PointCloud& src = room.source.cloud;
+  const PointCloud& tgt = room.target.cloud;
+  const KdTree& tree = room.target.tree;
+  GicpConfig config;
+  // empty source / target
+  EXPECT_EQ(align_gicp(PointCloud{}, tgt, tree, Iso3d::Identity(), config).status, RegistrationStatus::kEmptySource);
+  const std::vector<Vec3d> none;
+  const KdTree empty_tree(none);
+  EXPECT_EQ(align_gicp(src, PointCloud{}, empty_tree, Iso3d::Identity(), config).status,
+            RegistrationStatus::kEmptyTarget);
+  // missing covariances
+  PointCloud bare;
+  bare.points = src.points;
+  EXPECT_EQ(align_gicp(bare, tgt, tree, Iso3d::Identity(), config).status, RegistrationStatus::kMissingCovariances);
+  // NaN point, NaN guess
+  PointCloud nan = src;
+  nan.points[7].x() = std::numeric_limits<double>::quiet_NaN();
+  EXPECT_EQ(align_gicp(nan, tgt, tree, Iso3d::Identity(), config).status, RegistrationStatus::kNonFiniteInput);
+  Iso3d bad_guess = Iso3d::Identity();
+  bad_guess.translation().x() = std::numeric_limits<double>::infinity();
+  EXPECT_EQ(align_gicp(src, tgt, tree, bad_guess, config).status, RegistrationStatus::kNonFiniteInput);
+  // too few points
+  PointCloud few;
+  few.points.assign(src.points.begin(), src.points.begin() + 5);
+  few.covariances.assign(src.covariances.begin(), src.covariances.begin() + 5);
+  const GicpResult r_few = align_gicp(few, tgt, tree, Iso3d::Identity(), config);
+  EXPECT_EQ(r_few.status, RegistrationStatus::kTooFewPoints);
+  EXPECT_FALSE(r_few.message.empty());
+  // no overlap: the source is 100 m away
+  Iso3d far = Iso3d::Identity();
+  far.translation() = Vec3d(100, 0, 0);
+  EXPECT_EQ(align_gicp(src, tgt, tree, far, config).status, RegistrationStatus::kTooFewCorrespondences);
+  // hessian_tt: bad input is reported, no overlap is a valid zero
+  EXPECT_EQ(hessian_tt(PointCloud{}, tgt, tree, Iso3d::Identity(), config).status, RegistrationStatus::kEmptySource);
+  const HessianTtResult h_far = hessian_tt(src, tgt, tree, far, config);
+  EXPECT_EQ(h_far.status, RegistrationStatus::kOk);
+  EXPECT_EQ(h_far.num_correspondences, 0u);
+  EXPECT_EQ(h_far.H_tt, Mat3d::Zero());
+  EXPECT_STREQ(to_string(RegistrationStatus::kTooFewCorrespondences), "too_few_correspondences");
+}
+
+}  // namespace
+}  // namespace kf

@@ -1,0 +1,281 @@
+// tests for core/src/metrics.cpp: ATE, KITTI drift, time statistics, Jaccard overlap, trajectory writers
+#include "kf/core/metrics.hpp"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <complex>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+#include <string>
+
+namespace kf {
+namespace {
+
+constexpr double kPi = 3.14159265358979323846;
+
+Iso3d make_pose(const Vec3d& t, double yaw, double pitch = 0.0, double roll = 0.0) {
+  Iso3d T = Iso3d::Identity();
+  T.linear() = (Eigen::AngleAxisd(yaw, Vec3d::UnitZ()) * Eigen::AngleAxisd(pitch, Vec3d::UnitY()) *
+                Eigen::AngleAxisd(roll, Vec3d::UnitX()))
+                   .toRotationMatrix();
+  T.translation() = t;
+  return T;
+}
+
+// a non-planar curve (x ~ i, y ~ i^2, z ~ i^3) with turning orientation, 10 Hz time stamps
+std::vector<StampedPose> curved_trajectory(int n) {
+  std::vector<StampedPose> poses;
+  for (int i = 0; i < n; ++i) {
+    const double s = 0.1 * i;
+    poses.push_back({TimeNs{i} * 100'000'000, make_pose(Vec3d(s, 0.2 * s * s, 0.01 * s * s * s), 0.3 * s, 0.05 * s)});
+  }
+  return poses;
+}
+
+// a straight line along x with poses every ds metres, identity orientation
+std::vector<StampedPose> straight_line(int n, double ds) {
+  std::vector<StampedPose> poses;
+  for (int i = 0; i < n; ++i) poses.push_back({TimeNs{i} * 100'000'000, make_pose(Vec3d(ds * i, 0.0, 0.0), 0.0)});
+  return poses;
+}
+
+// ------------------------------------------------------------------------------------------------------------
+// association
+
+TEST(AssociateByTime, ExactAndToleranceAndTies) {
+  std::vector<StampedPose> gt = {{0, Iso3d::Identity()}, {100, Iso3d::Identity()}, {200, Iso3d::Identity()}};
+  std::vector<StampedPose> est = {{0, Iso3d::Identity()}, {150, Iso3d::Identity()}, {203, Iso3d::Identity()}};
+  // exact: only t = 0
+  PoseAssociation exact = associate_by_time(est, gt, 0);
+  ASSERT_EQ(exact.size(), 1u);
+  EXPECT_EQ(exact[0], std::make_pair(std::size_t{0}, std::size_t{0}));
+  // 50 ns: 150 ties between 100 and 200 and takes the earlier; 203 takes 200
+  PoseAssociation loose = associate_by_time(est, gt, 50);
+  ASSERT_EQ(loose.size(), 3u);
+  EXPECT_EQ(loose[1], std::make_pair(std::size_t{1}, std::size_t{1}));
+  EXPECT_EQ(loose[2], std::make_pair(std::size_t{2}, std::size_t{2}));
+  // a ground-truth pose is used once
+  std::vector<StampedPose> twice = {{99, Iso3d::Identity()}, {101, Iso3d::Identity()}};
+  PoseAssociation once = associate_by_time(twice, gt, 5);
+  ASSERT_EQ(once.size(), 1u);
+  EXPECT_EQ(once[0].first, 0u);
+}
+
+// ------------------------------------------------------------------------------------------------------------
+// ATE
+
+TEST(Ate, RigidOffsetVanishesAfterAlignment) {
+  const std::vector<StampedPose> gt = curved_trajectory(60);
+  // the estimate lives in its own world frame: T_est_gt maps ground-truth world into estimate world
+  const Iso3d T_est_gt = make_pose(Vec3d(3.0, -2.0, 1.5), 0.7, -0.2, 0.1);
+  std::vector<StampedPose> est = gt;
+  for (auto& p : est) p.T = T_est_gt * p.T;
+
+  const AteResult aligned = absolute_trajectory_error(est, gt);
+  EXPECT_EQ(aligned.num_matched, 60u);
+  EXPECT_LT(aligned.rmse_m, 1e-9);
+  EXPECT_LT(aligned.max_m, 1e-9);
+  EXPECT_LT(aligned.rotation_rmse_deg, 1e-6);
+  EXPECT_TRUE(aligned.T_gt_est.isApprox(T_est_gt.inverse(), 1e-9));
+}
+
+TEST(Ate, TranslationOffsetWithoutAlignmentEqualsOffset) {
+  const std::vector<StampedPose> gt = curved_trajectory(40);
+  std::vector<StampedPose> est = gt;
+  for (auto& p : est) p.T.translation() += Vec3d(1.0, 2.0, 2.0);  // |offset| = 3 m
+  AteConfig config;
+  config.align = false;
+  const AteResult raw = absolute_trajectory_error(est, gt, config);
+  EXPECT_NEAR(raw.rmse_m, 3.0, 1e-12);
+  EXPECT_NEAR(raw.mean_m, 3.0, 1e-12);
+  EXPECT_NEAR(raw.median_m, 3.0, 1e-12);
+  EXPECT_NEAR(raw.max_m, 3.0, 1e-12);
+  EXPECT_NEAR(raw.rotation_rmse_deg, 0.0, 1e-9);
+  EXPECT_TRUE(raw.T_gt_est.isApprox(Iso3d::Identity()));
+  // aligned, the offset disappears
+  EXPECT_LT(absolute_trajectory_error(est, gt).rmse_m, 1e-9);
+}
+
+TEST(Ate, KnownNoisePatternGivesItsRms) {
+  // +-n with a Thue-Morse sign pattern: over every 16 poses it sums to zero against 1, i, i^2 and i^3, so it is
+  // orthogonal to the cubic path and the optimal alignment stays the identity; every error is |n| = 0.13 m
+  const Vec3d n(0.03, -0.04, 0.12);
+  const std::vector<StampedPose> gt = curved_trajectory(64);
+  std::vector<StampedPose> est = gt;
+  for (std::size_t i = 0; i < est.size(); ++i) {
+    const int sign = (__builtin_popcount(static_cast<unsigned>(i)) % 2 == 0) ? 1 : -1;
+    est[i].T.translation() += sign * n;
+  }
+  const AteResult aligned = absolute_trajectory_error(est, gt);
+  EXPECT_NEAR(aligned.rmse_m, 0.13, 1e-9);
+  EXPECT_NEAR(aligned.mean_m, 0.13, 1e-9);
+  EXPECT_TRUE(aligned.T_gt_est.isApprox(Iso3d::Identity(), 1e-9));
+  AteConfig raw;
+  raw.align = false;
+  EXPECT_NEAR(absolute_trajectory_error(est, gt, raw).rmse_m, 0.13, 1e-12);
+}
+
+TEST(Ate, UsesOnlyAssociatedPoses) {
+  const std::vector<StampedPose> gt = curved_trajectory(20);
+  std::vector<StampedPose> est = gt;
+  for (auto& p : est) p.t += 2'000'000;  // 2 ms late
+  EXPECT_EQ(absolute_trajectory_error(est, gt).num_matched, 0u);
+  AteConfig config;
+  config.max_dt_ns = 5'000'000;
+  EXPECT_EQ(absolute_trajectory_error(est, gt, config).num_matched, 20u);
+}
+
+// ------------------------------------------------------------------------------------------------------------
+// RPE
+
+TEST(Rpe, ConstantScaleErrorGivesItsPercentage) {
+  // 1000 m in 0.5 m steps; the estimate is 2 % too long everywhere
+  const std::vector<StampedPose> gt = straight_line(2001, 0.5);
+  std::vector<StampedPose> est = gt;
+  for (auto& p : est) p.T.translation() *= 1.02;
+  const RpeResult r = relative_pose_error(est, gt);
+  ASSERT_EQ(r.per_length.size(), 8u);
+  for (const RpeSegmentStats& s : r.per_length) {
+    EXPECT_NEAR(s.translation_percent, 2.0, 1e-9) << s.length_m;
+    EXPECT_NEAR(s.rotation_deg_per_m, 0.0, 1e-12);
+  }
+  // starts every 10 poses (5 m): an 800 m segment fits from 0 .. 200 m, 41 starts; 100 m: 0 .. 900 m, 181
+  EXPECT_EQ(r.per_length[7].num_segments, 41u);
+  EXPECT_EQ(r.per_length[0].num_segments, 181u);
+  EXPECT_NEAR(r.translation_percent, 2.0, 1e-9);
+}
+
+TEST(Rpe, ConstantYawDriftMatchesArcGeometry) {
+  // the estimate turns by theta each 0.5 m step while the truth drives straight: over n steps the estimate's
+  // relative motion is rotation n theta and translation ds * sum_j exp(i j theta)
+  const double ds = 0.5, k = 0.002;  // drift rate k [rad/m]
+  const double theta = k * ds;
+  const int n_poses = 201;           // 100 m
+  const std::vector<StampedPose> gt = straight_line(n_poses, ds);
+  std::vector<StampedPose> est = gt;
+  Iso3d T_step = make_pose(Vec3d(ds, 0.0, 0.0), theta);
+  for (int i = 1; i < n_poses; ++i) est[static_cast<std::size_t>(i)].T = est[static_cast<std::size_t>(i - 1)].T * T_step;
+
+  const RpeResult r = relative_pose_error(est, gt, RpeConfig::short_segments());
+  ASSERT_EQ(r.per_length.size(), 5u);
+  for (const RpeSegmentStats& s : r.per_length) {
+    const int n = static_cast<int>(std::lround(s.length_m / ds));
+    const std::complex<double> e(std::cos(theta), std::sin(theta));
+    const std::complex<double> t_est = ds * (1.0 - std::pow(e, n)) / (1.0 - e);
+    const double t_err = std::abs(std::complex<double>(n * ds, 0.0) - t_est);
+    EXPECT_NEAR(s.rotation_deg_per_m, k * 180.0 / kPi, 1e-9) << s.length_m;
+    EXPECT_NEAR(s.translation_percent, 100.0 * t_err / s.length_m, 1e-7) << s.length_m;
+    // every start pose: 1 .. (100 - L) / 0.5 + 1
+    EXPECT_EQ(s.num_segments, static_cast<std::size_t>((100.0 - s.length_m) / ds) + 1u);
+  }
+  EXPECT_NEAR(r.rotation_deg_per_m, k * 180.0 / kPi, 1e-9);
+}
+
+TEST(Rpe, TooShortTrajectoryHasNoSegments) {
+  const std::vector<StampedPose> gt = straight_line(40, 0.5);  // 19.5 m
+  const RpeResult r = relative_pose_error(gt, gt);
+  EXPECT_EQ(r.num_segments, 0u);
+  EXPECT_EQ(r.translation_percent, 0.0);
+  const RpeResult s = relative_pose_error(gt, gt, RpeConfig::short_segments());
+  EXPECT_GT(s.per_length[0].num_segments, 0u);   // 10 m fits
+  EXPECT_EQ(s.per_length[1].num_segments, 0u);   // 20 m does not
+  EXPECT_NEAR(s.translation_percent, 0.0, 1e-12);
+}
+
+// ------------------------------------------------------------------------------------------------------------
+// time statistics
+
+TEST(TimeStats, MeanMedianP95) {
+  std::vector<double> samples;
+  for (int i = 20; i >= 1; --i) samples.push_back(i);  // 1 .. 20, unsorted
+  const TimeStats s = time_stats(samples);
+  EXPECT_EQ(s.count, 20u);
+  EXPECT_DOUBLE_EQ(s.mean, 10.5);
+  EXPECT_DOUBLE_EQ(s.median, 10.5);
+  EXPECT_NEAR(s.p95, 19.05, 1e-12);  // position 0.95 * 19 = 18.05 between 19 and 20
+  EXPECT_DOUBLE_EQ(s.max, 20.0);
+  EXPECT_DOUBLE_EQ(percentile({3.0, 1.0, 2.0}, 0.5), 2.0);
+  const TimeStats empty = time_stats({});
+  EXPECT_EQ(empty.count, 0u);
+  EXPECT_EQ(empty.p95, 0.0);
+}
+
+// ------------------------------------------------------------------------------------------------------------
+// Jaccard
+
+TEST(Jaccard, IdenticalDisjointAndOneThird) {
+  // voxel 0.5 m: A occupies x-voxels 0..3, B 2..5 (two points per voxel in B)
+  std::vector<Vec3d> a, b, far;
+  for (int i = 0; i < 4; ++i) a.emplace_back(0.25 + 0.5 * i, 0.1, 0.1);
+  for (int i = 2; i < 6; ++i) {
+    b.emplace_back(0.25 + 0.5 * i, 0.1, 0.1);
+    b.emplace_back(0.4 + 0.5 * i, 0.3, 0.2);
+  }
+  for (const Vec3d& p : a) far.push_back(p + Vec3d(0.0, 0.0, 10.0));
+  EXPECT_DOUBLE_EQ(jaccard_overlap(a, a), 1.0);
+  EXPECT_DOUBLE_EQ(jaccard_overlap(a, far), 0.0);
+  EXPECT_DOUBLE_EQ(jaccard_overlap(a, b), 1.0 / 3.0);
+  EXPECT_DOUBLE_EQ(jaccard_overlap(b, a), 1.0 / 3.0);
+  EXPECT_DOUBLE_EQ(jaccard_overlap({}, {}), 0.0);
+  // the same with B given in its own frame
+  const Iso3d T_world_b = make_pose(Vec3d(5.0, -3.0, 1.0), kPi / 2);
+  std::vector<Vec3d> b_local;
+  for (const Vec3d& p : b) b_local.push_back(T_world_b.inverse() * p);
+  EXPECT_DOUBLE_EQ(jaccard_overlap(a, Iso3d::Identity(), b_local, T_world_b), 1.0 / 3.0);
+  // a coarse voxel holds everything: identical occupancy
+  EXPECT_DOUBLE_EQ(jaccard_overlap(a, b, 8.0), 1.0);
+}
+
+// ------------------------------------------------------------------------------------------------------------
+// writers
+
+TEST(TrajectoryWriters, TumAndKittiLines) {
+  const std::vector<StampedPose> poses = {
+      {1'500'000'001, make_pose(Vec3d(1.0, -2.0, 0.5), kPi / 2)},
+      {-250'000'000, Iso3d::Identity()},
+  };
+  std::ostringstream tum;
+  write_tum(tum, poses);
+  EXPECT_EQ(tum.str(),
+            "1.500000001 1.000000000 -2.000000000 0.500000000 0.000000000 0.000000000 0.707106781 0.707106781\n"
+            "-0.250000000 0.000000000 0.000000000 0.000000000 0.000000000 0.000000000 0.000000000 1.000000000\n");
+  std::ostringstream kitti;
+  write_kitti(kitti, {poses[1]});
+  EXPECT_EQ(kitti.str(),
+            "1.000000000e+00 0.000000000e+00 0.000000000e+00 0.000000000e+00 0.000000000e+00 1.000000000e+00 "
+            "0.000000000e+00 0.000000000e+00 0.000000000e+00 0.000000000e+00 1.000000000e+00 0.000000000e+00\n");
+  // the first KITTI line parses back to the pose
+  std::ostringstream kitti0;
+  write_kitti(kitti0, {poses[0]});
+  std::istringstream in(kitti0.str());
+  Eigen::Matrix<double, 3, 4> M;
+  for (int r = 0; r < 3; ++r)
+    for (int c = 0; c < 4; ++c) in >> M(r, c);
+  EXPECT_TRUE(M.isApprox(poses[0].T.matrix().topRows<3>(), 1e-8));
+}
+
+TEST(TrajectoryWriters, FilesAreRenamedWhenCompleteAndErrorsNameTheFile) {
+  const std::filesystem::path dir = std::filesystem::temp_directory_path() / "kf_metrics_test";
+  std::filesystem::create_directories(dir);
+  const std::string path = (dir / "traj.tum").string();
+  std::string error;
+  ASSERT_TRUE(write_tum_file(path, {{0, Iso3d::Identity()}}, &error)) << error;
+  EXPECT_FALSE(std::filesystem::exists(path + ".tmp"));
+  std::ifstream in(path);
+  std::string line;
+  std::getline(in, line);
+  EXPECT_EQ(line, "0.000000000 0.000000000 0.000000000 0.000000000 0.000000000 0.000000000 0.000000000 1.000000000");
+  const std::string kitti_path = (dir / "traj.kitti").string();
+  EXPECT_TRUE(write_kitti_file(kitti_path, {{0, Iso3d::Identity()}}, &error)) << error;
+  std::filesystem::remove_all(dir);
+
+  const std::string bad = "/nonexistent_dir_kf/traj.tum";
+  EXPECT_FALSE(write_tum_file(bad, {}, &error));
+  EXPECT_NE(error.find(bad), std::string::npos) << error;
+}
+
+}  // namespace
+}  // namespace kf

@@ -1,0 +1,428 @@
+// Scene generators against analytic answers: heightfield interpolation, determinism, route clearance and terrain
+// coverage, hallway degeneracy, campus contents and the size of a kilometre forest loop.
+#include "kf/scenes/scene.hpp"
+
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <set>
+#include <string>
+
+namespace kf::scenes {
+namespace {
+
+constexpr double kMaxWaypointGap = 2.0;  // [m]
+
+// ---- helpers ----
+
+double distance_to_segment(const Vec2d& p, const Vec2d& a, const Vec2d& b) {
+  const Vec2d ab = b - a;
+  const double t = ab.squaredNorm() > 0 ? std::clamp((p - a).dot(ab) / ab.squaredNorm(), 0.0, 1.0) : 0.0;
+  return (p - (a + t * ab)).norm();
+}
+
+/// Exact distance in the plane between segment [a, b] and an axis-aligned rectangle |x| <= hx, |y| <= hy.
+double segment_to_rect(const Vec2d& a, const Vec2d& b, double hx, double hy) {
+  // clip the segment against the rectangle (Liang-Barsky): any overlap means distance 0
+  double t0 = 0, t1 = 1;
+  const Vec2d d = b - a;
+  const double p[4] = {-d.x(), d.x(), -d.y(), d.y()};
+  const double q[4] = {a.x() + hx, hx - a.x(), a.y() + hy, hy - a.y()};
+  bool hit = true;
+  for (int i = 0; i < 4 && hit; ++i) {
+    if (p[i] == 0) {
+      hit = q[i] >= 0;
+    } else {
+      const double t = q[i] / p[i];
+      if (p[i] < 0) t0 = std::max(t0, t);
+      else t1 = std::min(t1, t);
+      hit = t0 <= t1;
+    }
+  }
+  if (hit) return 0.0;
+  // disjoint convex shapes: the nearest pair involves an end point or a corner
+  auto point_to_rect = [&](const Vec2d& q2) {
+    return Vec2d(std::max(std::abs(q2.x()) - hx, 0.0), std::max(std::abs(q2.y()) - hy, 0.0)).norm();
+  };
+  double best = std::min(point_to_rect(a), point_to_rect(b));
+  for (double sx : {-hx, hx})
+    for (double sy : {-hy, hy}) best = std::min(best, distance_to_segment(Vec2d(sx, sy), a, b));
+  return best;
+}
+
+std::vector<std::pair<Vec2d, Vec2d>> route_legs(const Route& route) {
+  std::vector<std::pair<Vec2d, Vec2d>> legs;
+  for (size_t i = 1; i < route.waypoints.size(); ++i) legs.emplace_back(route.waypoints[i - 1], route.waypoints[i]);
+  if (route.mode == RouteMode::Loop) legs.emplace_back(route.waypoints.back(), route.waypoints.front());
+  return legs;
+}
+
+/// Least horizontal distance between the route polyline and any collision primitive [m].
+double route_clearance(const Scene& s) {
+  double best = std::numeric_limits<double>::infinity();
+  for (const auto& [a, b] : route_legs(s.route)) {
+    for (const auto& c : s.cylinders) best = std::min(best, distance_to_segment(c.base.head<2>(), a, b) - c.radius);
+    for (const auto& box : s.boxes) {
+      // segment in the box frame
+      const Eigen::Rotation2Dd R(-box.yaw);
+      const Vec2d c = box.center.head<2>();
+      best = std::min(best, segment_to_rect(R * (a - c), R * (b - c), box.half_extents.x(), box.half_extents.y()));
+    }
+  }
+  return best;
+}
+
+void expect_route_drivable(const Scene& s, double clearance) {
+  ASSERT_GE(s.route.waypoints.size(), 2u);
+  // legs short enough, waypoints inside the terrain grid
+  for (const auto& [a, b] : route_legs(s.route)) EXPECT_LE((b - a).norm(), kMaxWaypointGap);
+  const Heightfield& hf = s.terrain;
+  const Vec2d hi = hf.origin + hf.cell * Vec2d(hf.nx - 1, hf.ny - 1);
+  for (const auto& w : s.route.waypoints) {
+    EXPECT_GE(w.x(), hf.origin.x());
+    EXPECT_GE(w.y(), hf.origin.y());
+    EXPECT_LE(w.x(), hi.x());
+    EXPECT_LE(w.y(), hi.y());
+  }
+  // clear of every collision primitive by the vehicle margin
+  EXPECT_GE(route_clearance(s), clearance - 1e-9) << s.type << " seed " << s.seed;
+}
+
+void expect_identical(const Scene& a, const Scene& b) {
+  ASSERT_EQ(a.objects.size(), b.objects.size());
+  for (size_t i = 0; i < a.objects.size(); ++i) {
+    EXPECT_EQ(a.objects[i].name, b.objects[i].name);
+    EXPECT_EQ(a.objects[i].reflectivity, b.objects[i].reflectivity);
+    EXPECT_EQ(a.objects[i].mesh.vertices, b.objects[i].mesh.vertices) << a.objects[i].name;
+    EXPECT_EQ(a.objects[i].mesh.triangles, b.objects[i].mesh.triangles) << a.objects[i].name;
+  }
+  EXPECT_EQ(a.terrain.z, b.terrain.z);
+  EXPECT_EQ(a.route.waypoints, b.route.waypoints);
+  ASSERT_EQ(a.boxes.size(), b.boxes.size());
+  for (size_t i = 0; i < a.boxes.size(); ++i) EXPECT_EQ(a.boxes[i].center, b.boxes[i].center);
+  ASSERT_EQ(a.cylinders.size(), b.cylinders.size());
+  for (size_t i = 0; i < a.cylinders.size(); ++i) EXPECT_EQ(a.cylinders[i].base, b.cylinders[i].base);
+}
+
+bool same_geometry(const Scene& a, const Scene& b) {
+  if (a.objects.size() != b.objects.size()) return false;
+  for (size_t i = 0; i < a.objects.size(); ++i)
+    if (a.objects[i].mesh.vertices != b.objects[i].mesh.vertices) return false;
+  return true;
+}
+
+/// Structural checks every scene must pass.
+void expect_well_formed(const Scene& s) {
+  ASSERT_FALSE(s.objects.empty());
+  EXPECT_TRUE(s.objects[0].kind == SurfaceKind::Terrain || s.objects[0].kind == SurfaceKind::Floor);
+  std::set<std::string> names;
+  for (const auto& o : s.objects) {
+    EXPECT_TRUE(names.insert(o.name).second) << "duplicate name " << o.name;
+    EXPECT_FALSE(o.mesh.empty()) << o.name;
+    EXPECT_GT(o.reflectivity, 0.0f) << o.name;
+    EXPECT_LE(o.reflectivity, 255.0f) << o.name;
+    for (const auto& t : o.mesh.triangles)
+      for (int k = 0; k < 3; ++k) {
+        ASSERT_GE(t[k], 0);
+        ASSERT_LT(t[k], static_cast<int>(o.mesh.vertices.size()));
+      }
+    for (const auto& v : o.mesh.vertices) EXPECT_TRUE(s.bounds.contains(v.cast<double>())) << o.name;
+  }
+  EXPECT_EQ(s.terrain.z.size(), static_cast<size_t>(s.terrain.nx) * static_cast<size_t>(s.terrain.ny));
+  // ground surfaces face up
+  for (const auto& o : s.objects) {
+    if (o.kind != SurfaceKind::Terrain && o.kind != SurfaceKind::Floor && o.kind != SurfaceKind::Pavement) continue;
+    for (int i = 0; i < static_cast<int>(o.mesh.triangles.size()); ++i)
+      ASSERT_GT(triangle_normal(o.mesh, i).z(), 0.5f) << o.name << " triangle " << i;
+  }
+}
+
+std::size_t mesh_bytes(const Scene& s) {
+  std::size_t bytes = s.terrain.z.size() * sizeof(float);
+  for (const auto& o : s.objects)
+    bytes += o.mesh.vertices.size() * sizeof(Vec3f) + o.mesh.triangles.size() * sizeof(Eigen::Vector3i);
+  return bytes;
+}
+
+int count_kind(const Scene& s, SurfaceKind kind) {
+  return static_cast<int>(std::count_if(s.objects.begin(), s.objects.end(), [&](const auto& o) { return o.kind == kind; }));
+}
+
+const SceneObject* find(const Scene& s, const std::string& name) {
+  for (const auto& o : s.objects)
+    if (o.name == name) return &o;
+  return nullptr;
+}
+
+// ---- heightfield ----
+
+/// 4 x 3 grid sampled from z = a + b x + c y + d x y, which bilinear interpolation reproduces exactly.
+Heightfield bilinear_grid(double a, double b, double c, double d) {
+  Heightfield hf;
+  hf.origin = Vec2d(1.0, -2.0);
+  hf.cell = 0.5;
+  hf.nx = 4;
+  hf.ny = 3;
+  for (int j = 0; j < hf.ny; ++j)
+    for (int i = 0; i < hf.nx; ++i) {
+      const double x = hf.origin.x() + i * hf.cell, y = hf.origin.y() + j * hf.cell;
+      hf.z.push_back(static_cast<float>(a + b * x + c * y + d * x * y));
+    }
+  return hf;
+}
+
+TEST(Heightfield, HeightMatchesAnalyticBilinearSurface) {
+  const double a = 0.5, b = 0.25, c = -0.5, d = 0.125;
+  const Heightfield hf = bilinear_grid(a, b, c, d);
+  auto f = [&](double x, double y) { return a + b * x + c * y + d * x * y; };
+  // on samples, inside cells and on the far border
+  for (double x : {1.0, 1.1, 1.25, 1.6, 2.0, 2.5})
+    for (double y : {-2.0, -1.9, -1.5, -1.2, -1.0}) EXPECT_NEAR(hf.height(x, y), f(x, y), 1e-6) << x << " " << y;
+  // outside the grid the height is clamped to the nearest border point
+  EXPECT_NEAR(hf.height(-5.0, -1.5), f(1.0, -1.5), 1e-6);
+  EXPECT_NEAR(hf.height(9.0, 7.0), f(2.5, -1.0), 1e-6);
+  EXPECT_NEAR(hf.height(1.8, -9.0), f(1.8, -2.0), 1e-6);
+}
+
+TEST(Heightfield, NormalOfPlaneAndMeshSize) {
+  const double b = 0.2, c = -0.1;
+  const Heightfield hf = bilinear_grid(1.0, b, c, 0.0);
+  const Vec3d expected = Vec3d(-b, -c, 1.0).normalized();
+  EXPECT_NEAR((hf.normal(1.7, -1.6) - expected).norm(), 0.0, 1e-6);
+  const TriangleMesh m = hf.mesh();
+  EXPECT_EQ(m.vertices.size(), 12u);
+  EXPECT_EQ(m.triangles.size(), static_cast<size_t>(2 * 3 * 2));
+  for (int i = 0; i < static_cast<int>(m.triangles.size()); ++i)
+    EXPECT_NEAR((triangle_normal(m, i).cast<double>() - expected).norm(), 0.0, 1e-5);
+}
+
+// ---- determinism (parameterised over the three generators) ----
+
+Scene make(const std::string& type, std::uint64_t seed) {
+  SceneConfig config;
+  config.type = type;
+  config.hallway.feature_density = 0.3;  // a featureless hallway has nothing random in it
+  config.hallway.t_junction = true;
+  return make_scene(config, seed);
+}
+
+class Generator : public ::testing::TestWithParam<std::string> {};
+
+TEST_P(Generator, SameSeedGivesIdenticalScene) {
+  const Scene a = make(GetParam(), 7), b = make(GetParam(), 7);
+  EXPECT_EQ(a.type, GetParam());
+  EXPECT_EQ(a.seed, 7u);
+  expect_identical(a, b);
+}
+
+TEST_P(Generator, DifferentSeedGivesDifferentScene) {
+  EXPECT_FALSE(same_geometry(make(GetParam(), 7), make(GetParam(), 8)));
+}
+
+TEST_P(Generator, WellFormedAndRouteDrivable) {
+  for (std::uint64_t seed : {1u, 2u, 3u}) {
+    const Scene s = make(GetParam(), seed);
+    expect_well_formed(s);
+    expect_route_drivable(s, kRouteClearance);
+  }
+}
+
+INSTANTIATE_TEST_SUITE_P(Scenes, Generator, ::testing::Values("forest", "hallway", "campus"));
+
+// ---- forest ----
+
+TEST(Forest, TerrainAmplitudeTrailAndObjects) {
+  const ForestConfig config;
+  const Scene s = make_forest(config, 11);
+  // heightfield peak-to-peak equals the configured amplitude; the grid covers the extent
+  const auto [lo, hi] = std::minmax_element(s.terrain.z.begin(), s.terrain.z.end());
+  EXPECT_NEAR(*hi - *lo, config.terrain_amplitude, 1e-4);
+  EXPECT_GE((s.terrain.nx - 1) * s.terrain.cell, config.extent);
+  // a closed trail around the origin at about loop_radius
+  EXPECT_EQ(s.route.mode, RouteMode::Loop);
+  for (const auto& w : s.route.waypoints) EXPECT_NEAR(w.norm(), config.loop_radius, 0.12 * config.loop_radius + 1e-9);
+  // drivable slopes along the trail
+  for (const auto& w : s.route.waypoints) EXPECT_GT(s.terrain.normal(w.x(), w.y()).z(), std::cos(20.0 * M_PI / 180));
+  // trees: trunk + canopy each, about density x area minus the trail corridor
+  const int trees = count_kind(s, SurfaceKind::Trunk);
+  const double expected = config.tree_density * config.extent * config.extent;
+  EXPECT_EQ(count_kind(s, SurfaceKind::Canopy), trees);
+  EXPECT_EQ(static_cast<int>(s.cylinders.size()), trees);
+  EXPECT_GT(trees, 0.7 * expected);
+  EXPECT_LT(trees, 1.1 * expected);
+  EXPECT_GT(count_kind(s, SurfaceKind::Shrub), 0);
+  EXPECT_EQ(static_cast<int>(s.boxes.size()), count_kind(s, SurfaceKind::Rock));
+  // per-kind reflectivity: bark darker than foliage
+  for (const auto& o : s.objects) {
+    if (o.kind == SurfaceKind::Trunk) {
+      EXPECT_TRUE(o.reflectivity >= 15 && o.reflectivity <= 30) << o.name;
+    }
+    if (o.kind == SurfaceKind::Canopy) {
+      EXPECT_TRUE(o.reflectivity >= 40 && o.reflectivity <= 60) << o.name;
+    }
+  }
+  ASSERT_NE(find(s, "tree_17/trunk"), nullptr);
+}
+
+TEST(Forest, WideTrailKeepsObjectsOutOfCorridor) {
+  ForestConfig config;
+  config.trail_width = 6.0;
+  config.tree_density = 0.2;
+  const Scene s = make_forest(config, 5);
+  expect_route_drivable(s, 0.5 * config.trail_width);
+}
+
+TEST(Forest, KilometreLoopStaysBounded) {
+  // a 1 km trail: loop_radius = 1000 / (2 pi); about 1.1 M triangles and 22 MB of meshes when written
+  ForestConfig config;
+  config.loop_radius = 1000.0 / (2 * M_PI);
+  const Scene s = make_forest(config, 3);
+  EXPECT_GE(s.route.length(), 1000.0);
+  EXPECT_LE(s.route.length(), 1150.0);
+  EXPECT_LE(static_cast<size_t>(s.terrain.nx) * static_cast<size_t>(s.terrain.ny), 4'004'001u);
+  EXPECT_LT(s.triangle_count(), 2'000'000u);
+  EXPECT_LT(mesh_bytes(s), 48u << 20);
+  expect_route_drivable(s, kRouteClearance);
+}
+
+// ---- hallway ----
+
+TEST(Hallway, FeaturelessIsATubeWhoseNormalsArePerpendicularToX) {
+  const HallwayConfig config;
+  const Scene s = make_hallway(config, 1);
+  ASSERT_TRUE(s.degenerate_axis.has_value());
+  EXPECT_EQ(*s.degenerate_axis, Vec3d::UnitX());
+  // floor, two walls and a ceiling, nothing else
+  ASSERT_EQ(s.objects.size(), 4u);
+  EXPECT_EQ(s.objects[0].kind, SurfaceKind::Floor);
+  EXPECT_EQ(count_kind(s, SurfaceKind::Wall), 2);
+  EXPECT_EQ(count_kind(s, SurfaceKind::Ceiling), 1);
+  // every triangle normal has exactly zero x component and points into the corridor
+  for (const auto& o : s.objects)
+    for (int i = 0; i < static_cast<int>(o.mesh.triangles.size()); ++i) {
+      const Vec3f n = triangle_normal(o.mesh, i);
+      EXPECT_EQ(n.x(), 0.0f) << o.name << " triangle " << i;
+      const Vec3f c = o.mesh.vertices[static_cast<size_t>(o.mesh.triangles[static_cast<size_t>(i)][0])];
+      const Vec3f inside(c.x(), 0.0f, static_cast<float>(0.5 * config.height));
+      EXPECT_GE(n.dot(inside - c), 0.0f) << o.name;
+    }
+  // walls at +-width/2, ceiling at height
+  for (const auto& v : find(s, "wall_left")->mesh.vertices) EXPECT_FLOAT_EQ(v.y(), 0.5f * config.width);
+  for (const auto& v : find(s, "wall_right")->mesh.vertices) EXPECT_FLOAT_EQ(v.y(), -0.5f * config.width);
+  for (const auto& v : find(s, "ceiling")->mesh.vertices) EXPECT_FLOAT_EQ(v.z(), config.height);
+  for (float z : s.terrain.z) EXPECT_EQ(z, 0.0f);
+  // route along the centre line from x = 1 to x = length - 1
+  EXPECT_EQ(s.route.mode, RouteMode::Traverse);
+  EXPECT_DOUBLE_EQ(s.route.waypoints.front().x(), 1.0);
+  EXPECT_DOUBLE_EQ(s.route.waypoints.back().x(), config.length - 1.0);
+  for (const auto& w : s.route.waypoints) EXPECT_EQ(w.y(), 0.0);
+  expect_route_drivable(s, 0.5 * config.width);
+  EXPECT_NEAR(s.bounds.max().x(), config.length, 1e-4);
+}
+
+TEST(Hallway, FeatureDensitySetsFeatureCount) {
+  HallwayConfig config;
+  config.length = 200.0;
+  for (double density : {0.1, 0.3}) {
+    config.feature_density = density;
+    const Scene s = make_hallway(config, 4);
+    const int features = count_kind(s, SurfaceKind::Door) + count_kind(s, SurfaceKind::Pillar) +
+                         static_cast<int>(std::count_if(s.objects.begin(), s.objects.end(), [](const auto& o) {
+                           return o.name.rfind("opening_", 0) == 0;
+                         }));
+    const double expected = density * 2 * config.length;
+    EXPECT_GT(features, 0.6 * expected) << density;
+    EXPECT_LT(features, 1.3 * expected) << density;
+    EXPECT_GT(count_kind(s, SurfaceKind::Door), 0);
+    EXPECT_GT(count_kind(s, SurfaceKind::Pillar), 0);
+    expect_route_drivable(s, kRouteClearance);
+  }
+}
+
+TEST(Hallway, NarrowAndLowHallwayWithFeatures) {
+  // narrower than 2 * kRouteClearance: pillars give way to doors and the walls set the clearance
+  HallwayConfig config;
+  config.width = 2.0;
+  config.height = 2.0;
+  config.feature_density = 0.5;
+  config.t_junction = true;
+  const Scene s = make_hallway(config, 6);
+  expect_well_formed(s);
+  EXPECT_EQ(count_kind(s, SurfaceKind::Pillar), 0);
+  EXPECT_GT(count_kind(s, SurfaceKind::Door), 0);
+  expect_route_drivable(s, 0.5 * config.width);
+}
+
+TEST(Hallway, ClosedEndAndTJunction) {
+  HallwayConfig config;
+  config.closed_end = true;
+  config.t_junction = true;
+  const Scene s = make_hallway(config, 1);
+  // the end wall faces back down the corridor (-x) at x = length
+  const SceneObject* end = find(s, "end_wall");
+  ASSERT_NE(end, nullptr);
+  for (int i = 0; i < static_cast<int>(end->mesh.triangles.size()); ++i)
+    EXPECT_EQ(triangle_normal(end->mesh, i), Vec3f(-1, 0, 0));
+  for (const auto& v : end->mesh.vertices) EXPECT_FLOAT_EQ(v.x(), config.length);
+  // the route stops short of it
+  EXPECT_LT(s.route.waypoints.back().x(), config.length - kRouteClearance);
+  // side corridor walls face +-x; the floor grid reaches under the side corridor
+  const SceneObject* side = find(s, "side_corridor/walls");
+  ASSERT_NE(side, nullptr);
+  int along_x = 0;
+  for (int i = 0; i < static_cast<int>(side->mesh.triangles.size()); ++i)
+    along_x += std::abs(triangle_normal(side->mesh, i).x()) == 1.0f;
+  EXPECT_EQ(along_x, 4);
+  EXPECT_GT(s.terrain.origin.y() + (s.terrain.ny - 1) * s.terrain.cell, 0.5 * config.width + 10.0);
+  expect_route_drivable(s, kRouteClearance);
+}
+
+// ---- campus ----
+
+TEST(Campus, ContentsAndReflectivities) {
+  const CampusConfig config;
+  const Scene s = make_campus(config, 2);
+  EXPECT_EQ(count_kind(s, SurfaceKind::Building), config.buildings);
+  EXPECT_EQ(count_kind(s, SurfaceKind::Window), config.buildings);
+  EXPECT_EQ(count_kind(s, SurfaceKind::Bench), config.benches);
+  EXPECT_GT(count_kind(s, SurfaceKind::Trunk), config.trees / 2);
+  EXPECT_LE(count_kind(s, SurfaceKind::Trunk), config.trees);
+  EXPECT_GT(count_kind(s, SurfaceKind::Lamp), 0);
+  EXPECT_GE(count_kind(s, SurfaceKind::Pavement), 2);
+  ASSERT_NE(find(s, "sculpture/body"), nullptr);
+  // glass is darker than its facade and recessed inside the facade's box
+  for (int b = 0; b < config.buildings; ++b) {
+    const SceneObject* glass = find(s, "building_" + std::to_string(b) + "/glass");
+    const SceneObject* frame = find(s, "building_" + std::to_string(b) + "/facade");
+    ASSERT_TRUE(glass && frame);
+    EXPECT_LE(glass->reflectivity, 10.0f);
+    EXPECT_GE(frame->reflectivity, 30.0f);
+    Eigen::AlignedBox3f frame_box;
+    for (const auto& v : frame->mesh.vertices) frame_box.extend(v);
+    for (const auto& v : glass->mesh.vertices) EXPECT_TRUE(frame_box.contains(v));
+  }
+  // each lamp has a retro-reflective band
+  bool retro = false;
+  for (const auto& o : s.objects) retro = retro || (o.kind == SurfaceKind::Lamp && o.reflectivity > 100.0f);
+  EXPECT_TRUE(retro);
+  // route: a circle of loop_radius
+  EXPECT_EQ(s.route.mode, RouteMode::Loop);
+  for (const auto& w : s.route.waypoints) EXPECT_NEAR(w.norm(), config.loop_radius, 1e-9);
+}
+
+TEST(Campus, SculptureFlagAndSmallLoop) {
+  CampusConfig config;
+  config.sculpture = false;
+  config.loop_radius = 8.0;
+  config.buildings = 40;  // more than one ring
+  const Scene s = make_campus(config, 9);
+  EXPECT_EQ(count_kind(s, SurfaceKind::Sculpture), 0);
+  EXPECT_GT(count_kind(s, SurfaceKind::Building), 0);
+  expect_well_formed(s);
+  expect_route_drivable(s, kRouteClearance);
+}
+
+}  // namespace
+}  // namespace kf::scenes

@@ -1,0 +1,85 @@
+// The simulation loop: scans at the right stamps, per-column poses from the vehicle's ground truth, and the
+// hallway's degenerate axis visible in the ground-truth normals of what the LiDAR sees.
+#include "kf/sim/simulation.hpp"
+
+#include <gtest/gtest.h>
+
+#include <Eigen/Eigenvalues>
+
+using namespace kf;
+
+namespace {
+
+sim::Scenario small_hallway() {
+  sim::Scenario s;
+  s.seed = 3;
+  s.duration = 0.5;
+  s.scene.type = "hallway";
+  s.scene.hallway.length = 30.0;
+  s.vehicle.speed = 1.5;
+  s.lidar.model = "os0-32";
+  s.lidar.columns = 512;
+  s.lidar.rate_hz = 10;
+  return s;
+}
+
+/// Point-to-plane translational information of a scan, sum of n n^T over the ground-truth hit normals.
+Mat3d normal_information(const sim::Scan& scan) {
+  Mat3d A = Mat3d::Zero();
+  for (const auto& g : scan.truth)
+    if (g.object_id != 0) A += g.normal_world.cast<double>() * g.normal_world.cast<double>().transpose();
+  return A;
+}
+
+}  // namespace
+
+TEST(Simulation, ScansAtTheirStampsWithPerColumnGroundTruthPoses) {
+  const sim::Scenario scenario = small_hallway();
+  const scenes::Scene scene = scenes::make_scene(scenario.scene, scenario.seed);
+  const Iso3d T_base_sensor = scenario.vehicle.T_base_sensor();
+  std::vector<StampedPose> all_base;  // every physics-rate pose handed out
+  int steps = 0;
+  const auto summary = sim::run_simulation(scenario, scene, 1, [&](const sim::SimulationStep& step) {
+    all_base.insert(all_base.end(), step.base_poses.begin(), step.base_poses.end());
+    // stamp k / rate, one pose per column, column 0 at the stamp
+    EXPECT_EQ(step.scan.index, steps);
+    EXPECT_EQ(step.scan.stamp, static_cast<TimeNs>(steps) * 100'000'000);
+    ASSERT_EQ(step.scan.T_world_sensor.size(), 512u);
+    EXPECT_TRUE(step.scan.T_world_sensor.front().isApprox(step.T_world_sensor, 1e-9));
+    // the last column's pose is the ground-truth base pose at its time, times the extrinsic
+    const TimeNs t_last = step.scan.stamp + static_cast<TimeNs>(step.scan.points[511].t);
+    const Iso3d expected = interpolate_pose(all_base, t_last) * T_base_sensor;
+    EXPECT_LT((step.scan.T_world_sensor.back().translation() - expected.translation()).norm(), 1e-6);
+    EXPECT_GT(step.scan.valid_count(), 512u * 16u);  // a closed corridor returns most rays
+    ++steps;
+  });
+  EXPECT_EQ(summary.scans, 5);
+  EXPECT_EQ(steps, 5);
+  EXPECT_NEAR(summary.sim_seconds, 0.5, 1e-9);
+  EXPECT_FALSE(summary.vehicle.stuck);
+  EXPECT_FALSE(summary.vehicle.off_route);
+}
+
+TEST(Simulation, HallwayDegenerateAxisIsItsLongAxis) {
+  // a featureless corridor: the weakest direction of point-to-plane information is the corridor axis
+  sim::Scenario scenario = small_hallway();
+  scenario.duration = 0.1;
+  scenario.scene.hallway.length = 200.0;  // far ends out of range
+  const scenes::Scene scene = scenes::make_scene(scenario.scene, scenario.seed);
+  ASSERT_TRUE(scene.degenerate_axis.has_value());
+  Mat3d featureless = Mat3d::Zero();
+  sim::run_simulation(scenario, scene, 2, [&](const sim::SimulationStep& s) { featureless = normal_information(s.scan); });
+  const Eigen::SelfAdjointEigenSolver<Mat3d> eig(featureless);
+  const Vec3d weakest = eig.eigenvectors().col(0);
+  EXPECT_GT(std::abs(weakest.dot(*scene.degenerate_axis)), std::cos(5.0 * M_PI / 180.0));
+  EXPECT_LT(eig.eigenvalues()(0), 1e-3 * eig.eigenvalues()(2));
+
+  // features on the walls constrain the axis
+  scenario.scene.hallway.feature_density = 0.5;
+  const scenes::Scene featured = scenes::make_scene(scenario.scene, scenario.seed);
+  Mat3d with_features = Mat3d::Zero();
+  sim::run_simulation(scenario, featured, 2, [&](const sim::SimulationStep& s) { with_features = normal_information(s.scan); });
+  const double along_plain = scene.degenerate_axis->dot(featureless * *scene.degenerate_axis);
+  const double along_featured = scene.degenerate_axis->dot(with_features * *scene.degenerate_axis);
+  EXPECT_GT(along_featured, 10.0 * std::max(along_plain, 1.0));
+}

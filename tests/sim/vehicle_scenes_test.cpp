@@ -1,0 +1,52 @@
+// The vehicle on the generated default scenes: it follows their routes without leaving them, getting stuck or
+// raising MuJoCo warnings.
+
+#include <gtest/gtest.h>
+
+#include "kf/sim/vehicle.hpp"
+
+namespace kf::sim {
+namespace {
+
+struct SceneCase {
+  const char* name;
+  scenes::Scene (*make)();
+};
+
+scenes::Scene hallway() { return scenes::make_hallway(scenes::HallwayConfig{}, 1); }
+scenes::Scene campus() { return scenes::make_campus(scenes::CampusConfig{}, 1); }
+scenes::Scene forest() { return scenes::make_forest(scenes::ForestConfig{}, 1); }
+
+class VehicleOnScene : public ::testing::TestWithParam<SceneCase> {
+ protected:
+  void SetUp() override { warnings_before_ = mujoco_warning_count(); }
+  void TearDown() override {
+    EXPECT_EQ(mujoco_warning_count(), warnings_before_) << "MuJoCo warning: " << mujoco_last_warning();
+  }
+  int warnings_before_ = 0;
+};
+
+TEST_P(VehicleOnScene, FollowsTheRouteFor30s) {
+  const scenes::Scene scene = GetParam().make();
+  ImuConfig imu;
+  Vehicle v(scene, VehicleConfig{}, imu, 1);
+  std::vector<StampedPose> poses;
+  std::vector<ImuSample> samples;
+  v.advance_to(to_ns(30.0), poses, samples);
+  const auto& st = v.status();
+  EXPECT_FALSE(st.off_route) << st.message;
+  EXPECT_FALSE(st.stuck) << st.message;
+  EXPECT_LT(v.cross_track_rms(), 0.5);
+  EXPECT_GT(st.distance, 30.0);
+  EXPECT_EQ(v.warning_count(), 0);
+  std::printf("%s: distance %.1f m, cross-track rms %.3f m, max %.3f m\n", GetParam().name, st.distance,
+              v.cross_track_rms(), st.max_cross_track);
+}
+
+INSTANTIATE_TEST_SUITE_P(Defaults, VehicleOnScene,
+                         ::testing::Values(SceneCase{"hallway", hallway}, SceneCase{"campus", campus},
+                                           SceneCase{"forest", forest}),
+                         [](const ::testing::TestParamInfo<SceneCase>& p) { return std::string(p.param.name); });
+
+}  // namespace
+}  // namespace kf::sim
