@@ -1,5 +1,5 @@
-# one GoogleTest executable per *_test.cpp; tests/<part>/ mirrors <part>/; files named *_slow_test.cpp get label
-# "slow" so CI can run them separately (ctest -LE slow / -L slow)
+# one GoogleTest executable per *_test.cpp; tests/<part>/ mirrors <part>/ and its tests carry the label <part>;
+# files named *_slow_test.cpp carry the label "slow" instead, so CI can run them separately (ctest -LE slow)
 include(GoogleTest)
 function(kf_add_tests part libs)
   file(GLOB files CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/${part}/*_test.cpp)
@@ -10,11 +10,11 @@ function(kf_add_tests part libs)
     target_compile_definitions(${name} PRIVATE KF_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
                                KF_KFSIM="$<$<TARGET_EXISTS:kfsim>:$<TARGET_FILE:kfsim>>")
     kf_warnings(${name})
-    set(labels ${part})
+    set(label ${part})  # one label: gtest_discover_tests does not pass lists through
     if(name MATCHES "_slow_test$")
-      list(APPEND labels slow)
+      set(label slow)
     endif()
-    gtest_discover_tests(${name} PROPERTIES LABELS "${labels}" DISCOVERY_TIMEOUT 60)
+    gtest_discover_tests(${name} PROPERTIES LABELS ${label} DISCOVERY_TIMEOUT 60)
   endforeach()
 endfunction()
 

@@ -176,6 +176,21 @@ class JsonWriter {
   nlohmann::json& out_;
 };
 
+/// Checks that involve more than one field; names the file and the keys.
+void validate(const Scenario& s, const std::string& source) {
+  try {
+    make_intrinsics(s.lidar);
+  } catch (const std::invalid_argument& e) {
+    throw ConfigError(source + ": " + e.what());
+  }
+  if (s.vehicle.physics_dt > 1.0 / s.imu.rate_hz + 1e-12) {
+    std::ostringstream msg;
+    msg << source << ": vehicle.physics_dt: got '" << s.vehicle.physics_dt << "', expected at most the IMU period "
+        << 1.0 / s.imu.rate_hz << " s (imu.rate_hz " << s.imu.rate_hz << ")";
+    throw ConfigError(msg.str());
+  }
+}
+
 }  // namespace
 
 Scenario parse_scenario(const std::string& yaml_text, const std::string& source) {
@@ -190,6 +205,7 @@ Scenario parse_scenario(const std::string& yaml_text, const std::string& source)
   if (root.IsNull()) return scenario;  // an empty file means all defaults
   if (!root.IsMap()) throw ConfigError(source + ": expected a mapping of keys at the top level");
   YamlReader::read_struct(root, source, "", scenario);
+  validate(scenario, source);
   return scenario;
 }
 

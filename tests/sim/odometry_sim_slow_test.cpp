@@ -1,5 +1,8 @@
-// Odometry on simulated scans: short campus and forest drives with both keyframe baselines, and the effect of
-// deskewing on a turning trajectory. One simulation feeds several odometry instances at once.
+// Odometry on simulated scans (OS0-32, 1024 x 10 Hz, IMU with noise and bias as the scenario files set them):
+// 15 s of the campus and forest loops (about 28 m each) with both keyframe baselines, and the effect of
+// deskewing on the turning forest trail. One simulation feeds several odometry instances at once.
+// Measured (Release, this machine): campus ATE 5-6 mm, drift 0.12-0.13 %; forest ATE 12-14 mm, drift 0.3 %;
+// forest 10 s ATE 12 mm with deskewing, 31 mm without. Bounds below leave a wide margin.
 #include "kf/core/metrics.hpp"
 #include "kf/core/odometry.hpp"
 #include "kf/scenes/scene.hpp"
@@ -27,13 +30,6 @@ OdometryScan to_odometry_scan(const sim::Scan& scan) {
     out.points_sensor.emplace_back(p.x, p.y, p.z);
     out.t_offset_ns.push_back(p.t);
   }
-  return out;
-}
-
-std::vector<ImuSample> to_core_imu(const std::vector<sim::ImuSample>& imu) {
-  std::vector<ImuSample> out;
-  out.reserve(imu.size());
-  for (const auto& s : imu) out.push_back(ImuSample{s.t, s.acc, s.gyro});
   return out;
 }
 
@@ -67,8 +63,7 @@ std::vector<RunResult> run(const sim::Scenario& scenario, const std::vector<std:
   std::vector<StampedPose> ground_truth;
   sim::run_simulation(scenario, scene, 0, [&](const sim::SimulationStep& step) {
     const OdometryScan scan = to_odometry_scan(step.scan);
-    const std::vector<ImuSample> imu = to_core_imu(step.imu);
-    for (auto& o : odoms) o->register_scan(scan, imu);
+    for (auto& o : odoms) o->register_scan(scan, step.imu);
     ground_truth.push_back(StampedPose{step.scan.stamp, step.T_world_sensor});
   });
   std::vector<RunResult> out;
@@ -117,14 +112,14 @@ void check_baselines(const sim::Scenario& scenario, double max_ate_m, double max
 
 }  // namespace
 
-TEST(OdometrySim, CampusLoopBothBaselines) { check_baselines(short_scenario("campus", 15.0), 0.3, 3.0); }
+TEST(OdometrySim, CampusLoopBothBaselines) { check_baselines(short_scenario("campus", 15.0), 0.05, 1.0); }
 
-TEST(OdometrySim, ForestLoopBothBaselines) { check_baselines(short_scenario("forest", 15.0), 0.3, 3.0); }
+TEST(OdometrySim, ForestLoopBothBaselines) { check_baselines(short_scenario("forest", 15.0), 0.05, 1.0); }
 
 // the forest loop turns continuously; without deskewing every scan is smeared by the turn
 TEST(OdometrySim, DeskewLowersTheErrorWhileTurning) {
   const sim::Scenario scenario = short_scenario("forest", 10.0);
   const std::vector<RunResult> r = run(scenario, {{"deskew", sim_config(scenario, "dlio_adaptive", true)},
                                                   {"no_deskew", sim_config(scenario, "dlio_adaptive", false)}});
-  EXPECT_LT(r[0].ate.rmse_m, r[1].ate.rmse_m);
+  EXPECT_LT(r[0].ate.rmse_m * 1.5, r[1].ate.rmse_m);
 }

@@ -165,7 +165,7 @@ struct CampusConfig {
 
 /// Which scene to build and its parameters (one block per type; only the chosen one is used).
 struct SceneConfig {
-  std::string type = "hallway";  ///< "forest", "hallway" or "campus"
+  std::string type = "campus";   ///< "forest", "hallway" or "campus"
   ForestConfig forest;
   HallwayConfig hallway;
   CampusConfig campus;

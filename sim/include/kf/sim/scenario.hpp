@@ -20,7 +20,7 @@ namespace kf::sim {
 struct Scenario {
   std::string name = "default";  ///< free text, copied into the manifest
   std::uint64_t seed = 1;        ///< master seed for the scene, the vehicle's IMU and the LiDAR noise
-  double duration = 10.0;        ///< simulated time [s]
+  double duration = 5.0;         ///< simulated time [s]
   int threads = 0;               ///< LiDAR worker threads; 0 = all hardware threads (output does not depend on it)
   scenes::SceneConfig scene;
   VehicleConfig vehicle;

@@ -20,6 +20,7 @@
 #include <vector>
 
 #include "kf/core/geometry.hpp"
+#include "kf/core/imu.hpp"
 #include "kf/scenes/scene.hpp"
 
 namespace kf::sim {
@@ -70,13 +71,8 @@ struct ImuConfig {
     v.num("gyro_random_walk", gyro_random_walk, 0.0, 1.0, "rad/s^2/sqrt(Hz)");
   }
 };
-
-/// One IMU sample in the IMU (= base) frame.
-struct ImuSample {
-  TimeNs t = 0;
-  Vec3d acc = Vec3d::Zero();   ///< specific force [m/s^2] (reads +9.81 z at rest, level)
-  Vec3d gyro = Vec3d::Zero();  ///< angular rate [rad/s]
-};
+/// IMU samples are the core type (kf::ImuSample, IMU = base frame), so odometry reads them as they are.
+using kf::ImuSample;
 
 /// How the drive is going.
 struct VehicleStatus {

@@ -1,0 +1,268 @@
+#pragma once
+/// @file odometry.hpp
+/// LiDAR-inertial odometry that wires the pieces together (KISS-ICP-style pipeline, DLIO-style baselines):
+///
+///   register_scan(scan, imu):
+///     1. predict + deskew: propagate the IMU (or a constant-velocity model) to the scan's end and move every
+///        point to the sensor frame at the scan stamp, using the pose at the point's own time
+///     2. preprocess: drop invalid points and the vehicle footprint, voxel downsample, kd-tree, covariances
+///     3. align: GICP scan-to-submap from the predicted pose (the first good scan becomes the first keyframe at
+///        the IMU-initialised pose: gravity aligned, zero yaw, at the world origin)
+///     4. update: pose, velocity and biases from the alignment
+///     5. keyframes: degeneracy (DegeneracyTracker), then the keyframe policy decides; KeyframeStore keeps it
+///     6. submap: the submap policy picks keyframes around the new pose; SubmapBuilder rebuilds the merged cloud
+///        and kd-tree only when the set changes (used by the next scan)
+///
+/// It sees only what a robot would: scans with their stamps and per-point times, the IMU, and the extrinsic
+/// calibration; never ground truth.
+///
+/// Frames (geometry.hpp): "sensor" is the LiDAR frame the scan's points are given in; "imu" is the IMU frame;
+/// T_imu_sensor (configured) maps sensor points into the IMU frame. "world" is gravity aligned (z up), with its
+/// origin at the IMU at the first scan and zero yaw there. Estimates are T_world_sensor at each scan's stamp.
+/// Units: m, s, rad inside (degrees only in config fields named *_deg); time stamps int64 ns; times in ms.
+///
+/// Errors: bad input never throws and never crashes. A scan that cannot be used (empty, only invalid points, too
+/// few points, bad per-point times, GICP failure, a GICP correction larger than the configured bound) gets a
+/// non-ok ScanStatus with a message; its pose is the prediction (IMU or constant velocity), no keyframe is added
+/// from it, and the next scan goes on from there. Only a stamp that does not increase is dropped entirely (no
+/// trajectory entry). The constructor throws std::invalid_argument on a bad configuration (boundary error).
+
+#include "kf/core/degeneracy.hpp"
+#include "kf/core/geometry.hpp"
+#include "kf/core/gicp.hpp"
+#include "kf/core/imu.hpp"
+#include "kf/core/keyframes.hpp"
+#include "kf/core/point_cloud.hpp"
+
+#include <cstddef>
+#include <cstdint>
+#include <functional>
+#include <memory>
+#include <span>
+#include <string>
+#include <vector>
+
+namespace kf {
+
+// ---------------------------------------------------------------------------------------------------------------
+// input
+
+/// One LiDAR scan as the odometry receives it.
+struct OdometryScan {
+  TimeNs stamp = 0;                        ///< scan start time [ns]; the estimate refers to this instant
+  std::vector<Vec3d> points_sensor;        ///< [m], sensor frame; non-finite or all-zero points count as no return
+  std::vector<std::uint32_t> t_offset_ns;  ///< per point, time since stamp [ns]; empty = all at the stamp
+};
+
+// ---------------------------------------------------------------------------------------------------------------
+// configuration
+
+/// Everything the odometry needs, one struct (YAML maps onto it through fields()).
+struct OdometryConfig {
+  PreprocessConfig preprocess;                 ///< crop, voxel, covariances of every scan
+  GicpConfig gicp;                             ///< scan-to-submap registration
+  std::string keyframe_policy = "dlio_adaptive";  ///< "fixed" (fixed distance) or "dlio_adaptive" (DLIO's rule)
+  FixedDistanceKeyframeConfig fixed_keyframes;    ///< options of "fixed"
+  DlioKeyframeConfig dlio_keyframes;              ///< options of "dlio_adaptive"
+  DlioSubmapConfig submap;                        ///< DLIO submap (knn + convex + concave hull keyframes)
+  bool couple_concave_alpha = true;  ///< set the concave-hull alpha to the keyframe distance threshold (as DLIO)
+  DegeneracyConfig degeneracy;       ///< smoothing of spaciousness and density
+
+  bool deskew = true;                ///< deskew points to the scan stamp with the predicted motion
+  bool use_imu = true;               ///< use IMU samples for prediction; false (or no samples): constant velocity
+  ImuIntegrationConfig imu;          ///< gravity and integration step
+  Vec3d imu_sensor_xyz{0.0, 0.0, 0.0};  ///< T_imu_sensor translation: sensor origin in the IMU frame [m]
+  Vec3d imu_sensor_rpy_deg{0.0, 0.0, 0.0};  ///< T_imu_sensor roll, pitch, yaw (R = Rz Ry Rx) [deg]
+
+  int min_points = 100;              ///< fewer points after preprocessing: the scan is not aligned [-]
+  double max_correction_m = 1.0;     ///< GICP results moving the prediction farther than this are rejected [m]
+  double max_correction_deg = 10.0;  ///< ... or rotating it more than this [deg]
+  /// Velocity correction: v += gain * (p_aligned - p_predicted) / dt (and, without IMU, the same for the rate:
+  /// w += gain * Log(R_predicted^T R_aligned) / dt) [-]. Not 1: a velocity error also skews the next scan's
+  /// deskewing, which biases its alignment by about -dv * dt / 2; with gain 1 that feedback leaves an undamped
+  /// alternating mode (roots 0.5 and -1), with 0.5 both roots stay below 0.71 for any bias between 0 and dv * dt.
+  double velocity_gain = 0.5;
+  double acc_bias_gain = 0.0;        ///< IMU mode: b_acc -= gain * R^T (p_aligned - p_predicted) / dt^2 [-]
+  double gyro_bias_gain = 0.0;       ///< IMU mode: b_gyro -= gain * Log(R_predicted^T R_aligned) / dt [-]
+  double max_acc_bias = 0.5;         ///< bias estimates are clamped to this norm [m/s^2]
+  double max_gyro_bias = 0.05;       ///< [rad/s]
+  ImuBias initial_bias;              ///< biases at start (e.g. from a calibration)
+  TimeNs max_imu_gap_ns = 200'000'000;  ///< a scan interval whose IMU coverage misses more than this (at either
+                                        ///< end) is predicted with constant velocity instead [ns]
+
+  template <class V> void fields(V& v) {
+    v.sub("preprocess", preprocess);
+    v.sub("gicp", gicp);
+    v.choice("keyframe_policy", keyframe_policy, {"fixed", "dlio_adaptive"});
+    v.sub("fixed_keyframes", fixed_keyframes);
+    v.sub("dlio_keyframes", dlio_keyframes);
+    v.sub("submap", submap);
+    v.flag("couple_concave_alpha", couple_concave_alpha);
+    v.sub("degeneracy", degeneracy);
+    v.flag("deskew", deskew);
+    v.flag("use_imu", use_imu);
+    v.sub("imu", imu);
+    v.vec3("imu_sensor_xyz", imu_sensor_xyz, "m");
+    v.vec3("imu_sensor_rpy", imu_sensor_rpy_deg, "deg");
+    v.num("min_points", min_points, 1, 100000000, "");
+    v.num("max_correction", max_correction_m, 0.0, 1e4, "m");
+    v.num("max_correction_rotation", max_correction_deg, 0.0, 180.0, "deg");
+    v.num("velocity_gain", velocity_gain, 0.0, 1.0, "");
+    v.num("acc_bias_gain", acc_bias_gain, 0.0, 1.0, "");
+    v.num("gyro_bias_gain", gyro_bias_gain, 0.0, 1.0, "");
+    v.num("max_acc_bias", max_acc_bias, 0.0, 10.0, "m/s^2");
+    v.num("max_gyro_bias", max_gyro_bias, 0.0, 1.0, "rad/s");
+    v.vec3("initial_acc_bias", initial_bias.acc, "m/s^2");
+    v.vec3("initial_gyro_bias", initial_bias.gyro, "rad/s");
+    v.num("max_imu_gap", max_imu_gap_ns, 0.0, 1e10, "ns");
+  }
+
+  /// The extrinsic T_imu_sensor from imu_sensor_xyz and imu_sensor_rpy_deg.
+  Iso3d T_imu_sensor() const;
+  /// Sets imu_sensor_xyz / imu_sensor_rpy_deg from a transform.
+  void set_T_imu_sensor(const Iso3d& T_imu_sensor);
+};
+
+// ---------------------------------------------------------------------------------------------------------------
+// per-scan record
+
+/// What happened to a scan. Anything but kOk means the pose is the prediction, not an alignment.
+enum class ScanStatus {
+  kOk = 0,
+  kEmptyScan,            ///< no points at all
+  kNoValidPoints,        ///< every point was non-finite or all-zero
+  kBadTimeOffsets,       ///< t_offset_ns is neither empty nor one per point
+  kTooFewPoints,         ///< fewer than min_points after preprocessing
+  kAlignmentFailed,      ///< GICP returned an error (see message)
+  kAlignmentRejected,    ///< GICP moved the prediction by more than max_correction_m / max_correction_deg
+  kNonIncreasingStamp,   ///< stamp not after the previous scan's; the scan was dropped
+};
+
+/// Short name of a status ("ok", "empty_scan", ...).
+const char* to_string(ScanStatus status);
+
+/// Wall-clock time split of one register_scan call [ms] (std::chrono::steady_clock).
+struct ScanTimings {
+  double deskew_ms = 0.0;      ///< prediction (IMU integration) and deskewing
+  double preprocess_ms = 0.0;  ///< filter, voxel, kd-tree, covariances
+  double alignment_ms = 0.0;   ///< GICP
+  double submap_ms = 0.0;      ///< keyframe decision, submap selection and (re)build
+  double total_ms = 0.0;       ///< whole call
+};
+
+/// One scan's outcome.
+struct ScanRecord {
+  int index = 0;                              ///< scan number (register_scan calls, from 0)
+  TimeNs stamp = 0;                           ///< [ns]
+  ScanStatus status = ScanStatus::kOk;
+  std::string message;                        ///< detail when status != kOk (or notes, e.g. "first keyframe")
+  Iso3d T_world_sensor = Iso3d::Identity();   ///< estimate at the stamp (the prediction when not ok)
+  Iso3d T_world_sensor_predicted = Iso3d::Identity();  ///< the prediction GICP started from
+  Vec3d v_world = Vec3d::Zero();              ///< IMU velocity after the update [m/s]
+  bool used_imu = false;                      ///< prediction from the IMU (else constant velocity)
+  ScanTimings time;                           ///< [ms]
+  std::size_t input_points = 0;               ///< points in the scan
+  std::size_t valid_points = 0;               ///< finite, non-zero points
+  std::size_t preprocessed_points = 0;        ///< after crop and voxel grid
+  int submap_keyframes = 0;                   ///< keyframes in the submap the scan was aligned against
+  bool submap_rebuilt = false;                ///< step 6 rebuilt the merged submap
+  double lambda_min_tt = 0.0;                 ///< smallest eigenvalue of GICP's H_tt [1/m^2]
+  double degeneracy_m3 = 0.0;                 ///< d = m^2 / (lambda_min sqrt(z)) [m^3]
+  double spaciousness_m = 0.0;                ///< smoothed spaciousness [m]
+  std::size_t correspondences = 0;            ///< GICP correspondences at the final pose
+  int gicp_iterations = 0;
+  bool gicp_converged = false;
+  double correction_m = 0.0;                  ///< |translation| of T_predicted^-1 T_aligned [m]
+  double correction_deg = 0.0;                ///< rotation angle of the same [deg]
+  bool keyframe_added = false;
+  int keyframe_id = -1;                       ///< id of the added keyframe, else -1
+
+  bool ok() const { return status == ScanStatus::kOk; }
+};
+
+// ---------------------------------------------------------------------------------------------------------------
+// deskewing
+
+/// Relative pose T_sensor(stamp)_sensor(stamp + dt) of the sensor at dt [ns] after the stamp.
+using RelativePoseAt = std::function<Iso3d(TimeNs dt_ns)>;
+
+/// Moves every point, measured at stamp + @p t_offset_ns[i] in the sensor frame of that instant, into the sensor
+/// frame at the stamp: p_stamp = T_stamp_t * p_t. @p T_stamp_sensor_at is evaluated once per distinct offset.
+/// @p t_offset_ns must be one per point (empty: no motion, points copied). Output is index-aligned.
+std::vector<Vec3d> deskew_points(std::span<const Vec3d> points_sensor, std::span<const std::uint32_t> t_offset_ns,
+                                 const RelativePoseAt& T_stamp_sensor_at);
+
+/// Constant-velocity motion of a body: pose T(t0 + dt) = [R0 Exp(w_body dt) | p0 + v_world dt].
+struct ConstantVelocity {
+  Vec3d v_world = Vec3d::Zero();  ///< [m/s]
+  Vec3d w_body = Vec3d::Zero();   ///< angular rate, body frame [rad/s]
+
+  /// Pose at @p dt_s [s] after @p T0.
+  Iso3d extrapolate(const Iso3d& T0, double dt_s) const;
+  /// The motion that takes T0 to T1 in @p dt_s [s] (> 0; otherwise zero motion).
+  static ConstantVelocity between(const Iso3d& T0, const Iso3d& T1, double dt_s);
+};
+
+// ---------------------------------------------------------------------------------------------------------------
+// the odometry
+
+/// LiDAR-inertial odometry (see the file comment for the pipeline). Not thread-safe; one instance per sequence.
+class Odometry {
+ public:
+  /// Throws std::invalid_argument naming the field for a bad configuration (unknown keyframe policy).
+  explicit Odometry(const OdometryConfig& config = {});
+  ~Odometry();
+  Odometry(const Odometry&) = delete;
+  Odometry& operator=(const Odometry&) = delete;
+
+  /// Runs the pipeline on one scan. @p imu are the IMU samples received since the previous call (time-sorted;
+  /// samples out of order, older than the buffer or non-finite are skipped). Returns this scan's record.
+  const ScanRecord& register_scan(const OdometryScan& scan, std::span<const ImuSample> imu = {});
+
+  /// Estimated T_world_sensor at every scan stamp that was not dropped (kNonIncreasingStamp), in order.
+  const std::vector<StampedPose>& trajectory() const { return trajectory_; }
+  /// One record per register_scan call.
+  const std::vector<ScanRecord>& records() const { return records_; }
+  /// The keyframes.
+  const KeyframeStore& keyframes() const { return store_; }
+  /// Exact bytes held by keyframes (KeyframeStore::total_bytes) [B].
+  std::size_t keyframe_bytes() const { return store_.total_bytes(); }
+  /// Current IMU state (at the last scan's stamp).
+  const ImuState& imu_state() const { return state_; }
+  const OdometryConfig& config() const { return config_; }
+  /// Name of the keyframe policy in use ("fixed_distance", "dlio").
+  const char* keyframe_policy_name() const { return keyframe_policy_->name(); }
+
+ private:
+  struct Prediction;
+  struct Aligned;
+
+  // pipeline steps, one per line of register_scan
+  void buffer_imu(std::span<const ImuSample> imu);
+  Prediction predict(const OdometryScan& scan, TimeNs t_end);
+  std::vector<Vec3d> deskew(const std::vector<Vec3d>& points_sensor, std::span<const std::uint32_t> t_offset_ns,
+                            const Prediction& prediction) const;
+  PreparedCloud preprocess_scan(const std::vector<Vec3d>& points_sensor, double* scan_spaciousness_m) const;
+  Aligned align(const PreparedCloud& scan, const Iso3d& T_world_sensor_predicted, ScanRecord& record) const;
+  void update_state(const Prediction& prediction, const Iso3d& T_world_sensor, TimeNs stamp);
+  void update_keyframes(PreparedCloud&& scan, const Iso3d& T_world_sensor, TimeNs stamp, ScanRecord& record);
+  void update_submap(const Iso3d& T_world_sensor, ScanRecord& record);
+
+  OdometryConfig config_;
+  Iso3d T_imu_sensor_ = Iso3d::Identity();
+  std::unique_ptr<KeyframePolicy> keyframe_policy_;
+  DlioSubmapPolicy submap_policy_;
+  KeyframeStore store_;
+  SubmapBuilder submap_builder_;
+  const PreparedCloud* submap_ = nullptr;  // the builder's cached submap (world frame)
+  DegeneracyTracker degeneracy_;
+
+  bool initialized_ = false;       // the state has a pose (first usable IMU data or scan seen)
+  ImuState state_;                 // IMU state at the last scan stamp
+  ConstantVelocity motion_;        // body motion of the IMU frame, for the constant-velocity model
+  std::vector<ImuSample> imu_buffer_;  // samples from just before state_.t onwards
+  std::vector<StampedPose> trajectory_;
+  std::vector<ScanRecord> records_;
+};
+
+}  // namespace kf

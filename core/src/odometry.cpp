@@ -1,0 +1,433 @@
+#include "kf/core/odometry.hpp"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <stdexcept>
+#include <string>
+#include <utility>
+
+namespace kf {
+
+namespace {
+
+using Clock = std::chrono::steady_clock;
+
+double ms_since(Clock::time_point t0) {
+  return std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
+}
+
+double rotation_angle_rad(const Mat3d& R) { return Eigen::AngleAxisd(R).angle(); }
+
+Vec3d clamp_norm(const Vec3d& v, double max_norm) {
+  const double n = v.norm();
+  return n > max_norm && n > 0.0 ? Vec3d(v * (max_norm / n)) : v;
+}
+
+bool is_valid_point(const Vec3d& p) { return p.allFinite() && !(p.x() == 0.0 && p.y() == 0.0 && p.z() == 0.0); }
+
+}  // namespace
+
+// ---------------------------------------------------------------------------------------------------------------
+// configuration and names
+
+Iso3d OdometryConfig::T_imu_sensor() const {
+  const double d2r = M_PI / 180.0;
+  Iso3d T = Iso3d::Identity();
+  T.linear() = (Eigen::AngleAxisd(imu_sensor_rpy_deg.z() * d2r, Vec3d::UnitZ()) *
+                Eigen::AngleAxisd(imu_sensor_rpy_deg.y() * d2r, Vec3d::UnitY()) *
+                Eigen::AngleAxisd(imu_sensor_rpy_deg.x() * d2r, Vec3d::UnitX()))
+                   .toRotationMatrix();
+  T.translation() = imu_sensor_xyz;
+  return T;
+}
+
+void OdometryConfig::set_T_imu_sensor(const Iso3d& T) {
+  // R = Rz(yaw) Ry(pitch) Rx(roll)
+  const Mat3d R = T.linear();
+  const double pitch = std::asin(std::clamp(-R(2, 0), -1.0, 1.0));
+  const double roll = std::atan2(R(2, 1), R(2, 2));
+  const double yaw = std::atan2(R(1, 0), R(0, 0));
+  imu_sensor_rpy_deg = Vec3d(roll, pitch, yaw) * (180.0 / M_PI);
+  imu_sensor_xyz = T.translation();
+}
+
+const char* to_string(ScanStatus status) {
+  switch (status) {
+    case ScanStatus::kOk: return "ok";
+    case ScanStatus::kEmptyScan: return "empty_scan";
+    case ScanStatus::kNoValidPoints: return "no_valid_points";
+    case ScanStatus::kBadTimeOffsets: return "bad_time_offsets";
+    case ScanStatus::kTooFewPoints: return "too_few_points";
+    case ScanStatus::kAlignmentFailed: return "alignment_failed";
+    case ScanStatus::kAlignmentRejected: return "alignment_rejected";
+    case ScanStatus::kNonIncreasingStamp: return "non_increasing_stamp";
+  }
+  return "unknown";
+}
+
+// ---------------------------------------------------------------------------------------------------------------
+// deskewing and motion models
+
+std::vector<Vec3d> deskew_points(std::span<const Vec3d> points_sensor, std::span<const std::uint32_t> t_offset_ns,
+                                 const RelativePoseAt& T_stamp_sensor_at) {
+  std::vector<Vec3d> out(points_sensor.begin(), points_sensor.end());
+  if (t_offset_ns.size() != points_sensor.size() || points_sensor.empty()) return out;
+
+  // one relative pose per distinct time offset (a spinning lidar has one per column)
+  std::vector<std::uint32_t> times(t_offset_ns.begin(), t_offset_ns.end());
+  std::sort(times.begin(), times.end());
+  times.erase(std::unique(times.begin(), times.end()), times.end());
+  std::vector<Iso3d> poses(times.size());
+  for (std::size_t k = 0; k < times.size(); ++k) poses[k] = T_stamp_sensor_at(static_cast<TimeNs>(times[k]));
+
+  // move every point with the pose of its own time
+  for (std::size_t i = 0; i < out.size(); ++i) {
+    const auto k = static_cast<std::size_t>(std::lower_bound(times.begin(), times.end(), t_offset_ns[i]) -
+                                            times.begin());
+    out[i] = poses[k] * out[i];
+  }
+  return out;
+}
+
+Iso3d ConstantVelocity::extrapolate(const Iso3d& T0, double dt_s) const {
+  Iso3d T = Iso3d::Identity();
+  T.linear() = T0.linear() * so3_exp(w_body * dt_s);
+  T.translation() = T0.translation() + v_world * dt_s;
+  return T;
+}
+
+ConstantVelocity ConstantVelocity::between(const Iso3d& T0, const Iso3d& T1, double dt_s) {
+  ConstantVelocity m;
+  if (!(dt_s > 0.0)) return m;
+  m.v_world = (T1.translation() - T0.translation()) / dt_s;
+  m.w_body = so3_log(T0.linear().transpose() * T1.linear()) / dt_s;
+  return m;
+}
+
+// ---------------------------------------------------------------------------------------------------------------
+// the odometry
+
+/// The predicted motion over one scan interval.
+struct Odometry::Prediction {
+  bool used_imu = false;
+  ImuTrajectory imu;              // IMU mode: integrated from the previous stamp to the scan's end
+  ImuState at_stamp;              // predicted IMU state at the scan stamp
+  Iso3d T_world_sensor = Iso3d::Identity();  // predicted sensor pose at the stamp
+  double dt_s = 0.0;              // since the previous stamp (0 for the first scan)
+};
+
+/// The outcome of step 3.
+struct Odometry::Aligned {
+  bool ok = false;
+  Iso3d T_world_sensor = Iso3d::Identity();
+};
+
+Odometry::Odometry(const OdometryConfig& config)
+    : config_(config), T_imu_sensor_(config.T_imu_sensor()), submap_policy_(config.submap) {
+  // the keyframe baseline
+  if (config_.keyframe_policy == "fixed") {
+    keyframe_policy_ = std::make_unique<FixedDistanceKeyframePolicy>(config_.fixed_keyframes);
+  } else if (config_.keyframe_policy == "dlio_adaptive") {
+    keyframe_policy_ = std::make_unique<DlioKeyframePolicy>(config_.dlio_keyframes);
+  } else {
+    throw std::invalid_argument("odometry.keyframe_policy: '" + config_.keyframe_policy +
+                                "' is not one of \"fixed\", \"dlio_adaptive\"");
+  }
+  if (!T_imu_sensor_.matrix().allFinite())
+    throw std::invalid_argument("odometry.imu_sensor_xyz / imu_sensor_rpy: extrinsic is not finite");
+  degeneracy_.config = config_.degeneracy;
+  state_.bias = config_.initial_bias;
+}
+
+Odometry::~Odometry() = default;
+
+const ScanRecord& Odometry::register_scan(const OdometryScan& scan, std::span<const ImuSample> imu) {
+  const Clock::time_point t_start = Clock::now();
+  ScanRecord& record = records_.emplace_back();
+  record.index = static_cast<int>(records_.size()) - 1;
+  record.stamp = scan.stamp;
+  record.input_points = scan.points_sensor.size();
+
+  // imu samples are kept even when the scan is dropped
+  buffer_imu(imu);
+
+  // a stamp that does not move forward cannot be integrated to: drop the scan
+  if (initialized_ && scan.stamp <= state_.t) {
+    record.status = ScanStatus::kNonIncreasingStamp;
+    record.message = "stamp " + std::to_string(scan.stamp) + " ns is not after the previous " +
+                     std::to_string(state_.t) + " ns; scan dropped";
+    record.T_world_sensor = record.T_world_sensor_predicted = state_.T_world_imu * T_imu_sensor_;
+    record.time.total_ms = ms_since(t_start);
+    return record;
+  }
+
+  // 1. predict the motion to the scan's end and deskew each point to the stamp
+  Clock::time_point t0 = Clock::now();
+  const bool offsets_ok = scan.t_offset_ns.empty() || scan.t_offset_ns.size() == scan.points_sensor.size();
+  std::vector<Vec3d> points;
+  std::vector<std::uint32_t> offsets;
+  points.reserve(scan.points_sensor.size());
+  if (offsets_ok) {
+    offsets.reserve(scan.t_offset_ns.size());
+    for (std::size_t i = 0; i < scan.points_sensor.size(); ++i) {
+      if (!is_valid_point(scan.points_sensor[i])) continue;
+      points.push_back(scan.points_sensor[i]);
+      if (!scan.t_offset_ns.empty()) offsets.push_back(scan.t_offset_ns[i]);
+    }
+  }
+  record.valid_points = points.size();
+  const TimeNs t_end = scan.stamp + (offsets.empty() ? 0 : *std::max_element(offsets.begin(), offsets.end()));
+  const Prediction prediction = predict(scan, t_end);
+  record.used_imu = prediction.used_imu;
+  record.T_world_sensor_predicted = prediction.T_world_sensor;
+  if (config_.deskew) points = deskew(points, offsets, prediction);
+  record.time.deskew_ms = ms_since(t0);
+
+  // bad input: say what is wrong
+  if (scan.points_sensor.empty()) {
+    record.status = ScanStatus::kEmptyScan;
+    record.message = "scan has no points";
+  } else if (!offsets_ok) {
+    record.status = ScanStatus::kBadTimeOffsets;
+    record.message = "t_offset_ns has " + std::to_string(scan.t_offset_ns.size()) + " entries for " +
+                     std::to_string(scan.points_sensor.size()) + " points";
+  } else if (points.empty()) {
+    record.status = ScanStatus::kNoValidPoints;
+    record.message = "all " + std::to_string(scan.points_sensor.size()) + " points are non-finite or zero";
+  }
+
+  // 2. preprocess: crop, voxel grid, kd-tree, covariances
+  t0 = Clock::now();
+  double scan_spaciousness_m = 0.0;
+  PreparedCloud cloud;
+  if (record.ok()) {
+    cloud = preprocess_scan(points, &scan_spaciousness_m);
+    record.preprocessed_points = cloud.cloud.size();
+    const std::size_t needed =
+        static_cast<std::size_t>(std::max(config_.min_points, config_.gicp.min_correspondences));
+    if (cloud.cloud.size() < needed) {
+      record.status = ScanStatus::kTooFewPoints;
+      record.message = std::to_string(cloud.cloud.size()) + " points after preprocessing (" +
+                       std::to_string(record.valid_points) + " valid), need " + std::to_string(needed);
+    }
+  }
+  record.time.preprocess_ms = ms_since(t0);
+
+  // 3. align scan-to-submap from the prediction; the first usable scan becomes the first keyframe
+  t0 = Clock::now();
+  Iso3d T_world_sensor = prediction.T_world_sensor;
+  record.submap_keyframes = static_cast<int>(submap_builder_.ids().size());
+  if (record.ok() && !store_.empty()) {
+    const Aligned aligned = align(cloud, prediction.T_world_sensor, record);
+    if (aligned.ok) T_world_sensor = aligned.T_world_sensor;
+  } else if (record.ok()) {
+    record.message = "first keyframe";
+  }
+  record.time.alignment_ms = ms_since(t0);
+
+  // 4. update pose, velocity and biases
+  update_state(prediction, T_world_sensor, scan.stamp);
+  record.T_world_sensor = T_world_sensor;
+  record.v_world = state_.v_world;
+
+  // 5. degeneracy and keyframe decision; 6. submap for the next scan
+  t0 = Clock::now();
+  if (record.status == ScanStatus::kOk || record.status == ScanStatus::kAlignmentFailed ||
+      record.status == ScanStatus::kAlignmentRejected)
+    degeneracy_.update(scan_spaciousness_m, cloud.stats.mean_nn_sq_dist_m2);
+  record.spaciousness_m = degeneracy_.spaciousness_m;
+  record.degeneracy_m3 = degeneracy_.degeneracy(record.lambda_min_tt);
+  if (record.ok()) update_keyframes(std::move(cloud), T_world_sensor, scan.stamp, record);
+  update_submap(T_world_sensor, record);
+  record.time.submap_ms = ms_since(t0);
+
+  trajectory_.push_back(StampedPose{scan.stamp, T_world_sensor});
+  record.time.total_ms = ms_since(t_start);
+  return record;
+}
+
+// keep finite, time-ordered samples; drop what the next integration no longer needs
+void Odometry::buffer_imu(std::span<const ImuSample> imu) {
+  if (!config_.use_imu) return;
+  for (const ImuSample& s : imu) {
+    if (!s.acc.allFinite() || !s.gyro.allFinite()) continue;
+    if (!imu_buffer_.empty() && s.t <= imu_buffer_.back().t) continue;
+    imu_buffer_.push_back(s);
+  }
+}
+
+Odometry::Prediction Odometry::predict(const OdometryScan& scan, TimeNs t_end) {
+  Prediction p;
+  const std::span<const ImuSample> samples(imu_buffer_);
+  const bool have_imu = config_.use_imu && !samples.empty();
+
+  // first scan: gravity-aligned orientation with zero yaw at the origin, at rest
+  if (!initialized_) {
+    state_.t = scan.stamp;
+    state_.T_world_imu = Iso3d::Identity();
+    if (have_imu) {
+      // the samples of the first sweep (or the first one) give the up direction; assumes a start near rest
+      std::size_t n = 0;
+      while (n < samples.size() && samples[n].t <= t_end) ++n;
+      state_.T_world_imu.linear() = gravity_aligned_orientation(samples.first(std::max<std::size_t>(n, 1)));
+    }
+    state_.v_world.setZero();
+    initialized_ = true;
+  }
+  p.dt_s = to_sec(scan.stamp - state_.t);
+
+  // imu mode when the samples cover the interval from the previous stamp to the scan's end
+  const TimeNs gap = config_.max_imu_gap_ns;
+  if (have_imu && samples.front().t <= state_.t + gap && samples.back().t >= t_end - gap) {
+    p.used_imu = true;
+    p.imu = ImuTrajectory(state_, samples, t_end, config_.imu);
+    p.at_stamp = p.imu.state_at(scan.stamp);
+  } else {
+    // constant velocity of the body from the last two estimates
+    p.at_stamp = state_;
+    p.at_stamp.t = scan.stamp;
+    p.at_stamp.T_world_imu = motion_.extrapolate(state_.T_world_imu, p.dt_s);
+    p.at_stamp.v_world = motion_.v_world;
+  }
+  p.T_world_sensor = p.at_stamp.T_world_imu * T_imu_sensor_;
+  return p;
+}
+
+std::vector<Vec3d> Odometry::deskew(const std::vector<Vec3d>& points_sensor,
+                                    std::span<const std::uint32_t> t_offset_ns, const Prediction& prediction) const {
+  // T_stamp_t = T_imu_sensor^-1 T_world_imu(stamp)^-1 T_world_imu(stamp + dt) T_imu_sensor
+  const Iso3d T_sensor_imu = T_imu_sensor_.inverse();
+  const Iso3d T_imu_world_stamp = prediction.at_stamp.T_world_imu.inverse();
+  const TimeNs stamp = prediction.at_stamp.t;
+  const RelativePoseAt T_stamp_sensor_at = [&](TimeNs dt_ns) -> Iso3d {
+    const Iso3d T_world_imu_t = prediction.used_imu
+                                    ? prediction.imu.T_world_imu(stamp + dt_ns)
+                                    : motion_.extrapolate(prediction.at_stamp.T_world_imu, to_sec(dt_ns));
+    return T_sensor_imu * T_imu_world_stamp * T_world_imu_t * T_imu_sensor_;
+  };
+  return deskew_points(points_sensor, t_offset_ns, T_stamp_sensor_at);
+}
+
+PreparedCloud Odometry::preprocess_scan(const std::vector<Vec3d>& points_sensor, double* scan_spaciousness_m) const {
+  const PreprocessConfig& c = config_.preprocess;
+  PreprocessStats stats;
+  stats.input_points = points_sensor.size();
+  // crop range and footprint; spaciousness from what is left
+  std::vector<Vec3d> kept = filter_points(points_sensor, c, &stats);
+  *scan_spaciousness_m = spaciousness(kept);
+  // voxel grid, one kd-tree, covariances from it
+  PreparedCloud out;
+  out.cloud.points = voxel_downsample(kept, c.voxel_size_m, &stats);
+  out.tree = KdTree(out.cloud.points);
+  estimate_covariances(out.cloud, out.tree, c, &stats);
+  stats.output_points = out.cloud.size();
+  out.stats = stats;
+  return out;
+}
+
+Odometry::Aligned Odometry::align(const PreparedCloud& scan, const Iso3d& T_world_sensor_predicted,
+                                  ScanRecord& record) const {
+  Aligned out;
+  if (submap_ == nullptr || submap_->cloud.empty()) {
+    record.status = ScanStatus::kAlignmentFailed;
+    record.message = "submap is empty";
+    return out;
+  }
+  // gicp from the prediction
+  const GicpResult r = align_gicp(scan.cloud, submap_->cloud, submap_->tree, T_world_sensor_predicted, config_.gicp);
+  record.correspondences = r.num_correspondences;
+  record.gicp_iterations = r.iterations;
+  record.gicp_converged = r.converged;
+  if (!r.ok()) {
+    record.status = ScanStatus::kAlignmentFailed;
+    record.message = std::string("gicp: ") + to_string(r.status) + (r.message.empty() ? "" : ": " + r.message);
+    return out;
+  }
+  record.lambda_min_tt = r.lambda_min_tt;
+
+  // reject corrections larger than the prediction could plausibly be off
+  const Iso3d correction = T_world_sensor_predicted.inverse() * r.T_target_source;
+  record.correction_m = correction.translation().norm();
+  record.correction_deg = rotation_angle_rad(correction.linear()) * 180.0 / M_PI;
+  if (!r.T_target_source.matrix().allFinite() || record.correction_m > config_.max_correction_m ||
+      record.correction_deg > config_.max_correction_deg) {
+    record.status = ScanStatus::kAlignmentRejected;
+    record.message = "gicp correction " + std::to_string(record.correction_m) + " m / " +
+                     std::to_string(record.correction_deg) + " deg exceeds the bound " +
+                     std::to_string(config_.max_correction_m) + " m / " +
+                     std::to_string(config_.max_correction_deg) + " deg";
+    return out;
+  }
+  if (!r.converged) record.message = "gicp hit the iteration limit";
+  out.ok = true;
+  out.T_world_sensor = r.T_target_source;
+  return out;
+}
+
+void Odometry::update_state(const Prediction& prediction, const Iso3d& T_world_sensor, TimeNs stamp) {
+  const Iso3d T_world_imu = T_world_sensor * T_imu_sensor_.inverse();
+  const Iso3d& T_world_imu_predicted = prediction.at_stamp.T_world_imu;
+  const double dt = prediction.dt_s;
+  ImuState next = prediction.at_stamp;
+  if (dt > 0.0) {
+    // observer: the correction of the prediction over the interval corrects the velocity (imu or constant-velocity
+    // model) and, in imu mode and with non-zero gains, the biases
+    const Vec3d e_p = T_world_imu.translation() - T_world_imu_predicted.translation();
+    const Vec3d e_R = so3_log(T_world_imu_predicted.linear().transpose() * T_world_imu.linear());
+    const double g = config_.velocity_gain;
+    next.v_world += g * e_p / dt;
+    if (prediction.used_imu) {
+      const Mat3d& R = T_world_imu.linear();
+      next.bias.acc = clamp_norm(next.bias.acc - config_.acc_bias_gain * R.transpose() * e_p / (dt * dt),
+                                 config_.max_acc_bias);
+      next.bias.gyro = clamp_norm(next.bias.gyro - config_.gyro_bias_gain * e_R / dt, config_.max_gyro_bias);
+      // the fallback model if the imu drops out: this velocity and the interval's mean rate
+      motion_.w_body = ConstantVelocity::between(state_.T_world_imu, T_world_imu, dt).w_body;
+    } else {
+      motion_.w_body += g * e_R / dt;
+    }
+    motion_.v_world = next.v_world;
+  }
+  next.T_world_imu = T_world_imu;
+  next.t = stamp;
+  state_ = next;
+
+  // the buffer keeps one sample at or before the new state time for interpolation
+  auto first_after = std::upper_bound(imu_buffer_.begin(), imu_buffer_.end(), stamp,
+                                      [](TimeNs t, const ImuSample& s) { return t < s.t; });
+  if (first_after != imu_buffer_.begin()) imu_buffer_.erase(imu_buffer_.begin(), first_after - 1);
+}
+
+void Odometry::update_keyframes(PreparedCloud&& scan, const Iso3d& T_world_sensor, TimeNs stamp,
+                                ScanRecord& record) {
+  // the policy sees the smoothed spaciousness and density and this alignment's degeneracy
+  ScanStats stats;
+  stats.t = stamp;
+  stats.spaciousness_m = degeneracy_.spaciousness_m;
+  stats.density_m2 = degeneracy_.density_m2;
+  stats.lambda_min_tt = record.lambda_min_tt;
+  stats.degeneracy_m3 = record.degeneracy_m3;
+  const bool add = keyframe_policy_->should_add(T_world_sensor, stats, store_.infos());
+
+  // dlio couples the concave-hull alpha to its keyframe distance threshold
+  if (config_.couple_concave_alpha) {
+    if (const auto* dlio = dynamic_cast<const DlioKeyframePolicy*>(keyframe_policy_.get()))
+      submap_policy_.set_concave_alpha(std::max(1e-3, dlio->threshold_m()));
+    else
+      submap_policy_.set_concave_alpha(std::max(1e-3, config_.fixed_keyframes.distance_m));
+  }
+  if (!add) return;
+  record.keyframe_added = true;
+  record.keyframe_id = store_.add(stamp, T_world_sensor, std::move(scan));
+}
+
+void Odometry::update_submap(const Iso3d& T_world_sensor, ScanRecord& record) {
+  if (store_.empty()) return;
+  // pick keyframes around the pose; merge and index them only when the set changed
+  const std::vector<int> ids = submap_policy_.select(T_world_sensor, store_.infos());
+  submap_ = &submap_builder_.build(ids, store_);
+  record.submap_rebuilt = submap_builder_.rebuilt();
+}
+
+}  // namespace kf

@@ -1,0 +1,433 @@
+// LiDAR-inertial odometry on synthetic sequences: a sensor moving through the analytic room of
+// synthetic_clouds.hpp, every point measured from the pose at its own time, with exact analytic IMU samples.
+#include "kf/core/odometry.hpp"
+
+#include "kf/core/metrics.hpp"
+#include "synthetic_clouds.hpp"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstdio>
+#include <functional>
+#include <limits>
+#include <string>
+#include <vector>
+
+namespace kf {
+namespace {
+
+// ---------------------------------------------------------------------------------------------------------------
+// analytic motion and sensors
+
+// f(t) = A (1 - cos(w t))^2 and its first two derivatives: starts at rest with zero acceleration, stays bounded
+struct Bump {
+  double A = 0.0, w = 1.0;
+  double f(double t) const { return A * std::pow(1.0 - std::cos(w * t), 2); }
+  double d1(double t) const { return 2.0 * A * w * (1.0 - std::cos(w * t)) * std::sin(w * t); }
+  double d2(double t) const {
+    const double c = std::cos(w * t), s = std::sin(w * t);
+    return 2.0 * A * w * w * (s * s + c - c * c);
+  }
+};
+
+// the IMU (body) frame's motion: position from three bumps, R = Rz(yaw) Ry(pitch) Rx(roll) with a steadily
+// turning yaw (up to 1 rad/s) and small roll / pitch oscillations. The vehicle starts at rest.
+struct RoomMotion {
+  Vec3d p0{-3.0, -2.0, -0.6};
+  Bump x{1.5, 0.5}, y{1.0, 0.7}, z{0.05, 1.3};
+  double yaw_rate = 0.5, yaw_w = 0.8;  // yaw = yaw_rate (t - sin(yaw_w t) / yaw_w)
+  double roll_a = 0.03, roll_w = 1.1, pitch_a = 0.02, pitch_w = 0.9, pitch_phase = 0.5;
+
+  Vec3d position(double t) const { return p0 + Vec3d(x.f(t), y.f(t), z.f(t)); }
+  Vec3d acceleration(double t) const { return Vec3d(x.d2(t), y.d2(t), z.d2(t)); }
+  void euler(double t, double& r, double& p, double& yw, double& dr, double& dp, double& dyw) const {
+    r = roll_a * std::sin(roll_w * t);
+    dr = roll_a * roll_w * std::cos(roll_w * t);
+    p = pitch_a * std::sin(pitch_w * t + pitch_phase);
+    dp = pitch_a * pitch_w * std::cos(pitch_w * t + pitch_phase);
+    yw = yaw_rate * (t - std::sin(yaw_w * t) / yaw_w);
+    dyw = yaw_rate * (1.0 - std::cos(yaw_w * t));
+  }
+  Iso3d T_world_imu(double t) const {
+    double r, p, yw, dr, dp, dyw;
+    euler(t, r, p, yw, dr, dp, dyw);
+    Iso3d T = Iso3d::Identity();
+    T.linear() = (Eigen::AngleAxisd(yw, Vec3d::UnitZ()) * Eigen::AngleAxisd(p, Vec3d::UnitY()) *
+                  Eigen::AngleAxisd(r, Vec3d::UnitX()))
+                     .toRotationMatrix();
+    T.translation() = position(t);
+    return T;
+  }
+  // exact measurements: f = R^T (a - g), body rate of the z-y-x Euler angles
+  ImuSample sample(TimeNs t_ns) const {
+    const double t = to_sec(t_ns);
+    double r, p, yw, dr, dp, dyw;
+    euler(t, r, p, yw, dr, dp, dyw);
+    const Vec3d gyro(dr - dyw * std::sin(p), dp * std::cos(r) + dyw * std::cos(p) * std::sin(r),
+                     -dp * std::sin(r) + dyw * std::cos(p) * std::cos(r));
+    const Vec3d f = T_world_imu(t).linear().transpose() * (acceleration(t) - gravity_world());
+    return ImuSample{t_ns, f, gyro};
+  }
+};
+
+constexpr TimeNs kScanPeriod = 100'000'000;  // 10 Hz
+constexpr TimeNs kImuPeriod = 5'000'000;     // 200 Hz
+constexpr int kColumns = 1024;
+
+// the lidar mounted on the vehicle: 0.3 m ahead, 0.6 m above the IMU, slightly rotated
+Iso3d test_T_imu_sensor() { return test::make_pose(1.0, -2.0, 3.0, Vec3d(0.3, 0.0, 0.6)); }
+
+Iso3d T_world_sensor_at(const RoomMotion& m, TimeNs t) { return m.T_world_imu(to_sec(t)) * test_T_imu_sensor(); }
+
+// samples in (t_from, t_to]
+std::vector<ImuSample> imu_between(const RoomMotion& m, TimeNs t_from, TimeNs t_to) {
+  std::vector<ImuSample> out;
+  for (TimeNs t = (t_from / kImuPeriod + 1) * kImuPeriod; t <= t_to; t += kImuPeriod) out.push_back(m.sample(t));
+  return out;
+}
+
+// one sweep: every world point gets the time of its azimuth column (as seen at the stamp) and is measured from
+// the sensor pose at that time, with 1 cm range noise
+OdometryScan make_scan(const std::vector<Vec3d>& points_world, const std::function<Iso3d(TimeNs)>& T_world_sensor,
+                       TimeNs stamp, std::uint64_t scan_index) {
+  OdometryScan scan;
+  scan.stamp = stamp;
+  const Iso3d T_sensor_world_stamp = T_world_sensor(stamp).inverse();
+  std::vector<Iso3d> T_sensor_world_column(kColumns);
+  for (int c = 0; c < kColumns; ++c)
+    T_sensor_world_column[c] = T_world_sensor(stamp + c * kScanPeriod / kColumns).inverse();
+  for (std::size_t i = 0; i < points_world.size(); ++i) {
+    const Vec3d q = T_sensor_world_stamp * points_world[i];
+    const double frac = (M_PI - std::atan2(q.y(), q.x())) / (2.0 * M_PI);
+    const int column = std::min(kColumns - 1, static_cast<int>(frac * kColumns));
+    Vec3d p = T_sensor_world_column[column] * points_world[i];
+    const double range = p.norm();
+    if (range < 0.5 || range > 40.0) continue;
+    CounterRng rng(7, stream_id("odometry_test_noise"), scan_index, i);
+    p *= (range + 0.01 * rng.normal()) / range;
+    scan.points_sensor.push_back(p);
+    scan.t_offset_ns.push_back(static_cast<std::uint32_t>(column * kScanPeriod / kColumns));
+  }
+  return scan;
+}
+
+OdometryConfig test_config(const std::string& keyframe_policy) {
+  OdometryConfig c;
+  c.keyframe_policy = keyframe_policy;
+  c.fixed_keyframes.distance_m = 2.0;  // the room is 16 x 10 m
+  c.preprocess.voxel_size_m = 0.3;
+  c.preprocess.min_range_m = 0.5;
+  c.set_T_imu_sensor(test_T_imu_sensor());
+  return c;
+}
+
+// ---------------------------------------------------------------------------------------------------------------
+// running a sequence
+
+struct SequenceResult {
+  std::vector<ScanRecord> records;
+  std::vector<StampedPose> estimate, ground_truth;  // associated by stamp
+  AteResult ate;
+  std::size_t keyframes = 0, keyframe_bytes = 0;
+  double mean_total_ms = 0.0;
+};
+
+// the scan for index k, or a modified one (bad input); returns false to use the normal scan
+using ScanHook = std::function<bool(int k, OdometryScan& scan)>;
+
+SequenceResult run_sequence(const OdometryConfig& config, int num_scans, const ScanHook& hook = {},
+                            bool print = false, const ImuBias& imu_bias = {}, ImuBias* final_bias = nullptr) {
+  const RoomMotion motion;
+  Odometry odom(config);
+  SequenceResult out;
+  const auto T_ws = [&](TimeNs t) { return T_world_sensor_at(motion, t); };
+  TimeNs imu_until = -1;
+  for (int k = 0; k < num_scans; ++k) {
+    const TimeNs stamp = k * kScanPeriod;
+    // like the simulator: the IMU up to the end of this sweep arrives with the scan
+    std::vector<ImuSample> imu = imu_between(motion, imu_until, stamp + kScanPeriod);
+    for (ImuSample& s : imu) s.acc += imu_bias.acc, s.gyro += imu_bias.gyro;
+    imu_until = stamp + kScanPeriod;
+    OdometryScan scan;
+    if (!hook || !hook(k, scan)) scan = make_scan(test::room_points(100 + k, 0.2), T_ws, stamp, k);
+    odom.register_scan(scan, config.use_imu ? std::span<const ImuSample>(imu) : std::span<const ImuSample>());
+  }
+  out.records = odom.records();
+  if (final_bias) *final_bias = odom.imu_state().bias;
+  out.estimate = odom.trajectory();
+  for (const StampedPose& p : out.estimate) out.ground_truth.push_back(StampedPose{p.t, T_ws(p.t)});
+  out.ate = absolute_trajectory_error(out.estimate, out.ground_truth);
+  out.keyframes = odom.keyframes().size();
+  out.keyframe_bytes = odom.keyframe_bytes();
+  for (const ScanRecord& r : out.records) out.mean_total_ms += r.time.total_ms / out.records.size();
+  if (print)
+    std::printf("[ %s ] %d scans: ATE rmse %.4f m, max %.4f m, rot %.3f deg; %zu keyframes, %zu B; %.1f ms/scan\n",
+                odom.keyframe_policy_name(), num_scans, out.ate.rmse_m, out.ate.max_m, out.ate.rotation_rmse_deg,
+                out.keyframes, out.keyframe_bytes, out.mean_total_ms);
+  return out;
+}
+
+// ---------------------------------------------------------------------------------------------------------------
+// the synthetic generator itself
+
+// the analytic IMU samples integrate to the analytic pose (checks the Euler-rate formula and the generator)
+TEST(SyntheticMotion, ImuSamplesIntegrateToTheAnalyticPose) {
+  const RoomMotion m;
+  std::vector<ImuSample> samples = imu_between(m, -1, to_ns(3.0));
+  ImuState start;
+  start.T_world_imu = m.T_world_imu(0.0);
+  const ImuTrajectory traj(start, samples, to_ns(2.0));
+  const Iso3d T = traj.T_world_imu(to_ns(2.0));
+  EXPECT_NEAR((T.translation() - m.position(2.0)).norm(), 0.0, 1e-4);
+  EXPECT_NEAR(Eigen::AngleAxisd(T.linear().transpose() * m.T_world_imu(2.0).linear()).angle(), 0.0, 1e-5);
+}
+
+// ---------------------------------------------------------------------------------------------------------------
+// deskewing
+
+struct DeskewResidual {
+  double none = 0.0, exact = 0.0, imu = 0.0;  // mean |T_world_sensor(stamp) p - p_world| [m]
+};
+
+// one sweep at t = 4 s (about 1 m/s and 0.6 rad/s), without range noise effects: compare the deskewed points,
+// put into the world with the stamp pose, with where they really are
+TEST(Deskew, RestoresTheStaticRoom) {
+  const RoomMotion motion;
+  const auto T_ws = [&](TimeNs t) { return T_world_sensor_at(motion, t); };
+  const TimeNs stamp = to_ns(4.0);
+  const std::vector<Vec3d> world = test::room_points(3, 0.25);
+  const OdometryScan scan = make_scan(world, T_ws, stamp, 0);
+  ASSERT_GT(scan.points_sensor.size(), 5000u);
+
+  // ground truth of each measured point: the world point it came from, i.e. the measurement mapped with the
+  // pose at its own time (noise included, so only motion differs between the variants)
+  const Iso3d T_world_stamp = T_ws(stamp);
+  std::vector<Vec3d> truth_world;
+  for (std::size_t i = 0; i < scan.points_sensor.size(); ++i)
+    truth_world.push_back(T_ws(stamp + scan.t_offset_ns[i]) * scan.points_sensor[i]);
+  const auto residual = [&](const std::vector<Vec3d>& points_stamp) {
+    double sum = 0.0;
+    for (std::size_t i = 0; i < points_stamp.size(); ++i) sum += (T_world_stamp * points_stamp[i] - truth_world[i]).norm();
+    return sum / points_stamp.size();
+  };
+
+  // exact relative poses, and the poses an IMU integration from the true state at the stamp gives
+  DeskewResidual r;
+  r.none = residual(scan.points_sensor);
+  r.exact = residual(deskew_points(scan.points_sensor, scan.t_offset_ns, [&](TimeNs dt) {
+    return T_world_stamp.inverse() * T_ws(stamp + dt);
+  }));
+  ImuState start;
+  start.t = stamp;
+  start.T_world_imu = motion.T_world_imu(to_sec(stamp));
+  const double h = 1e-6;
+  start.v_world = (motion.position(to_sec(stamp) + h) - motion.position(to_sec(stamp) - h)) / (2 * h);
+  const std::vector<ImuSample> samples = imu_between(motion, stamp - kScanPeriod, stamp + 2 * kScanPeriod);
+  const ImuTrajectory traj(start, samples, stamp + kScanPeriod);
+  const Iso3d T_is = test_T_imu_sensor();
+  r.imu = residual(deskew_points(scan.points_sensor, scan.t_offset_ns, [&](TimeNs dt) {
+    return T_is.inverse() * traj.T_world_imu(stamp).inverse() * traj.T_world_imu(stamp + dt) * T_is;
+  }));
+  std::printf("deskew residual: none %.4f m, exact %.2e m, imu %.2e m\n", r.none, r.exact, r.imu);
+  EXPECT_GT(r.none, 0.2);
+  EXPECT_LT(r.exact, 1e-9);
+  EXPECT_LT(r.imu, 1e-4);
+  EXPECT_LT(r.imu, r.none / 1000.0);
+}
+
+TEST(Deskew, ConstantVelocityModel) {
+  const Iso3d T0 = test::make_pose(5, -3, 40, Vec3d(1, 2, 3));
+  const Iso3d T1 = test::make_pose(6, -2, 50, Vec3d(1.5, 2.2, 2.9));
+  const ConstantVelocity m = ConstantVelocity::between(T0, T1, 0.1);
+  const Iso3d T = m.extrapolate(T0, 0.1);
+  EXPECT_NEAR((T.matrix() - T1.matrix()).norm(), 0.0, 1e-12);
+  EXPECT_NEAR((m.extrapolate(T0, 0.0).matrix() - T0.matrix()).norm(), 0.0, 0.0);
+  // no offsets: points unchanged
+  const std::vector<Vec3d> pts = {Vec3d(1, 2, 3)};
+  EXPECT_EQ(deskew_points(pts, {}, [](TimeNs) { return Iso3d(Eigen::Translation3d(1, 1, 1)); })[0], pts[0]);
+}
+
+// ---------------------------------------------------------------------------------------------------------------
+// odometry on the synthetic sequence
+
+class OdometryPolicies : public ::testing::TestWithParam<const char*> {};
+
+// 8 s, about 12 m of travel and 3 rad of yaw at up to 1 rad/s through the room
+TEST_P(OdometryPolicies, TracksTheSyntheticRoomSequence) {
+  const SequenceResult r = run_sequence(test_config(GetParam()), 80, {}, true);
+  ASSERT_EQ(r.estimate.size(), 80u);
+  for (const ScanRecord& rec : r.records) {
+    EXPECT_TRUE(rec.ok()) << rec.index << ": " << to_string(rec.status) << " " << rec.message;
+    EXPECT_TRUE(rec.used_imu);
+    EXPECT_GE(rec.time.total_ms, rec.time.alignment_ms);
+    if (rec.index > 0) {
+      EXPECT_GT(rec.lambda_min_tt, 0.0);
+      EXPECT_GT(rec.correspondences, 100u);
+      EXPECT_GE(rec.submap_keyframes, 1);
+      EXPECT_LT(rec.correction_m, 0.05);  // the IMU prediction is good to a few cm
+    }
+  }
+  EXPECT_TRUE(r.records[0].keyframe_added);
+  EXPECT_GE(r.keyframes, std::string(GetParam()) == "fixed" ? 5u : 2u);
+  EXPECT_GT(r.keyframe_bytes, 0u);
+  EXPECT_LT(r.ate.rmse_m, 0.005);
+  EXPECT_LT(r.ate.max_m, 0.01);
+  EXPECT_LT(r.ate.rotation_rmse_deg, 0.05);
+}
+
+INSTANTIATE_TEST_SUITE_P(Baselines, OdometryPolicies, ::testing::Values("fixed", "dlio_adaptive"));
+
+// deskewing matters at 1 rad/s: without it the error grows several times
+TEST(Odometry, DeskewLowersTheError) {
+  OdometryConfig c = test_config("dlio_adaptive");
+  const SequenceResult with = run_sequence(c, 30);
+  c.deskew = false;
+  const SequenceResult without = run_sequence(c, 30);
+  std::printf("ATE rmse with deskew %.4f m, without %.4f m\n", with.ate.rmse_m, without.ate.rmse_m);
+  EXPECT_LT(with.ate.rmse_m * 2.0, without.ate.rmse_m);
+}
+
+// no IMU: constant-velocity prediction from the last two estimates
+TEST(Odometry, ConstantVelocityWithoutImu) {
+  OdometryConfig c = test_config("fixed");
+  c.use_imu = false;
+  const SequenceResult r = run_sequence(c, 40, {}, true);
+  for (const ScanRecord& rec : r.records) {
+    EXPECT_TRUE(rec.ok()) << rec.index << ": " << to_string(rec.status) << " " << rec.message;
+    EXPECT_FALSE(rec.used_imu);
+  }
+  EXPECT_LT(r.ate.rmse_m, 0.05);
+}
+
+// a biased IMU (about 5x the simulator's 1-sigma biases): the scan alignment absorbs it, and with non-zero
+// gains the observer estimates it
+TEST(Odometry, BiasedImu) {
+  const ImuBias bias{Vec3d(0.1, -0.08, 0.05), Vec3d(0.004, -0.003, 0.005)};
+  OdometryConfig c = test_config("fixed");
+  ImuBias estimated;
+  const SequenceResult held = run_sequence(c, 40, {}, true, bias, &estimated);
+  EXPECT_LT(held.ate.rmse_m, 0.01);
+  c.acc_bias_gain = 0.05;
+  c.gyro_bias_gain = 0.05;
+  const SequenceResult est = run_sequence(c, 40, {}, true, bias, &estimated);
+  std::printf("bias estimate acc %.3f %.3f %.3f (true %.3f %.3f %.3f), gyro %.4f %.4f %.4f (true %.4f %.4f %.4f)\n",
+              estimated.acc.x(), estimated.acc.y(), estimated.acc.z(), bias.acc.x(), bias.acc.y(), bias.acc.z(),
+              estimated.gyro.x(), estimated.gyro.y(), estimated.gyro.z(), bias.gyro.x(), bias.gyro.y(),
+              bias.gyro.z());
+  EXPECT_LT(est.ate.rmse_m, 0.01);
+}
+
+// ---------------------------------------------------------------------------------------------------------------
+// bad input
+
+TEST(Odometry, BadScansAreReportedAndTheNextGoodScanRecovers) {
+  OdometryConfig c = test_config("dlio_adaptive");
+  c.max_correction_m = 0.1;
+  const RoomMotion motion;
+  const double nan = std::numeric_limits<double>::quiet_NaN();
+  const ScanHook hook = [&](int k, OdometryScan& scan) {
+    scan.stamp = k * kScanPeriod;
+    switch (k) {
+      case 4:  // empty
+        return true;
+      case 7:  // only NaN
+        scan.points_sensor.assign(500, Vec3d(nan, 1.0, 2.0));
+        return true;
+      case 10:  // only all-zero "no return" points
+        scan.points_sensor.assign(500, Vec3d::Zero());
+        scan.t_offset_ns.assign(500, 0);
+        return true;
+      case 13:  // a handful of points
+        scan.points_sensor = {Vec3d(1, 0, 0), Vec3d(0, 2, 0), Vec3d(0, 0, 3), Vec3d(4, 4, 0)};
+        return true;
+      case 16:  // per-point times that do not match the points
+        scan = make_scan(test::room_points(100 + k, 0.2), [&](TimeNs t) { return T_world_sensor_at(motion, t); },
+                         scan.stamp, k);
+        scan.t_offset_ns.resize(3);
+        return true;
+      case 19:  // measured from a pose 0.4 m off: gicp converges there, the correction bound rejects it
+        scan = make_scan(test::room_points(100 + k, 0.2),
+                         [&](TimeNs t) { return Eigen::Translation3d(0.4, 0.0, 0.0) * T_world_sensor_at(motion, t); },
+                         scan.stamp, k);
+        return true;
+      default:
+        return false;
+    }
+  };
+  const SequenceResult r = run_sequence(c, 30, hook, true);
+  ASSERT_EQ(r.records.size(), 30u);
+  ASSERT_EQ(r.estimate.size(), 30u);
+  const auto expect_status = [&](int k, ScanStatus s) {
+    EXPECT_EQ(r.records[k].status, s) << k << ": " << to_string(r.records[k].status) << " " << r.records[k].message;
+    EXPECT_FALSE(r.records[k].message.empty());
+    EXPECT_FALSE(r.records[k].keyframe_added);
+    EXPECT_TRUE(r.records[k].T_world_sensor.matrix().allFinite());
+  };
+  expect_status(4, ScanStatus::kEmptyScan);
+  expect_status(7, ScanStatus::kNoValidPoints);
+  expect_status(10, ScanStatus::kNoValidPoints);
+  expect_status(13, ScanStatus::kTooFewPoints);
+  expect_status(16, ScanStatus::kBadTimeOffsets);
+  expect_status(19, ScanStatus::kAlignmentRejected);
+  EXPECT_GT(r.records[19].correction_m, 0.3);
+  for (int k : {0, 1, 2, 3, 5, 6, 8, 9, 11, 12, 14, 15, 17, 18, 20, 21, 22, 29})
+    EXPECT_TRUE(r.records[k].ok()) << k << ": " << to_string(r.records[k].status) << " " << r.records[k].message;
+  // failed scans carry the IMU prediction, so the whole trajectory stays close to the truth
+  EXPECT_LT(r.ate.rmse_m, 0.005);
+  EXPECT_LT(r.ate.max_m, 0.01);
+}
+
+TEST(Odometry, NonIncreasingStampIsDroppedAndMissingImuFallsBackToConstantVelocity) {
+  const RoomMotion motion;
+  const auto T_ws = [&](TimeNs t) { return T_world_sensor_at(motion, t); };
+  Odometry odom(test_config("fixed"));
+  std::vector<ImuSample> imu = imu_between(motion, -1, kScanPeriod);
+  EXPECT_TRUE(odom.register_scan(make_scan(test::room_points(1, 0.2), T_ws, 0, 0), imu).ok());
+  imu = imu_between(motion, kScanPeriod, 2 * kScanPeriod);
+  EXPECT_TRUE(odom.register_scan(make_scan(test::room_points(2, 0.2), T_ws, kScanPeriod, 1), imu).ok());
+  // the same stamp again
+  const ScanRecord& dup = odom.register_scan(make_scan(test::room_points(3, 0.2), T_ws, kScanPeriod, 2), {});
+  EXPECT_EQ(dup.status, ScanStatus::kNonIncreasingStamp);
+  EXPECT_EQ(odom.trajectory().size(), 2u);
+  // no IMU for half a second: constant velocity
+  const ScanRecord& later = odom.register_scan(make_scan(test::room_points(4, 0.2), T_ws, 6 * kScanPeriod, 3), {});
+  EXPECT_FALSE(later.used_imu);
+  EXPECT_TRUE(later.ok()) << later.message;
+  EXPECT_EQ(odom.trajectory().size(), 3u);
+  EXPECT_EQ(odom.records().size(), 4u);
+}
+
+TEST(Odometry, SameInputSameOutput) {
+  const SequenceResult a = run_sequence(test_config("dlio_adaptive"), 12);
+  const SequenceResult b = run_sequence(test_config("dlio_adaptive"), 12);
+  ASSERT_EQ(a.estimate.size(), b.estimate.size());
+  for (std::size_t i = 0; i < a.estimate.size(); ++i) EXPECT_EQ(a.estimate[i].T.matrix(), b.estimate[i].T.matrix());
+}
+
+// ---------------------------------------------------------------------------------------------------------------
+// configuration
+
+struct CountingVisitor {
+  int count = 0;
+  template <class T> void num(const char*, T&, double, double, const char*) { ++count; }
+  void flag(const char*, bool&) { ++count; }
+  void choice(const char*, std::string&, std::initializer_list<const char*>) { ++count; }
+  void vec3(const char*, Vec3d&, const char*) { ++count; }
+  template <class S> void sub(const char*, S& s) { s.fields(*this); }
+};
+
+TEST(OdometryConfig, FieldsAndExtrinsicAndBadPolicy) {
+  OdometryConfig c;
+  CountingVisitor v;
+  c.fields(v);
+  EXPECT_GT(v.count, 40);
+  const Iso3d T = test::make_pose(10, -20, 30, Vec3d(0.1, 0.2, 0.3));
+  c.set_T_imu_sensor(T);
+  EXPECT_NEAR((c.T_imu_sensor().matrix() - T.matrix()).norm(), 0.0, 1e-12);
+  c.keyframe_policy = "every_scan";
+  EXPECT_THROW(Odometry{c}, std::invalid_argument);
+}
+
+}  // namespace
+}  // namespace kf
