@@ -28,8 +28,8 @@ find_package(PkgConfig REQUIRED)
 pkg_check_modules(XXHASH REQUIRED IMPORTED_TARGET libxxhash)
 find_path(RANDOM123_INCLUDE_DIR Random123/philox.h REQUIRED)
 # PCL: core uses pcl_surface (qhull hulls for the DLIO submap baseline); sim/reports use common and io;
-# bench/gicp_bench compares against pcl::GeneralizedIterativeClosestPoint (registration, kdtree, filters)
-find_package(PCL 1.13 REQUIRED COMPONENTS common search surface io registration kdtree filters)
+# bench/gicp_bench compares against pcl::GeneralizedIterativeClosestPoint (registration, kdtree)
+find_package(PCL 1.13 REQUIRED COMPONENTS common search surface io registration kdtree)
 
 add_subdirectory(core)
 if(KF_BUILD_SIM)

@@ -11,7 +11,7 @@ endforeach()
 # PCL headers as system headers so our warning flags do not apply to them
 if(TARGET gicp_bench)
   target_include_directories(gicp_bench SYSTEM PRIVATE ${PCL_INCLUDE_DIRS})
-  target_link_libraries(gicp_bench PRIVATE ${PCL_REGISTRATION_LIBRARY} ${PCL_FILTERS_LIBRARY} ${PCL_SEARCH_LIBRARY}
+  target_link_libraries(gicp_bench PRIVATE ${PCL_REGISTRATION_LIBRARY} ${PCL_SEARCH_LIBRARY}
                                            ${PCL_KDTREE_LIBRARY} ${PCL_COMMON_LIBRARY})
   # g++ 12 reports a false -Warray-bounds inside Eigen's SSE loads once PCL's SVD estimator is inlined here
   target_compile_options(gicp_bench PRIVATE -Wno-array-bounds)

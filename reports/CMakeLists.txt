@@ -1,4 +1,10 @@
-# reports: the kfsim program, which wires every part together (top of the dependency chain)
+# reports: the experiment runner and the kfsim program, which wire every part together (top of the chain)
+file(GLOB KF_REPORTS_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/*.cpp)
+add_library(kf_reports STATIC ${KF_REPORTS_SOURCES})
+target_include_directories(kf_reports PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
+target_link_libraries(kf_reports PUBLIC kf_sim)
+kf_warnings(kf_reports)
+
 add_executable(kfsim ${CMAKE_CURRENT_SOURCE_DIR}/kfsim.cpp)
-target_link_libraries(kfsim PRIVATE kf_sim CLI11::CLI11)
+target_link_libraries(kfsim PRIVATE kf_reports CLI11::CLI11)
 kf_warnings(kfsim)

@@ -1,5 +1,6 @@
 // kfsim: one program, one subcommand per stage.
 //   kfsim simulate [SCENARIO.yaml] --out DIR [--force] [--threads N]   write a dataset
+//   kfsim run      [SCENARIO.yaml] --out DIR [--force] [--threads N]   simulate, run the odometry, score it
 //   kfsim scene    [SCENARIO.yaml] --out FILE.ply [--force]            export the scene's triangles and route
 //   kfsim config   [SCENARIO.yaml]                                     print the resolved scenario as JSON
 // Without a scenario file the built-in default scenario is used.
@@ -12,6 +13,7 @@
 #include <filesystem>
 #include <iostream>
 
+#include "kf/reports/run.hpp"
 #include "kf/sim/dataset.hpp"
 #include "kf/sim/scenario.hpp"
 #include "kf/sim/simulation.hpp"
@@ -75,6 +77,20 @@ int cmd_simulate(const std::string& scenario_path, const std::string& out, bool 
   return 0;
 }
 
+int cmd_run(const std::string& scenario_path, const std::string& out, bool force, int threads) {
+  const sim::Scenario scenario = scenario_from(scenario_path);
+  const nlohmann::json m = reports::run_experiment(scenario, out, force, threads);
+  const auto& ate = m["ate"]["aligned"];
+  const auto& time = m["time_ms"]["total"];
+  std::printf("%s: %d scans over %.1f m, ATE %.3f m (%.3f m with only the start aligned), drift %.2f %% (short segments), "
+              "%d keyframes (%.1f MB), %.1f ms/scan mean, %.1f ms p95\n",
+              out.c_str(), m["scans"].get<int>(), m["path_length_m"].get<double>(), ate["rmse_m"].get<double>(),
+              m["ate"]["origin_aligned"]["rmse_m"].get<double>(), m["rpe"]["short"]["translation_percent"].get<double>(),
+              m["keyframes"]["count"].get<int>(), m["keyframes"]["bytes"].get<double>() / 1e6,
+              time["mean"].get<double>(), time["p95"].get<double>());
+  return 0;
+}
+
 int cmd_scene(const std::string& scenario_path, const std::string& out, bool force) {
   const sim::Scenario scenario = scenario_from(scenario_path);
   if (fs::exists(out) && !force) throw std::runtime_error(out + ": exists (use --force to replace it)");
@@ -102,6 +118,14 @@ int main(int argc, char** argv) {
   simulate->add_option("--threads,-j", threads, "LiDAR threads (0 = scenario's value or all cores)")
       ->check(CLI::Range(0, 256));
 
+  auto* run = app.add_subcommand("run", "simulate in memory, run the odometry and write trajectories and metrics");
+  run->add_option("scenario", scenario_path, "scenario YAML file (default: built-in default scenario)")
+      ->check(CLI::ExistingFile);
+  run->add_option("--out,-o", out, "output folder")->required();
+  run->add_flag("--force", force, "replace an existing run folder");
+  run->add_option("--threads,-j", threads, "LiDAR threads (0 = scenario's value or all cores)")
+      ->check(CLI::Range(0, 256));
+
   auto* scene = app.add_subcommand("scene", "export the scene's triangles and route as PLY");
   scene->add_option("scenario", scenario_path, "scenario YAML file (default: built-in default scenario)")
       ->check(CLI::ExistingFile);
@@ -114,6 +138,7 @@ int main(int argc, char** argv) {
   CLI11_PARSE(app, argc, argv);
   try {
     if (simulate->parsed()) return cmd_simulate(scenario_path, out, force, threads);
+    if (run->parsed()) return cmd_run(scenario_path, out, force, threads);
     if (scene->parsed()) return cmd_scene(scenario_path, out, force);
     if (config->parsed()) {
       std::cout << sim::to_json(scenario_from(scenario_path)).dump(2) << "\n";

@@ -97,12 +97,41 @@ TriangleMesh Scene::merged_mesh() const {
   return all;
 }
 
+namespace {
+
+/// A user's waypoints as a route: a repeated first point closes a loop; legs split to at most kMaxLeg.
+Route custom_route(const std::vector<Vec2d>& corners) {
+  constexpr double kMaxLeg = 2.0;  // [m]
+  Route route;
+  const bool loop = corners.size() > 2 && (corners.front() - corners.back()).norm() < 1e-9;
+  route.mode = loop ? RouteMode::Loop : RouteMode::Traverse;
+  // split every leg; a loop's closing point is its first waypoint, so it is not repeated
+  for (std::size_t i = 0; i + 1 < corners.size(); ++i) {
+    const Vec2d a = corners[i], b = corners[i + 1];
+    const int pieces = std::max(1, static_cast<int>(std::ceil((b - a).norm() / kMaxLeg)));
+    for (int k = 0; k < pieces; ++k) route.waypoints.push_back(a + (b - a) * (static_cast<double>(k) / pieces));
+  }
+  if (!loop) route.waypoints.push_back(corners.back());
+  return route;
+}
+
+}  // namespace
+
 Scene make_scene(const SceneConfig& config, std::uint64_t seed) {
-  if (config.type == "forest") return make_forest(config.forest, seed);
-  if (config.type == "hallway") return make_hallway(config.hallway, seed);
-  if (config.type == "campus") return make_campus(config.campus, seed);
-  throw std::invalid_argument("scene.type: unknown scene type '" + config.type +
-                              "' (expected forest, hallway or campus)");
+  Scene scene;
+  if (config.type == "forest") scene = make_forest(config.forest, seed);
+  else if (config.type == "hallway") scene = make_hallway(config.hallway, seed);
+  else if (config.type == "campus") scene = make_campus(config.campus, seed);
+  else
+    throw std::invalid_argument("scene.type: unknown scene type '" + config.type +
+                                "' (expected forest, hallway or campus)");
+  if (!config.route.empty()) {
+    if (config.route.size() < 2)
+      throw std::invalid_argument("scene.route: needs at least 2 waypoints, got " +
+                                  std::to_string(config.route.size()));
+    scene.route = custom_route(config.route);
+  }
+  return scene;
 }
 
 }  // namespace kf::scenes

@@ -98,7 +98,7 @@ std::uint32_t kind_rgb(scenes::SurfaceKind kind) {
 
 }  // namespace
 
-void check_output_dir(const fs::path& dir, bool force) {
+void check_output_dir(const fs::path& dir, bool force, const char* marker) {
   std::error_code ec;
   if (!fs::exists(dir, ec)) {
     const fs::path parent = fs::absolute(dir).parent_path();
@@ -111,9 +111,9 @@ void check_output_dir(const fs::path& dir, bool force) {
   if (!fs::is_directory(dir, ec)) throw std::runtime_error(dir.string() + ": exists and is not a folder");
   if (fs::is_empty(dir, ec)) return;
   if (!force) throw std::runtime_error(dir.string() + ": exists and is not empty (use --force to replace it)");
-  if (!fs::exists(dir / "manifest.json", ec))
-    throw std::runtime_error(dir.string() +
-                             ": exists and is not a kfsim dataset (no manifest.json); refusing to replace it");
+  if (!fs::exists(dir / marker, ec))
+    throw std::runtime_error(dir.string() + ": exists and is not a kfsim output (no " + marker +
+                             "); refusing to replace it");
 }
 
 std::FILE* DatasetWriter::open_text(const std::string& name) {

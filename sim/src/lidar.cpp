@@ -52,11 +52,10 @@ constexpr double kMinCos = 1e-3;
 constexpr double kAmbientSurface = 1000.0;
 constexpr double kAmbientSky = 200.0;
 
-// rng streams, one per kind of draw; each keyed further by (scan, column, row). Signal and ambient carry no
-// shot noise: two more gaussians per pixel cost 40% of the full path's time (measured), for fields nothing
-// downstream grades.
-constexpr std::uint64_t kStreamRange = stream_id("range_noise");
-constexpr std::uint64_t kStreamDropout = stream_id("dropout");
+// rng stream of the per-pixel draws, keyed further by (scan, column, row / 4). One 64-bit word per pixel: its low
+// 32 bits decide the dropout, its high 32 bits the range noise. Signal and ambient carry no shot noise: two more
+// gaussians per pixel cost 40% of the full path's time (measured), for fields nothing downstream grades.
+constexpr std::uint64_t kStreamPixel = stream_id("lidar_pixel");
 
 // 8-wide packets: the native width of the AVX2 kernels pinned below
 constexpr int kPacket = 8;
@@ -74,7 +73,7 @@ double normalised_range(double range, double range90_headon, double cos_incidenc
 }
 
 // standard normals by the ziggurat method (Marsaglia & Tsang 2000), 256 layers of equal area v under
-// f(x) = exp(-x^2 / 2): exact, and ~99% of draws cost one 64-bit word and a compare (Box-Muller's log, sqrt and
+// f(x) = exp(-x^2 / 2): exact, and ~99% of draws cost one 32-bit word and a compare (Box-Muller's log, sqrt and
 // cos were most of the noise cost)
 struct Ziggurat {
   static constexpr int kLayers = 256;
@@ -91,17 +90,27 @@ struct Ziggurat {
   }
 };
 
-/// A standard normal from one 64-bit word (layer from bits 0-7, sign from bit 8, position from bits 11-63);
-/// the rare rejections and tail draws take further words from @p more.
 const Ziggurat kZiggurat;
 
-double gaussian(std::uint64_t word, CounterRng& more) {
+/// The ziggurat's fast path on one 32-bit word (layer from bits 0-7, sign from bit 8, position from bits 9-31):
+/// true with @p z set where the point lies inside the layer's rectangle under the curve (~99% of words).
+inline bool ziggurat_rectangle(std::uint32_t word, double& z) {
+  const Ziggurat& t = kZiggurat;
+  const std::uint32_t i = word & 0xff;
+  const double x = static_cast<double>(word >> 9) * 0x1.0p-23 * t.x[i];
+  z = (word >> 8) & 1 ? -x : x;
+  return x < t.x[i + 1];
+}
+
+/// A standard normal from one 32-bit word; the rare rejections and tail draws take further words from @p more.
+double gaussian(std::uint32_t word, CounterRng& more) {
   const Ziggurat& z = kZiggurat;
   for (;;) {
+    double result = 0.0;
+    if (ziggurat_rectangle(word, result)) return result;
     const int i = static_cast<int>(word & 0xff);
     const double sign = (word >> 8) & 1 ? -1.0 : 1.0;
-    const double x = static_cast<double>(word >> 11) * 0x1.0p-53 * z.x[i];
-    if (x < z.x[i + 1]) return sign * x;  // inside the layer's rectangle under the curve
+    const double x = sign * result;
     if (i == 0) {
       // beyond r: Marsaglia's exponential tail sampler
       for (;;) {
@@ -111,19 +120,19 @@ double gaussian(std::uint64_t word, CounterRng& more) {
       }
     }
     // in the wedge between the rectangle and the curve
-    if (z.f[i] + more.uniform() * (z.f[i + 1] - z.f[i]) < std::exp(-0.5 * x * x)) return sign * x;
-    word = more.bits();
+    if (z.f[i] + more.uniform() * (z.f[i + 1] - z.f[i]) < std::exp(-0.5 * x * x)) return result;
+    word = static_cast<std::uint32_t>(more.bits());
   }
 }
 
-// the 64-bit word of pixel (column, row) in a stream: word row % 4 of the Philox block keyed by
-// (seed, stream, scan, column, row / 4), so four pixels of a column share one block
+// the 64-bit word of pixel (column, row): word row % 4 of the Philox block keyed by (seed, kStreamPixel, scan,
+// column, row / 4), so four pixels of a column share one block
 constexpr int kRowsPerBlock = 4;
 // extra draws of a pixel (ziggurat rejections) come from its own key, above every block key
 constexpr std::uint64_t kExtraKey = std::uint64_t{1} << 32;
 
-// P(u) tabulated on [0, 4) and interpolated linearly (error < 2e-5; saves an exp per hit); exact beyond, where
-// P < 1e-10
+// P(u) tabulated on [0, 4) and interpolated linearly (error < 2e-5; saves an exp per hit); 0 from u = 4 on, where
+// P < 3e-11 (branch-free, so the per-pixel model has no rare slow path here)
 struct DetectionTable {
   static constexpr int kBins = 1024;
   static constexpr double kEnd = 4.0;
@@ -138,11 +147,11 @@ const DetectionTable kDetectionTable;
 
 inline double detection_of(double u) {
   const DetectionTable& table = kDetectionTable;
-  const double g = std::max(u, 0.0) * (DetectionTable::kBins / DetectionTable::kEnd);
-  if (!(g < DetectionTable::kBins)) return 1.0 / (1.0 + std::exp(kLogisticK * (u - kU50)));
-  const int j = static_cast<int>(g);
+  const double g = std::clamp(u, 0.0, DetectionTable::kEnd) * (DetectionTable::kBins / DetectionTable::kEnd);
+  const int j = std::min(static_cast<int>(g), DetectionTable::kBins - 1);
   const double w = g - j;
-  return (1.0 - w) * table.p[j] + w * table.p[j + 1];
+  const double p = (1.0 - w) * table.p[j] + w * table.p[j + 1];
+  return u < DetectionTable::kEnd ? p : 0.0;
 }
 
 double sigma_of(const SensorIntrinsics& in, double u) {
@@ -153,10 +162,7 @@ double gamma_of(const SensorIntrinsics& in) {
   return std::log(in.range_80pct / in.range_10pct) / std::log(8.0);
 }
 
-// round half up to an integer (faster than std::lround and the same for our non-negative values)
-std::int64_t round_int(double x) { return static_cast<std::int64_t>(std::floor(x + 0.5)); }
-
-std::uint16_t to_u16(double x) { return static_cast<std::uint16_t>(std::clamp(x, 0.0, 65535.0) + 0.5); }
+std::uint16_t to_u16(float x) { return static_cast<std::uint16_t>(std::clamp(x, 0.0f, 65535.0f) + 0.5f); }
 
 }  // namespace
 
@@ -387,161 +393,189 @@ Vec3f RayCaster::normal(std::uint32_t object_id, std::uint32_t primitive_id) con
 // ---------------------------------------------------------------------------------------------------------------
 // simulator
 
-/// Where one column's rays start in the world: T_world_lidar's rotation and the beam origin of the column.
-struct LidarSimulator::ColumnFrame {
-  double R_world_lidar[9];  // row-major
-  double origin_world[3];   // T_world_lidar * beam origin [m]
+/// Where a scan's rays start, structure of arrays over all columns m: B_m = R_world_sensor(t_m) column_rotation_m
+/// (row-major; turns a beam's direction at theta_e = 0 into the world frame) and the beam origin in the world [m].
+struct LidarSimulator::ColumnFrames {
+  std::array<std::vector<double>, 9> rotation;
+  std::array<std::vector<float>, 3> origin;
 };
 
 LidarSimulator::LidarSimulator(const RayCaster& caster, const SensorIntrinsics& intrinsics,
                                const LidarConfig& config, std::uint64_t seed)
     : caster_(caster), intrinsics_(intrinsics), config_(config), seed_(seed) {
-  // angle tables: theta_e per column, theta_a and phi per beam
+  // per column: R_sensor_lidar Rz(theta_e), the beam origin n [cos theta_e, sin theta_e, 0] in the sensor frame,
+  // and the column time
   const int W = intrinsics_.columns;
+  const auto w = static_cast<size_t>(W);
+  for (auto& v : column_rotation_) v.resize(w);
+  for (auto& v : column_origin_) v.resize(w);
+  column_t_ns_.resize(w);
+  const Eigen::Matrix3d R_sensor_lidar = intrinsics_.T_sensor_lidar.linear();
+  const double n = intrinsics_.beam_origin_offset;
   for (int m = 0; m < W; ++m) {
+    const auto mi = static_cast<size_t>(m);
     const double theta_e = 2.0 * std::numbers::pi * (1.0 - static_cast<double>(m) / W);
-    cos_encoder_.push_back(std::cos(theta_e));
-    sin_encoder_.push_back(std::sin(theta_e));
+    const double ce = std::cos(theta_e), se = std::sin(theta_e);
+    Eigen::Matrix3d Rz;
+    Rz << ce, -se, 0.0, se, ce, 0.0, 0.0, 0.0, 1.0;
+    const Eigen::Matrix3d A = R_sensor_lidar * Rz;
+    const Vec3d origin = intrinsics_.T_sensor_lidar * Vec3d(n * ce, n * se, 0.0);
+    for (int r = 0; r < 3; ++r) {
+      for (int c = 0; c < 3; ++c) column_rotation_[static_cast<size_t>(3 * r + c)][mi] = A(r, c);
+      column_origin_[static_cast<size_t>(r)][mi] = origin[r];
+    }
+    column_t_ns_[mi] = static_cast<std::uint32_t>(column_time_ns(intrinsics_, m));
   }
+  // per beam: direction at theta_e = 0, with theta_a = -az_i and phi = alt_i
   for (int i = 0; i < intrinsics_.rows(); ++i) {
     const double theta_a = -intrinsics_.azimuth_rad[static_cast<size_t>(i)];
     const double phi = intrinsics_.altitude_rad[static_cast<size_t>(i)];
-    cos_azimuth_.push_back(std::cos(theta_a));
-    sin_azimuth_.push_back(std::sin(theta_a));
-    cos_altitude_.push_back(std::cos(phi));
-    sin_altitude_.push_back(std::sin(phi));
+    beam_direction_[0].push_back(std::cos(theta_a) * std::cos(phi));
+    beam_direction_[1].push_back(std::sin(theta_a) * std::cos(phi));
+    beam_direction_[2].push_back(std::sin(phi));
   }
-  // head-on 90%-detection range per object
+  // per object: head-on 90%-detection range, and the factors of reflectivity, ambient and signal
   const double gamma = gamma_of(intrinsics_);
-  range90_.resize(caster_.object_count());
-  for (size_t id = 0; id < range90_.size(); ++id)
-    range90_[id] = range90_of(intrinsics_.range_10pct, gamma, caster_.reflectivity(static_cast<std::uint32_t>(id)));
+  // 100 photons from a head-on 10% target at its 90%-detection range
+  const double photons = 100.0 * intrinsics_.range_10pct * intrinsics_.range_10pct / 10.0;
+  for (size_t id = 0; id < caster_.object_count(); ++id) {
+    const double rho = caster_.reflectivity(static_cast<std::uint32_t>(id));
+    range90_.push_back(range90_of(intrinsics_.range_10pct, gamma, rho));
+    reflectivity_u16_.push_back(static_cast<std::uint16_t>(std::clamp(std::round(rho), 0.0, 255.0)));
+    ambient_scale_.push_back(static_cast<float>(kAmbientSurface * std::min(rho, 100.0) / 100.0));
+    signal_scale_.push_back(static_cast<float>(photons * rho));
+  }
 }
 
 namespace {
 
-/// Everything shade_pixel needs about one traced ray.
-struct PixelRay {
-  int column = 0, row = 0;
-  double dir_lidar[3];  // unit direction, lidar frame
-  float dir_world[3];   // unit direction, world frame (as traced)
-  float t_hit = 0;      // distance from the beam origin [m]
-  float normal[3];      // geometric normal from Embree, world frame, not normalised
-  unsigned geom_id = RTC_INVALID_GEOMETRY_ID;
-  unsigned prim_id = 0;
-};
-
-/// Constants of one scan, shared by all pixels.
-struct ScanContext {
+/// What the per-pixel model needs of the simulator and the scan: pointers into LidarSimulator's tables.
+struct ShadeContext {
   const SensorIntrinsics* in;
-  const LidarConfig* config;
-  const RayCaster* caster;
-  const double* range90;
-  double signal_scale;  // photons per (% / m^2)
-  std::uint64_t seed;
-  std::uint64_t scan;
-  double R_sensor_lidar[9];
-  double t_sensor_lidar[3];
-  const double* cos_encoder;
-  const double* sin_encoder;
+  bool noise, dropouts;
+  std::uint64_t seed, scan;
+  const double* range90;               // by object id
+  const std::uint16_t* reflectivity;   // by object id
+  const float* ambient_scale;          // by object id
+  const float* signal_scale;           // by object id
+  const std::vector<double>* column_rotation;  // [9], by column
+  const std::vector<double>* column_origin;    // [3], by column
+  const std::uint32_t* column_t_ns;
+  const double* beam_direction;        // this row's [3]
 };
 
-/// A pixel's random words, one per stream.
-struct PixelDraws {
-  std::uint64_t dropout = 0;
-  std::uint64_t range = 0;
-};
-
-/// The sensor model for one pixel: turns a traced ray into the point Ouster's driver would report and its truth.
-void shade_pixel(const ScanContext& ctx, const PixelRay& ray, const PixelDraws& draws, std::uint32_t t_ns,
-                 LidarPoint& p, PointTruth& gt) {
+/// The sensor model for the pixels of one traced packet (row i, columns m0 .. m0 + count - 1): the points
+/// Ouster's driver would report and their truth. Written stage by stage over the packet's lanes (structure of
+/// arrays) and branch-free but for the rare ziggurat rejection, so the eight pixels' long dependency chains (sqrt,
+/// division, table lookups) overlap instead of running one after the other with a mispredicted branch between.
+void shade_packet(const ShadeContext& ctx, const RTCRayHit8& packet, int i, int m0, int count,
+                  const std::uint64_t* words, LidarPoint* points, PointTruth* truth) {
   const SensorIntrinsics& in = *ctx.in;
-  const LidarConfig& config = *ctx.config;
-  p = LidarPoint{};
-  gt = PointTruth{};
-  p.t = t_ns;
-  p.ring = static_cast<std::uint16_t>(ray.row);
-  const auto col = static_cast<std::uint64_t>(ray.column);
-  const auto row = static_cast<std::uint64_t>(ray.row);
-
-  // miss: only the sky's ambient light
-  if (ray.geom_id == RTC_INVALID_GEOMETRY_ID) {
-    p.ambient = to_u16(kAmbientSky * std::max(0.0f, ray.dir_world[2]));
-    return;
-  }
-
-  // ground truth: noiseless range from the lidar origin, normal facing the ray
-  const std::uint32_t object_id = ray.geom_id + 1;
-  const double true_range = static_cast<double>(ray.t_hit) + in.beam_origin_offset;
-  // Embree's geometric normal, normalised (no lookup: a per-triangle table would miss the cache in big scenes)
-  Vec3f normal = Vec3f(ray.normal[0], ray.normal[1], ray.normal[2]).normalized();
-  float dot = normal.x() * ray.dir_world[0] + normal.y() * ray.dir_world[1] + normal.z() * ray.dir_world[2];
-  if (dot > 0.0f) {
-    normal = -normal;
-    dot = -dot;
-  }
-  gt.range = static_cast<float>(true_range);
-  gt.normal_world = normal;
-  gt.object_id = object_id;
-  gt.primitive_id = ray.prim_id;
-
-  // sunlight from above on the surface, seen whether or not the laser return is detected
-  const double rho = ctx.caster->reflectivity(object_id);
-  const double cos_incidence = std::max(static_cast<double>(-dot), kMinCos);
-  p.ambient = to_u16(kAmbientSurface * std::min(rho, 100.0) / 100.0 * (0.2 + 0.8 * std::max(0.0f, normal.z())));
-
-  // closer than the minimum range: no return
-  if (true_range < in.min_range) return;
-
-  // detection: logistic in the normalised range u = R / (R90(rho) sqrt(cos a))
-  const double u = (config.dropouts || config.noise) ? normalised_range(true_range, ctx.range90[object_id], cos_incidence) : 0.0;
-  if (config.dropouts && static_cast<double>(draws.dropout >> 11) * 0x1.0p-53 >= detection_of(u)) return;
-
-  // measured range: gaussian noise, then 1 mm quantisation of round(1000 t + n) [mm]
-  double t_measured = ray.t_hit;
-  if (config.noise) {
-    CounterRng more(ctx.seed, kStreamRange, ctx.scan, col, kExtraKey + row);
-    t_measured += sigma_of(in, u) * gaussian(draws.range, more);
-  }
-  const std::int64_t range_mm = std::max<std::int64_t>(1, round_int(1000.0 * t_measured + 1000.0 * in.beam_origin_offset));
-  p.range = static_cast<std::uint32_t>(range_mm);
-
-  // xyz as Ouster computes it from the range: (r - n) d + n [cos theta_e, sin theta_e, 0], then T_sensor_lidar
-  const double r = 1e-3 * static_cast<double>(range_mm) - in.beam_origin_offset;
   const double n = in.beam_origin_offset;
-  const double lx = r * ray.dir_lidar[0] + n * ctx.cos_encoder[ray.column];
-  const double ly = r * ray.dir_lidar[1] + n * ctx.sin_encoder[ray.column];
-  const double lz = r * ray.dir_lidar[2];
-  const double* R = ctx.R_sensor_lidar;
-  p.x = static_cast<float>(R[0] * lx + R[1] * ly + R[2] * lz + ctx.t_sensor_lidar[0]);
-  p.y = static_cast<float>(R[3] * lx + R[4] * ly + R[5] * lz + ctx.t_sensor_lidar[1]);
-  p.z = static_cast<float>(R[6] * lx + R[7] * ly + R[8] * lz + ctx.t_sensor_lidar[2]);
+  std::uint32_t object_id[kPacket];
+  float nx[kPacket], ny[kPacket], nz[kPacket], cos_incidence[kPacket];
+  double t_hit[kPacket], u[kPacket], noise[kPacket];
+  int returned[kPacket], accepted[kPacket];
 
-  // calibrated reflectivity (0-100 Lambertian, retro above) and signal photons ~ rho cos a / R^2
-  p.reflectivity = static_cast<std::uint16_t>(std::clamp(std::round(rho), 0.0, 255.0));
-  const double range_m = std::max(true_range, 0.1);
-  p.intensity = static_cast<float>(ctx.signal_scale * rho * cos_incidence / (range_m * range_m));
+  // noiseless geometry, detection and the ziggurat's fast path
+  for (int k = 0; k < kPacket; ++k) {
+    const bool hit = packet.hit.geomID[k] != RTC_INVALID_GEOMETRY_ID;
+    object_id[k] = hit ? packet.hit.geomID[k] + 1 : 0;
+    // Embree's geometric normal, normalised and facing the ray (no lookup: a per-triangle table would miss the
+    // cache in big scenes); a miss keeps the stand-in set before tracing
+    const float gx = packet.hit.Ng_x[k], gy = packet.hit.Ng_y[k], gz = packet.hit.Ng_z[k];
+    const float inv_norm = 1.0f / std::sqrt(gx * gx + gy * gy + gz * gz);
+    const float dot = (gx * packet.ray.dir_x[k] + gy * packet.ray.dir_y[k] + gz * packet.ray.dir_z[k]) * inv_norm;
+    const float facing = dot > 0.0f ? -inv_norm : inv_norm;
+    nx[k] = gx * facing;
+    ny[k] = gy * facing;
+    nz[k] = gz * facing;
+    cos_incidence[k] = std::max(std::abs(dot), static_cast<float>(kMinCos));
+    // noiseless range from the lidar origin (a miss keeps tfar = max range, harmless: misses report nothing)
+    t_hit[k] = static_cast<double>(packet.ray.tfar[k]);
+    const double true_range = t_hit[k] + n;
+    // detection: logistic in the normalised range u = R / (R90(rho) sqrt(cos a)), against the word's low 32 bits
+    const std::uint64_t word = words[k * kRowsPerBlock];
+    u[k] = normalised_range(true_range, ctx.range90[object_id[k]], cos_incidence[k]);
+    const double uniform = static_cast<double>(static_cast<std::uint32_t>(word)) * 0x1.0p-32;
+    const bool detected = (uniform < detection_of(u[k])) | !ctx.dropouts;
+    returned[k] = hit & (true_range >= in.min_range) & detected;
+    // range noise [m] from the word's high 32 bits
+    accepted[k] = ziggurat_rectangle(static_cast<std::uint32_t>(word >> 32), noise[k]);
+  }
+
+  // the ziggurat's slow path, for the ~1% of draws outside their layer's rectangle
+  if (ctx.noise)
+    for (int k = 0; k < count; ++k)
+      if (returned[k] && !accepted[k]) {
+        const int m = m0 + k;
+        CounterRng more(ctx.seed, kStreamPixel, ctx.scan, static_cast<std::uint64_t>(m),
+                        kExtraKey + static_cast<std::uint64_t>(i));
+        noise[k] = gaussian(static_cast<std::uint32_t>(words[k * kRowsPerBlock] >> 32), more);
+      }
+
+  // measured range, xyz and the other fields
+  for (int k = 0; k < count; ++k) {
+    const auto m = static_cast<size_t>(m0 + k);
+    const bool hit = object_id[k] != 0;
+    // 1 mm quantisation of round(1000 t + n) [mm] (truncating x + 0.5 rounds half up; negative values end up at
+    // the 1 mm floor either way)
+    const double t_measured = t_hit[k] + (ctx.noise ? sigma_of(in, u[k]) * noise[k] : 0.0);
+    const double range_mm =
+        std::max(1.0, static_cast<double>(static_cast<std::int32_t>(1000.0 * t_measured + 1000.0 * n + 0.5)));
+    // xyz as Ouster computes it from the range: (r - n) d + n [cos theta_e, sin theta_e, 0], in the sensor frame
+    const double r = 1e-3 * range_mm - n;
+    const double* b = ctx.beam_direction;
+    double xyz[3];
+    for (int a = 0; a < 3; ++a) {
+      const auto row = static_cast<size_t>(3 * a);
+      const double d = ctx.column_rotation[row][m] * b[0] + ctx.column_rotation[row + 1][m] * b[1] +
+                       ctx.column_rotation[row + 2][m] * b[2];
+      xyz[a] = r * d + ctx.column_origin[a][m];
+    }
+    // signal photons ~ rho cos a / R^2; near-IR ambient: sunlight on the surface, or the sky's
+    const float range_m = static_cast<float>(std::max(t_hit[k] + n, 0.1));
+    const float intensity = ctx.signal_scale[object_id[k]] * cos_incidence[k] / (range_m * range_m);
+    const float ambient = hit ? ctx.ambient_scale[object_id[k]] * (0.2f + 0.8f * std::max(0.0f, nz[k]))
+                              : kAmbientSky * std::max(0.0f, packet.ray.dir_z[k]);
+
+    LidarPoint& p = points[k];
+    const bool ok = returned[k];
+    p.x = ok ? static_cast<float>(xyz[0]) : 0.0f;
+    p.y = ok ? static_cast<float>(xyz[1]) : 0.0f;
+    p.z = ok ? static_cast<float>(xyz[2]) : 0.0f;
+    p.intensity = ok ? intensity : 0.0f;
+    p.t = ctx.column_t_ns[m];
+    p.reflectivity = ok ? ctx.reflectivity[object_id[k]] : 0;
+    p.ring = static_cast<std::uint16_t>(i);
+    p.ambient = to_u16(ambient);
+    p.range = ok ? static_cast<std::uint32_t>(range_mm) : 0u;
+
+    PointTruth& gt = truth[k];
+    gt.range = hit ? static_cast<float>(t_hit[k] + n) : 0.0f;
+    gt.normal_world = hit ? Vec3f(nx[k], ny[k], nz[k]) : Vec3f::Zero();
+    gt.object_id = object_id[k];
+    gt.primitive_id = hit ? packet.hit.primID[k] : 0;
+  }
 }
 
 }  // namespace
 
-void LidarSimulator::trace_columns(int begin, int end, int index, const ColumnFrame* frames, Scan& out) const {
+void LidarSimulator::trace_columns(int begin, int end, int index, const ColumnFrames& frames, Scan& out) const {
   // constants of the scan
-  ScanContext ctx{};
+  ShadeContext ctx{};
   ctx.in = &intrinsics_;
-  ctx.config = &config_;
-  ctx.caster = &caster_;
-  ctx.range90 = range90_.data();
-  // 100 photons from a head-on 10% target at its 90%-detection range
-  ctx.signal_scale = 100.0 * intrinsics_.range_10pct * intrinsics_.range_10pct / 10.0;
+  ctx.noise = config_.noise;
+  ctx.dropouts = config_.dropouts;
   ctx.seed = seed_;
   ctx.scan = static_cast<std::uint64_t>(index);
-  for (int r = 0; r < 3; ++r) {
-    for (int c = 0; c < 3; ++c) ctx.R_sensor_lidar[3 * r + c] = intrinsics_.T_sensor_lidar.linear()(r, c);
-    ctx.t_sensor_lidar[r] = intrinsics_.T_sensor_lidar.translation()[r];
-  }
-  ctx.cos_encoder = cos_encoder_.data();
-  ctx.sin_encoder = sin_encoder_.data();
+  ctx.range90 = range90_.data();
+  ctx.reflectivity = reflectivity_u16_.data();
+  ctx.ambient_scale = ambient_scale_.data();
+  ctx.signal_scale = signal_scale_.data();
+  ctx.column_rotation = column_rotation_.data();
+  ctx.column_origin = column_origin_.data();
+  ctx.column_t_ns = column_t_ns_.data();
 
   const int W = intrinsics_.columns;
   const int rows = intrinsics_.rows();
@@ -555,57 +589,37 @@ void LidarSimulator::trace_columns(int begin, int end, int index, const ColumnFr
   // sequentially (column chunks outside measured the same)
   RTCRayHit8 packet;
   alignas(32) int valid[kPacket];
-  PixelRay rays[kPacket];
   const int n_columns = end - begin;
-  std::vector<std::uint64_t> dropout_words(static_cast<size_t>(n_columns) * kRowsPerBlock);
-  std::vector<std::uint64_t> range_words(dropout_words.size());
-  std::vector<std::uint32_t> column_t(static_cast<size_t>(n_columns));
-  for (int m = begin; m < end; ++m) column_t[static_cast<size_t>(m - begin)] = static_cast<std::uint32_t>(column_time_ns(intrinsics_, m));
+  // (a full packet's worth beyond the last column, so shade_packet may read all its lanes)
+  std::vector<std::uint64_t> words(static_cast<size_t>(n_columns + kPacket) * kRowsPerBlock);
   const bool draws_needed = config_.noise || config_.dropouts;
   for (int i = 0; i < rows; ++i) {
-    // random words for the next four rows of every column, one Philox block per stream and column
+    // random words for the next four rows of every column, one Philox block per column
     if (draws_needed && i % kRowsPerBlock == 0) {
       const auto block = static_cast<std::uint64_t>(i / kRowsPerBlock);
       for (int m = begin; m < end; ++m) {
-        CounterRng dropout(seed_, kStreamDropout, ctx.scan, static_cast<std::uint64_t>(m), block);
-        CounterRng range(seed_, kStreamRange, ctx.scan, static_cast<std::uint64_t>(m), block);
-        for (int w = 0; w < kRowsPerBlock; ++w) {
-          dropout_words[static_cast<size_t>((m - begin) * kRowsPerBlock + w)] = dropout.bits();
-          range_words[static_cast<size_t>((m - begin) * kRowsPerBlock + w)] = range.bits();
-        }
+        CounterRng rng(seed_, kStreamPixel, ctx.scan, static_cast<std::uint64_t>(m), block);
+        for (int w = 0; w < kRowsPerBlock; ++w) words[static_cast<size_t>((m - begin) * kRowsPerBlock + w)] = rng.bits();
       }
     }
+    const double beam[3] = {beam_direction_[0][static_cast<size_t>(i)], beam_direction_[1][static_cast<size_t>(i)],
+                            beam_direction_[2][static_cast<size_t>(i)]};
+    ctx.beam_direction = beam;
     for (int m0 = begin; m0 < end; m0 += kPacket) {
       const int count = std::min(kPacket, end - m0);
-      // ray generation: lidar-frame beam direction rotated by the column's pose
-      const double ca = cos_azimuth_[static_cast<size_t>(i)], sa = sin_azimuth_[static_cast<size_t>(i)];
-      const double cp = cos_altitude_[static_cast<size_t>(i)], sp = sin_altitude_[static_cast<size_t>(i)];
+      // ray generation: the beam's direction turned by the column's encoder angle and pose
       for (int k = 0; k < kPacket; ++k) {
-        if (k >= count) {
-          valid[k] = 0;
-          continue;
-        }
-        const int m = m0 + k;
-        const ColumnFrame& f = frames[m];
-        PixelRay& ray = rays[k];
-        ray.column = m;
-        ray.row = i;
-        // cos/sin(theta_e + theta_a) by the angle-sum identities
-        const double ce = cos_encoder_[static_cast<size_t>(m)], se = sin_encoder_[static_cast<size_t>(m)];
-        ray.dir_lidar[0] = (ce * ca - se * sa) * cp;
-        ray.dir_lidar[1] = (se * ca + ce * sa) * cp;
-        ray.dir_lidar[2] = sp;
-        const double* R = f.R_world_lidar;
-        for (int r = 0; r < 3; ++r)
-          ray.dir_world[r] = static_cast<float>(R[3 * r] * ray.dir_lidar[0] + R[3 * r + 1] * ray.dir_lidar[1] +
-                                                R[3 * r + 2] * ray.dir_lidar[2]);
-        valid[k] = -1;
-        packet.ray.org_x[k] = static_cast<float>(f.origin_world[0]);
-        packet.ray.org_y[k] = static_cast<float>(f.origin_world[1]);
-        packet.ray.org_z[k] = static_cast<float>(f.origin_world[2]);
-        packet.ray.dir_x[k] = ray.dir_world[0];
-        packet.ray.dir_y[k] = ray.dir_world[1];
-        packet.ray.dir_z[k] = ray.dir_world[2];
+        const auto m = static_cast<size_t>(std::min(m0 + k, end - 1));
+        valid[k] = k < count ? -1 : 0;
+        packet.ray.org_x[k] = frames.origin[0][m];
+        packet.ray.org_y[k] = frames.origin[1][m];
+        packet.ray.org_z[k] = frames.origin[2][m];
+        packet.ray.dir_x[k] = static_cast<float>(frames.rotation[0][m] * beam[0] + frames.rotation[1][m] * beam[1] +
+                                                 frames.rotation[2][m] * beam[2]);
+        packet.ray.dir_y[k] = static_cast<float>(frames.rotation[3][m] * beam[0] + frames.rotation[4][m] * beam[1] +
+                                                 frames.rotation[5][m] * beam[2]);
+        packet.ray.dir_z[k] = static_cast<float>(frames.rotation[6][m] * beam[0] + frames.rotation[7][m] * beam[1] +
+                                                 frames.rotation[8][m] * beam[2]);
         packet.ray.tnear[k] = 0.0f;
         packet.ray.tfar[k] = t_far;
         packet.ray.time[k] = 0.0f;
@@ -614,26 +628,19 @@ void LidarSimulator::trace_columns(int begin, int end, int index, const ColumnFr
         packet.ray.flags[k] = 0;
         packet.hit.geomID[k] = RTC_INVALID_GEOMETRY_ID;
         packet.hit.instID[0][k] = RTC_INVALID_GEOMETRY_ID;
+        // what a miss leaves in the hit fields: a stand-in normal, so shade_packet needs no selects
+        packet.hit.Ng_x[k] = 0.0f;
+        packet.hit.Ng_y[k] = 0.0f;
+        packet.hit.Ng_z[k] = 1.0f;
       }
 
       // trace
       rtcIntersect8(valid, scene, &context, &packet);
 
       // per-pixel sensor model, written by pixel index (no shared accumulation)
-      for (int k = 0; k < count; ++k) {
-        PixelRay& ray = rays[k];
-        ray.geom_id = packet.hit.geomID[k];
-        ray.prim_id = packet.hit.primID[k];
-        ray.t_hit = packet.ray.tfar[k];
-        ray.normal[0] = packet.hit.Ng_x[k];
-        ray.normal[1] = packet.hit.Ng_y[k];
-        ray.normal[2] = packet.hit.Ng_z[k];
-        const size_t pixel = static_cast<size_t>(i) * static_cast<size_t>(W) + static_cast<size_t>(ray.column);
-        const size_t slot = static_cast<size_t>((ray.column - begin) * kRowsPerBlock + i % kRowsPerBlock);
-        const PixelDraws draws{dropout_words[slot], range_words[slot]};
-        shade_pixel(ctx, ray, draws, column_t[static_cast<size_t>(ray.column - begin)], out.points[pixel],
-                    out.truth[pixel]);
-      }
+      const size_t first = static_cast<size_t>(i) * static_cast<size_t>(W) + static_cast<size_t>(m0);
+      const size_t slot = static_cast<size_t>((m0 - begin) * kRowsPerBlock + i % kRowsPerBlock);
+      shade_packet(ctx, packet, i, m0, count, words.data() + slot, out.points.data() + first, out.truth.data() + first);
     }
   }
 }
@@ -651,19 +658,24 @@ void LidarSimulator::simulate(int index, TimeNs stamp, const PoseAt& T_world_sen
   out.T_world_sensor.resize(static_cast<size_t>(W));
 
   // column poses, on this thread (pose_fn need not be thread-safe): each column's own time, or the scan stamp
-  std::vector<ColumnFrame> frames(static_cast<size_t>(W));
+  ColumnFrames frames;
+  for (auto& v : frames.rotation) v.resize(static_cast<size_t>(W));
+  for (auto& v : frames.origin) v.resize(static_cast<size_t>(W));
   const Iso3d T_world_sensor_stamp = config_.motion_distortion ? Iso3d::Identity() : T_world_sensor_at(stamp);
   for (int m = 0; m < W; ++m) {
+    const auto mi = static_cast<size_t>(m);
     const Iso3d T_world_sensor =
         config_.motion_distortion ? T_world_sensor_at(stamp + column_time_ns(intrinsics_, m)) : T_world_sensor_stamp;
-    out.T_world_sensor[static_cast<size_t>(m)] = T_world_sensor;
-    const Iso3d T_world_lidar = T_world_sensor * intrinsics_.T_sensor_lidar;
-    const Vec3d origin = T_world_lidar * Vec3d(intrinsics_.beam_origin_offset * cos_encoder_[static_cast<size_t>(m)],
-                                               intrinsics_.beam_origin_offset * sin_encoder_[static_cast<size_t>(m)], 0.0);
-    ColumnFrame& f = frames[static_cast<size_t>(m)];
+    out.T_world_sensor[mi] = T_world_sensor;
+    const Eigen::Matrix3d& R = T_world_sensor.linear();
     for (int r = 0; r < 3; ++r) {
-      for (int c = 0; c < 3; ++c) f.R_world_lidar[3 * r + c] = T_world_lidar.linear()(r, c);
-      f.origin_world[r] = origin[r];
+      for (int c = 0; c < 3; ++c)
+        frames.rotation[static_cast<size_t>(3 * r + c)][mi] =
+            R(r, 0) * column_rotation_[static_cast<size_t>(c)][mi] + R(r, 1) * column_rotation_[static_cast<size_t>(3 + c)][mi] +
+            R(r, 2) * column_rotation_[static_cast<size_t>(6 + c)][mi];
+      frames.origin[static_cast<size_t>(r)][mi] = static_cast<float>(
+          R(r, 0) * column_origin_[0][mi] + R(r, 1) * column_origin_[1][mi] + R(r, 2) * column_origin_[2][mi] +
+          T_world_sensor.translation()[r]);
     }
   }
 
@@ -678,9 +690,9 @@ void LidarSimulator::simulate(int index, TimeNs stamp, const PoseAt& T_world_sen
     const int end = std::min(W, (t + 1) * chunks_per_thread * kPacket);
     if (begin >= end) break;
     if (t + 1 == n_threads || end == W)
-      trace_columns(begin, end, index, frames.data(), out);
+      trace_columns(begin, end, index, frames, out);
     else
-      workers.emplace_back([this, begin, end, index, &frames, &out] { trace_columns(begin, end, index, frames.data(), out); });
+      workers.emplace_back([this, begin, end, index, &frames, &out] { trace_columns(begin, end, index, frames, out); });
   }
   for (std::thread& w : workers) w.join();
 }

@@ -94,6 +94,29 @@ class YamlReader {
     }
   }
 
+  void points2(const char* key, std::vector<Vec2d>& value, const char* unit) {
+    const YAML::Node n = take(key);
+    if (!n) return;
+    const std::string want = std::string("a list of [x, y] pairs [") + unit + "]";
+    if (!n.IsSequence()) fail(n, key, YAML::Dump(n), want);
+    value.clear();
+    for (std::size_t i = 0; i < n.size(); ++i) {
+      const YAML::Node& e = n[i];
+      const std::string item = std::string(key) + "[" + std::to_string(i) + "]";
+      if (!e.IsSequence() || e.size() != 2) fail(e, item.c_str(), YAML::Dump(e), want);
+      Vec2d p;
+      for (std::size_t k = 0; k < 2; ++k) {
+        try {
+          p[static_cast<int>(k)] = e[k].as<double>();
+        } catch (const YAML::Exception&) {
+          fail(e, item.c_str(), YAML::Dump(e), want);
+        }
+      }
+      if (!p.allFinite()) fail(e, item.c_str(), YAML::Dump(e), want);
+      value.push_back(p);
+    }
+  }
+
   template <class S>
   void sub(const char* key, S& value) {
     const YAML::Node n = take(key);
@@ -164,6 +187,10 @@ class JsonWriter {
   void text(const char* key, std::string& value) { out_[key] = value; }
   void choice(const char* key, std::string& value, std::initializer_list<const char*>) { out_[key] = value; }
   void vec3(const char* key, Vec3d& value, const char*) { out_[key] = {value.x(), value.y(), value.z()}; }
+  void points2(const char* key, std::vector<Vec2d>& value, const char*) {
+    out_[key] = nlohmann::json::array();
+    for (const Vec2d& p : value) out_[key].push_back({p.x(), p.y()});
+  }
   template <class S>
   void sub(const char* key, S& value) {
     nlohmann::json child = nlohmann::json::object();

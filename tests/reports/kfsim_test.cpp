@@ -144,7 +144,7 @@ TEST_F(KfsimTest, ExistingOutputIsKeptUnlessForced) {
   write("mine/notes.txt", "precious");
   const Result refused = kfsim("simulate " + path("small.yaml") + " --out " + path("mine") + " --force");
   EXPECT_NE(refused.code, 0);
-  EXPECT_NE(refused.output.find("not a kfsim dataset"), std::string::npos) << refused.output;
+  EXPECT_NE(refused.output.find("not a kfsim output"), std::string::npos) << refused.output;
   EXPECT_TRUE(fs::exists(dir_ / "mine/notes.txt"));
 }
 
@@ -159,6 +159,10 @@ TEST_F(KfsimTest, BadScenarioFilesFailWithTheKeyAndLeaveNothing) {
       {"lidar: {model: os2-64}\n", "lidar.model: got 'os2-64'"},
       {"lidar: {model: os1-128, columns: 2048, rate_hz: 20}\n", "2048x20"},
       {"duration: -1\n", "duration"},
+      {"scene: {route: [[0, 0], [1]]}\n", "scene.route[1]"},
+      // a route through the sculpture's pedestal at the campus centre
+      {"scene: {type: campus, route: [[-10, 0], [10, 0]]}\n", "is inside obstacle"},
+      {"scene: {type: campus, route: [[900, 900], [901, 900]]}\n", "outside the terrain grid"},
   };
   for (const Case& c : cases) {
     SCOPED_TRACE(c.yaml);
@@ -197,4 +201,34 @@ TEST_F(KfsimTest, MissingScenarioFileAndMissingOutAreUsageErrors) {
   EXPECT_NE(kfsim("simulate " + path("nope.yaml") + " --out " + path("x")).code, 0);
   EXPECT_NE(kfsim("simulate " + path("small.yaml")).code, 0);
   EXPECT_FALSE(fs::exists(dir_ / "x"));
+}
+
+TEST_F(KfsimTest, RunScoresTheOdometryAgainstGroundTruth) {
+  write("run.yaml", R"(seed: 2
+duration: 2.0
+scene: {type: campus}
+lidar: {model: os0-32, columns: 1024, rate_hz: 10}
+odometry: {keyframe_policy: fixed, preprocess: {voxel_size: 0.4}}
+)");
+  const Result r = kfsim("run " + path("run.yaml") + " --out " + path("run"));
+  ASSERT_EQ(r.code, 0) << r.output;
+  for (const char* f : {"metrics.json", "scans.csv", "estimate_tum.txt", "estimate_kitti.txt", "groundtruth_tum.txt",
+                        "groundtruth_kitti.txt"})
+    EXPECT_TRUE(fs::exists(dir_ / "run" / f)) << f;
+  const auto m = read_json(dir_ / "run/metrics.json");
+  EXPECT_EQ(m["scans"], 20);
+  EXPECT_EQ(m["status_counts"]["ok"], 20);
+  EXPECT_LT(m["ate"]["aligned"]["rmse_m"].get<double>(), 0.05);
+  EXPECT_GE(m["keyframes"]["count"].get<int>(), 1);
+  EXPECT_GT(m["keyframes"]["bytes"].get<double>(), 0.0);
+  EXPECT_GT(m["peak_rss_bytes"].get<double>(), 0.0);
+  EXPECT_GT(m["lambda_min_tt_mean"].get<double>(), 0.0);
+  EXPECT_EQ(partial_count(), 0);
+
+  // an unknown odometry key is an error naming it
+  write("bad_run.yaml", "odometry: {gicp: {max_iteration: 3}}\n");
+  const Result bad = kfsim("run " + path("bad_run.yaml") + " --out " + path("bad_run"));
+  EXPECT_EQ(bad.code, 2);
+  EXPECT_NE(bad.output.find("odometry.gicp.max_iteration"), std::string::npos) << bad.output;
+  EXPECT_FALSE(fs::exists(dir_ / "bad_run"));
 }

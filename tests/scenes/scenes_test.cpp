@@ -424,5 +424,30 @@ TEST(Campus, SculptureFlagAndSmallLoop) {
   expect_route_drivable(s, kRouteClearance);
 }
 
+// ---- custom routes from the scenario ----
+
+TEST(CustomRoute, ReplacesTheSceneRouteSplitIntoShortLegs) {
+  SceneConfig config;
+  config.type = "campus";
+  config.route = {Vec2d(0, 0), Vec2d(10, 0), Vec2d(10, 5)};
+  const Scene traverse = make_scene(config, 1);
+  EXPECT_EQ(traverse.route.mode, RouteMode::Traverse);
+  EXPECT_DOUBLE_EQ(traverse.route.length(), 15.0);
+  EXPECT_EQ(traverse.route.waypoints.front(), Vec2d(0, 0));
+  EXPECT_EQ(traverse.route.waypoints.back(), Vec2d(10, 5));
+  for (std::size_t i = 1; i < traverse.route.waypoints.size(); ++i)
+    EXPECT_LE((traverse.route.waypoints[i] - traverse.route.waypoints[i - 1]).norm(), 2.0 + 1e-12);
+
+  // repeating the first point closes a loop
+  config.route.push_back(Vec2d(0, 0));
+  const Scene loop = make_scene(config, 1);
+  EXPECT_EQ(loop.route.mode, RouteMode::Loop);
+  EXPECT_NEAR(loop.route.length(), 15.0 + std::hypot(10.0, 5.0), 1e-9);
+  EXPECT_NE(loop.route.waypoints.back(), Vec2d(0, 0));
+
+  config.route = {Vec2d(1, 1)};
+  EXPECT_THROW(make_scene(config, 1), std::invalid_argument);
+}
+
 }  // namespace
 }  // namespace kf::scenes

@@ -169,12 +169,16 @@ struct SceneConfig {
   ForestConfig forest;
   HallwayConfig hallway;
   CampusConfig campus;
+  /// Custom route replacing the scene's own: world xy waypoints [m]. A list whose last point repeats the first
+  /// is a loop, otherwise a traverse; legs are split to at most 2 m. Empty = the scene's own route.
+  std::vector<Vec2d> route;
 
   template <class V> void fields(V& v) {
     v.choice("type", type, {"forest", "hallway", "campus"});
     v.sub("forest", forest);
     v.sub("hallway", hallway);
     v.sub("campus", campus);
+    v.points2("route", route, "m");
   }
 };
 

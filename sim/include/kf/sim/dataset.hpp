@@ -25,9 +25,10 @@
 
 namespace kf::sim {
 
-/// Prepares an output location: refuses an existing non-empty DIR unless @p force, and refuses to replace
-/// anything that is not a kfsim dataset even with force. Throws std::runtime_error naming the path.
-void check_output_dir(const std::filesystem::path& dir, bool force);
+/// Prepares an output location: refuses an existing non-empty DIR unless @p force, and refuses to replace a
+/// folder without the kfsim @p marker file (not one of our outputs) even with force. Throws std::runtime_error
+/// naming the path.
+void check_output_dir(const std::filesystem::path& dir, bool force, const char* marker = "manifest.json");
 
 /// Streams one dataset to disk. Not committed output is removed by the destructor.
 class DatasetWriter {

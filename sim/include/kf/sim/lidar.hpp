@@ -6,6 +6,7 @@
 
 #include <embree3/rtcore.h>
 
+#include <array>
 #include <cstdint>
 #include <functional>
 #include <memory>
@@ -86,7 +87,7 @@ BeamRay beam_ray(const SensorIntrinsics& intrinsics, int column, int row);
 // at incidence alpha the same signal (the detection threshold) lies at R90(rho) sqrt(cos alpha):
 // u = R / (R90(rho) sqrt(cos alpha)).
 //   detection:  P(u) = 1 / (1 + exp(k (u - u50))), u50 = 1.25, k = ln 9 / (u50 - 1)  ->  P(1) = 0.9
-//               (tabulated for u < 4 and interpolated, within 2e-5 of the formula)
+//               (tabulated for u < 4 and interpolated, 0 from u = 4 on where P < 3e-11; within 2e-5 of the formula)
 //   precision:  sigma(u) = sigma_min + (sigma_max - sigma_min) * min(1, u^2)
 
 /// 90%-detection range [m] of a head-on target of reflectivity @p reflectivity [%].
@@ -187,18 +188,25 @@ class LidarSimulator {
   const LidarConfig& config() const { return config_; }
 
  private:
-  struct ColumnFrame;
-  void trace_columns(int begin, int end, int index, const ColumnFrame* frames, Scan& out) const;
+  struct ColumnFrames;
+  void trace_columns(int begin, int end, int index, const ColumnFrames& frames, Scan& out) const;
 
   const RayCaster& caster_;
   SensorIntrinsics intrinsics_;
   LidarConfig config_;
   std::uint64_t seed_;
-  // lookup tables: per column cos/sin theta_e, per beam cos/sin theta_a and phi
-  std::vector<double> cos_encoder_, sin_encoder_;
-  std::vector<double> cos_azimuth_, sin_azimuth_, cos_altitude_, sin_altitude_;
-  // per object id: 90%-detection range of the head-on object [m]
+  // per column m, structure of arrays: R_sensor_lidar Rz(theta_e) row-major (turns a beam's direction at
+  // theta_e = 0 into the sensor frame), the beam origin in the sensor frame [m], the column time [ns]
+  std::array<std::vector<double>, 9> column_rotation_;
+  std::array<std::vector<double>, 3> column_origin_;
+  std::vector<std::uint32_t> column_t_ns_;
+  // per beam i: its lidar-frame direction at theta_e = 0, [cos(theta_a) cos(phi), sin(theta_a) cos(phi), sin(phi)]
+  std::array<std::vector<double>, 3> beam_direction_;
+  // per object id: 90%-detection range of the head-on object [m], calibrated reflectivity, near-IR ambient of an
+  // upward-facing surface, signal photons per (cos(alpha) / m^2)
   std::vector<double> range90_;
+  std::vector<std::uint16_t> reflectivity_u16_;
+  std::vector<float> ambient_scale_, signal_scale_;
 };
 
 }  // namespace kf::sim

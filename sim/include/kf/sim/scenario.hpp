@@ -10,6 +10,7 @@
 #include <stdexcept>
 #include <string>
 
+#include "kf/core/odometry.hpp"
 #include "kf/scenes/scene.hpp"
 #include "kf/sim/lidar.hpp"
 #include "kf/sim/vehicle.hpp"
@@ -26,6 +27,7 @@ struct Scenario {
   VehicleConfig vehicle;
   ImuConfig imu;
   LidarConfig lidar;
+  OdometryConfig odometry;       ///< used by `kfsim run`; its IMU-sensor extrinsic is taken from `vehicle`
 
   template <class V> void fields(V& v) {
     v.text("name", name);
@@ -36,6 +38,7 @@ struct Scenario {
     v.sub("vehicle", vehicle);
     v.sub("imu", imu);
     v.sub("lidar", lidar);
+    v.sub("odometry", odometry);
   }
 };
 
