@@ -34,14 +34,7 @@ const Sequence& sequence(const std::string& scene, const std::string& model, int
   s.scenario.lidar.rate_hz = rate_hz;
   const scenes::Scene world = scenes::make_scene(s.scenario.scene, s.scenario.seed);
   sim::run_simulation(s.scenario, world, 0, [&](const sim::SimulationStep& step) {
-    OdometryScan scan;
-    scan.stamp = step.scan.stamp;
-    for (const sim::LidarPoint& p : step.scan.points) {
-      if (p.range == 0) continue;
-      scan.points_sensor.emplace_back(p.x, p.y, p.z);
-      scan.t_offset_ns.push_back(p.t);
-    }
-    s.scans.push_back(std::move(scan));
+    s.scans.push_back(sim::to_odometry_scan(step.scan));
     s.imu.push_back(step.imu);
   });
   return s;

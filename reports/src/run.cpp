@@ -16,20 +16,6 @@ namespace kf::reports {
 namespace fs = std::filesystem;
 namespace {
 
-/// What the robot sees of a simulated scan: the returns (sensor frame) with their time offsets.
-OdometryScan to_odometry_scan(const sim::Scan& scan) {
-  OdometryScan out;
-  out.stamp = scan.stamp;
-  out.points_sensor.reserve(scan.valid_count());
-  out.t_offset_ns.reserve(scan.valid_count());
-  for (const sim::LidarPoint& p : scan.points) {
-    if (p.range == 0) continue;
-    out.points_sensor.emplace_back(p.x, p.y, p.z);
-    out.t_offset_ns.push_back(p.t);
-  }
-  return out;
-}
-
 nlohmann::json to_json(const TimeStats& s) {
   return {{"count", s.count}, {"mean", s.mean}, {"median", s.median}, {"p95", s.p95}, {"max", s.max}};
 }
@@ -82,7 +68,7 @@ nlohmann::json run_experiment(const sim::Scenario& scenario, const fs::path& out
   std::vector<StampedPose> ground_truth;
   const sim::SimulationSummary sim_summary =
       sim::run_simulation(scenario, scene, threads, [&](const sim::SimulationStep& step) {
-        odometry.register_scan(to_odometry_scan(step.scan), step.imu);
+        odometry.register_scan(sim::to_odometry_scan(step.scan), step.imu);
         ground_truth.push_back(StampedPose{step.scan.stamp, step.T_world_sensor});
       });
 

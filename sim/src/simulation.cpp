@@ -11,6 +11,19 @@ int resolve_threads(int requested) {
   return std::max(1u, std::thread::hardware_concurrency());
 }
 
+OdometryScan to_odometry_scan(const Scan& scan) {
+  OdometryScan out;
+  out.stamp = scan.stamp;
+  out.points_sensor.reserve(scan.valid_count());
+  out.t_offset_ns.reserve(scan.valid_count());
+  for (const LidarPoint& p : scan.points) {
+    if (p.range == 0) continue;  // no return
+    out.points_sensor.emplace_back(p.x, p.y, p.z);
+    out.t_offset_ns.push_back(p.t);
+  }
+  return out;
+}
+
 SimulationSummary run_simulation(const Scenario& scenario, const scenes::Scene& scene, int threads,
                                  const std::function<void(const SimulationStep&)>& on_step) {
   const auto wall_start = std::chrono::steady_clock::now();

@@ -19,20 +19,6 @@ using namespace kf;
 
 namespace {
 
-// sim::Scan -> OdometryScan: every pixel with a return, its xyz (sensor frame) and time since the stamp
-OdometryScan to_odometry_scan(const sim::Scan& scan) {
-  OdometryScan out;
-  out.stamp = scan.stamp;
-  out.points_sensor.reserve(scan.points.size());
-  out.t_offset_ns.reserve(scan.points.size());
-  for (const sim::LidarPoint& p : scan.points) {
-    if (p.range == 0) continue;
-    out.points_sensor.emplace_back(p.x, p.y, p.z);
-    out.t_offset_ns.push_back(p.t);
-  }
-  return out;
-}
-
 // odometry settings for a Warthog-sized vehicle: crop its body, 0.4 m voxels, the extrinsic from the scenario
 OdometryConfig sim_config(const sim::Scenario& scenario, const std::string& keyframe_policy, bool deskew) {
   OdometryConfig c;
@@ -62,7 +48,7 @@ std::vector<RunResult> run(const sim::Scenario& scenario, const std::vector<std:
   for (const auto& [name, c] : configs) odoms.push_back(std::make_unique<Odometry>(c));
   std::vector<StampedPose> ground_truth;
   sim::run_simulation(scenario, scene, 0, [&](const sim::SimulationStep& step) {
-    const OdometryScan scan = to_odometry_scan(step.scan);
+    const OdometryScan scan = sim::to_odometry_scan(step.scan);
     for (auto& o : odoms) o->register_scan(scan, step.imu);
     ground_truth.push_back(StampedPose{step.scan.stamp, step.T_world_sensor});
   });

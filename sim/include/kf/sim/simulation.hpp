@@ -6,6 +6,7 @@
 #include <functional>
 #include <vector>
 
+#include "kf/core/odometry.hpp"
 #include "kf/scenes/scene.hpp"
 #include "kf/sim/lidar.hpp"
 #include "kf/sim/scenario.hpp"
@@ -37,6 +38,9 @@ struct SimulationSummary {
 /// sensor modes or impossible routes.
 SimulationSummary run_simulation(const Scenario& scenario, const scenes::Scene& scene, int threads,
                                  const std::function<void(const SimulationStep&)>& on_step);
+
+/// What the robot sees of a scan: its returns (sensor frame) with their time offsets, nothing of the truth.
+OdometryScan to_odometry_scan(const Scan& scan);
 
 /// Number of hardware threads to use for a requested count (0 = all).
 int resolve_threads(int requested);
