@@ -36,14 +36,14 @@ scenes::Scene loop_scene(bool rough) {
 }
 
 // one item = one physics step; counters: steps per second and simulated seconds per wall second
-void run_steps(benchmark::State& state, const scenes::Scene& scene, double physics_dt = 0.002) {
-  sim::VehicleConfig cfg;
+void run_steps(benchmark::State& state, const scenes::Scene& scene, double physics_dt = 0.0) {
+  sim::VehicleConfig cfg;  // physics_dt 0: the default step for the default 200 Hz IMU (2.5 ms)
   cfg.physics_dt = physics_dt;
   sim::ImuConfig imu;
   sim::Vehicle vehicle(scene, cfg, imu, 1);
   std::vector<StampedPose> poses;
   std::vector<sim::ImuSample> samples;
-  const TimeNs dt = to_ns(cfg.physics_dt);
+  const TimeNs dt = to_ns(cfg.time_step(imu.rate_hz));
 
   // warm up: start-up transient, first contacts
   vehicle.advance_to(to_ns(2.0), poses, samples);
@@ -59,7 +59,7 @@ void run_steps(benchmark::State& state, const scenes::Scene& scene, double physi
   const double steps = static_cast<double>(state.iterations()) * kBatch;
   state.SetItemsProcessed(static_cast<std::int64_t>(steps));
   state.counters["steps/s"] = benchmark::Counter(steps, benchmark::Counter::kIsRate);
-  state.counters["realtime_x"] = benchmark::Counter(steps * cfg.physics_dt, benchmark::Counter::kIsRate);
+  state.counters["realtime_x"] = benchmark::Counter(steps * to_sec(dt), benchmark::Counter::kIsRate);
   if (vehicle.status().off_route || vehicle.status().stuck) state.SkipWithError(vehicle.status().message.c_str());
 }
 
@@ -75,6 +75,6 @@ void BM_VehicleForest(benchmark::State& state, double physics_dt) {
 BENCHMARK_CAPTURE(BM_VehicleStep, flat, false)->Unit(benchmark::kMillisecond)->MinTime(2.0);
 BENCHMARK_CAPTURE(BM_VehicleStep, rough, true)->Unit(benchmark::kMillisecond)->MinTime(2.0);
 BENCHMARK_CAPTURE(BM_VehicleForest, dt_2ms, 0.002)->Unit(benchmark::kMillisecond)->MinTime(2.0);
-BENCHMARK_CAPTURE(BM_VehicleForest, dt_4ms, 0.004)->Unit(benchmark::kMillisecond)->MinTime(2.0);
+BENCHMARK_CAPTURE(BM_VehicleForest, dt_default, 0.0)->Unit(benchmark::kMillisecond)->MinTime(2.0);
 
 BENCHMARK_MAIN();

@@ -210,7 +210,7 @@ void validate(const Scenario& s, const std::string& source) {
   } catch (const std::invalid_argument& e) {
     throw ConfigError(source + ": " + e.what());
   }
-  if (s.vehicle.physics_dt > 1.0 / s.imu.rate_hz + 1e-12) {
+  if (s.vehicle.physics_dt > 0.0 && s.vehicle.physics_dt > 1.0 / s.imu.rate_hz + 1e-12) {
     std::ostringstream msg;
     msg << source << ": vehicle.physics_dt: got '" << s.vehicle.physics_dt << "', expected at most the IMU period "
         << 1.0 / s.imu.rate_hz << " s (imu.rate_hz " << s.imu.rate_hz << ")";

@@ -28,7 +28,7 @@
 //   flat grid becomes a plane (analytic contacts, about twice as fast).
 // - obstacles farther than max_cross_track + 2 m from the route are left out of the model (they can only be
 //   reached after the vehicle has been reported off route); the LiDAR still sees every object.
-// - semi-implicit Euler at physics_dt (2 ms by default), MuJoCo's default soft contacts (20 ms time constant,
+// - semi-implicit Euler at physics_dt (by default the IMU period capped at 2.5 ms), MuJoCo's default soft contacts (20 ms time constant,
 //   critically damped), friction mu = 0.8; the controller runs at 100 Hz; 1 s of settling before t = 0.
 
 namespace kf::sim {
@@ -367,7 +367,7 @@ std::string Vehicle::Impl::make_mjcf(const scenes::Scene& scene, const Iso3d& T_
 
   x << "<mujoco model=\"kf_vehicle\">\n"
     << "  <compiler angle=\"radian\" inertiafromgeom=\"true\"/>\n"
-    // timestep: physics_dt; integrator: semi-implicit Euler (contacts are soft, 2 ms resolves their 20 ms time
+    // timestep: physics_dt; integrator: semi-implicit Euler (contacts are soft, 2.5 ms resolves their 20 ms time
     // constant); cone, solver: mujoco's fast defaults (pyramidal, Newton); jacobian: dense (10 dofs);
     // iterations/tolerance: 50 Newton iterations to 1e-10 suffice for ~30 contacts
     << "  <option timestep=\"" << static_cast<double>(dt_ns) * 1e-9 << "\" gravity=\"0 0 -9.81\""
@@ -656,11 +656,12 @@ Vehicle::Vehicle(const scenes::Scene& scene, const VehicleConfig& config, const 
   I.cfg = config;
   I.imu_cfg = imu;
   I.seed = seed;
-  if (!(config.physics_dt > 0.0) || !(imu.rate_hz > 0.0) || !(config.speed > 0.0))
-    throw std::invalid_argument("vehicle: physics_dt, speed and imu.rate_hz must be positive");
-  I.dt_ns = to_ns(config.physics_dt);
+  if (!(config.physics_dt >= 0.0) || !(imu.rate_hz > 0.0) || !(config.speed > 0.0))
+    throw std::invalid_argument("vehicle: physics_dt must be >= 0, speed and imu.rate_hz positive");
+  const double dt = config.time_step(imu.rate_hz);
+  I.dt_ns = to_ns(dt);
   I.imu_period_ns = to_ns(1.0 / imu.rate_hz);
-  I.control_every = std::max(1, static_cast<int>(std::lround(1.0 / (kControlRate * config.physics_dt))));
+  I.control_every = std::max(1, static_cast<int>(std::lround(1.0 / (kControlRate * dt))));
 
   // route
   I.validate_route(scene);
@@ -684,7 +685,7 @@ Vehicle::Vehicle(const scenes::Scene& scene, const VehicleConfig& config, const 
 
   // settle onto the suspension-less soft contacts with the wheels held, so t = 0 starts at rest (the imu reads
   // gravity from its first sample; no drop transient)
-  const int settle_steps = static_cast<int>(std::lround(kSettleTime / config.physics_dt));
+  const int settle_steps = static_cast<int>(std::lround(kSettleTime / dt));
   for (int i = 0; i < settle_steps; ++i) mj_step(I.m, I.d);
   I.d->time = 0.0;
 }

@@ -251,7 +251,7 @@ TEST_F(VehicleTest, ImuIntegratesToPoseChange) {
   Vehicle v(s, VehicleConfig{}, ideal_imu(), 1);
   Drive r = drive(v, 30.0);
   const double P = 1.0 / 200.0;
-  const TimeNs dt_ns = to_ns(VehicleConfig{}.physics_dt);
+  const TimeNs dt_ns = to_ns(VehicleConfig{}.time_step(200.0));
   auto velocity = [&](TimeNs t) {  // semi-implicit Euler: v(t) = (p(t) - p(t - dt)) / dt exactly
     return Vec3d((interpolate_pose(r.poses, t).translation() - interpolate_pose(r.poses, t - dt_ns).translation()) /
                  to_sec(dt_ns));

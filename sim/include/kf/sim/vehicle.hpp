@@ -14,6 +14,7 @@
 /// MuJoCo errors throw std::runtime_error from a handler installed once (the mjData is then unusable); MuJoCo
 /// warnings are counted (mujoco_warning_count()). Stepping runs at 100-230x real time on one core.
 
+#include <algorithm>
 #include <cstdint>
 #include <memory>
 #include <string>
@@ -29,7 +30,7 @@ namespace kf::sim {
 struct VehicleConfig {
   double speed = 2.0;               ///< target forward speed [m/s]
   std::string route_mode = "scene"; ///< "scene" (the scene's own), "loop", "out_and_back" or "traverse"
-  double physics_dt = 0.002;        ///< MuJoCo time step [s]
+  double physics_dt = 0.0;          ///< MuJoCo time step [s]; 0 = auto: min(2.5 ms, IMU period), see time_step()
   double lookahead = 3.0;           ///< pure-pursuit look-ahead distance [m]
   double max_cross_track = 2.0;     ///< farther than this from the route counts as off-route [m]
   double stuck_timeout = 5.0;       ///< below 10% of target speed this long counts as stuck [s]
@@ -39,7 +40,7 @@ struct VehicleConfig {
   template <class V> void fields(V& v) {
     v.num("speed", speed, 0.1, 20.0, "m/s");
     v.choice("route_mode", route_mode, {"scene", "loop", "out_and_back", "traverse"});
-    v.num("physics_dt", physics_dt, 0.0005, 0.01, "s");
+    v.num("physics_dt", physics_dt, 0.0, 0.01, "s");
     v.num("lookahead", lookahead, 0.5, 20.0, "m");
     v.num("max_cross_track", max_cross_track, 0.2, 50.0, "m");
     v.num("stuck_timeout", stuck_timeout, 0.5, 600.0, "s");
@@ -47,6 +48,11 @@ struct VehicleConfig {
     v.vec3("sensor_rpy", sensor_rpy, "deg");
   }
   Iso3d T_base_sensor() const;
+  /// The MuJoCo step used [s]: physics_dt, or for 0 the IMU period capped at 2.5 ms (resolves the 20 ms
+  /// contact time constant and keeps stepping above 100x real time on rough terrain).
+  double time_step(double imu_rate_hz) const {
+    return physics_dt > 0.0 ? physics_dt : std::min(0.0025, 1.0 / imu_rate_hz);
+  }
 };
 
 /// The scenario's `imu:` block. Noise densities follow the Kalibr convention.
