@@ -283,33 +283,36 @@ double jaccard_overlap(const std::vector<Vec3d>& points_a, const Iso3d& T_world_
 // ---------------------------------------------------------------------------------------------------------------
 // trajectory files
 
-void write_tum(std::ostream& out, const std::vector<StampedPose>& poses) {
+std::string tum_line(const StampedPose& pose) {
+  // exact seconds from integer nanoseconds
+  const bool negative = pose.t < 0;
+  const std::uint64_t abs_t =
+      negative ? static_cast<std::uint64_t>(-(pose.t + 1)) + 1u : static_cast<std::uint64_t>(pose.t);
+  Eigen::Quaterniond q(pose.T.linear());
+  q.normalize();
+  if (q.w() < 0.0) q.coeffs() = -q.coeffs();
+  const Vec3d& p = pose.T.translation();
   char line[256];
-  for (const StampedPose& pose : poses) {
-    // exact seconds from integer nanoseconds
-    const bool negative = pose.t < 0;
-    const std::uint64_t abs_t =
-        negative ? static_cast<std::uint64_t>(-(pose.t + 1)) + 1u : static_cast<std::uint64_t>(pose.t);
-    Eigen::Quaterniond q(pose.T.linear());
-    q.normalize();
-    if (q.w() < 0.0) q.coeffs() = -q.coeffs();
-    const Vec3d& p = pose.T.translation();
-    std::snprintf(line, sizeof(line), "%s%" PRIu64 ".%09" PRIu64 " %.9f %.9f %.9f %.9f %.9f %.9f %.9f\n",
-                  negative ? "-" : "", abs_t / 1000000000u, abs_t % 1000000000u, p.x(), p.y(), p.z(), q.x(),
-                  q.y(), q.z(), q.w());
-    out << line;
-  }
+  std::snprintf(line, sizeof(line), "%s%" PRIu64 ".%09" PRIu64 " %.9f %.9f %.9f %.9f %.9f %.9f %.9f\n",
+                negative ? "-" : "", abs_t / 1000000000u, abs_t % 1000000000u, p.x(), p.y(), p.z(), q.x(), q.y(),
+                q.z(), q.w());
+  return line;
+}
+
+std::string kitti_line(const Iso3d& T) {
+  const Eigen::Matrix4d M = T.matrix();
+  char line[512];
+  std::snprintf(line, sizeof(line), "%.9e %.9e %.9e %.9e %.9e %.9e %.9e %.9e %.9e %.9e %.9e %.9e\n", M(0, 0), M(0, 1),
+                M(0, 2), M(0, 3), M(1, 0), M(1, 1), M(1, 2), M(1, 3), M(2, 0), M(2, 1), M(2, 2), M(2, 3));
+  return line;
+}
+
+void write_tum(std::ostream& out, const std::vector<StampedPose>& poses) {
+  for (const StampedPose& pose : poses) out << tum_line(pose);
 }
 
 void write_kitti(std::ostream& out, const std::vector<StampedPose>& poses) {
-  char line[512];
-  for (const StampedPose& pose : poses) {
-    const Eigen::Matrix4d M = pose.T.matrix();
-    std::snprintf(line, sizeof(line), "%.9e %.9e %.9e %.9e %.9e %.9e %.9e %.9e %.9e %.9e %.9e %.9e\n", M(0, 0),
-                  M(0, 1), M(0, 2), M(0, 3), M(1, 0), M(1, 1), M(1, 2), M(1, 3), M(2, 0), M(2, 1), M(2, 2),
-                  M(2, 3));
-    out << line;
-  }
+  for (const StampedPose& pose : poses) out << kitti_line(pose.T);
 }
 
 bool write_tum_file(const std::string& path, const std::vector<StampedPose>& poses, std::string* error) {

@@ -1,5 +1,7 @@
 # One-kilometre forest trail loop: loop_radius = 1000 / (2 pi) m; the extent holds the loop plus the 50 m tree
 # band outside it. About 10 200 objects, 1.5 M triangles, 30 MB of meshes, generated in about 0.2 s.
+# OS0-32 at 10 Hz keeps the dataset near 6 GB (about 1.8 MB per scan with ground truth); `kfsim run` writes
+# only trajectories and metrics.
 name: forest_long
 seed: 1
 duration: 340
@@ -14,8 +16,8 @@ vehicle:
   speed: 3.0
   route_mode: scene
 lidar:
-  model: os1-128
+  model: os0-32
   columns: 1024
-  rate_hz: 20
+  rate_hz: 10
 imu:
   rate_hz: 200

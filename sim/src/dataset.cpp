@@ -1,5 +1,7 @@
 #include "kf/sim/dataset.hpp"
 
+#include "kf/core/metrics.hpp"
+
 #include <embree3/rtcore_config.h>
 #include <mujoco/mujoco.h>
 #include <pcl/PCLPointCloud2.h>
@@ -57,10 +59,7 @@ void write_pcd(const fs::path& file, const pcl::PCLPointCloud2& cloud) {
 }
 
 void write_tum_line(std::FILE* f, TimeNs t, const Iso3d& T) {
-  const Eigen::Quaterniond q(T.linear());
-  const Vec3d p = T.translation();
-  std::fprintf(f, "%lld.%09lld %.6f %.6f %.6f %.9f %.9f %.9f %.9f\n", static_cast<long long>(t / kNsPerSec),
-               static_cast<long long>(t % kNsPerSec), p.x(), p.y(), p.z(), q.x(), q.y(), q.z(), q.w());
+  std::fputs(tum_line(StampedPose{t, T}).c_str(), f);
 }
 
 nlohmann::json matrix16(const Iso3d& T, double translation_scale) {
@@ -211,9 +210,7 @@ void DatasetWriter::write(const SimulationStep& step) {
 
   // scan poses in TUM and KITTI form, physics-rate base poses, IMU
   write_tum_line(tum_, scan.stamp, step.T_world_sensor);
-  const Eigen::Matrix4d M = step.T_world_sensor.matrix();
-  std::fprintf(kitti_, "%.9f %.9f %.9f %.6f %.9f %.9f %.9f %.6f %.9f %.9f %.9f %.6f\n", M(0, 0), M(0, 1), M(0, 2),
-               M(0, 3), M(1, 0), M(1, 1), M(1, 2), M(1, 3), M(2, 0), M(2, 1), M(2, 2), M(2, 3));
+  std::fputs(kitti_line(step.T_world_sensor).c_str(), kitti_);
   std::fprintf(times_, "%.9f\n", to_sec(scan.stamp));
   for (const StampedPose& b : step.base_poses) write_tum_line(base_, b.t, b.T);
   for (const ImuSample& s : step.imu)

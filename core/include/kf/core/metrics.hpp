@@ -149,6 +149,10 @@ double jaccard_overlap(const std::vector<Vec3d>& points_a, const Iso3d& T_world_
 // ---------------------------------------------------------------------------------------------------------------
 // trajectory files
 
+/// One TUM line "sec.nsec tx ty tz qx qy qz qw\n" (exact time from the ns stamp, qw >= 0).
+std::string tum_line(const StampedPose& pose);
+/// One KITTI line: the top 3x4 of T, row-major, and "\n".
+std::string kitti_line(const Iso3d& T);
 /// TUM format, one pose per line: "t tx ty tz qx qy qz qw", t in seconds with 9 decimals (exact ns), unit
 /// quaternion with qw >= 0, values with 9 decimals.
 void write_tum(std::ostream& out, const std::vector<StampedPose>& poses);
