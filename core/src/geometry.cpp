@@ -1,6 +1,7 @@
 #include "kf/core/geometry.hpp"
 
 #include <algorithm>
+#include <cmath>
 
 namespace kf {
 
@@ -22,6 +23,23 @@ Vec3f triangle_normal(const TriangleMesh& mesh, int i) {
   const Vec3f& b = mesh.vertices[static_cast<size_t>(tri[1])];
   const Vec3f& c = mesh.vertices[static_cast<size_t>(tri[2])];
   return (b - a).cross(c - a).normalized();
+}
+
+Iso3d pose_from_xyz_rpy_deg(const Vec3d& xyz, const Vec3d& rpy_deg) {
+  const Vec3d rpy = rpy_deg * (M_PI / 180.0);
+  Iso3d T = Iso3d::Identity();
+  T.linear() = (Eigen::AngleAxisd(rpy.z(), Vec3d::UnitZ()) * Eigen::AngleAxisd(rpy.y(), Vec3d::UnitY()) *
+                Eigen::AngleAxisd(rpy.x(), Vec3d::UnitX()))
+                   .toRotationMatrix();
+  T.translation() = xyz;
+  return T;
+}
+
+Vec3d rpy_deg_of(const Mat3d& R) {
+  const double pitch = std::asin(std::clamp(-R(2, 0), -1.0, 1.0));
+  const double roll = std::atan2(R(2, 1), R(2, 2));
+  const double yaw = std::atan2(R(1, 0), R(0, 0));
+  return Vec3d(roll, pitch, yaw) * (180.0 / M_PI);
 }
 
 Iso3d interpolate_pose(const std::vector<StampedPose>& poses, TimeNs t) {

@@ -31,24 +31,10 @@ bool is_valid_point(const Vec3d& p) { return p.allFinite() && !(p.x() == 0.0 && 
 // ---------------------------------------------------------------------------------------------------------------
 // configuration and names
 
-Iso3d OdometryConfig::T_imu_sensor() const {
-  const double d2r = M_PI / 180.0;
-  Iso3d T = Iso3d::Identity();
-  T.linear() = (Eigen::AngleAxisd(imu_sensor_rpy_deg.z() * d2r, Vec3d::UnitZ()) *
-                Eigen::AngleAxisd(imu_sensor_rpy_deg.y() * d2r, Vec3d::UnitY()) *
-                Eigen::AngleAxisd(imu_sensor_rpy_deg.x() * d2r, Vec3d::UnitX()))
-                   .toRotationMatrix();
-  T.translation() = imu_sensor_xyz;
-  return T;
-}
+Iso3d OdometryConfig::T_imu_sensor() const { return pose_from_xyz_rpy_deg(imu_sensor_xyz, imu_sensor_rpy_deg); }
 
 void OdometryConfig::set_T_imu_sensor(const Iso3d& T) {
-  // R = Rz(yaw) Ry(pitch) Rx(roll)
-  const Mat3d R = T.linear();
-  const double pitch = std::asin(std::clamp(-R(2, 0), -1.0, 1.0));
-  const double roll = std::atan2(R(2, 1), R(2, 2));
-  const double yaw = std::atan2(R(1, 0), R(0, 0));
-  imu_sensor_rpy_deg = Vec3d(roll, pitch, yaw) * (180.0 / M_PI);
+  imu_sensor_rpy_deg = rpy_deg_of(T.linear());
   imu_sensor_xyz = T.translation();
 }
 

@@ -209,16 +209,7 @@ std::string mujoco_last_warning() {
   return g_last_warning;
 }
 
-Iso3d VehicleConfig::T_base_sensor() const {
-  const double d2r = M_PI / 180.0;
-  Iso3d T = Iso3d::Identity();
-  T.linear() = (Eigen::AngleAxisd(sensor_rpy.z() * d2r, Vec3d::UnitZ()) *
-                Eigen::AngleAxisd(sensor_rpy.y() * d2r, Vec3d::UnitY()) *
-                Eigen::AngleAxisd(sensor_rpy.x() * d2r, Vec3d::UnitX()))
-                   .toRotationMatrix();
-  T.translation() = sensor_xyz;
-  return T;
-}
+Iso3d VehicleConfig::T_base_sensor() const { return pose_from_xyz_rpy_deg(sensor_xyz, sensor_rpy); }
 
 // ---- the simulation state ----
 

@@ -44,6 +44,12 @@ struct StampedPose {
   Iso3d T = Iso3d::Identity();
 };
 
+/// Pose from a translation [m] and roll, pitch, yaw [deg] applied as R = Rz(yaw) Ry(pitch) Rx(roll), the way
+/// configuration files give extrinsics.
+Iso3d pose_from_xyz_rpy_deg(const Vec3d& xyz, const Vec3d& rpy_deg);
+/// The inverse of pose_from_xyz_rpy_deg: roll, pitch, yaw [deg] of a rotation (pitch in [-90, 90]).
+Vec3d rpy_deg_of(const Mat3d& R);
+
 /// Interpolates a time-sorted pose list at @p t (linear in translation, slerp in rotation); clamps at the ends.
 Iso3d interpolate_pose(const std::vector<StampedPose>& poses, TimeNs t);
 
