@@ -7,11 +7,14 @@
 #include <algorithm>
 #include <array>
 #include <cmath>
+#include <cstring>
 #include <mutex>
 #include <numbers>
 #include <stdexcept>
 #include <string_view>
 #include <thread>
+
+#include <immintrin.h>
 
 #include "kf/core/random.hpp"
 
@@ -81,12 +84,14 @@ struct Ziggurat {
   static constexpr double kV = 0.00492867323399;    // area of each layer
   double x[kLayers + 1];  // layer edges: x[0] = v / f(r) (the base layer with its tail), x[1] = r, ..., x[256] = 0
   double f[kLayers + 1];  // f(x[i])
+  float xf[kLayers + 1];  // x in float, for the per-pixel fast path
   Ziggurat() {
     x[0] = kV / std::exp(-0.5 * kR * kR);
     x[1] = kR;
     for (int i = 1; i < kLayers - 1; ++i) x[i + 1] = std::sqrt(-2.0 * std::log(kV / x[i] + std::exp(-0.5 * x[i] * x[i])));
     x[kLayers] = 0.0;
     for (int i = 0; i <= kLayers; ++i) f[i] = std::exp(-0.5 * x[i] * x[i]);
+    for (int i = 0; i <= kLayers; ++i) xf[i] = static_cast<float>(x[i]);
   }
 };
 
@@ -137,8 +142,10 @@ struct DetectionTable {
   static constexpr int kBins = 1024;
   static constexpr double kEnd = 4.0;
   double p[kBins + 1];
+  float pf[kBins + 1];  // p in float, for the per-pixel model
   DetectionTable() {
     for (int j = 0; j <= kBins; ++j) p[j] = 1.0 / (1.0 + std::exp(kLogisticK * (kEnd * j / kBins - kU50)));
+    for (int j = 0; j <= kBins; ++j) pf[j] = static_cast<float>(p[j]);
   }
 };
 
@@ -161,8 +168,6 @@ double sigma_of(const SensorIntrinsics& in, double u) {
 double gamma_of(const SensorIntrinsics& in) {
   return std::log(in.range_80pct / in.range_10pct) / std::log(8.0);
 }
-
-std::uint16_t to_u16(float x) { return static_cast<std::uint16_t>(std::clamp(x, 0.0f, 65535.0f) + 0.5f); }
 
 }  // namespace
 
@@ -410,6 +415,8 @@ LidarSimulator::LidarSimulator(const RayCaster& caster, const SensorIntrinsics& 
   for (auto& v : column_rotation_) v.resize(w);
   for (auto& v : column_origin_) v.resize(w);
   column_t_ns_.resize(w);
+  for (auto& v : column_rotation_f_) v.assign(w + kPacket, 0.0f);
+  for (auto& v : column_origin_f_) v.assign(w + kPacket, 0.0f);
   const Eigen::Matrix3d R_sensor_lidar = intrinsics_.T_sensor_lidar.linear();
   const double n = intrinsics_.beam_origin_offset;
   for (int m = 0; m < W; ++m) {
@@ -421,8 +428,12 @@ LidarSimulator::LidarSimulator(const RayCaster& caster, const SensorIntrinsics& 
     const Eigen::Matrix3d A = R_sensor_lidar * Rz;
     const Vec3d origin = intrinsics_.T_sensor_lidar * Vec3d(n * ce, n * se, 0.0);
     for (int r = 0; r < 3; ++r) {
-      for (int c = 0; c < 3; ++c) column_rotation_[static_cast<size_t>(3 * r + c)][mi] = A(r, c);
+      for (int c = 0; c < 3; ++c) {
+        column_rotation_[static_cast<size_t>(3 * r + c)][mi] = A(r, c);
+        column_rotation_f_[static_cast<size_t>(3 * r + c)][mi] = static_cast<float>(A(r, c));
+      }
       column_origin_[static_cast<size_t>(r)][mi] = origin[r];
+      column_origin_f_[static_cast<size_t>(r)][mi] = static_cast<float>(origin[r]);
     }
     column_t_ns_[mi] = static_cast<std::uint32_t>(column_time_ns(intrinsics_, m));
   }
@@ -440,7 +451,7 @@ LidarSimulator::LidarSimulator(const RayCaster& caster, const SensorIntrinsics& 
   const double photons = 100.0 * intrinsics_.range_10pct * intrinsics_.range_10pct / 10.0;
   for (size_t id = 0; id < caster_.object_count(); ++id) {
     const double rho = caster_.reflectivity(static_cast<std::uint32_t>(id));
-    range90_.push_back(range90_of(intrinsics_.range_10pct, gamma, rho));
+    range90_.push_back(static_cast<float>(range90_of(intrinsics_.range_10pct, gamma, rho)));
     reflectivity_u16_.push_back(static_cast<std::uint16_t>(std::clamp(std::round(rho), 0.0, 255.0)));
     ambient_scale_.push_back(static_cast<float>(kAmbientSurface * std::min(rho, 100.0) / 100.0));
     signal_scale_.push_back(static_cast<float>(photons * rho));
@@ -454,109 +465,175 @@ struct ShadeContext {
   const SensorIntrinsics* in;
   bool noise, dropouts;
   std::uint64_t seed, scan;
-  const double* range90;               // by object id
-  const std::uint16_t* reflectivity;   // by object id
-  const float* ambient_scale;          // by object id
-  const float* signal_scale;           // by object id
-  const std::vector<double>* column_rotation;  // [9], by column
-  const std::vector<double>* column_origin;    // [3], by column
+  const float* range90;                       // by object id
+  const std::uint16_t* reflectivity;          // by object id
+  const float* ambient_scale;                 // by object id
+  const float* signal_scale;                  // by object id
+  const std::vector<float>* column_rotation;  // [9], by column, padded by kPacket
+  const std::vector<float>* column_origin;    // [3], by column, padded by kPacket
   const std::uint32_t* column_t_ns;
-  const double* beam_direction;        // this row's [3]
+  const double* beam_direction;               // this row's [3]
 };
 
-/// The sensor model for the pixels of one traced packet (row i, columns m0 .. m0 + count - 1): the points
-/// Ouster's driver would report and their truth. Written stage by stage over the packet's lanes (structure of
-/// arrays) and branch-free but for the rare ziggurat rejection, so the eight pixels' long dependency chains (sqrt,
-/// division, table lookups) overlap instead of running one after the other with a mispredicted branch between.
-void shade_packet(const ShadeContext& ctx, const RTCRayHit8& packet, int i, int m0, int count,
-                  const std::uint64_t* words, LidarPoint* points, PointTruth* truth) {
-  const SensorIntrinsics& in = *ctx.in;
-  const double n = in.beam_origin_offset;
-  std::uint32_t object_id[kPacket];
-  float nx[kPacket], ny[kPacket], nz[kPacket], cos_incidence[kPacket];
-  double t_hit[kPacket], u[kPacket], noise[kPacket];
-  int returned[kPacket], accepted[kPacket];
+// four lanes as GCC vectors, one SSE register each at the baseline x86-64 target (8-lane vectors would be split
+// element by element there); comparisons give all-ones (true) or zero lanes
+constexpr int kLanes = 4;
+using v4f = float __attribute__((vector_size(16)));
+using v4i = std::int32_t __attribute__((vector_size(16)));
+using v4u = std::uint32_t __attribute__((vector_size(16)));
 
-  // noiseless geometry, detection and the ziggurat's fast path
-  for (int k = 0; k < kPacket; ++k) {
-    const bool hit = packet.hit.geomID[k] != RTC_INVALID_GEOMETRY_ID;
-    object_id[k] = hit ? packet.hit.geomID[k] + 1 : 0;
-    // Embree's geometric normal, normalised and facing the ray (no lookup: a per-triangle table would miss the
-    // cache in big scenes); a miss keeps the stand-in set before tracing
-    const float gx = packet.hit.Ng_x[k], gy = packet.hit.Ng_y[k], gz = packet.hit.Ng_z[k];
-    const float inv_norm = 1.0f / std::sqrt(gx * gx + gy * gy + gz * gz);
-    const float dot = (gx * packet.ray.dir_x[k] + gy * packet.ray.dir_y[k] + gz * packet.ray.dir_z[k]) * inv_norm;
-    const float facing = dot > 0.0f ? -inv_norm : inv_norm;
-    nx[k] = gx * facing;
-    ny[k] = gy * facing;
-    nz[k] = gz * facing;
-    cos_incidence[k] = std::max(std::abs(dot), static_cast<float>(kMinCos));
-    // noiseless range from the lidar origin (a miss keeps tfar = max range, harmless: misses report nothing)
-    t_hit[k] = static_cast<double>(packet.ray.tfar[k]);
-    const double true_range = t_hit[k] + n;
-    // detection: logistic in the normalised range u = R / (R90(rho) sqrt(cos a)), against the word's low 32 bits
-    const std::uint64_t word = words[k * kRowsPerBlock];
-    u[k] = normalised_range(true_range, ctx.range90[object_id[k]], cos_incidence[k]);
-    const double uniform = static_cast<double>(static_cast<std::uint32_t>(word)) * 0x1.0p-32;
-    const bool detected = (uniform < detection_of(u[k])) | !ctx.dropouts;
-    returned[k] = hit & (true_range >= in.min_range) & detected;
-    // range noise [m] from the word's high 32 bits
-    accepted[k] = ziggurat_rectangle(static_cast<std::uint32_t>(word >> 32), noise[k]);
+template <class V, class T>
+[[gnu::always_inline]] inline V load4(const T* p) {
+  static_assert(sizeof(V) == kLanes * sizeof(T));
+  V v;
+  std::memcpy(&v, p, sizeof v);
+  return v;
+}
+
+template <class F>
+[[gnu::always_inline]] inline v4f gather4(F at) {
+  return v4f{at(0), at(1), at(2), at(3)};
+}
+[[gnu::always_inline]] inline v4f splat(float x) { return v4f{} + x; }
+[[gnu::always_inline]] inline v4f to_float(v4i x) { return __builtin_convertvector(x, v4f); }
+[[gnu::always_inline]] inline v4i to_int(v4f x) { return __builtin_convertvector(x, v4i); }  // truncates
+[[gnu::always_inline]] inline v4f vmax(v4f a, v4f b) { return a > b ? a : b; }
+[[gnu::always_inline]] inline v4f vmin(v4f a, v4f b) { return a < b ? a : b; }
+
+// correctly rounded, so identical whatever the instruction set
+[[gnu::always_inline]] inline v4f vsqrt(v4f x) {
+  __m128 r;
+  std::memcpy(&r, &x, sizeof x);
+  r = _mm_sqrt_ps(r);
+  std::memcpy(&x, &r, sizeof x);
+  return x;
+}
+
+/// The sensor model for four lanes of one traced packet (row i, lanes l0 .. l0 + 3 = columns m0 + l0 ...; the
+/// first count of them are pixels): the points Ouster's driver would report and their truth. Written once over
+/// the lanes as vectors, in float (the output is float and 1 mm quantised); only the table lookups (gathers) and
+/// the rare ziggurat rejection run lane by lane.
+void shade_lanes(const ShadeContext& ctx, const RTCRayHit8& packet, int i, int m0, int l0, int count,
+                 const std::uint64_t* words, LidarPoint* points, PointTruth* truth) {
+  const SensorIntrinsics& in = *ctx.in;
+  const float n = static_cast<float>(in.beam_origin_offset);
+  const v4f zero = splat(0.0f), one = splat(1.0f);
+
+  // hits
+  const v4i geom = load4<v4i>(packet.hit.geomID + l0);
+  const v4i hit = geom != static_cast<std::int32_t>(RTC_INVALID_GEOMETRY_ID);
+
+  // per-object lookups and the pixel's random word (low 32 bits: dropout, high 32 bits: range noise); lanes are
+  // read from memory and packed in registers (filling a vector lane by lane through memory stalls the loads after)
+  std::uint32_t id[kLanes], low_half[kLanes], high_half[kLanes];
+  for (int k = 0; k < kLanes; ++k) {
+    id[k] = packet.hit.geomID[l0 + k] + 1;  // the invalid id + 1 wraps to 0, the miss entry
+    low_half[k] = static_cast<std::uint32_t>(words[k * kRowsPerBlock]);
+    high_half[k] = static_cast<std::uint32_t>(words[k * kRowsPerBlock] >> 32);
   }
+  const v4f range90 = gather4([&](int k) { return ctx.range90[id[k]]; });
+  const v4f signal_scale = gather4([&](int k) { return ctx.signal_scale[id[k]]; });
+  const v4f ambient_scale = gather4([&](int k) { return ctx.ambient_scale[id[k]]; });
+  const v4u low = load4<v4u>(low_half), high = load4<v4u>(high_half);
+
+  // Embree's geometric normal, normalised and facing the ray (a miss keeps the stand-in set before tracing)
+  const v4f gx = load4<v4f>(packet.hit.Ng_x + l0), gy = load4<v4f>(packet.hit.Ng_y + l0), gz = load4<v4f>(packet.hit.Ng_z + l0);
+  const v4f dx = load4<v4f>(packet.ray.dir_x + l0), dy = load4<v4f>(packet.ray.dir_y + l0), dz = load4<v4f>(packet.ray.dir_z + l0);
+  const v4f inv_norm = one / vsqrt(gx * gx + gy * gy + gz * gz);
+  const v4f dot = (gx * dx + gy * dy + gz * dz) * inv_norm;
+  const v4f facing = dot > 0.0f ? -inv_norm : inv_norm;
+  const v4f nx = gx * facing, ny = gy * facing, nz = gz * facing;
+  const v4f cos_incidence = vmax(dot < 0.0f ? -dot : dot, splat(static_cast<float>(kMinCos)));
+
+  // noiseless range from the lidar origin (a miss keeps tfar = max range, harmless: misses report nothing)
+  const v4f t_hit = load4<v4f>(packet.ray.tfar + l0);
+  const v4f true_range = t_hit + n;
+
+  // detection: logistic in the normalised range u = R / (R90(rho) sqrt(cos a)), tabulated on [0, 4) and
+  // interpolated, 0 beyond; against a uniform from the top 24 bits of the word's low half
+  const v4f u = true_range / (range90 * vsqrt(cos_incidence));
+  constexpr float kBinsPerUnit = DetectionTable::kBins / DetectionTable::kEnd;
+  const v4f g = vmin(vmax(u, zero), splat(static_cast<float>(DetectionTable::kEnd))) * kBinsPerUnit;
+  const v4i bin = to_int(g);
+  const v4i j = bin < DetectionTable::kBins - 1 ? bin : v4i{} + (DetectionTable::kBins - 1);
+  alignas(16) std::int32_t bins[kLanes];
+  std::memcpy(bins, &j, sizeof bins);
+  const v4f p_lo = gather4([&](int k) { return kDetectionTable.pf[bins[k]]; });
+  const v4f p_hi = gather4([&](int k) { return kDetectionTable.pf[bins[k] + 1]; });
+  const v4f w = g - to_float(j);
+  const v4f p = u < static_cast<float>(DetectionTable::kEnd) ? (one - w) * p_lo + w * p_hi : zero;
+  const v4f uniform = to_float(reinterpret_cast<v4i>(low >> 8)) * 0x1.0p-24f;
+  const v4i detected = (uniform < p) | (ctx.dropouts ? v4i{} : v4i{} - 1);
+  const v4i returned = hit & (true_range >= static_cast<float>(in.min_range)) & detected;
+
+  // range noise: the ziggurat's fast path on the word's high half (layer bits 0-7, sign bit 8, position 9-31)
+  const v4f edge = gather4([&](int k) { return kZiggurat.xf[high_half[k] & 0xff]; });
+  const v4f next_edge = gather4([&](int k) { return kZiggurat.xf[(high_half[k] & 0xff) + 1]; });
+  const v4f x = to_float(reinterpret_cast<v4i>(high >> 9)) * 0x1.0p-23f * edge;
+  v4f noise = (high & 0x100) != 0 ? -x : x;
+  const v4i accepted = x < next_edge;
 
   // the ziggurat's slow path, for the ~1% of draws outside their layer's rectangle
   if (ctx.noise)
     for (int k = 0; k < count; ++k)
       if (returned[k] && !accepted[k]) {
-        const int m = m0 + k;
-        CounterRng more(ctx.seed, kStreamPixel, ctx.scan, static_cast<std::uint64_t>(m),
+        CounterRng more(ctx.seed, kStreamPixel, ctx.scan, static_cast<std::uint64_t>(m0 + l0 + k),
                         kExtraKey + static_cast<std::uint64_t>(i));
-        noise[k] = gaussian(static_cast<std::uint32_t>(words[k * kRowsPerBlock] >> 32), more);
+        noise[k] = static_cast<float>(gaussian(high_half[k], more));
       }
 
-  // measured range, xyz and the other fields
-  for (int k = 0; k < count; ++k) {
-    const auto m = static_cast<size_t>(m0 + k);
-    const bool hit = object_id[k] != 0;
-    // 1 mm quantisation of round(1000 t + n) [mm] (truncating x + 0.5 rounds half up; negative values end up at
-    // the 1 mm floor either way)
-    const double t_measured = t_hit[k] + (ctx.noise ? sigma_of(in, u[k]) * noise[k] : 0.0);
-    const double range_mm =
-        std::max(1.0, static_cast<double>(static_cast<std::int32_t>(1000.0 * t_measured + 1000.0 * n + 0.5)));
-    // xyz as Ouster computes it from the range: (r - n) d + n [cos theta_e, sin theta_e, 0], in the sensor frame
-    const double r = 1e-3 * range_mm - n;
-    const double* b = ctx.beam_direction;
-    double xyz[3];
-    for (int a = 0; a < 3; ++a) {
-      const auto row = static_cast<size_t>(3 * a);
-      const double d = ctx.column_rotation[row][m] * b[0] + ctx.column_rotation[row + 1][m] * b[1] +
-                       ctx.column_rotation[row + 2][m] * b[2];
-      xyz[a] = r * d + ctx.column_origin[a][m];
-    }
-    // signal photons ~ rho cos a / R^2; near-IR ambient: sunlight on the surface, or the sky's
-    const float range_m = static_cast<float>(std::max(t_hit[k] + n, 0.1));
-    const float intensity = ctx.signal_scale[object_id[k]] * cos_incidence[k] / (range_m * range_m);
-    const float ambient = hit ? ctx.ambient_scale[object_id[k]] * (0.2f + 0.8f * std::max(0.0f, nz[k]))
-                              : kAmbientSky * std::max(0.0f, packet.ray.dir_z[k]);
+  // measured range, 1 mm quantisation of round(1000 t + n) [mm] (truncating x + 0.5 rounds half up; negative
+  // values end up at the 1 mm floor either way); sigma grows with u^2 up to sigma_max
+  const float sigma_min = static_cast<float>(in.sigma_min), sigma_span = static_cast<float>(in.sigma_max - in.sigma_min);
+  const v4f sigma = sigma_min + sigma_span * vmin(u * u, one);
+  const v4f t_measured = ctx.noise ? t_hit + sigma * noise : t_hit;
+  const v4i mm = to_int(1000.0f * t_measured + (1000.0f * n + 0.5f));
+  const v4i range_mm = mm > 1 ? mm : v4i{} + 1;
 
-    LidarPoint& p = points[k];
-    const bool ok = returned[k];
-    p.x = ok ? static_cast<float>(xyz[0]) : 0.0f;
-    p.y = ok ? static_cast<float>(xyz[1]) : 0.0f;
-    p.z = ok ? static_cast<float>(xyz[2]) : 0.0f;
-    p.intensity = ok ? intensity : 0.0f;
-    p.t = ctx.column_t_ns[m];
-    p.reflectivity = ok ? ctx.reflectivity[object_id[k]] : 0;
-    p.ring = static_cast<std::uint16_t>(i);
-    p.ambient = to_u16(ambient);
-    p.range = ok ? static_cast<std::uint32_t>(range_mm) : 0u;
-
-    PointTruth& gt = truth[k];
-    gt.range = hit ? static_cast<float>(t_hit[k] + n) : 0.0f;
-    gt.normal_world = hit ? Vec3f(nx[k], ny[k], nz[k]) : Vec3f::Zero();
-    gt.object_id = object_id[k];
-    gt.primitive_id = hit ? packet.hit.primID[k] : 0;
+  // xyz as Ouster computes it from the range: (r - n) d + n [cos theta_e, sin theta_e, 0], in the sensor frame
+  const v4f r = 1e-3f * to_float(range_mm) - n;
+  const float b0 = static_cast<float>(ctx.beam_direction[0]), b1 = static_cast<float>(ctx.beam_direction[1]),
+              b2 = static_cast<float>(ctx.beam_direction[2]);
+  v4f xyz[3];
+  for (int a = 0; a < 3; ++a) {
+    const auto row = static_cast<size_t>(3 * a);
+    const v4f d = load4<v4f>(ctx.column_rotation[row].data() + m0 + l0) * b0 +
+                  load4<v4f>(ctx.column_rotation[row + 1].data() + m0 + l0) * b1 +
+                  load4<v4f>(ctx.column_rotation[row + 2].data() + m0 + l0) * b2;
+    xyz[a] = returned ? r * d + load4<v4f>(ctx.column_origin[a].data() + m0 + l0) : zero;
   }
+
+  // signal photons ~ rho cos a / R^2; near-IR ambient: sunlight on the surface, or the sky's
+  const v4f range_m = vmax(true_range, splat(0.1f));
+  const v4f intensity = returned ? signal_scale * cos_incidence / (range_m * range_m) : zero;
+  const v4f ambient = hit ? ambient_scale * (0.2f + 0.8f * vmax(zero, nz))
+                          : static_cast<float>(kAmbientSky) * vmax(zero, dz);
+  const v4i ambient_u16 = to_int(vmin(vmax(ambient, zero), splat(65535.0f)) + 0.5f);
+
+  // the outputs, one whole struct per pixel
+  const auto ring = static_cast<std::uint16_t>(i);
+  for (int k = 0; k < count; ++k) {
+    const bool ok = returned[k] != 0, is_hit = hit[k] != 0;
+    points[k] = LidarPoint{xyz[0][k],
+                           xyz[1][k],
+                           xyz[2][k],
+                           intensity[k],
+                           ctx.column_t_ns[m0 + l0 + k],
+                           ok ? ctx.reflectivity[id[k]] : std::uint16_t{0},
+                           ring,
+                           static_cast<std::uint16_t>(ambient_u16[k]),
+                           ok ? static_cast<std::uint32_t>(range_mm[k]) : 0u};
+    truth[k] = PointTruth{is_hit ? true_range[k] : 0.0f, is_hit ? Vec3f(nx[k], ny[k], nz[k]) : Vec3f::Zero(), id[k],
+                          is_hit ? packet.hit.primID[l0 + k] : 0u};
+  }
+}
+
+/// The sensor model for the pixels of one traced packet (row i, columns m0 .. m0 + count - 1), four lanes at a time.
+void shade_packet(const ShadeContext& ctx, const RTCRayHit8& packet, int i, int m0, int count,
+                  const std::uint64_t* words, LidarPoint* points, PointTruth* truth) {
+  for (int l0 = 0; l0 < count; l0 += kLanes)
+    shade_lanes(ctx, packet, i, m0, l0, std::min(kLanes, count - l0), words + l0 * kRowsPerBlock, points + l0,
+                truth + l0);
 }
 
 }  // namespace
@@ -573,8 +650,8 @@ void LidarSimulator::trace_columns(int begin, int end, int index, const ColumnFr
   ctx.reflectivity = reflectivity_u16_.data();
   ctx.ambient_scale = ambient_scale_.data();
   ctx.signal_scale = signal_scale_.data();
-  ctx.column_rotation = column_rotation_.data();
-  ctx.column_origin = column_origin_.data();
+  ctx.column_rotation = column_rotation_f_.data();
+  ctx.column_origin = column_origin_f_.data();
   ctx.column_t_ns = column_t_ns_.data();
 
   const int W = intrinsics_.columns;
@@ -589,6 +666,14 @@ void LidarSimulator::trace_columns(int begin, int end, int index, const ColumnFr
   // sequentially (column chunks outside measured the same)
   RTCRayHit8 packet;
   alignas(32) int valid[kPacket];
+  // the ray fields Embree never writes, set once
+  for (int k = 0; k < kPacket; ++k) {
+    packet.ray.tnear[k] = 0.0f;
+    packet.ray.time[k] = 0.0f;
+    packet.ray.mask[k] = 0xffffffffu;
+    packet.ray.id[k] = static_cast<unsigned>(k);
+    packet.ray.flags[k] = 0;
+  }
   const int n_columns = end - begin;
   // (a full packet's worth beyond the last column, so shade_packet may read all its lanes)
   std::vector<std::uint64_t> words(static_cast<size_t>(n_columns + kPacket) * kRowsPerBlock);
@@ -620,12 +705,7 @@ void LidarSimulator::trace_columns(int begin, int end, int index, const ColumnFr
                                                  frames.rotation[5][m] * beam[2]);
         packet.ray.dir_z[k] = static_cast<float>(frames.rotation[6][m] * beam[0] + frames.rotation[7][m] * beam[1] +
                                                  frames.rotation[8][m] * beam[2]);
-        packet.ray.tnear[k] = 0.0f;
         packet.ray.tfar[k] = t_far;
-        packet.ray.time[k] = 0.0f;
-        packet.ray.mask[k] = 0xffffffffu;
-        packet.ray.id[k] = static_cast<unsigned>(k);
-        packet.ray.flags[k] = 0;
         packet.hit.geomID[k] = RTC_INVALID_GEOMETRY_ID;
         packet.hit.instID[0][k] = RTC_INVALID_GEOMETRY_ID;
         // what a miss leaves in the hit fields: a stand-in normal, so shade_packet needs no selects

@@ -200,11 +200,14 @@ class LidarSimulator {
   std::array<std::vector<double>, 9> column_rotation_;
   std::array<std::vector<double>, 3> column_origin_;
   std::vector<std::uint32_t> column_t_ns_;
+  // the same rotation and origin in float, padded by a packet's width so the per-pixel model loads whole packets
+  std::array<std::vector<float>, 9> column_rotation_f_;
+  std::array<std::vector<float>, 3> column_origin_f_;
   // per beam i: its lidar-frame direction at theta_e = 0, [cos(theta_a) cos(phi), sin(theta_a) cos(phi), sin(phi)]
   std::array<std::vector<double>, 3> beam_direction_;
   // per object id: 90%-detection range of the head-on object [m], calibrated reflectivity, near-IR ambient of an
   // upward-facing surface, signal photons per (cos(alpha) / m^2)
-  std::vector<double> range90_;
+  std::vector<float> range90_;
   std::vector<std::uint16_t> reflectivity_u16_;
   std::vector<float> ambient_scale_, signal_scale_;
 };
