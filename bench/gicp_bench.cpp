@@ -475,25 +475,18 @@ void print_table() {
 
 }  // namespace
 
-// args: scene (0 campus, 1 forest), voxel size [cm], guess (0 identity, 1-4 truth perturbed by 0.3 m / 3 deg)
-BENCHMARK(BM_Ours)
-    ->ArgsProduct({{0, 1}, {50}, {0, 1, 2, 3, 4}})
-    ->ArgsProduct({{0}, {25}, {1, 2, 3, 4}})
-    ->ArgNames({"scene", "voxel_cm", "guess"})
-    ->MinWarmUpTime(0.2)
-    ->Unit(benchmark::kMillisecond);
-BENCHMARK(BM_Pcl)
-    ->ArgsProduct({{0, 1}, {50}, {0, 1, 2, 3, 4}})
-    ->ArgsProduct({{0}, {25}, {1, 2, 3, 4}})
-    ->ArgNames({"scene", "voxel_cm", "guess"})
-    ->MinWarmUpTime(0.2)
-    ->Unit(benchmark::kMillisecond);
-BENCHMARK(BM_PclSplit)
-    ->ArgsProduct({{0, 1}, {50}, {0, 1, 2, 3, 4}})
-    ->ArgsProduct({{0}, {25}, {1, 2, 3, 4}})
-    ->ArgNames({"scene", "voxel_cm", "guess"})
-    ->MinWarmUpTime(0.2)
-    ->Unit(benchmark::kMillisecond);
+// args: scene (0 campus, 1 forest), voxel size [cm], guess (0 identity, 1-4 truth perturbed by 0.3 m / 3 deg);
+// the same cases for every contender
+void cases(benchmark::internal::Benchmark* b) {
+  b->ArgsProduct({{0, 1}, {50}, {0, 1, 2, 3, 4}})
+      ->ArgsProduct({{0}, {25}, {1, 2, 3, 4}})
+      ->ArgNames({"scene", "voxel_cm", "guess"})
+      ->MinWarmUpTime(0.2)
+      ->Unit(benchmark::kMillisecond);
+}
+BENCHMARK(BM_Ours)->Apply(cases);
+BENCHMARK(BM_Pcl)->Apply(cases);
+BENCHMARK(BM_PclSplit)->Apply(cases);
 
 int main(int argc, char** argv) {
   benchmark::Initialize(&argc, argv);
