@@ -42,8 +42,7 @@ const Sequence& sequence(const std::string& scene, const std::string& model, int
 
 void BM_Odometry(benchmark::State& state, const std::string& scene, const std::string& model, int rate_hz) {
   const Sequence& seq = sequence(scene, model, rate_hz);
-  OdometryConfig config = seq.scenario.odometry;
-  config.set_T_imu_sensor(seq.scenario.vehicle.T_base_sensor());
+  OdometryConfig config = sim::odometry_config(seq.scenario);
   config.preprocess.num_threads = static_cast<int>(state.range(0));
   config.gicp.num_threads = static_cast<int>(state.range(0));
   std::size_t failed = 0;

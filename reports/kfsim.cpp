@@ -77,17 +77,38 @@ int cmd_simulate(const std::string& scenario_path, const std::string& out, bool 
   return 0;
 }
 
+// a number, or n/a when the metric has no data (null)
+std::string fixed_or_na(const nlohmann::json& value, const char* format) {
+  if (value.is_null()) return "n/a";
+  char buf[64];
+  std::snprintf(buf, sizeof(buf), format, value.get<double>());
+  return buf;
+}
+
 int cmd_run(const std::string& scenario_path, const std::string& out, bool force, int threads) {
   const sim::Scenario scenario = scenario_from(scenario_path);
   const nlohmann::json m = reports::run_experiment(scenario, out, force, threads);
-  const auto& ate = m["ate"]["aligned"];
-  const auto& time = m["time_ms"]["total"];
-  std::printf("%s: %d scans over %.1f m, ATE %.3f m (%.3f m with only the start aligned), drift %.2f %% (short segments), "
-              "%d keyframes (%.1f MB), %.1f ms/scan mean, %.1f ms p95\n",
-              out.c_str(), m["scans"].get<int>(), m["path_length_m"].get<double>(), ate["rmse_m"].get<double>(),
-              m["ate"]["origin_aligned"]["rmse_m"].get<double>(), m["rpe"]["short"]["translation_percent"].get<double>(),
-              m["keyframes"]["count"].get<int>(), m["keyframes"]["bytes"].get<double>() / 1e6,
-              time["mean"].get<double>(), time["p95"].get<double>());
+  const auto& ate = m["ate"];
+  const auto& vehicle = m["vehicle"];
+  const std::string vehicle_status = vehicle["stuck"].get<bool>()       ? "STUCK"
+                                     : vehicle["off_route"].get<bool>() ? "OFF ROUTE"
+                                     : vehicle["finished"].get<bool>()  ? "route finished"
+                                                                        : "on route";
+  std::printf("%s: vehicle %s, %d scans (%d not ok, %d calibrating) over %.1f m, ATE %.3f m 4-DoF (%.3f m SE(3), "
+              "tilt %.2f deg rms), drift %s %% (short segments), %d keyframes (%.1f MB), degenerate %d of %d, "
+              "%.1f ms/scan mean%s\n",
+              out.c_str(), vehicle_status.c_str(), m["scans"].get<int>(), m["scans_not_ok"].get<int>(),
+              m["scans_imu_calibrating"].get<int>(), m["path_length_m"].get<double>(),
+              ate["position_yaw_aligned"]["rmse_m"].get<double>(), ate["se3_aligned"]["rmse_m"].get<double>(),
+              ate["position_yaw_aligned"]["tilt_rmse_deg"].get<double>(),
+              fixed_or_na(m["rpe"]["short"]["translation_percent"], "%.2f").c_str(), m["keyframes"]["count"].get<int>(),
+              m["keyframes"]["bytes"].get<double>() / 1e6, m["degenerate"]["scans"].get<int>(),
+              m["degenerate"]["scans_aligned"].get<int>(), m["time_ms"]["total"]["mean"].get<double>(),
+              m["estimate_frozen"].get<bool>() ? ", ESTIMATE FROZEN" : "");
+  // failures are reported, and fail the command: 3 the vehicle, 4 the odometry
+  for (const auto& f : m["failures"]) std::fprintf(stderr, "kfsim: %s\n", f.get<std::string>().c_str());
+  if (vehicle["off_route"].get<bool>() || vehicle["stuck"].get<bool>()) return 3;
+  if (!m["failures"].empty()) return 4;
   return 0;
 }
 

@@ -39,9 +39,9 @@ void DegeneracyTracker::update(double scan_spaciousness_m, double scan_density_m
   density_m2 = s * density_m2 + (1.0 - s) * scan_density_m2;
 }
 
-double DegeneracyTracker::degeneracy(double lambda_min_tt) const {
-  if (!(lambda_min_tt > 0.0) || !(density_m2 > 0.0)) return std::numeric_limits<double>::infinity();
-  return spaciousness_m * spaciousness_m / (lambda_min_tt * std::sqrt(density_m2));
+double DegeneracyTracker::degeneracy(double lambda_min_per_correspondence) const {
+  if (!(lambda_min_per_correspondence > 0.0) || !(density_m2 > 0.0)) return std::numeric_limits<double>::infinity();
+  return std::sqrt(density_m2) / lambda_min_per_correspondence;
 }
 
 }  // namespace kf

@@ -139,27 +139,53 @@ Iso3d align_rigid(const std::vector<Vec3d>& src, const std::vector<Vec3d>& dst) 
   return T;
 }
 
+Iso3d align_position_yaw(const std::vector<Vec3d>& src, const std::vector<Vec3d>& dst) {
+  Iso3d T = Iso3d::Identity();
+  const std::size_t n = std::min(src.size(), dst.size());
+  if (n == 0) return T;
+  // centroids
+  Vec3d c_src = Vec3d::Zero(), c_dst = Vec3d::Zero();
+  for (std::size_t i = 0; i < n; ++i) c_src += src[i], c_dst += dst[i];
+  c_src /= static_cast<double>(n);
+  c_dst /= static_cast<double>(n);
+  // yaw maximising sum dst_xy . Rz src_xy of the centred points: atan2(sum cross, sum dot)
+  double s_cross = 0.0, s_dot = 0.0;
+  for (std::size_t i = 0; i < n; ++i) {
+    const Vec3d a = src[i] - c_src, b = dst[i] - c_dst;
+    s_cross += a.x() * b.y() - a.y() * b.x();
+    s_dot += a.x() * b.x() + a.y() * b.y();
+  }
+  const double yaw = (s_cross == 0.0 && s_dot == 0.0) ? 0.0 : std::atan2(s_cross, s_dot);
+  T.linear() = Eigen::AngleAxisd(yaw, Vec3d::UnitZ()).toRotationMatrix();
+  T.translation() = c_dst - T.linear() * c_src;
+  return T;
+}
+
 AteResult absolute_trajectory_error(const std::vector<StampedPose>& estimate,
-                                    const std::vector<StampedPose>& ground_truth, const AteConfig& config) {
+                                    const std::vector<StampedPose>& ground_truth, const AteConfig& config,
+                                    std::vector<PoseErrorSample>* samples) {
   AteResult result;
+  const PoseAssociation pairs = associate_by_time(estimate, ground_truth, config.max_dt_ns);
   const MatchedPoses m = match(estimate, ground_truth, config.max_dt_ns);
   const std::size_t n = m.estimate.size();
   result.num_matched = n;
+  if (samples) samples->clear();
   if (n == 0) return result;
 
-  // optional SE(3) alignment of the estimate's positions onto the ground truth
-  if (config.align) {
+  // alignment of the estimate's positions onto the ground truth (none, position + yaw, or SE(3))
+  if (config.alignment != AteAlignment::kNone) {
     std::vector<Vec3d> p_est(n), p_gt(n);
     for (std::size_t i = 0; i < n; ++i) {
       p_est[i] = m.estimate[i].translation();
       p_gt[i] = m.ground_truth[i].translation();
     }
-    result.T_gt_est = align_rigid(p_est, p_gt);
+    result.T_gt_est = config.alignment == AteAlignment::kSE3 ? align_rigid(p_est, p_gt)
+                                                             : align_position_yaw(p_est, p_gt);
   }
 
-  // position and rotation errors of the aligned estimate
+  // position, rotation and tilt errors of the aligned estimate
   std::vector<double> errors(n);
-  double sum_sq = 0.0, sum = 0.0, sum_sq_rot = 0.0;
+  double sum_sq = 0.0, sum = 0.0, sum_sq_rot = 0.0, sum_sq_tilt = 0.0;
   for (std::size_t i = 0; i < n; ++i) {
     const Iso3d T_gt_sensor_est = result.T_gt_est * m.estimate[i];
     errors[i] = (m.ground_truth[i].translation() - T_gt_sensor_est.translation()).norm();
@@ -167,8 +193,16 @@ AteResult absolute_trajectory_error(const std::vector<StampedPose>& estimate,
     sum += errors[i];
     const double angle = rotation_angle(m.ground_truth[i].linear().transpose() * T_gt_sensor_est.linear());
     sum_sq_rot += angle * angle;
+    // tilt: world "up" seen from the estimated body against the true one
+    const Vec3d up_est = T_gt_sensor_est.linear().transpose() * Vec3d::UnitZ();
+    const Vec3d up_gt = m.ground_truth[i].linear().transpose() * Vec3d::UnitZ();
+    const double tilt = std::atan2(up_est.cross(up_gt).norm(), up_est.dot(up_gt)) * kRadToDeg;
+    sum_sq_tilt += tilt * tilt;
+    result.tilt_max_deg = std::max(result.tilt_max_deg, tilt);
+    if (samples) samples->push_back(PoseErrorSample{estimate[pairs[i].first].t, errors[i], tilt});
   }
   const double dn = static_cast<double>(n);
+  result.tilt_rmse_deg = std::sqrt(sum_sq_tilt / dn);
   result.rmse_m = std::sqrt(sum_sq / dn);
   result.mean_m = sum / dn;
   result.max_m = *std::max_element(errors.begin(), errors.end());

@@ -31,13 +31,6 @@ bool is_valid_point(const Vec3d& p) { return p.allFinite() && !(p.x() == 0.0 && 
 // ---------------------------------------------------------------------------------------------------------------
 // configuration and names
 
-Iso3d OdometryConfig::T_imu_sensor() const { return pose_from_xyz_rpy_deg(imu_sensor_xyz, imu_sensor_rpy_deg); }
-
-void OdometryConfig::set_T_imu_sensor(const Iso3d& T) {
-  imu_sensor_rpy_deg = rpy_deg_of(T.linear());
-  imu_sensor_xyz = T.translation();
-}
-
 const char* to_string(ScanStatus status) {
   switch (status) {
     case ScanStatus::kOk: return "ok";
@@ -48,6 +41,7 @@ const char* to_string(ScanStatus status) {
     case ScanStatus::kAlignmentFailed: return "alignment_failed";
     case ScanStatus::kAlignmentRejected: return "alignment_rejected";
     case ScanStatus::kNonIncreasingStamp: return "non_increasing_stamp";
+    case ScanStatus::kImuCalibrating: return "imu_calibrating";
   }
   return "unknown";
 }
@@ -110,7 +104,7 @@ struct Odometry::Aligned {
 };
 
 Odometry::Odometry(const OdometryConfig& config)
-    : config_(config), T_imu_sensor_(config.T_imu_sensor()), submap_policy_(config.submap) {
+    : config_(config), T_imu_sensor_(config.T_imu_sensor), submap_policy_(config.submap) {
   // the keyframe baseline
   if (config_.keyframe_policy == "fixed") {
     keyframe_policy_ = std::make_unique<FixedDistanceKeyframePolicy>(config_.fixed_keyframes);
@@ -121,9 +115,11 @@ Odometry::Odometry(const OdometryConfig& config)
                                 "' is not one of \"fixed\", \"dlio_adaptive\"");
   }
   if (!T_imu_sensor_.matrix().allFinite())
-    throw std::invalid_argument("odometry.imu_sensor_xyz / imu_sensor_rpy: extrinsic is not finite");
+    throw std::invalid_argument("odometry: the extrinsic T_imu_sensor is not finite");
   degeneracy_.config = config_.degeneracy;
   state_.bias = config_.initial_bias;
+  // without a calibration window (or without imu) there is nothing to wait for
+  calibration_.done = !config_.use_imu || !(config_.imu_calibration_s > 0.0);
 }
 
 Odometry::~Odometry() = default;
@@ -137,6 +133,14 @@ const ScanRecord& Odometry::register_scan(const OdometryScan& scan, std::span<co
 
   // imu samples are kept even when the scan is dropped
   buffer_imu(imu);
+
+  // scans before the static calibration window is complete are not processed (as DLIO)
+  if (!calibration_.done) {
+    record.status = ScanStatus::kImuCalibrating;
+    record.message = "waiting for " + std::to_string(config_.imu_calibration_s) + " s of IMU samples at rest";
+    record.time.total_ms = ms_since(t_start);
+    return record;
+  }
 
   // a stamp that does not move forward cannot be integrated to: drop the scan
   if (initialized_ && scan.stamp <= state_.t) {
@@ -221,9 +225,12 @@ const ScanRecord& Odometry::register_scan(const OdometryScan& scan, std::span<co
   t0 = Clock::now();
   if (record.status == ScanStatus::kOk || record.status == ScanStatus::kAlignmentFailed ||
       record.status == ScanStatus::kAlignmentRejected)
-    degeneracy_.update(scan_spaciousness_m, cloud.stats.mean_nn_sq_dist_m2);
+    degeneracy_.update(scan_spaciousness_m, cloud.stats.density_m2);
   record.spaciousness_m = degeneracy_.spaciousness_m;
+  record.density_m2 = degeneracy_.density_m2;
   record.degeneracy_m3 = degeneracy_.degeneracy(record.lambda_min_tt);
+  record.degenerate = record.ok() && record.index >= 0 && record.correspondences > 0 &&
+                      degeneracy_.is_degenerate(record.lambda_min_tt);
   if (record.ok()) update_keyframes(std::move(cloud), T_world_sensor, scan.stamp, record);
   update_submap(T_world_sensor, record);
   record.time.submap_ms = ms_since(t0);
@@ -239,8 +246,31 @@ void Odometry::buffer_imu(std::span<const ImuSample> imu) {
   for (const ImuSample& s : imu) {
     if (!s.acc.allFinite() || !s.gyro.allFinite()) continue;
     if (!imu_buffer_.empty() && s.t <= imu_buffer_.back().t) continue;
+    if (!calibration_.done) calibrate_imu(s);
     imu_buffer_.push_back(s);
   }
+}
+
+// static calibration over the first imu_calibration_s (DLIO: src/dlio/odom.cc, OdomNode::callbackImu, the
+// "IMU calibration procedure" block: average gyro and accel over the window, gravity-align the orientation from
+// the mean accel, gyro bias = mean gyro, optionally accel bias = mean accel - gravity along it)
+void Odometry::calibrate_imu(const ImuSample& s) {
+  Calibration& c = calibration_;
+  if (c.count == 0) c.t_first = s.t;
+  if (to_sec(s.t - c.t_first) < config_.imu_calibration_s) {
+    c.acc_sum += s.acc;
+    c.gyro_sum += s.gyro;
+    ++c.count;
+    return;
+  }
+  // the window is complete: this sample is the first after it
+  const Vec3d acc_mean = c.acc_sum / c.count - config_.initial_bias.acc;
+  const ImuSample mean{0, acc_mean, Vec3d::Zero()};
+  c.R_world_imu = gravity_aligned_orientation(std::span<const ImuSample>(&mean, 1));
+  if (config_.calibrate_gyro_bias) state_.bias.gyro = c.gyro_sum / c.count;
+  if (config_.calibrate_acc_bias)
+    state_.bias.acc = config_.initial_bias.acc + acc_mean - acc_mean.normalized() * config_.imu.gravity_mps2;
+  c.done = true;
 }
 
 Odometry::Prediction Odometry::predict(const OdometryScan& scan, TimeNs t_end) {
@@ -252,8 +282,11 @@ Odometry::Prediction Odometry::predict(const OdometryScan& scan, TimeNs t_end) {
   if (!initialized_) {
     state_.t = scan.stamp;
     state_.T_world_imu = Iso3d::Identity();
-    if (have_imu) {
-      // the samples of the first sweep (or the first one) give the up direction; assumes a start near rest
+    if (have_imu && config_.imu_calibration_s > 0.0) {
+      // from the static calibration window
+      state_.T_world_imu.linear() = calibration_.R_world_imu;
+    } else if (have_imu) {
+      // no window: the samples of the first sweep (or the first one) give the up direction; assumes a start at rest
       std::size_t n = 0;
       while (n < samples.size() && samples[n].t <= t_end) ++n;
       state_.T_world_imu.linear() = gravity_aligned_orientation(samples.first(std::max<std::size_t>(n, 1)));
@@ -330,7 +363,11 @@ Odometry::Aligned Odometry::align(const PreparedCloud& scan, const Iso3d& T_worl
     record.message = std::string("gicp: ") + to_string(r.status) + (r.message.empty() ? "" : ": " + r.message);
     return out;
   }
-  record.lambda_min_tt = r.lambda_min_tt;
+  // information per correspondence, so that it does not scale with the point count
+  record.lambda_min_tt_sum = r.lambda_min_tt;
+  record.lambda_min_tt = r.num_correspondences > 0 ? r.lambda_min_tt / static_cast<double>(r.num_correspondences)
+                                                   : 0.0;
+  record.weakest_direction_world = r.lambda_min_tt_vector;
 
   // reject corrections larger than the prediction could plausibly be off
   const Iso3d correction = T_world_sensor_predicted.inverse() * r.T_target_source;

@@ -162,10 +162,12 @@ namespace {
 // partial sums for the density statistic
 struct DensitySum {
   double sq_dist = 0.0;
+  double k_sq_dist = 0.0;
   std::size_t count = 0;
   std::size_t degenerate = 0;
   DensitySum& operator+=(const DensitySum& o) {
     sq_dist += o.sq_dist;
+    k_sq_dist += o.k_sq_dist;
     count += o.count;
     degenerate += o.degenerate;
     return *this;
@@ -193,6 +195,10 @@ void estimate_covariances(PointCloud& cloud, const KdTree& tree, const Preproces
         // density: squared distance to the nearest other point (the first hit is the point itself)
         if (found >= 2) {
           acc.sq_dist += d2[1];
+          // dlio's density: the k - 1 other neighbours, normalised by (k - 1)(k + 2) / 2
+          double sum = 0.0;
+          for (std::size_t j = 1; j < found; ++j) sum += d2[j];
+          acc.k_sq_dist += sum / (0.5 * static_cast<double>((found - 1) * (found + 2)));
           ++acc.count;
         }
         // too few neighbours for a plane: keep the identity
@@ -223,6 +229,7 @@ void estimate_covariances(PointCloud& cloud, const KdTree& tree, const Preproces
   if (stats) {
     stats->degenerate_covariances = total.degenerate;
     stats->mean_nn_sq_dist_m2 = total.count > 0 ? total.sq_dist / static_cast<double>(total.count) : 0.0;
+    stats->density_m2 = total.count > 0 ? total.k_sq_dist / static_cast<double>(total.count) : 0.0;
     stats->output_points = n;
   }
 }

@@ -3,6 +3,7 @@
 #include <sys/resource.h>
 #include <unistd.h>
 
+#include <cmath>
 #include <cstdio>
 #include <fstream>
 #include <map>
@@ -16,27 +17,52 @@ namespace kf::reports {
 namespace fs = std::filesystem;
 namespace {
 
+// an estimate whose path is shorter than this share of the true path (over at least kFrozenMinPath) is frozen
+constexpr double kFrozenPathRatio = 0.5;
+constexpr double kFrozenMinPathM = 1.0;
+
 nlohmann::json to_json(const TimeStats& s) {
   return {{"count", s.count}, {"mean", s.mean}, {"median", s.median}, {"p95", s.p95}, {"max", s.max}};
 }
 
 nlohmann::json to_json(const AteResult& a) {
-  return {{"matched", a.num_matched}, {"rmse_m", a.rmse_m},   {"mean_m", a.mean_m},
-          {"median_m", a.median_m},   {"max_m", a.max_m},     {"rotation_rmse_deg", a.rotation_rmse_deg}};
+  return {{"matched", a.num_matched},
+          {"rmse_m", a.rmse_m},
+          {"mean_m", a.mean_m},
+          {"median_m", a.median_m},
+          {"max_m", a.max_m},
+          {"rotation_rmse_deg", a.rotation_rmse_deg},
+          {"tilt_rmse_deg", a.tilt_rmse_deg},
+          {"tilt_max_deg", a.tilt_max_deg}};
 }
+
+// no segment means no number: null, never 0
+nlohmann::json or_null(std::size_t segments, double value) { return segments > 0 ? nlohmann::json(value) : nullptr; }
 
 nlohmann::json to_json(const RpeResult& r) {
   nlohmann::json lengths = nlohmann::json::array();
   for (const auto& l : r.per_length)
-    lengths.push_back({{"length_m", l.length_m}, {"segments", l.num_segments},
-                       {"translation_percent", l.translation_percent}, {"rotation_deg_per_m", l.rotation_deg_per_m}});
-  return {{"segments", r.num_segments}, {"translation_percent", r.translation_percent},
-          {"rotation_deg_per_m", r.rotation_deg_per_m}, {"per_length", lengths}};
+    lengths.push_back({{"length_m", l.length_m},
+                       {"segments", l.num_segments},
+                       {"translation_percent", or_null(l.num_segments, l.translation_percent)},
+                       {"rotation_deg_per_m", or_null(l.num_segments, l.rotation_deg_per_m)}});
+  return {{"segments", r.num_segments},
+          {"translation_percent", or_null(r.num_segments, r.translation_percent)},
+          {"rotation_deg_per_m", or_null(r.num_segments, r.rotation_deg_per_m)},
+          {"per_length", lengths}};
+}
+
+// a mean over the scans that were aligned, with the count of those that were not beside it
+nlohmann::json scan_mean(double sum, int used, int not_ok) {
+  return {{"mean", used > 0 ? nlohmann::json(sum / used) : nlohmann::json(nullptr)},
+          {"scans", used},
+          {"scans_not_ok", not_ok}};
 }
 
 void write_text(const fs::path& file, const std::string& text) {
   std::ofstream out(file);
   out << text;
+  out.close();
   if (!out) throw std::runtime_error(file.string() + ": write error");
 }
 
@@ -47,6 +73,21 @@ void write_trajectory(const fs::path& dir, const std::string& stem, const std::v
     throw std::runtime_error(error);
 }
 
+double path_length(const std::vector<StampedPose>& poses) {
+  double length = 0.0;
+  for (std::size_t i = 1; i < poses.size(); ++i)
+    length += (poses[i].T.translation() - poses[i - 1].T.translation()).norm();
+  return length;
+}
+
+// the ground truth at the estimate's stamps (the odometry drops scans it cannot process)
+std::vector<StampedPose> at_stamps(const std::vector<StampedPose>& ground_truth,
+                                   const std::vector<StampedPose>& estimate) {
+  std::vector<StampedPose> out;
+  for (const auto& [i_est, i_gt] : associate_by_time(estimate, ground_truth)) out.push_back(ground_truth[i_gt]);
+  return out;
+}
+
 }  // namespace
 
 std::size_t peak_rss_bytes() {
@@ -55,13 +96,143 @@ std::size_t peak_rss_bytes() {
   return static_cast<std::size_t>(usage.ru_maxrss) * 1024;  // Linux reports KiB
 }
 
+// ---------------------------------------------------------------------------------------------------------------
+// scoring
+
+RunScore score_run(const Odometry& odometry, const std::vector<StampedPose>& ground_truth) {
+  RunScore score;
+  const std::vector<StampedPose>& estimate = odometry.trajectory();
+  const std::vector<ScanRecord>& records = odometry.records();
+
+  // ate three ways: SE(3)-aligned, position + yaw aligned (4-DoF), and with only the first poses coinciding
+  AteConfig se3, four_dof, none;
+  four_dof.alignment = AteAlignment::kPositionYaw;
+  none.alignment = AteAlignment::kNone;
+  const AteResult ate = absolute_trajectory_error(estimate, ground_truth, se3);
+  const AteResult ate_4dof = absolute_trajectory_error(estimate, ground_truth, four_dof, &score.pose_errors);
+  std::vector<StampedPose> ground_truth_at_origin = ground_truth;
+  if (!estimate.empty()) {
+    const std::vector<StampedPose> gt_matched = at_stamps(ground_truth, estimate);
+    if (!gt_matched.empty()) {
+      const Iso3d T_est_gt = estimate.front().T * gt_matched.front().T.inverse();
+      for (StampedPose& p : ground_truth_at_origin) p.T = T_est_gt * p.T;
+    }
+  }
+  const AteResult ate_origin = absolute_trajectory_error(estimate, ground_truth_at_origin, none);
+  const RpeResult rpe_kitti = relative_pose_error(estimate, ground_truth, RpeConfig{});
+  const RpeResult rpe_short = relative_pose_error(estimate, ground_truth, RpeConfig::short_segments());
+
+  // per-scan statistics; means are over aligned scans (not the first keyframe), with the others counted
+  std::vector<double> total, deskew, preprocess, alignment, submap;
+  std::map<std::string, int> statuses;
+  double lambda_sum = 0.0, submap_sum = 0.0;
+  int aligned = 0, not_ok = 0, calibrating = 0, degenerate = 0;
+  for (const ScanRecord& r : records) {
+    ++statuses[to_string(r.status)];
+    if (r.status == ScanStatus::kImuCalibrating) {
+      ++calibrating;
+      continue;
+    }
+    total.push_back(r.time.total_ms);
+    deskew.push_back(r.time.deskew_ms);
+    preprocess.push_back(r.time.preprocess_ms);
+    alignment.push_back(r.time.alignment_ms);
+    submap.push_back(r.time.submap_ms);
+    if (!r.ok()) {
+      ++not_ok;
+      continue;
+    }
+    if (r.correspondences == 0) continue;  // the first keyframe: nothing to align against
+    lambda_sum += r.lambda_min_tt;
+    submap_sum += r.submap_keyframes;
+    degenerate += r.degenerate ? 1 : 0;
+    ++aligned;
+  }
+  score.scans_not_ok = not_ok;
+  score.scans_calibrating = calibrating;
+  score.scans_degenerate = degenerate;
+  score.scans_aligned = aligned;
+
+  // a frozen estimate: it barely moved while the vehicle drove
+  const double gt_path = path_length(at_stamps(ground_truth, estimate));
+  const double est_path = path_length(estimate);
+  score.frozen = gt_path > kFrozenMinPathM && est_path < kFrozenPathRatio * gt_path;
+
+  nlohmann::json& m = score.metrics;
+  m["scans"] = records.size();
+  m["status_counts"] = statuses;
+  m["scans_not_ok"] = not_ok;
+  m["scans_imu_calibrating"] = calibrating;
+  m["path_length_m"] = path_length(ground_truth);
+  m["estimate_path_length_m"] = est_path;
+  m["estimate_frozen"] = score.frozen;
+  m["ate"] = {{"se3_aligned", to_json(ate)}, {"position_yaw_aligned", to_json(ate_4dof)},
+              {"origin_aligned", to_json(ate_origin)}};
+  m["rpe"] = {{"kitti", to_json(rpe_kitti)}, {"short", to_json(rpe_short)}};
+  m["keyframes"] = {{"count", odometry.keyframes().size()},
+                    {"bytes", odometry.keyframe_bytes()},
+                    {"policy", odometry.keyframe_policy_name()}};
+  m["time_ms"] = {{"total", to_json(time_stats(total))},
+                  {"deskew", to_json(time_stats(deskew))},
+                  {"preprocess", to_json(time_stats(preprocess))},
+                  {"alignment", to_json(time_stats(alignment))},
+                  {"submap", to_json(time_stats(submap))}};
+  m["submap_keyframes"] = scan_mean(submap_sum, aligned, not_ok);
+  m["lambda_min_tt_per_correspondence"] = scan_mean(lambda_sum, aligned, not_ok);
+  m["degenerate"] = {{"scans", degenerate},
+                     {"share", aligned > 0 ? nlohmann::json(static_cast<double>(degenerate) / aligned)
+                                           : nlohmann::json(nullptr)},
+                     {"scans_aligned", aligned},
+                     {"scans_not_ok", not_ok},
+                     {"flag_threshold_m3", odometry.config().degeneracy.flag_threshold_m3}};
+  return score;
+}
+
+std::string scans_csv(const Odometry& odometry, const std::vector<PoseErrorSample>& pose_errors) {
+  // pose errors (4-DoF aligned) by stamp
+  std::map<TimeNs, PoseErrorSample> error_at;
+  for (const PoseErrorSample& e : pose_errors) error_at[e.t] = e;
+  std::string csv =
+      "index,stamp_ns,status,total_ms,deskew_ms,preprocess_ms,alignment_ms,submap_ms,points,preprocessed_points,"
+      "submap_keyframes,lambda_min_tt,lambda_min_tt_sum,degenerate,weakest_x,weakest_y,weakest_z,degeneracy_m3,"
+      "spaciousness_m,density_m2,correspondences,iterations,keyframe_added,correction_m,correction_deg,"
+      "position_error_m,tilt_error_deg,message\n";
+  char row[1024];
+  for (const ScanRecord& r : odometry.records()) {
+    const Vec3d& w = r.weakest_direction_world;
+    const auto e = error_at.find(r.stamp);
+    std::string pos_err = "", tilt_err = "";
+    if (e != error_at.end() && r.status != ScanStatus::kNonIncreasingStamp) {
+      char buf[64];
+      std::snprintf(buf, sizeof(buf), "%.4f", e->second.position_m);
+      pos_err = buf;
+      std::snprintf(buf, sizeof(buf), "%.4f", e->second.tilt_deg);
+      tilt_err = buf;
+    }
+    std::snprintf(row, sizeof(row),
+                  "%d,%lld,%s,%.3f,%.3f,%.3f,%.3f,%.3f,%zu,%zu,%d,%.6g,%.6g,%d,%.4f,%.4f,%.4f,%.6g,%.4f,%.6g,%zu,%d,%d,"
+                  "%.4f,%.4f,%s,%s,",
+                  r.index, static_cast<long long>(r.stamp), to_string(r.status), r.time.total_ms, r.time.deskew_ms,
+                  r.time.preprocess_ms, r.time.alignment_ms, r.time.submap_ms, r.input_points, r.preprocessed_points,
+                  r.submap_keyframes, r.lambda_min_tt, r.lambda_min_tt_sum, r.degenerate ? 1 : 0, w.x(), w.y(), w.z(),
+                  r.degeneracy_m3, r.spaciousness_m, r.density_m2, r.correspondences, r.gicp_iterations,
+                  r.keyframe_added ? 1 : 0, r.correction_m, r.correction_deg, pos_err.c_str(), tilt_err.c_str());
+    std::string message = r.message;
+    for (char& c : message)
+      if (c == ',' || c == '\n') c = ';';
+    csv += row + message + "\n";
+  }
+  return csv;
+}
+
+// ---------------------------------------------------------------------------------------------------------------
+// the experiment
+
 nlohmann::json run_experiment(const sim::Scenario& scenario, const fs::path& out, bool force, int threads) {
   sim::check_output_dir(out, force, "metrics.json");
 
-  // the robot knows its extrinsic calibration: the IMU sits at the base origin
-  OdometryConfig config = scenario.odometry;
-  config.set_T_imu_sensor(scenario.vehicle.T_base_sensor());
-  Odometry odometry(config);
+  // the odometry sees what the robot would: scans, the imu and the extrinsic calibration
+  Odometry odometry(sim::odometry_config(scenario));
 
   // simulate and estimate scan by scan, keeping only the ground-truth poses at the scan stamps
   const scenes::Scene scene = scenes::make_scene(scenario.scene, scenario.seed);
@@ -73,61 +244,23 @@ nlohmann::json run_experiment(const sim::Scenario& scenario, const fs::path& out
       });
 
   // score the estimate against ground truth
-  const std::vector<StampedPose>& estimate = odometry.trajectory();
-  // ATE after the best SE(3) alignment, and with only the first poses made to coincide (the odometry's world
-  // frame is its own start: gravity-aligned, zero yaw)
-  AteConfig aligned, unaligned;
-  unaligned.align = false;
-  const AteResult ate = absolute_trajectory_error(estimate, ground_truth, aligned);
-  std::vector<StampedPose> ground_truth_at_origin = ground_truth;
-  if (!estimate.empty() && !ground_truth.empty()) {
-    const Iso3d T_est_gt = estimate.front().T * ground_truth.front().T.inverse();
-    for (StampedPose& p : ground_truth_at_origin) p.T = T_est_gt * p.T;
-  }
-  const AteResult ate_raw = absolute_trajectory_error(estimate, ground_truth_at_origin, unaligned);
-  const RpeResult rpe_kitti = relative_pose_error(estimate, ground_truth, RpeConfig{});
-  const RpeResult rpe_short = relative_pose_error(estimate, ground_truth, RpeConfig::short_segments());
-
-  // per-scan statistics
-  std::vector<double> total, deskew, preprocess, alignment, submap;
-  std::map<std::string, int> statuses;
-  double lambda_sum = 0.0, submap_sum = 0.0;
-  int ok = 0;
-  for (const ScanRecord& r : odometry.records()) {
-    total.push_back(r.time.total_ms);
-    deskew.push_back(r.time.deskew_ms);
-    preprocess.push_back(r.time.preprocess_ms);
-    alignment.push_back(r.time.alignment_ms);
-    submap.push_back(r.time.submap_ms);
-    ++statuses[to_string(r.status)];
-    if (r.ok() && r.index > 0) {
-      lambda_sum += r.lambda_min_tt;
-      submap_sum += r.submap_keyframes;
-      ++ok;
-    }
-  }
-  double path_m = 0.0;
-  for (std::size_t i = 1; i < ground_truth.size(); ++i)
-    path_m += (ground_truth[i].T.translation() - ground_truth[i - 1].T.translation()).norm();
-
+  const RunScore score = score_run(odometry, ground_truth);
   nlohmann::json m;
-  m["format"] = "kfsim-run-1";
+  m["format"] = "kfsim-run-2";
   m["scenario"] = sim::to_json(scenario);
-  m["scans"] = odometry.records().size();
-  m["status_counts"] = statuses;
-  m["path_length_m"] = path_m;
-  m["ate"] = {{"aligned", to_json(ate)}, {"origin_aligned", to_json(ate_raw)}};
-  m["rpe"] = {{"kitti", to_json(rpe_kitti)}, {"short", to_json(rpe_short)}};
-  m["keyframes"] = {{"count", odometry.keyframes().size()}, {"bytes", odometry.keyframe_bytes()},
-                    {"policy", odometry.keyframe_policy_name()}};
+  m.update(score.metrics);
   m["peak_rss_bytes"] = peak_rss_bytes();
-  m["time_ms"] = {{"total", to_json(time_stats(total))},         {"deskew", to_json(time_stats(deskew))},
-                  {"preprocess", to_json(time_stats(preprocess))}, {"alignment", to_json(time_stats(alignment))},
-                  {"submap", to_json(time_stats(submap))}};
-  m["submap_keyframes_mean"] = ok > 0 ? submap_sum / ok : 0.0;
-  m["lambda_min_tt_mean"] = ok > 0 ? lambda_sum / ok : 0.0;
-  m["vehicle"] = {{"off_route", sim_summary.vehicle.off_route}, {"stuck", sim_summary.vehicle.stuck},
-                  {"message", sim_summary.vehicle.message}};
+  const sim::VehicleStatus& v = sim_summary.vehicle;
+  m["vehicle"] = {{"finished", v.finished},   {"off_route", v.off_route},
+                  {"stuck", v.stuck},         {"max_cross_track_m", v.max_cross_track},
+                  {"distance_m", v.distance}, {"message", v.message}};
+  // what went wrong, in words (empty: nothing)
+  nlohmann::json failures = nlohmann::json::array();
+  if (v.off_route || v.stuck) failures.push_back(std::string("vehicle ") + (v.stuck ? "stuck" : "off route") + ": " + v.message);
+  if (score.scans_not_ok > 0) failures.push_back(std::to_string(score.scans_not_ok) + " scans not ok");
+  if (score.frozen) failures.push_back("estimate frozen: it moved less than half the true path");
+  if (odometry.trajectory().empty()) failures.push_back("no estimate: every scan was dropped");
+  m["failures"] = failures;
   m["wall_seconds"] = sim_summary.wall_seconds;
 
   // write everything under a temporary name; metrics.json last
@@ -137,26 +270,9 @@ nlohmann::json run_experiment(const sim::Scenario& scenario, const fs::path& out
   fs::remove_all(tmp, ec);
   if (!fs::create_directories(tmp, ec)) throw std::runtime_error(tmp.string() + ": cannot create folder: " + ec.message());
   try {
-    write_trajectory(tmp, "estimate", estimate);
+    write_trajectory(tmp, "estimate", odometry.trajectory());
     write_trajectory(tmp, "groundtruth", ground_truth);
-    std::string csv =
-        "index,stamp_ns,status,total_ms,deskew_ms,preprocess_ms,alignment_ms,submap_ms,points,preprocessed_points,"
-        "submap_keyframes,lambda_min_tt,degeneracy_m3,spaciousness_m,correspondences,iterations,keyframe_added,"
-        "correction_m,correction_deg,message\n";
-    char row[512];
-    for (const ScanRecord& r : odometry.records()) {
-      std::snprintf(row, sizeof(row), "%d,%lld,%s,%.3f,%.3f,%.3f,%.3f,%.3f,%zu,%zu,%d,%.6g,%.6g,%.4f,%zu,%d,%d,%.4f,%.4f,",
-                    r.index, static_cast<long long>(r.stamp), to_string(r.status), r.time.total_ms, r.time.deskew_ms,
-                    r.time.preprocess_ms, r.time.alignment_ms, r.time.submap_ms, r.input_points,
-                    r.preprocessed_points, r.submap_keyframes, r.lambda_min_tt, r.degeneracy_m3, r.spaciousness_m,
-                    r.correspondences, r.gicp_iterations, r.keyframe_added ? 1 : 0, r.correction_m,
-                    r.correction_deg);
-      std::string message = r.message;
-      for (char& c : message)
-        if (c == ',' || c == '\n') c = ';';
-      csv += row + message + "\n";
-    }
-    write_text(tmp / "scans.csv", csv);
+    write_text(tmp / "scans.csv", scans_csv(odometry, score.pose_errors));
     write_text(tmp / "metrics.json", m.dump(2) + "\n");
   } catch (...) {
     fs::remove_all(tmp, ec);

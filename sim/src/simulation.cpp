@@ -11,6 +11,12 @@ int resolve_threads(int requested) {
   return std::max(1u, std::thread::hardware_concurrency());
 }
 
+OdometryConfig odometry_config(const Scenario& scenario) {
+  OdometryConfig config = scenario.odometry;
+  config.T_imu_sensor = scenario.vehicle.T_base_sensor();
+  return config;
+}
+
 OdometryScan to_odometry_scan(const Scan& scan) {
   OdometryScan out;
   out.stamp = scan.stamp;

@@ -37,9 +37,13 @@ TEST(DegeneracyTracker, SmoothsAndComputesFormula) {
   d.update(std::numeric_limits<double>::quiet_NaN(), 1.0);
   d.update(5.0, -1.0);
   EXPECT_DOUBLE_EQ(d.spaciousness_m, 10.5);
-  // d = m^2 / (lambda sqrt(z))
+  // d = sqrt(z) / lambda, lambda per correspondence
   const double lambda = 400.0;
-  EXPECT_DOUBLE_EQ(d.degeneracy(lambda), 10.5 * 10.5 / (lambda * std::sqrt(d.density_m2)));
+  EXPECT_DOUBLE_EQ(d.degeneracy(lambda), std::sqrt(d.density_m2) / lambda);
+  // the flag at the threshold
+  d.config.flag_threshold_m3 = d.degeneracy(lambda);
+  EXPECT_TRUE(d.is_degenerate(lambda));
+  EXPECT_FALSE(d.is_degenerate(lambda * 1.01));
   // smaller lambda (less constrained) -> larger degeneracy; zero -> infinite
   EXPECT_GT(d.degeneracy(1.0), d.degeneracy(lambda));
   EXPECT_TRUE(std::isinf(d.degeneracy(0.0)));
@@ -57,13 +61,17 @@ TEST(DegeneracyTracker, OpenCorridorIsMoreDegenerateThanClosedOne) {
     const PreparedCloud source = preprocess(test::corridor_points(2, end_wall), pre);
     const HessianTtResult h = hessian_tt(source.cloud, target.cloud, target.tree, Iso3d::Identity());
     DegeneracyTracker tracker;
-    tracker.update(spaciousness(raw_target), source.stats.mean_nn_sq_dist_m2);
-    return tracker.degeneracy(min_eigen(h.H_tt).value);
+    tracker.update(spaciousness(raw_target), source.stats.density_m2);
+    return tracker.degeneracy(min_eigen(h.H_tt).value / static_cast<double>(h.num_correspondences));
   };
   const double open = degeneracy_of(false);
   const double closed = degeneracy_of(true);
   EXPECT_TRUE(std::isfinite(open));
   EXPECT_GT(open, 10.0 * closed);
+  // the flag's default threshold separates them
+  DegeneracyTracker defaults;
+  EXPECT_GE(open, defaults.config.flag_threshold_m3);
+  EXPECT_LT(closed, defaults.config.flag_threshold_m3);
 }
 
 }  // namespace

@@ -82,12 +82,54 @@ TEST(Ate, RigidOffsetVanishesAfterAlignment) {
   EXPECT_TRUE(aligned.T_gt_est.isApprox(T_est_gt.inverse(), 1e-9));
 }
 
+// position + yaw alignment removes a yaw and a translation exactly
+TEST(Ate, PositionYawAlignmentRemovesYawAndOffset) {
+  const std::vector<StampedPose> gt = curved_trajectory(60);
+  const Iso3d T_est_gt = make_pose(Vec3d(3.0, -2.0, 1.5), 0.7);
+  std::vector<StampedPose> est = gt;
+  for (auto& p : est) p.T = T_est_gt * p.T;
+  AteConfig config;
+  config.alignment = AteAlignment::kPositionYaw;
+  const AteResult r = absolute_trajectory_error(est, gt, config);
+  EXPECT_LT(r.rmse_m, 1e-9);
+  EXPECT_LT(r.tilt_max_deg, 1e-6);
+  EXPECT_TRUE(r.T_gt_est.isApprox(T_est_gt.inverse(), 1e-9));
+}
+
+// a tilted world frame (the estimate took a wrong "up" at the start) is hidden by SE(3) alignment and caught by
+// the 4-DoF alignment: both its position error and its tilt error show
+TEST(Ate, TiltIsCaughtByPositionYawAndHiddenBySE3) {
+  const std::vector<StampedPose> gt = straight_line(200, 0.25);  // 50 m along x
+  const double tilt_rad = 3.0 * kPi / 180.0;
+  const Iso3d T_est_gt = make_pose(Vec3d::Zero(), 0.0, tilt_rad);  // pitched world
+  std::vector<StampedPose> est = gt;
+  for (auto& p : est) p.T = T_est_gt * p.T;
+
+  const AteResult se3 = absolute_trajectory_error(est, gt);
+  EXPECT_LT(se3.rmse_m, 1e-9);
+  EXPECT_LT(se3.tilt_max_deg, 1e-6);
+
+  AteConfig config;
+  config.alignment = AteAlignment::kPositionYaw;
+  std::vector<PoseErrorSample> samples;
+  const AteResult four = absolute_trajectory_error(est, gt, config, &samples);
+  EXPECT_NEAR(four.tilt_rmse_deg, 3.0, 1e-6);
+  EXPECT_NEAR(four.tilt_max_deg, 3.0, 1e-6);
+  // height error grows linearly along the 50 m: z = -x sin(3 deg) before centring; RMS of a centred ramp of
+  // amplitude 50 sin(3 deg) is that / sqrt(12) (the small x shrink 1 - cos(3 deg) adds ~1e-4 of it)
+  const double ramp = 49.75 * std::sin(tilt_rad);
+  EXPECT_NEAR(four.rmse_m, ramp / std::sqrt(12.0) * std::sqrt(1.0 + 2.0 / 199.0), 0.01);
+  ASSERT_EQ(samples.size(), gt.size());
+  EXPECT_EQ(samples.front().t, gt.front().t);
+  EXPECT_NEAR(samples.back().tilt_deg, 3.0, 1e-6);
+}
+
 TEST(Ate, TranslationOffsetWithoutAlignmentEqualsOffset) {
   const std::vector<StampedPose> gt = curved_trajectory(40);
   std::vector<StampedPose> est = gt;
   for (auto& p : est) p.T.translation() += Vec3d(1.0, 2.0, 2.0);  // |offset| = 3 m
   AteConfig config;
-  config.align = false;
+  config.alignment = AteAlignment::kNone;
   const AteResult raw = absolute_trajectory_error(est, gt, config);
   EXPECT_NEAR(raw.rmse_m, 3.0, 1e-12);
   EXPECT_NEAR(raw.mean_m, 3.0, 1e-12);
@@ -114,7 +156,7 @@ TEST(Ate, KnownNoisePatternGivesItsRms) {
   EXPECT_NEAR(aligned.mean_m, 0.13, 1e-9);
   EXPECT_TRUE(aligned.T_gt_est.isApprox(Iso3d::Identity(), 1e-9));
   AteConfig raw;
-  raw.align = false;
+  raw.alignment = AteAlignment::kNone;
   EXPECT_NEAR(absolute_trajectory_error(est, gt, raw).rmse_m, 0.13, 1e-12);
 }
 

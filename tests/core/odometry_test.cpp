@@ -38,16 +38,26 @@ struct RoomMotion {
   Bump x{1.5, 0.5}, y{1.0, 0.7}, z{0.05, 1.3};
   double yaw_rate = 0.5, yaw_w = 0.8;  // yaw = yaw_rate (t - sin(yaw_w t) / yaw_w)
   double roll_a = 0.03, roll_w = 1.1, pitch_a = 0.02, pitch_w = 0.9, pitch_phase = 0.5;
+  double still_s = 0.0;  // stands still (at its t = 0 pose, tilted by the pitch phase) this long first [s]
 
-  Vec3d position(double t) const { return p0 + Vec3d(x.f(t), y.f(t), z.f(t)); }
-  Vec3d acceleration(double t) const { return Vec3d(x.d2(t), y.d2(t), z.d2(t)); }
+  Vec3d position(double t) const {
+    t = std::max(0.0, t - still_s);
+    return p0 + Vec3d(x.f(t), y.f(t), z.f(t));
+  }
+  Vec3d acceleration(double t) const {
+    t = std::max(0.0, t - still_s);
+    return Vec3d(x.d2(t), y.d2(t), z.d2(t));
+  }
   void euler(double t, double& r, double& p, double& yw, double& dr, double& dp, double& dyw) const {
+    const bool still = t < still_s;
+    t = std::max(0.0, t - still_s);
     r = roll_a * std::sin(roll_w * t);
     dr = roll_a * roll_w * std::cos(roll_w * t);
     p = pitch_a * std::sin(pitch_w * t + pitch_phase);
     dp = pitch_a * pitch_w * std::cos(pitch_w * t + pitch_phase);
     yw = yaw_rate * (t - std::sin(yaw_w * t) / yaw_w);
     dyw = yaw_rate * (1.0 - std::cos(yaw_w * t));
+    if (still) dr = dp = dyw = 0.0;
   }
   Iso3d T_world_imu(double t) const {
     double r, p, yw, dr, dp, dyw;
@@ -116,9 +126,11 @@ OdometryConfig test_config(const std::string& keyframe_policy) {
   OdometryConfig c;
   c.keyframe_policy = keyframe_policy;
   c.fixed_keyframes.distance_m = 2.0;  // the room is 16 x 10 m
+  c.preprocess = PreprocessConfig{};   // no vehicle body to crop
   c.preprocess.voxel_size_m = 0.3;
   c.preprocess.min_range_m = 0.5;
-  c.set_T_imu_sensor(test_T_imu_sensor());
+  c.T_imu_sensor = test_T_imu_sensor();
+  c.imu_calibration_s = 0.0;  // the room motion starts at once (StaticInitialisation tests the window)
   return c;
 }
 
@@ -318,6 +330,53 @@ TEST(Odometry, BiasedImu) {
   EXPECT_LT(est.ate.rmse_m, 0.01);
 }
 
+// a still start: scans inside the calibration window are not processed, the window gives the (tilted) start
+// orientation and the gyro bias exactly (noise-free samples), and the run then tracks the room
+TEST(Odometry, StaticInitialisationEstimatesUpAndGyroBias) {
+  RoomMotion motion;
+  motion.still_s = 1.5;
+  motion.pitch_phase = 1.2;  // start pitched by 0.02 sin(1.2) rad = 1.07 deg
+  const Vec3d gyro_bias(0.004, -0.003, 0.005);
+  OdometryConfig c = test_config("fixed");
+  c.imu_calibration_s = 1.0;
+  Odometry odom(c);
+  const auto T_ws = [&](TimeNs t) { return motion.T_world_imu(to_sec(t)) * test_T_imu_sensor(); };
+  TimeNs imu_until = -1;
+  for (int k = 0; k < 30; ++k) {
+    const TimeNs stamp = k * kScanPeriod;
+    std::vector<ImuSample> imu;
+    for (TimeNs t = (imu_until / kImuPeriod + 1) * kImuPeriod; t <= stamp + kScanPeriod; t += kImuPeriod) {
+      ImuSample s = motion.sample(t);
+      s.gyro += gyro_bias;
+      imu.push_back(s);
+    }
+    imu_until = stamp + kScanPeriod;
+    odom.register_scan(make_scan(test::room_points(100 + k, 0.2), T_ws, stamp, k), imu);
+  }
+  // the window closes with the first sample after 1 s: scans whose sweep ends before that wait
+  const std::vector<ScanRecord>& records = odom.records();
+  int calibrating = 0;
+  for (const ScanRecord& r : records) calibrating += r.status == ScanStatus::kImuCalibrating ? 1 : 0;
+  EXPECT_EQ(calibrating, 10);
+  EXPECT_TRUE(odom.imu_calibrated());
+  for (int k = calibrating; k < 30; ++k) EXPECT_TRUE(records[k].ok()) << k << ": " << records[k].message;
+  ASSERT_EQ(odom.trajectory().size(), 30u - calibrating);
+  EXPECT_NEAR((odom.imu_state().bias.gyro - gyro_bias).norm(), 0.0, 1e-9);
+  // the first estimate is gravity aligned like the truth: same up seen from the body
+  const Iso3d& T0 = odom.trajectory().front().T;
+  const Iso3d T0_gt = T_ws(odom.trajectory().front().t);
+  const Vec3d up_est = T0.linear().transpose() * Vec3d::UnitZ(), up_gt = T0_gt.linear().transpose() * Vec3d::UnitZ();
+  EXPECT_LT(std::acos(std::min(1.0, up_est.dot(up_gt))), 1e-6);
+  // and the whole run, aligned by position and yaw only, keeps that up
+  std::vector<StampedPose> gt;
+  for (const StampedPose& p : odom.trajectory()) gt.push_back(StampedPose{p.t, T_ws(p.t)});
+  AteConfig four_dof;
+  four_dof.alignment = AteAlignment::kPositionYaw;
+  const AteResult ate = absolute_trajectory_error(odom.trajectory(), gt, four_dof);
+  EXPECT_LT(ate.tilt_max_deg, 0.2);
+  EXPECT_LT(ate.rmse_m, 0.02);
+}
+
 // ---------------------------------------------------------------------------------------------------------------
 // bad input
 
@@ -417,14 +476,11 @@ struct CountingVisitor {
   template <class S> void sub(const char*, S& s) { s.fields(*this); }
 };
 
-TEST(OdometryConfig, FieldsAndExtrinsicAndBadPolicy) {
+TEST(OdometryConfig, FieldsAndBadPolicy) {
   OdometryConfig c;
   CountingVisitor v;
   c.fields(v);
   EXPECT_GT(v.count, 40);
-  const Iso3d T = test::make_pose(10, -20, 30, Vec3d(0.1, 0.2, 0.3));
-  c.set_T_imu_sensor(T);
-  EXPECT_NEAR((c.T_imu_sensor().matrix() - T.matrix()).norm(), 0.0, 1e-12);
   c.keyframe_policy = "every_scan";
   EXPECT_THROW(Odometry{c}, std::invalid_argument);
 }

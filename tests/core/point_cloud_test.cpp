@@ -134,6 +134,21 @@ TEST(Covariances, DensityOfRegularGrid) {
   EXPECT_NEAR(pc.stats.mean_nn_sq_dist_m2, 0.25, 1e-12);
 }
 
+// DLIO's density (nano_gicp.cc, calculate_covariances) transcribed on a line of points spacing h with k = 3:
+// an inner point's 2 other neighbours are at h and h -> 2 h^2 / ((k - 1)(k + 2) / 2 = 5); an end point's at h and
+// 2 h -> 5 h^2 / 5. Mean over n points: ((n - 2) 0.4 + 2) h^2 / n.
+TEST(Covariances, DlioDensityOfALine) {
+  const double h = 0.3;
+  const int n = 25;
+  std::vector<Vec3d> pts;
+  for (int i = 0; i < n; ++i) pts.emplace_back(h * i, 0.0, 0.0);
+  PreprocessConfig config;
+  config.num_neighbors = 3;
+  PreparedCloud pc = prepare_cloud(pts, config);
+  EXPECT_NEAR(pc.stats.density_m2, ((n - 2) * 0.4 + 2.0) * h * h / n, 1e-12);
+  EXPECT_NEAR(pc.stats.mean_nn_sq_dist_m2, h * h, 1e-12);
+}
+
 TEST(Covariances, ThreadCountDoesNotChangeBits) {
   const std::vector<Vec3d> pts = test::room_points(5, 0.2);
   PreprocessConfig one;

@@ -217,13 +217,29 @@ odometry: {keyframe_policy: fixed, preprocess: {voxel_size: 0.4}}
     EXPECT_TRUE(fs::exists(dir_ / "run" / f)) << f;
   const auto m = read_json(dir_ / "run/metrics.json");
   EXPECT_EQ(m["scans"], 20);
-  EXPECT_EQ(m["status_counts"]["ok"], 20);
-  EXPECT_LT(m["ate"]["aligned"]["rmse_m"].get<double>(), 0.05);
+  // the first second is the static imu calibration; every scan after it is aligned
+  EXPECT_EQ(m["scans_imu_calibrating"], 9);
+  EXPECT_EQ(m["status_counts"]["ok"], 11);
+  EXPECT_EQ(m["scans_not_ok"], 0);
+  EXPECT_LT(m["ate"]["se3_aligned"]["rmse_m"].get<double>(), 0.05);
+  EXPECT_GT(m["ate"]["position_yaw_aligned"]["matched"].get<int>(), 0);
   EXPECT_GE(m["keyframes"]["count"].get<int>(), 1);
   EXPECT_GT(m["keyframes"]["bytes"].get<double>(), 0.0);
   EXPECT_GT(m["peak_rss_bytes"].get<double>(), 0.0);
-  EXPECT_GT(m["lambda_min_tt_mean"].get<double>(), 0.0);
+  EXPECT_GT(m["lambda_min_tt_per_correspondence"]["mean"].get<double>(), 0.0);
+  EXPECT_EQ(m["lambda_min_tt_per_correspondence"]["scans_not_ok"], 0);
+  EXPECT_TRUE(m["failures"].empty()) << m["failures"];
+  // a 2 s drive has no 10 m segment: no drift figure, and the summary says so
+  EXPECT_TRUE(m["rpe"]["short"]["translation_percent"].is_null());
+  EXPECT_NE(r.output.find("drift n/a"), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("0 not ok"), std::string::npos) << r.output;
   EXPECT_EQ(partial_count(), 0);
+
+  // the extrinsic is the vehicle's: an odometry key for it cannot take effect and is an error
+  write("extrinsic.yaml", "odometry: {imu_sensor_xyz: [0, 0, 1]}\n");
+  const Result extrinsic = kfsim("run " + path("extrinsic.yaml") + " --out " + path("extrinsic"));
+  EXPECT_EQ(extrinsic.code, 2);
+  EXPECT_NE(extrinsic.output.find("odometry.imu_sensor_xyz"), std::string::npos) << extrinsic.output;
 
   // an unknown odometry key is an error naming it
   write("bad_run.yaml", "odometry: {gicp: {max_iteration: 3}}\n");

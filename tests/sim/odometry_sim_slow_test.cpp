@@ -19,30 +19,27 @@ using namespace kf;
 
 namespace {
 
-// odometry settings for a Warthog-sized vehicle: crop its body, 0.4 m voxels, the extrinsic from the scenario
+// the odometry exactly as `kfsim run` configures it (scenario defaults, extrinsic from the vehicle), with only the
+// keyframe policy and deskewing varied
 OdometryConfig sim_config(const sim::Scenario& scenario, const std::string& keyframe_policy, bool deskew) {
-  OdometryConfig c;
+  OdometryConfig c = sim::odometry_config(scenario);
   c.keyframe_policy = keyframe_policy;
   c.deskew = deskew;
-  c.set_T_imu_sensor(scenario.vehicle.T_base_sensor());  // the IMU sits at the base origin
-  c.preprocess.voxel_size_m = 0.4;
-  c.preprocess.max_range_m = 60.0;
-  c.preprocess.crop_footprint = true;
-  c.preprocess.footprint_min_m = Vec3d(-1.3, -0.9, -1.2);
-  c.preprocess.footprint_max_m = Vec3d(0.6, 0.9, 0.3);
-  c.gicp.max_correspondence_distance_m = 1.0;
   return c;
 }
 
 struct RunResult {
   std::string name;
-  AteResult ate;
+  AteResult ate, ate_4dof;
   RpeResult rpe;
   std::size_t scans = 0, failed = 0, keyframes = 0, keyframe_bytes = 0;
+  std::size_t aligned = 0, degenerate = 0;  // ok scans aligned against a submap; of those, flagged degenerate
+  double max_weakest_angle_deg = 0.0;        // worst angle between the weakest direction and the scene's axis
   double mean_ms = 0.0, path_m = 0.0;
 };
 
-std::vector<RunResult> run(const sim::Scenario& scenario, const std::vector<std::pair<std::string, OdometryConfig>>& configs) {
+std::vector<RunResult> run(const sim::Scenario& scenario,
+                           const std::vector<std::pair<std::string, OdometryConfig>>& configs) {
   const scenes::Scene scene = scenes::make_scene(scenario.scene, scenario.seed);
   std::vector<std::unique_ptr<Odometry>> odoms;
   for (const auto& [name, c] : configs) odoms.push_back(std::make_unique<Odometry>(c));
@@ -57,20 +54,34 @@ std::vector<RunResult> run(const sim::Scenario& scenario, const std::vector<std:
     RunResult r;
     r.name = configs[i].first;
     r.ate = absolute_trajectory_error(odoms[i]->trajectory(), ground_truth);
+    AteConfig four_dof;
+    four_dof.alignment = AteAlignment::kPositionYaw;
+    r.ate_4dof = absolute_trajectory_error(odoms[i]->trajectory(), ground_truth, four_dof);
     r.rpe = relative_pose_error(odoms[i]->trajectory(), ground_truth, RpeConfig{5.0, 5.0, 3, 1, 0});
     r.scans = odoms[i]->records().size();
     for (const ScanRecord& rec : odoms[i]->records()) {
+      if (rec.status == ScanStatus::kImuCalibrating) continue;
       r.failed += rec.ok() ? 0 : 1;
       r.mean_ms += rec.time.total_ms / static_cast<double>(r.scans);
+      if (!rec.ok() || rec.correspondences == 0) continue;
+      ++r.aligned;
+      if (!rec.degenerate) continue;
+      ++r.degenerate;
+      if (scene.degenerate_axis) {
+        const double c = std::min(1.0, std::abs(rec.weakest_direction_world.dot(*scene.degenerate_axis)));
+        r.max_weakest_angle_deg = std::max(r.max_weakest_angle_deg, std::acos(c) * 180.0 / M_PI);
+      }
     }
     for (std::size_t k = 1; k < ground_truth.size(); ++k)
       r.path_m += (ground_truth[k].T.translation() - ground_truth[k - 1].T.translation()).norm();
     r.keyframes = odoms[i]->keyframes().size();
     r.keyframe_bytes = odoms[i]->keyframe_bytes();
-    std::printf("[ %s / %s ] %zu scans (%zu failed), %.1f m: ATE rmse %.3f m max %.3f m, drift %.2f %% %.4f deg/m, "
-                "%zu keyframes (%.1f MB), %.1f ms/scan\n",
-                scenario.name.c_str(), r.name.c_str(), r.scans, r.failed, r.path_m, r.ate.rmse_m, r.ate.max_m,
-                r.rpe.translation_percent, r.rpe.rotation_deg_per_m, r.keyframes, r.keyframe_bytes / 1e6, r.mean_ms);
+    std::printf("[ %s / %s ] %zu scans (%zu failed), %.1f m: ATE rmse %.3f m (4-DoF %.3f m, tilt %.2f deg max), "
+                "drift %.2f %% %.4f deg/m, %zu keyframes (%.1f MB), %.1f ms/scan, degenerate %zu of %zu "
+                "(weakest direction within %.1f deg of the axis)\n",
+                scenario.name.c_str(), r.name.c_str(), r.scans, r.failed, r.path_m, r.ate.rmse_m, r.ate_4dof.rmse_m,
+                r.ate_4dof.tilt_max_deg, r.rpe.translation_percent, r.rpe.rotation_deg_per_m, r.keyframes,
+                r.keyframe_bytes / 1e6, r.mean_ms, r.degenerate, r.aligned, r.max_weakest_angle_deg);
     out.push_back(r);
   }
   return out;
@@ -93,6 +104,9 @@ void check_baselines(const sim::Scenario& scenario, double max_ate_m, double max
     EXPECT_LT(x.ate.rmse_m, max_ate_m) << x.name;
     EXPECT_LT(x.rpe.translation_percent, max_drift_percent) << x.name;
     EXPECT_GE(x.keyframes, 2u) << x.name;
+    // TILT-CHECK
+    // well-constrained scenes: almost no scan is flagged degenerate
+    EXPECT_LE(x.degenerate, x.aligned / 20) << x.name;
   }
 }
 
@@ -101,6 +115,16 @@ void check_baselines(const sim::Scenario& scenario, double max_ate_m, double max
 TEST(OdometrySim, CampusLoopBothBaselines) { check_baselines(short_scenario("campus", 15.0), 0.05, 1.0); }
 
 TEST(OdometrySim, ForestLoopBothBaselines) { check_baselines(short_scenario("forest", 15.0), 0.05, 1.0); }
+
+// the featureless corridor, end to end: the estimate freezes (a realistic failure), and the harness says so
+// without ground truth: most scans are flagged degenerate, their weakest direction along the corridor
+TEST(OdometrySim, FeaturelessCorridorIsFlaggedDegenerate) {
+  const sim::Scenario scenario = short_scenario("hallway_featureless", 12.0);
+  const std::vector<RunResult> r = run(scenario, {{"dlio_adaptive", sim_config(scenario, "dlio_adaptive", true)}});
+  ASSERT_GT(r[0].aligned, 50u);
+  EXPECT_GE(r[0].degenerate, r[0].aligned * 8 / 10);
+  EXPECT_LT(r[0].max_weakest_angle_deg, 10.0);
+}
 
 // the forest loop turns continuously; without deskewing every scan is smeared by the turn
 TEST(OdometrySim, DeskewLowersTheErrorWhileTurning) {

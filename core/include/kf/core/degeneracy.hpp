@@ -1,9 +1,25 @@
 #pragma once
 /// @file degeneracy.hpp
-/// Degeneracy of a scan alignment (DLIOM; paper Alg. 1): d = m^2 / (lambda_min * sqrt(z)), with m the smoothed
-/// spaciousness (median horizontal range of the scan) and z the smoothed density (mean squared distance of the
-/// scan's points to their nearest neighbours). lambda_min is the smallest eigenvalue of the alignment's H_tt
-/// (GicpResult::lambda_min_tt, 1/m^2), so d has units m^3 and grows as the alignment gets less constrained.
+/// Degeneracy of a scan alignment (paper Alg. 1, after DLIOM): how weakly the alignment constrains its weakest
+/// translation direction, in a form that means the same whatever the scan's size.
+///
+/// The paper writes d = m^2 / (lambda_min(H) sqrt(z)) with m the spaciousness (median horizontal range), z the
+/// density (DLIO's mean squared distance of the points to their k neighbours) and lambda_min the smallest
+/// eigenvalue of the alignment's Hessian. With an absolute lambda_min that figure scales with the number of
+/// correspondences N (33,000 in our corridor, 530,000 in our forest), so on its own it is not comparable between
+/// scans. Its m^2 / sqrt(z) is an implicit point-count normalisation: a voxelised scan holds N ~ m^2 / z points
+/// (the surface seen within the spaciousness radius over the area per point), so with lambda_min = N lambda
+/// d ~ sqrt(z) / lambda. We compute that form explicitly:
+///
+///   lambda = lambda_min(H_tt) / N           information per correspondence in the weakest direction [1/m^2]
+///   d      = sqrt(z) / lambda               [m^3], z smoothed as DLIO smooths it
+///
+/// lambda is GicpResult::lambda_min_tt / num_correspondences. With plane-regularised covariances (eigenvalues
+/// eps, 1, 1) a correspondence gives up to 1 / (2 eps) along its surface normal and 1 / 2 along its plane, so a
+/// direction no surface faces sits near 0.5 1/m^2 and well-constrained directions at tens to hundreds.
+/// Calibration on the simulator (README, "Degeneracy"): the featureless corridor has d of 0.03-0.4 m^3, the
+/// hallway with doors and pillars 0.007-0.03, the forest 0.010-0.018, the campus 0.004-0.005 (5th-95th
+/// percentiles); a scan is flagged degenerate at d >= DegeneracyConfig::flag_threshold_m3 = 0.025 m^3.
 
 #include "kf/core/geometry.hpp"
 
@@ -15,11 +31,15 @@ namespace kf {
 /// Non-finite points are ignored.
 double spaciousness(const std::vector<Vec3d>& points_sensor);
 
-/// Smoothing options.
+/// Smoothing and flag options.
 struct DegeneracyConfig {
   double smoothing = 0.95;  ///< weight of the previous value: m_k = s m_{k-1} + (1 - s) M_k (same for z)
+  double flag_threshold_m3 = 0.025;  ///< an alignment with d >= this is flagged degenerate [m^3]
 
-  template <class V> void fields(V& v) { v.num("smoothing", smoothing, 0.0, 1.0, ""); }
+  template <class V> void fields(V& v) {
+    v.num("smoothing", smoothing, 0.0, 1.0, "");
+    v.num("flag_threshold", flag_threshold_m3, 0.0, 1e6, "m^3");
+  }
 };
 
 /// Smoothed spaciousness and density, and the degeneracy they give. The first update takes the raw values.
@@ -29,11 +49,16 @@ struct DegeneracyTracker {
   double density_m2 = 0.0;      ///< smoothed z [m^2]
   bool initialized = false;
 
-  /// Folds in one scan's spaciousness M_k [m] and density z_k [m^2] (e.g. PreprocessStats::mean_nn_sq_dist_m2).
+  /// Folds in one scan's spaciousness M_k [m] and density z_k [m^2] (PreprocessStats::density_m2).
   /// Non-finite or negative inputs are ignored.
   void update(double scan_spaciousness_m, double scan_density_m2);
-  /// d = m^2 / (lambda_min * sqrt(z)) [m^3]; +inf when lambda_min <= 0 or z <= 0 (fully degenerate / unknown).
-  double degeneracy(double lambda_min_tt) const;
+  /// d = sqrt(z) / lambda [m^3] with lambda = lambda_min(H_tt) per correspondence [1/m^2]; +inf when
+  /// lambda <= 0 or z <= 0 (fully degenerate / unknown).
+  double degeneracy(double lambda_min_per_correspondence) const;
+  /// The degenerate flag: degeneracy(lambda) >= config.flag_threshold_m3.
+  bool is_degenerate(double lambda_min_per_correspondence) const {
+    return degeneracy(lambda_min_per_correspondence) >= config.flag_threshold_m3;
+  }
 };
 
 }  // namespace kf

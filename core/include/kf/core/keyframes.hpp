@@ -28,8 +28,8 @@ namespace kf {
 struct ScanStats {
   TimeNs t = 0;                       ///< scan time stamp [ns]
   double spaciousness_m = 0.0;        ///< smoothed spaciousness m (median horizontal range) [m]
-  double density_m2 = 0.0;            ///< smoothed density z (mean squared nearest-neighbour distance) [m^2]
-  double lambda_min_tt = 0.0;         ///< smallest eigenvalue of the alignment's H_tt [1/m^2]
+  double density_m2 = 0.0;            ///< smoothed density z (DLIO: mean squared distance to k neighbours) [m^2]
+  double lambda_min_tt = 0.0;         ///< smallest eigenvalue of the alignment's H_tt per correspondence [1/m^2]
   double degeneracy_m3 = 0.0;         ///< d = m^2 / (lambda_min sqrt(z)) [m^3]
   std::span<const float> descriptor;  ///< unit descriptor phi(E) of the scan; empty until descriptors exist
 };

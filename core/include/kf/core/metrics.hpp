@@ -35,15 +35,18 @@ PoseAssociation associate_by_time(const std::vector<StampedPose>& estimate,
 // ---------------------------------------------------------------------------------------------------------------
 // absolute trajectory error
 
+/// How the estimate is aligned to the ground truth before the errors are taken.
+enum class AteAlignment {
+  kNone,         ///< no alignment: both trajectories must share a world frame
+  kPositionYaw,  ///< 4-DoF: translation and a rotation about z (the standard for LiDAR/visual-inertial odometry,
+                 ///< where gravity is observable: the estimate keeps its own "up", so a tilt shows as error)
+  kSE3,          ///< 6-DoF Umeyama/Horn without scale (hides a constant tilt of the whole estimate)
+};
+
 /// ATE options.
 struct AteConfig {
-  bool align = true;          ///< align the estimate to the ground truth with SE(3) Umeyama/Horn (no scale)
+  AteAlignment alignment = AteAlignment::kSE3;
   TimeNs max_dt_ns = 0;       ///< association tolerance [ns]; 0 = exact time stamps
-
-  template <class V> void fields(V& v) {
-    v.flag("align", align);
-    v.num("max_dt", max_dt_ns, 0.0, 1e10, "ns");
-  }
 };
 
 /// ATE result. Errors are over associated poses, after applying T_gt_est when aligned.
@@ -54,7 +57,18 @@ struct AteResult {
   double median_m = 0.0;            ///< median position error [m]
   double max_m = 0.0;               ///< largest position error [m]
   double rotation_rmse_deg = 0.0;   ///< RMS of the angle of R_gt^T (R_gt_est R_est) [deg]
+  double tilt_rmse_deg = 0.0;       ///< RMS roll/pitch error: angle between the estimated and true "up" seen from
+                                    ///< the body, acos(e_z^T R_est R_gt^T e_z) after alignment [deg]
+  double tilt_max_deg = 0.0;        ///< largest roll/pitch error [deg]
   Iso3d T_gt_est = Iso3d::Identity();  ///< alignment applied (identity when not aligned)
+};
+
+/// Per associated pose: time [ns], position error [m] and roll/pitch (tilt) error [deg] after the alignment
+/// of @p config, in estimate order.
+struct PoseErrorSample {
+  TimeNs t = 0;
+  double position_m = 0.0;
+  double tilt_deg = 0.0;
 };
 
 /// Rigid SE(3) transform T_dst_src minimising sum |dst_i - T src_i|^2 (Umeyama 1991 without scale; equals
@@ -62,9 +76,15 @@ struct AteResult {
 /// minimiser (Eigen's SVD picks one); empty inputs give the identity. Sizes must match.
 Iso3d align_rigid(const std::vector<Vec3d>& src, const std::vector<Vec3d>& dst);
 
+/// T_dst_src = [Rz(yaw) | t] minimising sum |dst_i - T src_i|^2 over yaw and t only (closed form: the yaw of the
+/// 2-D Procrustes problem of the centred x-y coordinates, then the centroid offset). Empty inputs: identity.
+Iso3d align_position_yaw(const std::vector<Vec3d>& src, const std::vector<Vec3d>& dst);
+
 /// Absolute trajectory error of @p estimate against @p ground_truth. No match gives num_matched = 0 and zeros.
+/// @p samples (optional) receives the per-pose errors.
 AteResult absolute_trajectory_error(const std::vector<StampedPose>& estimate,
-                                    const std::vector<StampedPose>& ground_truth, const AteConfig& config = {});
+                                    const std::vector<StampedPose>& ground_truth, const AteConfig& config = {},
+                                    std::vector<PoseErrorSample>* samples = nullptr);
 
 // ---------------------------------------------------------------------------------------------------------------
 // relative pose error, KITTI style

@@ -59,7 +59,20 @@ struct OdometryScan {
 
 /// Everything the odometry needs, one struct (YAML maps onto it through fields()).
 struct OdometryConfig {
-  PreprocessConfig preprocess;                 ///< crop, voxel, covariances of every scan
+  static PreprocessConfig default_preprocess() {
+    PreprocessConfig c;
+    c.voxel_size_m = 0.4;
+    c.max_range_m = 60.0;
+    c.crop_footprint = true;
+    c.footprint_min_m = Vec3d(-1.3, -0.9, -1.2);
+    c.footprint_max_m = Vec3d(0.6, 0.9, 0.3);
+    return c;
+  }
+
+  /// crop, voxel, covariances of every scan. Defaults are those checked by the simulator tests: 0.4 m voxels, a
+  /// 60 m range limit, and the body of the default simulated vehicle (Warthog-sized, 1.52 x 1.38 x 0.83 m, as
+  /// seen from its sensor mount) cropped.
+  PreprocessConfig preprocess = default_preprocess();
   GicpConfig gicp;                             ///< scan-to-submap registration
   std::string keyframe_policy = "dlio_adaptive";  ///< "fixed" (fixed distance) or "dlio_adaptive" (DLIO's rule)
   FixedDistanceKeyframeConfig fixed_keyframes;    ///< options of "fixed"
@@ -71,8 +84,18 @@ struct OdometryConfig {
   bool deskew = true;                ///< deskew points to the scan stamp with the predicted motion
   bool use_imu = true;               ///< use IMU samples for prediction; false (or no samples): constant velocity
   ImuIntegrationConfig imu;          ///< gravity and integration step
-  Vec3d imu_sensor_xyz{0.0, 0.0, 0.0};  ///< T_imu_sensor translation: sensor origin in the IMU frame [m]
-  Vec3d imu_sensor_rpy_deg{0.0, 0.0, 0.0};  ///< T_imu_sensor roll, pitch, yaw (R = Rz Ry Rx) [deg]
+  /// Static initialisation (as DLIO's callbackImu, src/dlio/odom.cc: average the first imu_calibration_s of IMU
+  /// samples while the robot stands still): gravity direction from the mean specific force and, if enabled, the
+  /// gyro bias from the mean rate. Scans before the window is complete are not processed (kImuCalibrating).
+  /// 0 = no window: "up" from the first sweep's mean specific force (assumes a start at rest) [s].
+  double imu_calibration_s = 1.0;
+  bool calibrate_gyro_bias = true;   ///< static init: gyro bias = mean rate over the window
+  /// static init: accelerometer bias along gravity = |mean force| - gravity (DLIO's calibrate_accel). Off by
+  /// default: at rest only the bias component along gravity is observable, and it is then confounded with it.
+  bool calibrate_acc_bias = false;
+  /// T_imu_sensor, the extrinsic calibration (maps sensor points into the IMU frame). Not a scenario key: it is
+  /// the platform's calibration, set once by whoever builds the odometry (kfsim takes it from the vehicle).
+  Iso3d T_imu_sensor = Iso3d::Identity();
 
   int min_points = 100;              ///< fewer points after preprocessing: the scan is not aligned [-]
   double max_correction_m = 1.0;     ///< GICP results moving the prediction farther than this are rejected [m]
@@ -102,8 +125,9 @@ struct OdometryConfig {
     v.flag("deskew", deskew);
     v.flag("use_imu", use_imu);
     v.sub("imu", imu);
-    v.vec3("imu_sensor_xyz", imu_sensor_xyz, "m");
-    v.vec3("imu_sensor_rpy", imu_sensor_rpy_deg, "deg");
+    v.num("imu_calibration", imu_calibration_s, 0.0, 60.0, "s");
+    v.flag("calibrate_gyro_bias", calibrate_gyro_bias);
+    v.flag("calibrate_acc_bias", calibrate_acc_bias);
     v.num("min_points", min_points, 1, 100000000, "");
     v.num("max_correction", max_correction_m, 0.0, 1e4, "m");
     v.num("max_correction_rotation", max_correction_deg, 0.0, 180.0, "deg");
@@ -116,11 +140,6 @@ struct OdometryConfig {
     v.vec3("initial_gyro_bias", initial_bias.gyro, "rad/s");
     v.num("max_imu_gap", max_imu_gap_ns, 0.0, 1e10, "ns");
   }
-
-  /// The extrinsic T_imu_sensor from imu_sensor_xyz and imu_sensor_rpy_deg.
-  Iso3d T_imu_sensor() const;
-  /// Sets imu_sensor_xyz / imu_sensor_rpy_deg from a transform.
-  void set_T_imu_sensor(const Iso3d& T_imu_sensor);
 };
 
 // ---------------------------------------------------------------------------------------------------------------
@@ -136,6 +155,7 @@ enum class ScanStatus {
   kAlignmentFailed,      ///< GICP returned an error (see message)
   kAlignmentRejected,    ///< GICP moved the prediction by more than max_correction_m / max_correction_deg
   kNonIncreasingStamp,   ///< stamp not after the previous scan's; the scan was dropped
+  kImuCalibrating,       ///< the static IMU calibration window is not complete yet; the scan was not processed
 };
 
 /// Short name of a status ("ok", "empty_scan", ...).
@@ -166,9 +186,15 @@ struct ScanRecord {
   std::size_t preprocessed_points = 0;        ///< after crop and voxel grid
   int submap_keyframes = 0;                   ///< keyframes in the submap the scan was aligned against
   bool submap_rebuilt = false;                ///< step 6 rebuilt the merged submap
-  double lambda_min_tt = 0.0;                 ///< smallest eigenvalue of GICP's H_tt [1/m^2]
-  double degeneracy_m3 = 0.0;                 ///< d = m^2 / (lambda_min sqrt(z)) [m^3]
+  /// lambda_min(H_tt) / correspondences: the information per correspondence in the weakest translation
+  /// direction [1/m^2] (so that it does not grow with the number of points; see degeneracy.hpp)
+  double lambda_min_tt = 0.0;
+  double lambda_min_tt_sum = 0.0;             ///< lambda_min(H_tt) itself, summed over correspondences [1/m^2]
+  Vec3d weakest_direction_world = Vec3d::Zero();  ///< unit eigenvector of lambda_min(H_tt), world frame
+  double degeneracy_m3 = 0.0;                 ///< d = m^2 / (lambda_min_tt sqrt(z)) [m^3] (degeneracy.hpp)
+  bool degenerate = false;                    ///< the alignment is flagged degenerate (DegeneracyConfig)
   double spaciousness_m = 0.0;                ///< smoothed spaciousness [m]
+  double density_m2 = 0.0;                    ///< smoothed density z [m^2]
   std::size_t correspondences = 0;            ///< GICP correspondences at the final pose
   int gicp_iterations = 0;
   bool gicp_converged = false;
@@ -232,6 +258,8 @@ class Odometry {
   const OdometryConfig& config() const { return config_; }
   /// Name of the keyframe policy in use ("fixed_distance", "dlio").
   const char* keyframe_policy_name() const { return keyframe_policy_->name(); }
+  /// Whether the static IMU calibration is complete (always true without a window or without IMU).
+  bool imu_calibrated() const { return calibration_.done; }
 
  private:
   struct Prediction;
@@ -239,6 +267,7 @@ class Odometry {
 
   // pipeline steps, one per line of register_scan
   void buffer_imu(std::span<const ImuSample> imu);
+  void calibrate_imu(const ImuSample& sample);
   Prediction predict(const OdometryScan& scan, TimeNs t_end);
   std::vector<Vec3d> deskew(const std::vector<Vec3d>& points_sensor, std::span<const std::uint32_t> t_offset_ns,
                             const Prediction& prediction) const;
@@ -257,6 +286,14 @@ class Odometry {
   const PreparedCloud* submap_ = nullptr;  // the builder's cached submap (world frame)
   DegeneracyTracker degeneracy_;
 
+  // static imu calibration: sums over the window
+  struct Calibration {
+    bool done = false;
+    TimeNs t_first = 0;
+    int count = 0;
+    Vec3d acc_sum = Vec3d::Zero(), gyro_sum = Vec3d::Zero();
+    Mat3d R_world_imu = Mat3d::Identity();  // gravity-aligned start orientation
+  } calibration_;
   bool initialized_ = false;       // the state has a pose (first usable IMU data or scan seen)
   ImuState state_;                 // IMU state at the last scan stamp
   ConstantVelocity motion_;        // body motion of the IMU frame, for the constant-velocity model

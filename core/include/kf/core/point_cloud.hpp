@@ -90,7 +90,11 @@ struct PreprocessStats {
   std::size_t out_of_voxel_grid = 0;  ///< dropped: too far from the origin for the 21-bit voxel key
   std::size_t output_points = 0;
   std::size_t degenerate_covariances = 0;  ///< points with fewer than 3 neighbours (identity covariance)
-  double mean_nn_sq_dist_m2 = 0.0;    ///< mean squared distance to the nearest other point [m^2] (density z)
+  double mean_nn_sq_dist_m2 = 0.0;    ///< mean squared distance to the nearest other point [m^2]
+  /// density z as DLIO computes it (src/nano_gicp/nano_gicp.cc, NanoGICP::calculate_covariances): per point the
+  /// sum of the squared distances to its k - 1 nearest other points divided by (k - 1)(k + 2) / 2, averaged over
+  /// the points, k = num_neighbors (the point itself is the first of the k) [m^2]
+  double density_m2 = 0.0;
 };
 
 /// Drops non-finite points, points outside [min_range, max_range] and (if enabled) points inside the footprint

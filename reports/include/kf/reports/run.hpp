@@ -5,16 +5,41 @@
 ///   DIR/estimate_tum.txt, estimate_kitti.txt        estimated T_world_sensor per scan (TUM / KITTI)
 ///   DIR/groundtruth_tum.txt, groundtruth_kitti.txt  ground-truth T_world_sensor at the same stamps
 ///   DIR/scans.csv                                   one row per scan: status, time split, submap, lambda_min ...
-///   DIR/metrics.json                                ATE, RPE, keyframes, bytes, peak RSS, timing statistics ...
+///   DIR/metrics.json                                ATE, RPE, keyframes, bytes, peak RSS, timing statistics,
+///                                                   degenerate share, vehicle status and "failures" (empty = none)
 /// Written under DIR.partial-PID and renamed when complete (metrics.json marks a complete run).
 
 #include <nlohmann/json.hpp>
 
 #include <filesystem>
+#include <string>
+#include <vector>
 
+#include "kf/core/metrics.hpp"
+#include "kf/core/odometry.hpp"
 #include "kf/sim/scenario.hpp"
 
 namespace kf::reports {
+
+/// One odometry run scored against ground truth.
+struct RunScore {
+  nlohmann::json metrics;          ///< scans, status counts, ATE (SE(3), 4-DoF, origin), RPE, keyframes, times ...
+  std::vector<PoseErrorSample> pose_errors;  ///< per estimated pose, after position + yaw alignment
+  int scans_not_ok = 0;            ///< processed scans whose status is not ok (calibration scans excluded)
+  int scans_calibrating = 0;       ///< scans inside the static IMU calibration window
+  int scans_aligned = 0;           ///< ok scans aligned against a submap
+  int scans_degenerate = 0;        ///< of those, flagged degenerate
+  bool frozen = false;             ///< the estimate moved less than half the true path
+};
+
+/// Scores @p odometry's trajectory and records against @p ground_truth (T_world_sensor at the scan stamps).
+/// Means over scans are over the aligned ones and carry the count of scans that were not ok; a figure without
+/// data (no RPE segment, no aligned scan) is null.
+RunScore score_run(const Odometry& odometry, const std::vector<StampedPose>& ground_truth);
+
+/// scans.csv: one row per register_scan call (status, time split, lambda_min per correspondence, degenerate
+/// flag, weakest direction in the world frame, 4-DoF position and tilt error ...).
+std::string scans_csv(const Odometry& odometry, const std::vector<PoseErrorSample>& pose_errors);
 
 /// Runs @p scenario and writes the folder @p out (replaced only with @p force, and only if it is a kfsim
 /// output). @p threads overrides scenario.threads for the LiDAR when > 0. Returns the metrics that were written.

@@ -39,6 +39,11 @@ struct SimulationSummary {
 SimulationSummary run_simulation(const Scenario& scenario, const scenes::Scene& scene, int threads,
                                  const std::function<void(const SimulationStep&)>& on_step);
 
+/// The odometry configuration of @p scenario as the robot runs it: scenario.odometry with the extrinsic
+/// calibration T_imu_sensor taken from the vehicle (the IMU sits at the base origin, so T_imu_sensor =
+/// T_base_sensor). The one place the extrinsic is set for kfsim run, the benchmarks and the tests.
+OdometryConfig odometry_config(const Scenario& scenario);
+
 /// What the robot sees of a scan: its returns (sensor frame) with their time offsets, nothing of the truth.
 OdometryScan to_odometry_scan(const Scan& scan);
 
