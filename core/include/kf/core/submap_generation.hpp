@@ -1,0 +1,146 @@
+#pragma once
+/// @file submap_generation.hpp
+/// The paper's Alg. 2 (DESIGN.md Sec. 5 "Alg. 2, submap generation"): pick at most N keyframes that maximise
+/// lambda_min(H_tt(E, S)), the smallest eigenvalue of the translational GICP Hessian of the scan E against the
+/// submap S, by greedy selection with sub-Hessians and eigenvalue-bound pruning.
+///
+/// Definitions (fixed for the whole file):
+///  - Sample: scan point i is kept when CounterRng(seed, stream_id("submap_sample"), scan_index, i).uniform() <
+///    sample_fraction (a seeded ~25% sample; points with non-finite coordinates or covariances are skipped).
+///  - Correspondence of a sampled point a with keyframe K: the nearest point b of K's cloud (K's own kd-tree,
+///    sensor frame of K) to q = T_K_scan a, T_K_scan = T_world_K^-1 T_world_scan, within
+///    gicp.max_correspondence_distance_m; weight M = (C_b + R C_a R^T)^-1 (gicp_factor), exactly as hessian_tt.
+///  - Sums are taken in the world frame: a keyframe-frame sum H_K rotates as R_world_K H_K R_world_K^T. Units of
+///    every Hessian and eigenvalue: 1/m^2.
+///  - H_tt of an ordered submap (K_1, ..., K_n): each sampled point contributes the M of the first keyframe in
+///    the list it corresponds to, and nothing for later ones (the paper's sub-Hessians dH[i] = H_tt(E - S_<i,
+///    K_i), Assumption 1). submap_hessian evaluates it for any list; generate_submap's H_tt_world is the one of
+///    its greedy order.
+///  - Greedy: S = {}, H = 0, R = the sample. Each round, for every remaining candidate K, dH_K = H_tt(R, K) and
+///    gain_K = lambda_min(H + dH_K) - lambda_min(H); the largest gain wins (ties: lower id); its dH is added to
+///    H and its matched points leave R.
+///  - Pruning (same answer as no pruning, bit for bit): gain_K <= lambda_max(H_K) ("weyl", the paper's bound),
+///    or gain_K <= u^T H_K u with u the unit eigenvector of lambda_min(H) ("directional"; valid because
+///    H_K - dH_K is positive semi-definite; in the first round H = 0, every unit u is such an eigenvector and
+///    the bound becomes lambda_min(H_K) itself), or gain_K <= lambda_min(H + H_K) - lambda_min(H) ("loewner":
+///    dH_K <= H_K in the Loewner order, and lambda_min is monotone in it; it implies the directional bound, since
+///    lambda_min(H + H_K) <= u^T (H + H_K) u, and costs one 3x3 eigenvalue problem, no pass over points;
+///    first round: also lambda_min(H_K)). Candidates are evaluated in decreasing bound order and the
+///    round stops at the first bound below the best gain found so far; bounds are widened by 1e-9 (lambda_max(H)
+///    + lambda_max(H_K)) so eigen-solver rounding can never prune the true winner.
+/// Deterministic: the same input gives the same output; gicp.num_threads only spreads the per-candidate
+/// correspondence search over threads and never changes the answer.
+
+#include "kf/core/geometry.hpp"
+#include "kf/core/gicp.hpp"
+#include "kf/core/keyframes.hpp"
+#include "kf/core/point_cloud.hpp"
+
+#include <array>
+#include <cstddef>
+#include <cstdint>
+#include <span>
+#include <string>
+#include <vector>
+
+namespace kf {
+
+/// Pruning rule of the greedy rounds.
+enum class SubmapPruning {
+  kNone = 0,     ///< evaluate every remaining candidate
+  kWeyl,         ///< bound gain_K <= lambda_max(H_K) (paper, Weyl's inequality)
+  kDirectional,  ///< bound gain_K <= u^T H_K u, u the eigenvector of lambda_min(H) (tighter, also valid)
+  kLoewner,      ///< bound gain_K <= lambda_min(H + H_K) - lambda_min(H) (tightest of the three, also valid)
+};
+/// The one name table of SubmapPruning (index = enum value); config values, errors and reports use it.
+inline constexpr std::array<const char*, 4> kSubmapPruningNames = {"none", "weyl", "directional", "loewner"};
+
+/// Options of Alg. 2.
+struct SubmodularSubmapConfig {
+  int max_keyframes = 3;            ///< N, the cardinality bound; at least 1 [-]
+  double sensor_range_m = 50.0;     ///< sensor range; candidates lie within twice this of the scan [m]
+  double sample_fraction = 0.25;    ///< share of scan points sampled for all Hessians, in (0, 1] [-]
+  std::uint64_t seed = 0;           ///< seed of the point sample
+  double min_relative_gain = 1e-3;  ///< stop when the best gain <= this * lambda_min(H) of the current submap [-]
+                                    ///< (first round: stop only when the best gain <= 0)
+  std::string pruning = "directional";  ///< one of kSubmapPruningNames
+
+  template <class V> void fields(V& v) {
+    v.num("max_keyframes", max_keyframes, 1, 1000000, "");
+    v.num("sensor_range", sensor_range_m, 0.0, 1e5, "m");
+    v.num("sample_fraction", sample_fraction, 1e-6, 1.0, "");
+    v.num("seed", seed, 0.0, 1.8e19, "");
+    v.num("min_relative_gain", min_relative_gain, 0.0, 1e6, "");
+    v.choice("pruning", pruning,
+             {kSubmapPruningNames[0], kSubmapPruningNames[1], kSubmapPruningNames[2], kSubmapPruningNames[3]});
+  }
+
+  /// Radius around the scan position within which keyframes are candidates: 2 sensor_range_m [m].
+  double candidate_radius_m() const { return 2.0 * sensor_range_m; }
+};
+
+/// Checks @p config; throws std::invalid_argument naming the key and the bad value ("submap_generation.<key>").
+void validate(const SubmodularSubmapConfig& config);
+/// The pruning rule named by @p name; throws std::invalid_argument naming "submap_generation.pruning".
+SubmapPruning parse_submap_pruning(const std::string& name);
+
+/// Why the greedy loop ended.
+enum class SubmapStopReason {
+  kCardinality = 0,      ///< max_keyframes chosen
+  kZeroGain,             ///< the best gain was <= min_relative_gain * lambda_min(H) (<= 0 in the first round)
+  kNoCandidates,         ///< no keyframe within candidate_radius_m of the scan
+  kCandidatesExhausted,  ///< every candidate was chosen
+  kAllPointsMatched,     ///< every sampled point has a correspondence in the chosen keyframes
+  kEmptySample,          ///< the sample is empty (scan without usable points)
+};
+/// The one name table of SubmapStopReason (index = enum value).
+inline constexpr std::array<const char*, 6> kSubmapStopReasonNames = {
+    "cardinality", "zero_gain", "no_candidates", "candidates_exhausted", "all_points_matched", "empty_sample"};
+/// Short name of a stop reason ("cardinality", ...).
+const char* to_string(SubmapStopReason reason);
+
+/// H_tt of an ordered submap (see the file comment), world frame.
+struct SubmapHessian {
+  Mat3d H_tt_world = Mat3d::Zero();             ///< [1/m^2]
+  double lambda_min = 0.0;                      ///< smallest eigenvalue of H_tt_world [1/m^2]
+  Vec3d lambda_min_vector = Vec3d::UnitX();     ///< its unit eigenvector (min_eigen's sign), world frame
+  std::size_t sampled_points = 0;               ///< size of the sample
+  std::size_t matched_points = 0;               ///< sampled points with a correspondence in the submap
+};
+
+/// Result of generate_submap.
+struct SubmapGeneration {
+  std::vector<int> ids;                         ///< chosen keyframe ids, ascending
+  std::vector<int> order;                       ///< the same ids in the order the greedy chose them
+  std::vector<double> gains;                    ///< gain of each chosen keyframe, in order [1/m^2]
+  Mat3d H_tt_world = Mat3d::Zero();             ///< H_tt of the chosen submap in greedy order [1/m^2]
+  double lambda_min = 0.0;                      ///< its smallest eigenvalue [1/m^2]
+  Vec3d lambda_min_vector = Vec3d::UnitX();     ///< its unit eigenvector, world frame
+  SubmapStopReason stop_reason = SubmapStopReason::kNoCandidates;
+  std::size_t candidates = 0;                   ///< keyframes within candidate_radius_m
+  std::size_t sampled_points = 0;               ///< size of the sample
+  std::size_t matched_points = 0;               ///< sampled points matched by the chosen keyframes
+  std::size_t evaluations = 0;                  ///< sub-Hessians evaluated (gain computations), all rounds
+  std::size_t evaluations_pruned = 0;           ///< candidates skipped by the bound, all rounds
+};
+
+/// Alg. 2: the submap of at most config.max_keyframes keyframes of @p store for the scan @p scan_sensor (points
+/// and covariances, sensor frame) at the predicted pose @p T_world_sensor. Correspondences follow
+/// @p gicp.max_correspondence_distance_m; @p gicp.num_threads spreads the correspondence search (same answer for
+/// any value). @p scan_index keys the seeded sample. Throws std::invalid_argument for a bad config (validate),
+/// a scan whose covariances do not match its points, or a non-finite pose; never for data otherwise (an empty
+/// scan gives stop_reason kEmptySample, an empty store kNoCandidates).
+SubmapGeneration generate_submap(const PointCloud& scan_sensor, const Iso3d& T_world_sensor,
+                                 const KeyframeStore& store, const SubmodularSubmapConfig& config,
+                                 const GicpConfig& gicp, std::uint64_t scan_index);
+
+/// H_tt of the ordered submap @p ids_in_order (ids of @p store; a repeated id adds nothing) for the same scan,
+/// pose, sample and correspondences as generate_submap (config.sample_fraction and config.seed; the other
+/// fields are not used). For comparing any submap (e.g. the N nearest keyframes) on the same footing. Throws
+/// std::invalid_argument for an id outside the store and as generate_submap.
+SubmapHessian submap_hessian(const PointCloud& scan_sensor, const Iso3d& T_world_sensor,
+                             const KeyframeStore& store, std::span<const int> ids_in_order,
+                             const SubmodularSubmapConfig& config, const GicpConfig& gicp,
+                             std::uint64_t scan_index);
+
+}  // namespace kf

@@ -1,0 +1,324 @@
+#include "kf/core/submap_generation.hpp"
+
+#include "kf/core/random.hpp"
+#include "parallel_blocks.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <sstream>
+#include <stdexcept>
+
+namespace kf {
+
+// ---------------------------------------------------------------------------------------------------------------
+// configuration and names
+
+namespace {
+
+[[noreturn]] void bad_config(const char* key, const std::string& value, const std::string& expected) {
+  throw std::invalid_argument(std::string("submap_generation.") + key + ": " + value + " is not " + expected);
+}
+
+std::string number_text(double value) {
+  std::ostringstream s;
+  s << value;
+  return s.str();
+}
+
+}  // namespace
+
+SubmapPruning parse_submap_pruning(const std::string& name) {
+  for (std::size_t i = 0; i < kSubmapPruningNames.size(); ++i)
+    if (name == kSubmapPruningNames[i]) return static_cast<SubmapPruning>(i);
+  std::string expected = "one of";
+  for (const char* n : kSubmapPruningNames) expected += std::string(" \"") + n + "\"";
+  bad_config("pruning", "'" + name + "'", expected);
+}
+
+void validate(const SubmodularSubmapConfig& config) {
+  if (config.max_keyframes < 1) bad_config("max_keyframes", std::to_string(config.max_keyframes), ">= 1");
+  if (!(config.sample_fraction > 0.0 && config.sample_fraction <= 1.0))
+    bad_config("sample_fraction", number_text(config.sample_fraction), "in (0, 1]");
+  if (!(config.sensor_range_m >= 0.0 && std::isfinite(config.sensor_range_m)))
+    bad_config("sensor_range", number_text(config.sensor_range_m), "a finite value >= 0 [m]");
+  if (!(config.min_relative_gain >= 0.0 && std::isfinite(config.min_relative_gain)))
+    bad_config("min_relative_gain", number_text(config.min_relative_gain), "a finite value >= 0");
+  parse_submap_pruning(config.pruning);
+}
+
+const char* to_string(SubmapStopReason reason) {
+  const auto i = static_cast<std::size_t>(reason);
+  return i < kSubmapStopReasonNames.size() ? kSubmapStopReasonNames[i] : "unknown";
+}
+
+// ---------------------------------------------------------------------------------------------------------------
+// sample and per-candidate correspondences
+
+namespace {
+
+// symmetric 3x3 matrix as its upper triangle (xx, xy, xz, yy, yz, zz)
+struct Sym3 {
+  double a[6] = {0, 0, 0, 0, 0, 0};
+  void add(const Sym3& o) {
+    for (int k = 0; k < 6; ++k) a[k] += o.a[k];
+  }
+  static Sym3 of(const Mat3d& M) {
+    Sym3 s;
+    s.a[0] = M(0, 0), s.a[1] = M(0, 1), s.a[2] = M(0, 2), s.a[3] = M(1, 1), s.a[4] = M(1, 2), s.a[5] = M(2, 2);
+    return s;
+  }
+  Mat3d matrix() const {
+    Mat3d M;
+    M << a[0], a[1], a[2], a[1], a[3], a[4], a[2], a[4], a[5];
+    return M;
+  }
+};
+
+// the seeded sample: indices of scan points kept (finite point and covariance), ascending
+std::vector<std::uint32_t> sample_points(const PointCloud& scan, const SubmodularSubmapConfig& config,
+                                         std::uint64_t scan_index) {
+  std::vector<std::uint32_t> sample;
+  sample.reserve(static_cast<std::size_t>(static_cast<double>(scan.size()) * config.sample_fraction) + 16);
+  for (std::size_t i = 0; i < scan.size(); ++i) {
+    CounterRng rng(config.seed, stream_id("submap_sample"), scan_index, i);
+    if (rng.uniform() >= config.sample_fraction) continue;
+    if (!scan.points[i].allFinite() || !scan.covariances[i].allFinite()) continue;
+    sample.push_back(static_cast<std::uint32_t>(i));
+  }
+  return sample;
+}
+
+// one candidate keyframe: its correspondences with the sample and their weights, cached for the whole call
+struct Candidate {
+  int id = -1;
+  Mat3d R_world_kf = Mat3d::Identity();
+  std::vector<std::uint32_t> points;  // positions in the sample with a correspondence, ascending
+  std::vector<Sym3> M;                // their weights M, keyframe frame [1/m^2]
+  Mat3d H_world = Mat3d::Zero();      // H_K = H_tt(sample, K), world frame [1/m^2]
+  double lambda_min = 0.0;            // of H_K
+  double lambda_max = 0.0;            // of H_K
+};
+
+// sum of M over the candidate's correspondences whose sample point is not yet matched, world frame
+Mat3d masked_sum(const Candidate& c, const std::vector<std::uint8_t>& matched) {
+  Sym3 s;
+  for (std::size_t k = 0; k < c.points.size(); ++k)
+    if (matched[c.points[k]] == 0) s.add(c.M[k]);
+  return c.R_world_kf * s.matrix() * c.R_world_kf.transpose();
+}
+
+// correspondences of the sample with keyframe kf (nearest neighbour within range, as hessian_tt), then H_K
+void find_correspondences(const PointCloud& scan, const std::vector<std::uint32_t>& sample, const Keyframe& kf,
+                          const Iso3d& T_world_scan, const GicpConfig& gicp, Candidate* c) {
+  c->id = kf.id;
+  c->R_world_kf = kf.T_world_sensor.linear();
+  const PointCloud& target = kf.cloud.cloud;
+  const bool usable = target.has_covariances() && kf.cloud.tree.size() == target.size();
+  if (usable) {
+    const Iso3d T_kf_scan = kf.T_world_sensor.inverse() * T_world_scan;
+    const double max_sq = gicp.max_correspondence_distance_m * gicp.max_correspondence_distance_m;
+    for (std::size_t s = 0; s < sample.size(); ++s) {
+      const std::uint32_t i = sample[s];
+      // nearest keyframe point of the mapped scan point
+      const Vec3d q = T_kf_scan * scan.points[i];
+      std::uint32_t j = 0;
+      double d2 = 0.0;
+      if (!kf.cloud.tree.nearest(q, max_sq, &j, &d2)) continue;
+      // its weight
+      GicpFactor f;
+      if (!gicp_factor(scan.points[i], scan.covariances[i], target.points[j], target.covariances[j], T_kf_scan, &f))
+        continue;
+      c->points.push_back(static_cast<std::uint32_t>(s));
+      c->M.push_back(Sym3::of(f.M));
+    }
+  }
+  // H_K with nothing masked (the very sum a first-round evaluation computes)
+  const std::vector<std::uint8_t> none(sample.size(), 0);
+  c->H_world = masked_sum(*c, none);
+  c->lambda_min = min_eigen(c->H_world).value;
+  c->lambda_max = max_eigenvalue(c->H_world);
+}
+
+// candidates for the keyframes @p ids, searched in parallel (each candidate is independent, so the answer does
+// not depend on the thread count)
+std::vector<Candidate> make_candidates(const PointCloud& scan, const std::vector<std::uint32_t>& sample,
+                                       const KeyframeStore& store, const std::vector<int>& ids,
+                                       const Iso3d& T_world_scan, const GicpConfig& gicp) {
+  std::vector<Candidate> candidates(ids.size());
+  detail::for_each_block(ids.size(), 1, gicp.num_threads, [&](std::size_t, std::size_t begin, std::size_t end) {
+    for (std::size_t k = begin; k < end; ++k)
+      find_correspondences(scan, sample, store[ids[k]], T_world_scan, gicp, &candidates[k]);
+  });
+  return candidates;
+}
+
+// boundary checks shared by both entry points
+void check_input(const PointCloud& scan, const Iso3d& T_world_sensor, const SubmodularSubmapConfig& config) {
+  validate(config);
+  if (!scan.points.empty() && scan.covariances.size() != scan.points.size())
+    throw std::invalid_argument("generate_submap: the scan has " + std::to_string(scan.points.size()) +
+                                " points but " + std::to_string(scan.covariances.size()) +
+                                " covariances (run estimate_covariances)");
+  if (!T_world_sensor.matrix().allFinite())
+    throw std::invalid_argument("generate_submap: T_world_sensor is not finite");
+}
+
+}  // namespace
+
+// ---------------------------------------------------------------------------------------------------------------
+// Alg. 2
+
+SubmapGeneration generate_submap(const PointCloud& scan_sensor, const Iso3d& T_world_sensor,
+                                 const KeyframeStore& store, const SubmodularSubmapConfig& config,
+                                 const GicpConfig& gicp, std::uint64_t scan_index) {
+  check_input(scan_sensor, T_world_sensor, config);
+  const SubmapPruning pruning = parse_submap_pruning(config.pruning);
+  SubmapGeneration out;
+
+  // candidates: keyframes within twice the sensor range
+  const double radius_sq = config.candidate_radius_m() * config.candidate_radius_m();
+  std::vector<int> ids;
+  for (std::size_t k = 0; k < store.size(); ++k) {
+    const Keyframe& kf = store[static_cast<int>(k)];
+    if ((kf.T_world_sensor.translation() - T_world_sensor.translation()).squaredNorm() <= radius_sq)
+      ids.push_back(kf.id);
+  }
+  out.candidates = ids.size();
+
+  // the seeded sample, and each candidate's correspondences with it, H_K and its eigenvalue bounds
+  const std::vector<std::uint32_t> sample = sample_points(scan_sensor, config, scan_index);
+  out.sampled_points = sample.size();
+  std::vector<Candidate> candidates = make_candidates(scan_sensor, sample, store, ids, T_world_sensor, gicp);
+
+  // greedy rounds
+  std::vector<std::size_t> remaining(candidates.size());
+  for (std::size_t k = 0; k < remaining.size(); ++k) remaining[k] = k;
+  std::vector<std::uint8_t> matched(sample.size(), 0);
+  std::size_t unmatched = sample.size();
+  Mat3d H = Mat3d::Zero();
+  MinEigen lam;  // of H: value 0, any unit vector
+  lam.value = 0.0;
+  struct Ranked {
+    std::size_t k;
+    double bound;
+  };
+  std::vector<Ranked> ranked;
+  for (;;) {
+    // stop conditions before a round
+    if (out.order.size() == static_cast<std::size_t>(config.max_keyframes)) {
+      out.stop_reason = SubmapStopReason::kCardinality;
+      break;
+    }
+    if (remaining.empty()) {
+      out.stop_reason = out.order.empty() ? SubmapStopReason::kNoCandidates : SubmapStopReason::kCandidatesExhausted;
+      break;
+    }
+    if (unmatched == 0) {
+      out.stop_reason = out.order.empty() ? SubmapStopReason::kEmptySample : SubmapStopReason::kAllPointsMatched;
+      break;
+    }
+
+    // upper bounds of every remaining candidate's gain, widened against eigen-solver rounding; best bound first
+    const bool first_round = out.order.empty();
+    const double lambda_max_H = first_round ? 0.0 : max_eigenvalue(H);
+    ranked.clear();
+    for (std::size_t k : remaining) {
+      const Candidate& c = candidates[k];
+      double bound = std::numeric_limits<double>::infinity();
+      if (pruning == SubmapPruning::kWeyl) bound = c.lambda_max;
+      if (pruning == SubmapPruning::kDirectional)
+        bound = first_round ? c.lambda_min : lam.vector.dot(c.H_world * lam.vector);
+      if (pruning == SubmapPruning::kLoewner)
+        bound = first_round ? c.lambda_min : min_eigen(H + c.H_world).value - lam.value;
+      bound += 1e-9 * (lambda_max_H + c.lambda_max);
+      ranked.push_back({k, bound});
+    }
+    std::sort(ranked.begin(), ranked.end(), [&](const Ranked& a, const Ranked& b) {
+      if (a.bound != b.bound) return a.bound > b.bound;
+      return candidates[a.k].id < candidates[b.k].id;
+    });
+
+    // evaluate in bound order until no remaining bound can beat the best gain (ties: lower id)
+    double best_gain = -std::numeric_limits<double>::infinity();
+    std::size_t best = 0;
+    Mat3d best_dH = Mat3d::Zero();
+    for (std::size_t r = 0; r < ranked.size(); ++r) {
+      if (pruning != SubmapPruning::kNone && ranked[r].bound < best_gain) {
+        out.evaluations_pruned += ranked.size() - r;
+        break;
+      }
+      const Candidate& c = candidates[ranked[r].k];
+      const Mat3d dH = masked_sum(c, matched);
+      const double gain = min_eigen(H + dH).value - lam.value;
+      ++out.evaluations;
+      if (gain > best_gain || (gain == best_gain && c.id < candidates[best].id)) {
+        best_gain = gain;
+        best = ranked[r].k;
+        best_dH = dH;
+      }
+    }
+
+    // stop when the best keyframe adds (almost) nothing
+    if (best_gain <= (first_round ? 0.0 : config.min_relative_gain * lam.value)) {
+      out.stop_reason = SubmapStopReason::kZeroGain;
+      break;
+    }
+
+    // take it: add its sub-Hessian, remove its matched points from the sample
+    const Candidate& chosen = candidates[best];
+    H = H + best_dH;
+    lam = min_eigen(H);
+    for (std::uint32_t s : chosen.points)
+      if (matched[s] == 0) matched[s] = 1, --unmatched;
+    out.order.push_back(chosen.id);
+    out.gains.push_back(best_gain);
+    remaining.erase(std::find(remaining.begin(), remaining.end(), best));
+  }
+
+  // the chosen submap
+  out.ids = out.order;
+  std::sort(out.ids.begin(), out.ids.end());
+  out.H_tt_world = H;
+  out.lambda_min = out.order.empty() ? 0.0 : lam.value;
+  out.lambda_min_vector = out.order.empty() ? Vec3d::UnitX() : lam.vector;
+  out.matched_points = sample.size() - unmatched;
+  return out;
+}
+
+SubmapHessian submap_hessian(const PointCloud& scan_sensor, const Iso3d& T_world_sensor,
+                             const KeyframeStore& store, std::span<const int> ids_in_order,
+                             const SubmodularSubmapConfig& config, const GicpConfig& gicp,
+                             std::uint64_t scan_index) {
+  check_input(scan_sensor, T_world_sensor, config);
+  for (int id : ids_in_order)
+    if (id < 0 || static_cast<std::size_t>(id) >= store.size())
+      throw std::invalid_argument("submap_hessian: keyframe id " + std::to_string(id) + " is not in the store (" +
+                                  std::to_string(store.size()) + " keyframes)");
+  // the first occurrence of each id, in list order
+  std::vector<int> ids;
+  for (int id : ids_in_order)
+    if (std::find(ids.begin(), ids.end(), id) == ids.end()) ids.push_back(id);
+
+  // same sample and correspondences as generate_submap; each point counts for the first keyframe matching it
+  SubmapHessian out;
+  const std::vector<std::uint32_t> sample = sample_points(scan_sensor, config, scan_index);
+  out.sampled_points = sample.size();
+  const std::vector<Candidate> candidates = make_candidates(scan_sensor, sample, store, ids, T_world_sensor, gicp);
+  std::vector<std::uint8_t> matched(sample.size(), 0);
+  Mat3d H = Mat3d::Zero();
+  for (const Candidate& c : candidates) {
+    H = H + masked_sum(c, matched);
+    for (std::uint32_t s : c.points)
+      if (matched[s] == 0) matched[s] = 1, ++out.matched_points;
+  }
+  out.H_tt_world = H;
+  if (!candidates.empty()) {
+    const MinEigen e = min_eigen(H);
+    out.lambda_min = e.value;
+    out.lambda_min_vector = e.vector;
+  }
+  return out;
+}
+
+}  // namespace kf
