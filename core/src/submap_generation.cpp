@@ -96,6 +96,7 @@ struct Candidate {
   std::vector<std::uint32_t> points;  // positions in the sample with a correspondence, ascending
   std::vector<Sym3> M;                // their weights M, keyframe frame [1/m^2]
   Mat3d H_world = Mat3d::Zero();      // H_K = H_tt(sample, K), world frame [1/m^2]
+  Mat3d dH_last = Mat3d::Zero();      // its latest evaluated sub-Hessian (H_K before any), world frame [1/m^2]
   double lambda_min = 0.0;            // of H_K
   double lambda_max = 0.0;            // of H_K
 };
@@ -136,6 +137,7 @@ void find_correspondences(const PointCloud& scan, const std::vector<std::uint32_
   // H_K with nothing masked (the very sum a first-round evaluation computes)
   const std::vector<std::uint8_t> none(sample.size(), 0);
   c->H_world = masked_sum(*c, none);
+  c->dH_last = c->H_world;
   c->lambda_min = min_eigen(c->H_world).value;
   c->lambda_max = max_eigenvalue(c->H_world);
 }
@@ -230,7 +232,7 @@ SubmapGeneration generate_submap(const PointCloud& scan_sensor, const Iso3d& T_w
       if (pruning == SubmapPruning::kDirectional)
         bound = first_round ? c.lambda_min : lam.vector.dot(c.H_world * lam.vector);
       if (pruning == SubmapPruning::kLoewner)
-        bound = first_round ? c.lambda_min : min_eigen(H + c.H_world).value - lam.value;
+        bound = first_round ? c.lambda_min : min_eigen(H + c.dH_last).value - lam.value;
       bound += 1e-9 * (lambda_max_H + c.lambda_max);
       ranked.push_back({k, bound});
     }
@@ -248,8 +250,9 @@ SubmapGeneration generate_submap(const PointCloud& scan_sensor, const Iso3d& T_w
         out.evaluations_pruned += ranked.size() - r;
         break;
       }
-      const Candidate& c = candidates[ranked[r].k];
+      Candidate& c = candidates[ranked[r].k];
       const Mat3d dH = masked_sum(c, matched);
+      c.dH_last = dH;
       const double gain = min_eigen(H + dH).value - lam.value;
       ++out.evaluations;
       if (gain > best_gain || (gain == best_gain && c.id < candidates[best].id)) {

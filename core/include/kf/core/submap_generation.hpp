@@ -22,10 +22,12 @@
 ///  - Pruning (same answer as no pruning, bit for bit): gain_K <= lambda_max(H_K) ("weyl", the paper's bound),
 ///    or gain_K <= u^T H_K u with u the unit eigenvector of lambda_min(H) ("directional"; valid because
 ///    H_K - dH_K is positive semi-definite; in the first round H = 0, every unit u is such an eigenvector and
-///    the bound becomes lambda_min(H_K) itself), or gain_K <= lambda_min(H + H_K) - lambda_min(H) ("loewner":
-///    dH_K <= H_K in the Loewner order, and lambda_min is monotone in it; it implies the directional bound, since
-///    lambda_min(H + H_K) <= u^T (H + H_K) u, and costs one 3x3 eigenvalue problem, no pass over points;
-///    first round: also lambda_min(H_K)). Candidates are evaluated in decreasing bound order and the
+///    the bound becomes lambda_min(H_K) itself), or gain_K <= lambda_min(H + D_K) - lambda_min(H) ("loewner"):
+///    D_K is the sub-Hessian of K from the latest round that evaluated it, or H_K if none did. The matched set
+///    only grows, so dH_K <= D_K <= H_K in the Loewner order, and lambda_min is monotone in it; with D_K = H_K it
+///    already implies the directional bound (lambda_min(H + H_K) <= u^T (H + H_K) u); stale sub-Hessians make
+///    it the lazy-greedy bound. It costs one 3x3 eigenvalue problem, no pass over points (first round: also
+///    lambda_min(H_K)). Candidates are evaluated in decreasing bound order and the
 ///    round stops at the first bound below the best gain found so far; bounds are widened by 1e-9 (lambda_max(H)
 ///    + lambda_max(H_K)) so eigen-solver rounding can never prune the true winner.
 /// Deterministic: the same input gives the same output; gicp.num_threads only spreads the per-candidate
@@ -50,7 +52,8 @@ enum class SubmapPruning {
   kNone = 0,     ///< evaluate every remaining candidate
   kWeyl,         ///< bound gain_K <= lambda_max(H_K) (paper, Weyl's inequality)
   kDirectional,  ///< bound gain_K <= u^T H_K u, u the eigenvector of lambda_min(H) (tighter, also valid)
-  kLoewner,      ///< bound gain_K <= lambda_min(H + H_K) - lambda_min(H) (tightest of the three, also valid)
+  kLoewner,      ///< bound gain_K <= lambda_min(H + D_K) - lambda_min(H), D_K = K's latest evaluated dH_K, else
+                 ///< H_K (tightest, also valid)
 };
 /// The one name table of SubmapPruning (index = enum value); config values, errors and reports use it.
 inline constexpr std::array<const char*, 4> kSubmapPruningNames = {"none", "weyl", "directional", "loewner"};
@@ -63,7 +66,7 @@ struct SubmodularSubmapConfig {
   std::uint64_t seed = 0;           ///< seed of the point sample
   double min_relative_gain = 1e-3;  ///< stop when the best gain <= this * lambda_min(H) of the current submap [-]
                                     ///< (first round: stop only when the best gain <= 0)
-  std::string pruning = "directional";  ///< one of kSubmapPruningNames
+  std::string pruning = "loewner";  ///< one of kSubmapPruningNames
 
   template <class V> void fields(V& v) {
     v.num("max_keyframes", max_keyframes, 1, 1000000, "");
