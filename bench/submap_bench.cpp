@@ -148,7 +148,7 @@ void print_table() {
                 return n / std::max<std::size_t>(d.scans.size(), 1);
               }(),
               kMaxKeyframes);
-  std::printf("%5s %-12s %-9s %10s %10s %6s | %11s %11s %11s %6s\n", "query", "generated", "stop", "lambda_gen",
+  std::printf("%5s %-12s %-18s %10s %10s %6s | %11s %11s %11s %6s\n", "query", "generated", "stop", "lambda_gen",
               "lambda_nn3", "ratio", "full_gen", "full_nn3", "full_dlio", "ratio");
   double sum_ratio = 0.0, sum_full = 0.0;
   for (std::size_t q = 0; q < d.scans.size(); ++q) {
@@ -164,7 +164,7 @@ void print_table() {
     const double fg = full("generated"), fn = full("nearest3"), fd = full("dlio");
     std::string ids;
     for (int id : g.order) ids += std::to_string(id) + " ";
-    std::printf("%5zu %-12s %-9.9s %10.1f %10.1f %6.2f | %11.1f %11.1f %11.1f %6.2f\n", q, ids.c_str(),
+    std::printf("%5zu %-12s %-18s %10.1f %10.1f %6.2f | %11.1f %11.1f %11.1f %6.2f\n", q, ids.c_str(),
                 to_string(g.stop_reason), g.lambda_min, base.lambda_min, g.lambda_min / base.lambda_min, fg, fn, fd,
                 fg / fn);
     sum_ratio += g.lambda_min / base.lambda_min;

@@ -24,12 +24,16 @@
 ///    H_K - dH_K is positive semi-definite; in the first round H = 0, every unit u is such an eigenvector and
 ///    the bound becomes lambda_min(H_K) itself), or gain_K <= lambda_min(H + D_K) - lambda_min(H) ("loewner"):
 ///    D_K is the sub-Hessian of K from the latest round that evaluated it, or H_K if none did. The matched set
-///    only grows, so dH_K <= D_K <= H_K in the Loewner order, and lambda_min is monotone in it; with D_K = H_K it
-///    already implies the directional bound (lambda_min(H + H_K) <= u^T (H + H_K) u); stale sub-Hessians make
-///    it the lazy-greedy bound. It costs one 3x3 eigenvalue problem, no pass over points (first round: also
-///    lambda_min(H_K)). Candidates are evaluated in decreasing bound order and the
-///    round stops at the first bound below the best gain found so far; bounds are widened by 1e-9 (lambda_max(H)
-///    + lambda_max(H_K)) so eigen-solver rounding can never prune the true winner.
+///    only grows, so dH_K <= D_K <= H_K in the Loewner order, and lambda_min is monotone in it; even with D_K = H_K it
+///    is at least as tight as the directional bound (lambda_min(H + H_K) <= u^T (H + H_K) u); stale
+///    sub-Hessians make it the lazy-greedy bound. It costs one 3x3 eigenvalue problem, no pass over points
+///    (first round: also lambda_min(H_K)). Candidates are evaluated in decreasing bound order and the round
+///    stops at the first bound below the best gain found so far (a bound equal to it is still evaluated, so
+///    ties resolve as without pruning); bounds are widened by 1e-9 (lambda_max(H) + lambda_max(H_K)) so
+///    eigen-solver rounding can never prune the winner.
+/// Cost: one nearest-neighbour query per sampled point and candidate, done once per call (the correspondences
+/// and their M are cached); an evaluation is then a masked sum over a candidate's cached correspondences and a
+/// 3x3 eigenvalue problem, so pruning saves little time next to the search.
 /// Deterministic: the same input gives the same output; gicp.num_threads only spreads the per-candidate
 /// correspondence search over threads and never changes the answer.
 
