@@ -1,0 +1,107 @@
+#pragma once
+/// @file descriptor.hpp
+/// Scan descriptors phi: scan -> unit vector in R^256 such that more overlap means smaller Euclidean distance
+/// (paper Sec. IV-A; DESIGN.md Sec. 5 "Descriptor"). One interface, one name table (make_descriptor), so a learned
+/// OverlapTransformer-style descriptor can be added beside the training-free default.
+///
+/// The default, "polar_histogram", is yaw invariant by construction: no feature bins points by azimuth. Rotating
+/// the scan about the sensor z axis only rounds differently (changes below 1e-4). Points are binned by
+/// horizontal range r = sqrt(x^2 + y^2), height z and the elevation tangent z / r; azimuth theta = atan2(y, x)
+/// enters only through the magnitudes of azimuthal Fourier coefficients, which a rotation leaves unchanged.
+///
+/// Layout of the 256 dimensions (each block is a non-negative vector; see PolarHistogramDescriptor):
+///   [0, 128)   A  side view: 2-D histogram over 16 horizontal range rings x 8 height bands, ring-major
+///                 (index 8 * ring + band). Rings are log-spaced between min_range_m and max_range_m,
+///                 bands uniform in z between z_min_m and z_max_m (sensor frame); values outside clamp into the
+///                 first / last ring or band.
+///   [128, 240) B  azimuthal structure: per ring (16, same rings as A) the magnitudes |sum w e^{i k theta}| of
+///                 the harmonics k = 1..7, ring-major (index 128 + 7 * ring + (k - 1)).
+///   [240, 255) C  elevation profile: histogram over 15 bands uniform in tan(elevation) = z / r over
+///                 [-45, +45] deg (steeper points clamp into the end bands), so OS0-32 (90 deg FOV) and
+///                 OS1-128 (42 deg) fill the same bands where their fields of view overlap.
+///   [255]      E  empty flag: 0 for any scan with a valid point; 1 for a scan without any.
+/// Binning is linear ("soft"): a point splits its weight between the two nearest bin centres along each axis, so
+/// the descriptor changes continuously with the points. Each point weighs w = clamp(r, min_range_m,
+/// max_range_m) / max_range_m in A and B (ground returns thin out as 1/r; this evens them out over the rings) and
+/// 1 in C. A and C are normalised by their total weight (robust to point count), B by the total weight of A.
+/// Then every entry is square-rooted (Hellinger), each block scaled to L2 norm sqrt(share) with shares
+/// A 0.45, B 0.45, C 0.10, so the result has unit norm. All entries are >= 0, so two scans are at most sqrt(2)
+/// apart, and an empty scan (no finite, non-zero point) is the fixed unit vector e_255, exactly sqrt(2) from every
+/// non-empty scan (no overlap, largest distance).
+
+#include "kf/core/geometry.hpp"
+
+#include <memory>
+#include <span>
+#include <string>
+#include <vector>
+
+namespace kf {
+
+/// Maps a scan to a unit descriptor. Implementations are immutable after construction; compute() is const and
+/// thread-safe.
+class ScanDescriptor {
+ public:
+  virtual ~ScanDescriptor() = default;
+  /// Descriptor of one scan: dimension() floats, unit L2 norm.
+  /// @param points_sensor  the scan's points [m] in the sensor frame, already deskewed; non-finite and all-zero
+  ///                       points (no return) are skipped
+  virtual std::vector<float> compute(std::span<const Vec3d> points_sensor) const = 0;
+  /// Name in the descriptor table (descriptor_names()), for reports.
+  virtual const char* name() const = 0;
+  /// Length of the descriptor (256).
+  virtual int dimension() const = 0;
+};
+
+/// Euclidean distance ||a - b|| between two descriptors (in [0, 2] for unit ones). Throws std::invalid_argument
+/// when the lengths differ.
+float descriptor_distance(std::span<const float> a, std::span<const float> b);
+
+/// Options of every descriptor in the table; only the chosen type's fields are used.
+struct DescriptorConfig {
+  std::string type = "polar_histogram";  ///< one of descriptor_names()
+  double min_range_m = 1.0;     ///< polar_histogram: inner edge of the log-spaced rings [m]
+  double max_range_m = 80.0;    ///< polar_histogram: outer edge of the rings [m]; also the weight scale
+  double z_min_m = -3.0;        ///< polar_histogram: lower edge of the height bands, sensor frame [m]
+  double z_max_m = 5.0;         ///< polar_histogram: upper edge of the height bands, sensor frame [m]
+
+  template <class V> void fields(V& v) {
+    v.choice("type", type, {"polar_histogram"});  // keep in step with descriptor_names() (a test checks)
+    v.num("min_range", min_range_m, 0.1, 100.0, "m");
+    v.num("max_range", max_range_m, 1.0, 1000.0, "m");
+    v.num("z_min", z_min_m, -100.0, 100.0, "m");
+    v.num("z_max", z_max_m, -100.0, 100.0, "m");
+  }
+};
+
+/// The training-free default; see the file comment for the layout.
+class PolarHistogramDescriptor final : public ScanDescriptor {
+ public:
+  static constexpr int kRings = 16;        ///< horizontal range rings (A, B)
+  static constexpr int kHeightBands = 8;   ///< height bands (A)
+  static constexpr int kHarmonics = 7;     ///< azimuthal harmonics k = 1..kHarmonics (B)
+  static constexpr int kElevationBands = 15;  ///< tan(elevation) bands over [-45, 45] deg (C)
+  static constexpr int kOffsetA = 0;
+  static constexpr int kOffsetB = kOffsetA + kRings * kHeightBands;   // 128
+  static constexpr int kOffsetC = kOffsetB + kRings * kHarmonics;     // 240
+  static constexpr int kOffsetEmpty = kOffsetC + kElevationBands;     // 255
+  static constexpr int kDimension = kOffsetEmpty + 1;                 // 256
+
+  /// Throws std::invalid_argument naming the field when min_range_m >= max_range_m or z_min_m >= z_max_m.
+  explicit PolarHistogramDescriptor(const DescriptorConfig& config = {});
+  std::vector<float> compute(std::span<const Vec3d> points_sensor) const override;
+  const char* name() const override { return "polar_histogram"; }
+  int dimension() const override { return kDimension; }
+
+ private:
+  DescriptorConfig config_;
+};
+
+/// Names make_descriptor accepts, in table order (the first is the default).
+const std::vector<std::string>& descriptor_names();
+
+/// Builds the descriptor config.type names. Throws std::invalid_argument naming "descriptor.type", the value
+/// and the allowed names for an unknown type, or naming the field for a bad option.
+std::unique_ptr<ScanDescriptor> make_descriptor(const DescriptorConfig& config = {});
+
+}  // namespace kf

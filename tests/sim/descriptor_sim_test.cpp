@@ -1,0 +1,156 @@
+// The default descriptor graded against ground truth on simulated drives: over scan pairs, descriptor distance
+// falls as the true voxel Jaccard overlap (0.5 m voxels, ground-truth poses) rises (Spearman rank correlation), in
+// every scene with both sensors; and on the second lap of a loop the nearest first-lap descriptor was taken within
+// 5 m of the query (recall@1).
+#include "kf/core/descriptor.hpp"
+
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cstdio>
+#include <numeric>
+
+#include "kf/core/metrics.hpp"
+#include "kf/sim/simulation.hpp"
+
+using namespace kf;
+
+namespace {
+
+/// One simulated scan: ground-truth pose at its stamp, deskewed points (sensor frame at the stamp), descriptor.
+struct Sample {
+  TimeNs stamp = 0;
+  Iso3d T_world_sensor = Iso3d::Identity();
+  std::vector<Vec3d> points;
+  std::vector<float> descriptor;
+};
+
+/// Runs the scenario; keeps every @p keep_every-th scan. Points are deskewed with the ground-truth column poses.
+std::vector<Sample> simulate(const sim::Scenario& scenario, int keep_every, bool keep_points) {
+  const scenes::Scene scene = scenes::make_scene(scenario.scene, scenario.seed);
+  const auto descriptor = make_descriptor();
+  std::vector<Sample> out;
+  sim::run_simulation(scenario, scene, 2, [&](const sim::SimulationStep& step) {
+    if (step.scan.index % keep_every != 0) return;
+    Sample s;
+    s.stamp = step.scan.stamp;
+    s.T_world_sensor = step.T_world_sensor;
+    const Iso3d T_sensor_world = step.T_world_sensor.inverse();
+    s.points.reserve(step.scan.valid_count());
+    for (std::size_t i = 0; i < step.scan.points.size(); ++i) {
+      const sim::LidarPoint& p = step.scan.points[i];
+      if (p.range == 0) continue;
+      const Iso3d& T_world_column = step.scan.T_world_sensor[i % static_cast<std::size_t>(step.scan.columns)];
+      s.points.push_back(T_sensor_world * (T_world_column * Vec3d(p.x, p.y, p.z)));
+    }
+    s.descriptor = descriptor->compute(s.points);
+    if (!keep_points) s.points = {};
+    out.push_back(std::move(s));
+  });
+  return out;
+}
+
+/// Ranks (1-based, ties get their mean rank).
+std::vector<double> ranks(const std::vector<double>& v) {
+  std::vector<std::size_t> order(v.size());
+  std::iota(order.begin(), order.end(), 0);
+  std::sort(order.begin(), order.end(), [&](std::size_t a, std::size_t b) { return v[a] < v[b]; });
+  std::vector<double> r(v.size());
+  for (std::size_t i = 0; i < order.size();) {
+    std::size_t j = i;
+    while (j + 1 < order.size() && v[order[j + 1]] == v[order[i]]) ++j;
+    for (std::size_t k = i; k <= j; ++k) r[order[k]] = 0.5 * static_cast<double>(i + j) + 1.0;
+    i = j + 1;
+  }
+  return r;
+}
+
+/// Spearman's rank correlation: Pearson correlation of the ranks.
+double spearman(const std::vector<double>& a, const std::vector<double>& b) {
+  const std::vector<double> ra = ranks(a), rb = ranks(b);
+  const double n = static_cast<double>(a.size());
+  const double ma = std::accumulate(ra.begin(), ra.end(), 0.0) / n;
+  const double mb = std::accumulate(rb.begin(), rb.end(), 0.0) / n;
+  double sab = 0, saa = 0, sbb = 0;
+  for (std::size_t i = 0; i < ra.size(); ++i) {
+    sab += (ra[i] - ma) * (rb[i] - mb);
+    saa += (ra[i] - ma) * (ra[i] - ma);
+    sbb += (rb[i] - mb) * (rb[i] - mb);
+  }
+  return sab / std::sqrt(saa * sbb);
+}
+
+sim::Scenario drive(const std::string& scene, const std::string& model, double duration_s, double speed) {
+  sim::Scenario s;
+  s.seed = 5;
+  s.duration = duration_s;
+  s.scene.type = scene;
+  s.scene.hallway.feature_density = 0.3;  // doors and pillars: a featureless corridor looks the same everywhere
+  s.scene.forest.loop_radius = 10.0;
+  s.scene.campus.loop_radius = 12.0;
+  s.vehicle.speed = speed;
+  s.lidar.model = model;
+  s.lidar.columns = 512;
+  s.lidar.rate_hz = 10;
+  return s;
+}
+
+}  // namespace
+
+TEST(DescriptorSpearman, DistanceFallsAsTrueOverlapRises) {
+  for (const char* model : {"os0-32", "os1-128"})
+    for (const char* scene : {"forest", "hallway", "campus"}) {
+      SCOPED_TRACE(std::string(scene) + " " + model);
+      // 6 s at 3 m/s: pairs from 0 to about 18 m apart, every 2nd scan (30 scans, 435 pairs)
+      const std::vector<Sample> samples = simulate(drive(scene, model, 6.0, 3.0), 2, true);
+      std::vector<double> overlap, distance;
+      for (std::size_t i = 0; i < samples.size(); ++i)
+        for (std::size_t j = i + 1; j < samples.size(); ++j) {
+          overlap.push_back(jaccard_overlap(samples[i].points, samples[i].T_world_sensor, samples[j].points,
+                                            samples[j].T_world_sensor, 0.5));
+          distance.push_back(descriptor_distance(samples[i].descriptor, samples[j].descriptor));
+        }
+      const double rho = spearman(overlap, distance);
+      const auto [jmin, jmax] = std::minmax_element(overlap.begin(), overlap.end());
+      std::printf("spearman %-8s %-8s rho %.3f over %zu pairs (overlap %.2f..%.2f)\n", scene, model, rho,
+                  overlap.size(), *jmin, *jmax);
+      EXPECT_LT(rho, -0.5);
+    }
+}
+
+TEST(DescriptorRecall, SecondLapFindsFirstLapPlace) {
+  for (const char* model : {"os0-32", "os1-128"})
+    for (const char* scene : {"forest", "campus"}) {
+      SCOPED_TRACE(std::string(scene) + " " + model);
+      sim::Scenario scenario = drive(scene, model, 1.0, 3.0);
+      const double lap_m = scenes::make_scene(scenario.scene, scenario.seed).route.length();
+      scenario.duration = 1.5 * lap_m / scenario.vehicle.speed;
+      const std::vector<Sample> samples = simulate(scenario, 2, false);
+      // queries: scans after one lap of travel; candidates: scans at least half a lap earlier
+      double travelled = 0.0;
+      std::vector<double> along(samples.size(), 0.0);
+      for (std::size_t i = 1; i < samples.size(); ++i) {
+        travelled += (samples[i].T_world_sensor.translation() - samples[i - 1].T_world_sensor.translation()).norm();
+        along[i] = travelled;
+      }
+      int queries = 0, hits = 0;
+      for (std::size_t q = 0; q < samples.size(); ++q) {
+        if (along[q] < lap_m) continue;
+        double best = 1e9;
+        std::size_t best_i = 0;
+        for (std::size_t c = 0; c < q && along[c] <= along[q] - 0.5 * lap_m; ++c) {
+          const double d = descriptor_distance(samples[q].descriptor, samples[c].descriptor);
+          if (d < best) best = d, best_i = c;
+        }
+        ++queries;
+        const double error =
+            (samples[q].T_world_sensor.translation() - samples[best_i].T_world_sensor.translation()).norm();
+        if (error < 5.0) ++hits;
+      }
+      const double recall = queries > 0 ? static_cast<double>(hits) / queries : 0.0;
+      std::printf("recall@1 %-8s %-8s %.3f (%d of %d queries, lap %.1f m)\n", scene, model, recall, hits, queries,
+                  lap_m);
+      EXPECT_GT(queries, 10);
+      EXPECT_GT(recall, 0.8);
+    }
+}
