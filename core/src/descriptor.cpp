@@ -2,6 +2,8 @@
 
 #include <algorithm>
 #include <array>
+#include <bit>
+#include <cstdint>
 #include <cmath>
 #include <stdexcept>
 
@@ -10,22 +12,28 @@ namespace kf {
 namespace {
 
 // squared L2 shares of the blocks A (side view), B (azimuthal harmonics), C (elevation profile)
-constexpr double kShareA = 0.45;
-constexpr double kShareB = 0.45;
+constexpr double kShareA = 0.60;
+constexpr double kShareB = 0.30;
 constexpr double kShareC = 0.10;
 
 // linear ("soft") binning of a coordinate u given in bin units with centres at 0.5, 1.5, ..: the lower bin, and
-// the weight of the upper one; coordinates beyond the first or last centre go wholly to that bin
-struct SoftBin {
-  int lo = 0;
-  double f = 0.0;  // weight of bin lo + 1
-};
-inline SoftBin soft_bin(double u, int bins) {
-  const double c = u - 0.5;
-  if (!(c > 0.0)) return {0, 0.0};
-  if (c >= bins - 1) return {bins - 2, 1.0};
-  const int lo = static_cast<int>(c);
-  return {lo, c - lo};
+// the weight of the upper one; coordinates beyond the first or last centre go wholly to that bin (branch-free)
+inline void soft_bin(double u, int bins, int& lo, double& f) {
+  const double c = std::clamp(u - 0.5, 0.0, static_cast<double>(bins - 1));
+  lo = std::min(static_cast<int>(c), bins - 2);
+  f = c - lo;
+}
+
+// log2(x) for a finite x > 0 (normal), within 2.2e-5: the exponent plus a polynomial in the mantissa m = 1 + t,
+// t in [0, 1), exact at powers of two (so it is continuous and monotone); no libm call, the same bits everywhere
+inline double fast_log2(double x) {
+  const auto bits = std::bit_cast<std::uint64_t>(x);
+  const int exponent = static_cast<int>((bits >> 52) & 0x7ff) - 1023;
+  const double t = std::bit_cast<double>((bits & 0x000fffffffffffffULL) | 0x3ff0000000000000ULL) - 1.0;
+  // least-squares fit of log2(1 + t) - t on t (1 - t) (a + b t + c t^2 + d t^3) over [0, 1]
+  const double poly = 0.4417403028810778 + t * (-0.26602987708469306 + t * (0.14631433851976433 +
+                                                                           t * -0.044004689773761055));
+  return exponent + t + t * (1.0 - t) * poly;
 }
 
 }  // namespace
@@ -54,60 +62,78 @@ PolarHistogramDescriptor::PolarHistogramDescriptor(const DescriptorConfig& confi
 std::vector<float> PolarHistogramDescriptor::compute(std::span<const Vec3d> points_sensor) const {
   constexpr int R = kRings, H = kHeightBands, K = kHarmonics, E = kElevationBands;
   std::array<double, R * H> side{};          // A: weight per (ring, height band)
-  std::array<double, R * K> re{}, im{};      // B: sum of w e^{i k theta} per (ring, harmonic)
+  std::array<double, R * K * 2> harmonics{};  // B: sum of w e^{i k theta} per (ring, harmonic): re, im interleaved
   std::array<double, E> elevation{};         // C: count per elevation band
   double total_w = 0.0;
   double count = 0.0;
 
   const double r_min = config_.min_range_m, r_max = config_.max_range_m;
-  const double ring_scale = R / std::log(r_max / r_min);
+  const double log2_r_min = fast_log2(r_min);
+  const double ring_scale = R / (fast_log2(r_max) - log2_r_min);
   const double height_scale = H / (config_.z_max_m - config_.z_min_m);
   const double inv_r_max = 1.0 / r_max;
 
-  for (const Vec3d& p : points_sensor) {
-    const double x = p.x(), y = p.y(), z = p.z();
-    // skip no-returns and invalid points
-    if (!(std::isfinite(x) && std::isfinite(y) && std::isfinite(z))) continue;
-    if (x == 0.0 && y == 0.0 && z == 0.0) continue;
-    const double r = std::sqrt(x * x + y * y);
-
-    // A: soft 2-D histogram over (log ring, height band), weighted by the clamped horizontal range
-    const double rc = std::clamp(r, r_min, r_max);
-    const double w = rc * inv_r_max;
-    const SoftBin ring = soft_bin(std::log(rc / r_min) * ring_scale, R);
-    const SoftBin band = soft_bin((z - config_.z_min_m) * height_scale, H);
-    const double w0 = w * (1.0 - ring.f), w1 = w * ring.f;
-    double* row0 = side.data() + ring.lo * H + band.lo;
-    double* row1 = row0 + H;
-    row0[0] += w0 * (1.0 - band.f);
-    row0[1] += w0 * band.f;
-    row1[0] += w1 * (1.0 - band.f);
-    row1[1] += w1 * band.f;
-    total_w += w;
-
-    // B: azimuthal harmonics e^{i k theta} by repeated complex multiplication (points on the z axis have none)
-    if (r > 1e-9) {
-      const double c1 = x / r, s1 = y / r;
-      double c = c1, s = s1;
-      double* re0 = re.data() + ring.lo * K;
-      double* im0 = im.data() + ring.lo * K;
-      for (int k = 0; k < K; ++k) {
-        re0[k] += w0 * c;
-        im0[k] += w0 * s;
-        re0[k + K] += w1 * c;
-        im0[k + K] += w1 * s;
-        const double cn = c * c1 - s * s1;
-        s = s * c1 + c * s1;
-        c = cn;
-      }
+  // points go in chunks: a branch-free pass computes every point's bins and weights (the compiler vectorises
+  // it), a second pass adds them to the histograms; no heap allocation
+  constexpr int kChunk = 256;
+  struct Chunk {
+    int ring[kChunk], band[kChunk], elev[kChunk];
+    double ring_f[kChunk], band_f[kChunk], elev_f[kChunk], w[kChunk], valid[kChunk], c1[kChunk], s1[kChunk];
+  } chunk;
+  const std::size_t n = points_sensor.size();
+  for (std::size_t start = 0; start < n; start += kChunk) {
+    const int m = static_cast<int>(std::min<std::size_t>(kChunk, n - start));
+    const Vec3d* pts = points_sensor.data() + start;
+    for (int i = 0; i < m; ++i) {
+      const double x = pts[i].x(), y = pts[i].y(), z = pts[i].z();
+      // no-returns and invalid points get weight 0 (their coordinates are replaced by a harmless one)
+      const bool ok = std::isfinite(x) && std::isfinite(y) && std::isfinite(z) && (x != 0.0 || y != 0.0 || z != 0.0);
+      const double xs = ok ? x : 1.0, ys = ok ? y : 0.0, zs = ok ? z : 0.0;
+      const double r = std::sqrt(xs * xs + ys * ys);
+      const double inv_r = 1.0 / std::max(r, 1e-12);  // a point on the z axis: no azimuth, elevation +-90 deg
+      const double rc = std::clamp(r, r_min, r_max);
+      chunk.valid[i] = ok ? 1.0 : 0.0;
+      chunk.w[i] = ok ? rc * inv_r_max : 0.0;
+      soft_bin((fast_log2(rc) - log2_r_min) * ring_scale, R, chunk.ring[i], chunk.ring_f[i]);
+      soft_bin((zs - config_.z_min_m) * height_scale, H, chunk.band[i], chunk.band_f[i]);
+      soft_bin((std::clamp(zs * inv_r, -1.0, 1.0) + 1.0) * (0.5 * E), E, chunk.elev[i], chunk.elev_f[i]);
+      chunk.c1[i] = xs * inv_r;
+      chunk.s1[i] = ys * inv_r;
     }
+    for (int i = 0; i < m; ++i) {
+      // A: soft 2-D histogram over (log ring, height band), weighted by the clamped horizontal range
+      const double w = chunk.w[i];
+      const double w0 = w * (1.0 - chunk.ring_f[i]), w1 = w * chunk.ring_f[i];
+      double* row0 = side.data() + chunk.ring[i] * H + chunk.band[i];
+      double* row1 = row0 + H;
+      row0[0] += w0 * (1.0 - chunk.band_f[i]);
+      row0[1] += w0 * chunk.band_f[i];
+      row1[0] += w1 * (1.0 - chunk.band_f[i]);
+      row1[1] += w1 * chunk.band_f[i];
+      total_w += w;
 
-    // C: soft histogram over tan(elevation) = z / r in [-1, 1] (vertical points clamp into the end bands)
-    const double t = r > 1e-9 ? std::clamp(z / r, -1.0, 1.0) : (z > 0 ? 1.0 : -1.0);
-    const SoftBin e = soft_bin((t + 1.0) * (0.5 * E), E);
-    elevation[e.lo] += 1.0 - e.f;
-    elevation[e.lo + 1] += e.f;
-    count += 1.0;
+      // B: e^{i k theta}, k = 1..K, by repeated complex multiplication, added to both rings
+      const double c1 = chunk.c1[i], s1 = chunk.s1[i];
+      double power[2 * K];
+      power[0] = c1;
+      power[1] = s1;
+      for (int k = 1; k < K; ++k) {
+        power[2 * k] = power[2 * k - 2] * c1 - power[2 * k - 1] * s1;
+        power[2 * k + 1] = power[2 * k - 2] * s1 + power[2 * k - 1] * c1;
+      }
+      double* h0 = harmonics.data() + chunk.ring[i] * 2 * K;
+      double* h1 = h0 + 2 * K;
+      for (int j = 0; j < 2 * K; ++j) {
+        h0[j] += w0 * power[j];
+        h1[j] += w1 * power[j];
+      }
+
+      // C: soft histogram over tan(elevation) = z / r in [-1, 1] (steeper points clamp into the end bands)
+      const double v = chunk.valid[i];
+      elevation[chunk.elev[i]] += v * (1.0 - chunk.elev_f[i]);
+      elevation[chunk.elev[i] + 1] += v * chunk.elev_f[i];
+      count += v;
+    }
   }
 
   std::vector<float> out(kDimension, 0.0f);
@@ -117,25 +143,27 @@ std::vector<float> PolarHistogramDescriptor::compute(std::span<const Vec3d> poin
     return out;
   }
 
-  // normalise by total weight, square-root (Hellinger), scale each block to its share of the unit norm
+  // A, C: normalise by total weight, square-root (Hellinger; each block's squares then sum to 1), share
   std::array<double, kDimension> d{};
   const double inv_w = 1.0 / total_w;
-  for (int i = 0; i < R * H; ++i) d[kOffsetA + i] = std::sqrt(side[i] * inv_w);
-  double norm_b = 0.0;
-  for (int i = 0; i < R * K; ++i) {
-    d[kOffsetB + i] = std::sqrt(std::hypot(re[i], im[i]) * inv_w);
-    norm_b += d[kOffsetB + i] * d[kOffsetB + i];
+  for (int i = 0; i < R * H; ++i) d[kOffsetA + i] = std::sqrt(kShareA * side[i] * inv_w);
+  for (int i = 0; i < E; ++i) d[kOffsetC + i] = std::sqrt(kShareC * elevation[i] / count);
+  // B: per ring the anisotropy |c_k| / W_ring in [0, 1], weighted by sqrt(W_ring / W) and sqrt(share / K), so its
+  // squares sum to at most the share (reached only where every ring is maximally anisotropic)
+  const double scale_b = std::sqrt(kShareB / K);
+  for (int ring = 0; ring < R; ++ring) {
+    double w_ring = 0.0;
+    for (int b = 0; b < H; ++b) w_ring += side[ring * H + b];
+    if (!(w_ring > 0.0)) continue;
+    const double scale = scale_b / std::sqrt(w_ring * total_w);
+    for (int k = 0; k < K; ++k) {
+      const int i = ring * K + k;
+      d[kOffsetB + i] = scale * std::hypot(harmonics[2 * i], harmonics[2 * i + 1]);
+    }
   }
-  for (int i = 0; i < E; ++i) d[kOffsetC + i] = std::sqrt(elevation[i] / count);
-  // block A and C have unit norm after the square root (their squares sum to 1); B is scaled to unit norm
-  const double scale_b = norm_b > 0.0 ? 1.0 / std::sqrt(norm_b) : 0.0;
+  // one L2 normalisation over all blocks
   double norm = 0.0;
-  for (int i = 0; i < kDimension; ++i) {
-    const double share = i < kOffsetB ? kShareA : i < kOffsetC ? kShareB * scale_b * scale_b : kShareC;
-    d[i] *= std::sqrt(share);
-    norm += d[i] * d[i];
-  }
-  // exact unit norm (B may be all zero when every point lies on the z axis)
+  for (double v : d) norm += v * v;
   const double inv_norm = 1.0 / std::sqrt(norm);
   for (int i = 0; i < kDimension; ++i) out[i] = static_cast<float>(d[i] * inv_norm);
   return out;

@@ -101,8 +101,8 @@ TEST(DescriptorSpearman, DistanceFallsAsTrueOverlapRises) {
   for (const char* model : {"os0-32", "os1-128"})
     for (const char* scene : {"forest", "hallway", "campus"}) {
       SCOPED_TRACE(std::string(scene) + " " + model);
-      // 6 s at 3 m/s: pairs from 0 to about 18 m apart, every 2nd scan (30 scans, 435 pairs)
-      const std::vector<Sample> samples = simulate(drive(scene, model, 6.0, 3.0), 2, true);
+      // 6 s at 3 m/s: pairs from 0 to about 18 m apart, every 3rd scan (20 scans, 190 pairs)
+      const std::vector<Sample> samples = simulate(drive(scene, model, 6.0, 3.0), 3, true);
       std::vector<double> overlap, distance;
       for (std::size_t i = 0; i < samples.size(); ++i)
         for (std::size_t j = i + 1; j < samples.size(); ++j) {
@@ -114,7 +114,7 @@ TEST(DescriptorSpearman, DistanceFallsAsTrueOverlapRises) {
       const auto [jmin, jmax] = std::minmax_element(overlap.begin(), overlap.end());
       std::printf("spearman %-8s %-8s rho %.3f over %zu pairs (overlap %.2f..%.2f)\n", scene, model, rho,
                   overlap.size(), *jmin, *jmax);
-      EXPECT_LT(rho, -0.5);
+      EXPECT_LT(rho, -0.7);  // measured -0.86 .. -0.99
     }
 }
 
@@ -134,6 +134,7 @@ TEST(DescriptorRecall, SecondLapFindsFirstLapPlace) {
         along[i] = travelled;
       }
       int queries = 0, hits = 0;
+      double sum_error = 0.0;
       for (std::size_t q = 0; q < samples.size(); ++q) {
         if (along[q] < lap_m) continue;
         double best = 1e9;
@@ -146,11 +147,12 @@ TEST(DescriptorRecall, SecondLapFindsFirstLapPlace) {
         const double error =
             (samples[q].T_world_sensor.translation() - samples[best_i].T_world_sensor.translation()).norm();
         if (error < 5.0) ++hits;
+        sum_error += error;
       }
       const double recall = queries > 0 ? static_cast<double>(hits) / queries : 0.0;
-      std::printf("recall@1 %-8s %-8s %.3f (%d of %d queries, lap %.1f m)\n", scene, model, recall, hits, queries,
-                  lap_m);
+      std::printf("recall@1 %-8s %-8s %.3f (%d of %d queries, lap %.1f m, mean match error %.2f m)\n", scene, model,
+                  recall, hits, queries, lap_m, queries > 0 ? sum_error / queries : 0.0);
       EXPECT_GT(queries, 10);
-      EXPECT_GT(recall, 0.8);
+      EXPECT_GT(recall, 0.9);
     }
 }

@@ -23,9 +23,13 @@
 /// Binning is linear ("soft"): a point splits its weight between the two nearest bin centres along each axis, so
 /// the descriptor changes continuously with the points. Each point weighs w = clamp(r, min_range_m,
 /// max_range_m) / max_range_m in A and B (ground returns thin out as 1/r; this evens them out over the rings) and
-/// 1 in C. A and C are normalised by their total weight (robust to point count), B by the total weight of A.
-/// Then every entry is square-rooted (Hellinger), each block scaled to L2 norm sqrt(share) with shares
-/// A 0.45, B 0.45, C 0.10, so the result has unit norm. All entries are >= 0, so two scans are at most sqrt(2)
+/// 1 in C. With W the total weight, W_j the weight of ring j (its row of A) and n the number of valid points:
+///   A = sqrt(0.60 * a / W)            for the weight a of each (ring, band) bin (Hellinger; squares sum to 0.60)
+///   B = sqrt(0.30 / 7) * |c_jk| / sqrt(W_j * W), c_jk = sum over ring j of w e^{i k theta}: the ring's
+///       anisotropy |c_jk| / W_j in [0, 1] weighted by sqrt(W_j / W) (squares sum to at most 0.30; linear in
+///       |c_jk|, so a nearly isotropic ring is not blown up by a square root)
+///   C = sqrt(0.10 * e / n)            for the count e of each elevation band (squares sum to 0.10)
+/// then one L2 normalisation over the whole vector. All entries are >= 0, so two scans are at most sqrt(2)
 /// apart, and an empty scan (no finite, non-zero point) is the fixed unit vector e_255, exactly sqrt(2) from every
 /// non-empty scan (no overlap, largest distance).
 
