@@ -15,6 +15,7 @@
 #include <algorithm>
 #include <cstring>
 #include <fstream>
+#include <limits>
 #include <stdexcept>
 
 namespace kf::sim {
@@ -100,9 +101,11 @@ std::uint32_t kind_rgb(scenes::SurfaceKind kind) {
 void check_output_dir(const fs::path& dir, bool force, const char* marker) {
   std::error_code ec;
   if (!fs::exists(dir, ec)) {
-    const fs::path parent = fs::absolute(dir).parent_path();
+    // missing parents are created later (like mkdir -p); the nearest existing one must be a writable folder
+    fs::path parent = fs::absolute(dir).parent_path();
+    while (!fs::exists(parent, ec) && parent.has_relative_path()) parent = parent.parent_path();
     if (!fs::is_directory(parent, ec))
-      throw std::runtime_error(dir.string() + ": parent folder " + parent.string() + " does not exist");
+      throw std::runtime_error(dir.string() + ": parent " + parent.string() + " is not a folder");
     if (::access(parent.c_str(), W_OK) != 0)
       throw std::runtime_error(dir.string() + ": parent folder " + parent.string() + " is not writable");
     return;
@@ -115,6 +118,13 @@ void check_output_dir(const fs::path& dir, bool force, const char* marker) {
                              "); refusing to replace it");
 }
 
+std::vector<int> pixel_shift_by_row(const SensorIntrinsics& in) {
+  constexpr double kDeg = 180.0 / M_PI;
+  std::vector<int> shift;
+  for (double az : in.azimuth_rad) shift.push_back(static_cast<int>(std::lround(az * kDeg * in.columns / 360.0)));
+  return shift;
+}
+
 std::FILE* DatasetWriter::open_text(const std::string& name) {
   std::FILE* f = std::fopen((tmp_ / name).c_str(), "w");
   if (!f) throw std::runtime_error((tmp_ / name).string() + ": cannot open for writing");
@@ -123,13 +133,32 @@ std::FILE* DatasetWriter::open_text(const std::string& name) {
 
 DatasetWriter::DatasetWriter(const fs::path& dir, bool force, const Scenario& scenario,
                              const SensorIntrinsics& intrinsics, const scenes::Scene& scene)
-    : dir_(dir), force_(force), scenario_json_(to_json(scenario)) {
+    : dir_(dir),
+      intrinsics_(intrinsics),
+      shift_(pixel_shift_by_row(intrinsics)),
+      destaggered_nan_(scenario.lidar.cloud_layout == "destaggered_nan"),
+      force_(force),
+      scenario_json_(to_json(scenario)) {
   check_output_dir(dir, force);
 
-  // create the temporary folder beside the target
+  // every pixel's beam origin and direction in the sensor frame, for the noiseless hit points
+  const int W = intrinsics.columns;
+  for (int i = 0; i < intrinsics.rows(); ++i)
+    for (int m = 0; m < W; ++m) {
+      const BeamRay ray = beam_ray(intrinsics, m, i);
+      const Vec3d o = intrinsics.T_sensor_lidar * ray.origin, d = intrinsics.T_sensor_lidar.linear() * ray.direction;
+      for (int a = 0; a < 3; ++a) {
+        ray_origin_.push_back(static_cast<float>(o[a]));
+        ray_direction_.push_back(static_cast<float>(d[a]));
+      }
+    }
+
+  // create the temporary folder beside the target (and missing parents, like mkdir -p)
   tmp_ = fs::absolute(dir);
   tmp_ += ".partial-" + std::to_string(::getpid());
   std::error_code ec;
+  fs::create_directories(tmp_.parent_path(), ec);
+  if (ec) throw std::runtime_error(dir.string() + ": cannot create parent folder: " + ec.message());
   fs::remove_all(tmp_, ec);
   if (!fs::create_directories(tmp_ / "scans", ec) || !fs::create_directories(tmp_ / "truth", ec))
     throw std::runtime_error(tmp_.string() + ": cannot create folder: " + ec.message());
@@ -145,7 +174,8 @@ DatasetWriter::DatasetWriter(const fs::path& dir, bool force, const Scenario& sc
   std::fprintf(imu_, "t_ns,acc_x,acc_y,acc_z,gyro_x,gyro_y,gyro_z\n");
 
   // sensor metadata and scene summary
-  std::ofstream(tmp_ / "metadata.json") << ouster_metadata(intrinsics).dump(2) << "\n";
+  std::ofstream(tmp_ / "metadata.json")
+      << ouster_metadata(intrinsics, scenario.vehicle.T_base_sensor(), scenario.lidar.cloud_layout).dump(2) << "\n";
   nlohmann::json s;
   s["type"] = scene.type;
   s["seed"] = scene.seed;
@@ -176,29 +206,51 @@ void DatasetWriter::write(const SimulationStep& step) {
   char name[32];
   std::snprintf(name, sizeof(name), "%06d", scan.index);
 
-  // the scan, laid out as Ouster's ROS driver does (sensor frame, organised, staggered)
+  // output pixel (row i, column c) shows measurement column c - shift_i (mod W) when destaggered, column c
+  // otherwise; no return is NaN x y z (destaggered_nan) or zeros (staggered_zero)
+  const int W = scan.columns;
+  auto source = [&](int i, int c) {
+    const int m = destaggered_nan_ ? ((c - shift_[static_cast<size_t>(i)]) % W + W) % W : c;
+    return static_cast<std::size_t>(i) * static_cast<std::size_t>(W) + static_cast<std::size_t>(m);
+  };
+  const float none = destaggered_nan_ ? std::numeric_limits<float>::quiet_NaN() : 0.0f;
+
+  // the scan, laid out as Ouster's ROS driver does (sensor frame, organised)
   pcl::PCLPointCloud2 cloud = make_cloud({{"x", Field::FLOAT32}, {"y", Field::FLOAT32}, {"z", Field::FLOAT32},
                                           {"intensity", Field::FLOAT32}, {"t", Field::UINT32},
                                           {"reflectivity", Field::UINT16}, {"ring", Field::UINT16},
                                           {"ambient", Field::UINT16}, {"range", Field::UINT32}},
                                          scan.columns, scan.rows);
   std::uint8_t* p = cloud.data.data();
-  for (const LidarPoint& q : scan.points) {
-    put(p, q.x), put(p, q.y), put(p, q.z), put(p, q.intensity), put(p, q.t);
-    put(p, q.reflectivity), put(p, q.ring), put(p, q.ambient), put(p, q.range);
-  }
+  for (int i = 0; i < scan.rows; ++i)
+    for (int c = 0; c < W; ++c) {
+      const LidarPoint& q = scan.points[source(i, c)];
+      const bool ok = q.range != 0;
+      put(p, ok ? q.x : none), put(p, ok ? q.y : none), put(p, ok ? q.z : none), put(p, q.intensity), put(p, q.t);
+      put(p, q.reflectivity), put(p, q.ring), put(p, q.ambient), put(p, q.range);
+    }
   write_pcd(tmp_ / "scans" / (std::string(name) + ".pcd"), cloud);
 
-  // per-pixel ground truth
-  pcl::PCLPointCloud2 truth = make_cloud({{"range_true", Field::FLOAT32}, {"normal_x", Field::FLOAT32},
+  // per-pixel ground truth in the same layout: the noiseless hit point o + (range_true - n) d in the sensor
+  // frame, range, world normal, ids
+  pcl::PCLPointCloud2 truth = make_cloud({{"x", Field::FLOAT32}, {"y", Field::FLOAT32}, {"z", Field::FLOAT32},
+                                          {"range_true", Field::FLOAT32}, {"normal_x", Field::FLOAT32},
                                           {"normal_y", Field::FLOAT32}, {"normal_z", Field::FLOAT32},
                                           {"object_id", Field::UINT32}, {"primitive_id", Field::UINT32}},
                                          scan.columns, scan.rows);
   p = truth.data.data();
-  for (const PointTruth& g : scan.truth) {
-    put(p, g.range), put(p, g.normal_world.x()), put(p, g.normal_world.y()), put(p, g.normal_world.z());
-    put(p, g.object_id), put(p, g.primitive_id);
-  }
+  const auto n = static_cast<float>(intrinsics_.beam_origin_offset);
+  for (int i = 0; i < scan.rows; ++i)
+    for (int c = 0; c < W; ++c) {
+      const std::size_t k = source(i, c);
+      const PointTruth& g = scan.truth[k];
+      for (int a = 0; a < 3; ++a)
+        put(p, g.range > 0 ? ray_origin_[3 * k + static_cast<size_t>(a)] +
+                                 (g.range - n) * ray_direction_[3 * k + static_cast<size_t>(a)]
+                           : none);
+      put(p, g.range), put(p, g.normal_world.x()), put(p, g.normal_world.y()), put(p, g.normal_world.z());
+      put(p, g.object_id), put(p, g.primitive_id);
+    }
   write_pcd(tmp_ / "truth" / (std::string(name) + ".pcd"), truth);
 
   // sensor pose of every column
@@ -291,22 +343,28 @@ std::string content_hash(const fs::path& dir) {
   return hex;
 }
 
-nlohmann::json ouster_metadata(const SensorIntrinsics& in) {
+nlohmann::json ouster_metadata(const SensorIntrinsics& in, const Iso3d& T_base_sensor, const std::string& layout) {
   constexpr double kDeg = 180.0 / M_PI;
   nlohmann::json j;
   const bool os0 = in.model == "os0-32";
-  j["sensor_info"] = {{"prod_line", os0 ? "OS-0-32" : "OS-1-128"},
-                      {"prod_sn", "kfsim"},
-                      {"build_rev", std::string("kfsim-") + KF_VERSION},
-                      {"status", "RUNNING"}};
   const std::string mode = std::to_string(in.columns) + "x" + std::to_string(in.rate_hz);
-  j["config_params"] = {{"lidar_mode", mode}, {"azimuth_window", {0, 360000}}, {"udp_profile_lidar", "LEGACY"}};
+  // the seven sections of Ouster's non-legacy metadata; prod_sn and initialization_id are numbers
+  j["sensor_info"] = {{"prod_line", os0 ? "OS-0-32" : "OS-1-128"},
+                      {"prod_pn", "kfsim"},
+                      {"prod_sn", 0},
+                      {"build_rev", std::string("kfsim-") + KF_VERSION},
+                      {"image_rev", std::string("kfsim-") + KF_VERSION},
+                      {"build_date", "1970-01-01T00:00:00Z"},
+                      {"initialization_id", 0},
+                      {"status", "RUNNING"}};
+  j["config_params"] = {{"lidar_mode", mode},
+                        {"azimuth_window", {0, 360000}},
+                        {"udp_profile_lidar", "LEGACY"},
+                        {"udp_profile_imu", "LEGACY"}};
   std::vector<double> alt, az;
-  std::vector<int> shift;
   for (int i = 0; i < in.rows(); ++i) {
     alt.push_back(in.altitude_rad[static_cast<size_t>(i)] * kDeg);
     az.push_back(in.azimuth_rad[static_cast<size_t>(i)] * kDeg);
-    shift.push_back(static_cast<int>(std::lround(az.back() * in.columns / 360.0)));
   }
   Iso3d T_lidar_beam = Iso3d::Identity();
   T_lidar_beam.translation().x() = in.beam_origin_offset;
@@ -315,16 +373,30 @@ nlohmann::json ouster_metadata(const SensorIntrinsics& in) {
                           {"lidar_origin_to_beam_origin_mm", in.beam_origin_offset * 1000.0},
                           {"beam_to_lidar_transform", matrix16(T_lidar_beam, 1000.0)}};
   j["lidar_intrinsics"] = {{"lidar_to_sensor_transform", matrix16(in.T_sensor_lidar, 1000.0)}};
+  // imu.csv is in the vehicle's base frame: "imu" here is that frame, 4x4 row-major, translation in mm
+  j["imu_intrinsics"] = {{"imu_to_sensor_transform", matrix16(T_base_sensor.inverse(), 1000.0)},
+                         {"kfsim_imu_frame", "base (imu.csv is in the vehicle's base frame)"}};
   j["lidar_data_format"] = {{"columns_per_frame", in.columns},
                             {"columns_per_packet", 16},
                             {"pixels_per_column", in.rows()},
                             {"column_window", {0, in.columns - 1}},
-                            {"pixel_shift_by_row", shift}};
+                            {"pixel_shift_by_row", pixel_shift_by_row(in)},
+                            {"udp_profile_lidar", "LEGACY"},
+                            {"udp_profile_imu", "LEGACY"},
+                            {"fps", in.rate_hz}};
+  j["calibration_status"] = {{"reflectivity", {{"valid", true}, {"timestamp", "1970-01-01T00:00:00"}}}};
+  const std::string layout_text =
+      layout == "staggered_zero"
+          ? "organised rows x columns, staggered (measurement order), zeros for no return; index = row * columns + "
+            "measurement column"
+          : "organised rows x columns, destaggered (column c of row i holds measurement column c - "
+            "pixel_shift_by_row[i] mod columns), NaN x y z for no return; index = row * columns + column";
   j["kfsim"] = {{"column_period_ns", in.column_period_ns()},
                 {"scan_period_ns", in.scan_period_ns()},
                 {"min_range_m", in.min_range},
                 {"max_range_m", in.max_range},
-                {"layout", "organised rows x columns, staggered (measurement order), index = row * columns + column"}};
+                {"cloud_layout", layout},
+                {"layout", layout_text}};
   return j;
 }
 

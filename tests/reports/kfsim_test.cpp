@@ -4,8 +4,12 @@
 #include <pcl/PCLPointCloud2.h>
 #include <pcl/io/pcd_io.h>
 
+#include <unistd.h>
+
+#include <cmath>
 #include <cstdlib>
 #include <filesystem>
+#include <cstring>
 #include <fstream>
 #include <nlohmann/json.hpp>
 #include <sstream>
@@ -99,6 +103,26 @@ TEST_F(KfsimTest, SimulateWritesACompleteDataset) {
   std::string names;
   for (const auto& f : cloud.fields) names += f.name + " ";
   EXPECT_EQ(names, "x y z intensity t reflectivity ring ambient range ");
+  EXPECT_FALSE(cloud.is_dense);
+  pcl::PCLPointCloud2 truth;
+  ASSERT_EQ(pcl::io::loadPCDFile((ds / "truth/000001.pcd").string(), truth), 0);
+  names.clear();
+  for (const auto& f : truth.fields) names += f.name + " ";
+  EXPECT_EQ(names, "x y z range_true normal_x normal_y normal_z object_id primitive_id ");
+
+  // destaggered by default: no return is NaN x and range 0, a return has a finite x
+  std::size_t nan_x = 0, no_return = 0;
+  for (std::size_t k = 0; k < std::size_t{cloud.width} * cloud.height; ++k) {
+    float x;
+    std::uint32_t range;
+    std::memcpy(&x, cloud.data.data() + k * cloud.point_step, 4);
+    std::memcpy(&range, cloud.data.data() + k * cloud.point_step + cloud.fields[8].offset, 4);
+    nan_x += std::isnan(x) ? 1 : 0;
+    no_return += range == 0 ? 1 : 0;
+    ASSERT_EQ(std::isnan(x), range == 0) << k;
+  }
+  EXPECT_GT(no_return, 0u);
+  EXPECT_EQ(nan_x, no_return);
 
   // one TUM line per scan, one IMU line per sample at 200 Hz (0.3 s -> about 60)
   std::ifstream tum(ds / "poses_tum.txt");
@@ -179,11 +203,29 @@ TEST_F(KfsimTest, UnwritableOutputIsAClearError) {
   write("plain_file", "x");
   const Result under_file = kfsim("simulate " + path("small.yaml") + " --out " + path("plain_file") + "/ds");
   EXPECT_EQ(under_file.code, 2) << under_file.output;
-  EXPECT_NE(under_file.output.find("does not exist"), std::string::npos) << under_file.output;
+  EXPECT_NE(under_file.output.find("is not a folder"), std::string::npos) << under_file.output;
+
+  // an unwritable parent stays an error, also when folders below it are missing
+  fs::create_directories(dir_ / "locked");
+  fs::permissions(dir_ / "locked", fs::perms::owner_read | fs::perms::owner_exec);
+  const Result locked = kfsim("simulate " + path("small.yaml") + " --out " + path("locked") + "/a/b");
+  fs::permissions(dir_ / "locked", fs::perms::owner_all);
+  if (::geteuid() != 0) {  // root may write anywhere
+    EXPECT_EQ(locked.code, 2) << locked.output;
+    EXPECT_NE(locked.output.find("not writable"), std::string::npos) << locked.output;
+  }
 
   const Result proc = kfsim("simulate " + path("small.yaml") + " --out /proc/kfsim_cannot_write_here");
   EXPECT_EQ(proc.code, 2) << proc.output;
   EXPECT_NE(proc.output.find("/proc/kfsim_cannot_write_here"), std::string::npos) << proc.output;
+}
+
+TEST_F(KfsimTest, MissingParentFoldersAreCreated) {
+  // `--out out/default` on a fresh clone: the parents are made like mkdir -p
+  const Result r = kfsim("simulate " + path("small.yaml") + " --out " + path("out/nested/default") + " --force");
+  ASSERT_EQ(r.code, 0) << r.output;
+  EXPECT_TRUE(fs::exists(dir_ / "out/nested/default/manifest.json"));
+  EXPECT_EQ(partial_count(), 0);
 }
 
 TEST_F(KfsimTest, SceneExportWritesAPly) {

@@ -2,8 +2,11 @@
 /// @file dataset.hpp
 /// A dataset folder a SLAM engineer can open with ordinary tools:
 ///   scans/NNNNNN.pcd          organised scan (rows x columns), fields x y z intensity t reflectivity ring ambient
-///                             range, sensor frame, binary PCD (Ouster ROS driver layout, staggered columns)
-///   truth/NNNNNN.pcd          per pixel: range_true normal_x normal_y normal_z (world) object_id primitive_id
+///                             range, sensor frame, binary PCD, laid out as lidar.cloud_layout says:
+///                             destaggered_nan (Ouster ROS driver >= 0.13: columns aligned in azimuth, NaN x y z
+///                             for no return) or staggered_zero (driver <= 0.9: measurement order, zeros)
+///   truth/NNNNNN.pcd          per pixel, same layout: x y z (noiseless hit point, sensor frame; NaN or zero for
+///                             a miss) range_true normal_x normal_y normal_z (world) object_id primitive_id
 ///   truth/NNNNNN_columns.tum  T_world_sensor at every column time
 ///   poses_tum.txt, poses_kitti.txt, times.txt   ground-truth T_world_sensor at each scan stamp
 ///   base_poses_tum.txt        ground-truth T_world_base at the physics rate
@@ -30,6 +33,11 @@ namespace kf::sim {
 /// naming the path.
 void check_output_dir(const std::filesystem::path& dir, bool force, const char* marker = "manifest.json");
 
+/// Ouster's destaggering shift of each row, round(azimuth_i [deg] * W / 360) [columns]: pixel (row i, measurement
+/// column m) goes to column (m + shift_i) mod W, so that every column of the destaggered image looks along one
+/// azimuth.
+std::vector<int> pixel_shift_by_row(const SensorIntrinsics& intrinsics);
+
 /// Streams one dataset to disk. Not committed output is removed by the destructor.
 class DatasetWriter {
  public:
@@ -48,6 +56,10 @@ class DatasetWriter {
  private:
   std::FILE* open_text(const std::string& name);
   std::filesystem::path dir_, tmp_;
+  SensorIntrinsics intrinsics_;
+  std::vector<int> shift_;                 // per row, applied when destaggering
+  bool destaggered_nan_ = true;            // lidar.cloud_layout
+  std::vector<float> ray_origin_, ray_direction_;  // per measurement pixel, sensor frame, xyz interleaved
   bool force_ = false;
   bool committed_ = false;
   nlohmann::json scenario_json_;
@@ -62,8 +74,11 @@ class DatasetWriter {
 /// paths and bytes.
 std::string content_hash(const std::filesystem::path& dir);
 
-/// Ouster-style metadata for a sensor.
-nlohmann::json ouster_metadata(const SensorIntrinsics& intrinsics);
+/// Ouster-style metadata (non-legacy format, the seven sections Ouster's SDK requires) for a sensor mounted at
+/// @p T_base_sensor; imu.csv is in the base frame, so imu_to_sensor_transform is T_sensor_base. @p cloud_layout
+/// (lidar.cloud_layout) is recorded in the "kfsim" section.
+nlohmann::json ouster_metadata(const SensorIntrinsics& intrinsics, const Iso3d& T_base_sensor,
+                               const std::string& cloud_layout = "destaggered_nan");
 
 /// Writes the scene's triangles (coloured by surface kind) and its route (a thin raised ribbon) as binary PLY,
 /// through a temporary name. Throws std::runtime_error.

@@ -28,6 +28,10 @@ struct LidarConfig {
   bool dropouts = true;           ///< detection probability falling with range and reflectivity
   double min_range = 0.3;         ///< [m]; closer returns are dropped
   double max_range = 0.0;         ///< [m]; 0 = the model's own limit (OS0: 75 m, OS1: 200 m)
+  /// How dataset scans are laid out (kfsim simulate only; scans in memory are always staggered):
+  /// "destaggered_nan": columns aligned in azimuth, NaN x y z for no return, as Ouster's ROS driver since 0.13;
+  /// "staggered_zero": measurement order, zeros for no return, as Ouster's ROS driver up to 0.9.
+  std::string cloud_layout = "destaggered_nan";
 
   template <class V> void fields(V& v) {
     v.choice("model", model, {"os0-32", "os1-128"});
@@ -38,6 +42,7 @@ struct LidarConfig {
     v.flag("dropouts", dropouts);
     v.num("min_range", min_range, 0.0, 5.0, "m");
     v.num("max_range", max_range, 0.0, 500.0, "m");
+    v.choice("cloud_layout", cloud_layout, {"destaggered_nan", "staggered_zero"});
   }
 };
 
