@@ -8,6 +8,7 @@
 #include <CLI/CLI.hpp>
 #include <unistd.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cstdio>
 #include <filesystem>
@@ -15,8 +16,10 @@
 
 #include "kf/reports/run.hpp"
 #include "kf/sim/dataset.hpp"
+#include "kf/sim/output.hpp"
 #include "kf/sim/scenario.hpp"
 #include "kf/sim/simulation.hpp"
+#include "kf/sim/vehicle.hpp"
 
 namespace fs = std::filesystem;
 using namespace kf;
@@ -46,19 +49,26 @@ sim::Scenario scenario_from(const std::string& path) {
   return path.empty() ? sim::Scenario{} : sim::load_scenario(path);
 }
 
+/// The scene of a scenario, checked against it (custom route on the terrain, by the user's waypoint index).
+scenes::Scene checked_scene(const sim::Scenario& scenario, const std::string& path) {
+  scenes::Scene scene = scenes::make_scene(scenario.scene, scenario.seed);
+  sim::check_scene(scenario, scene, path.empty() ? "<built-in scenario>" : path);
+  return scene;
+}
+
 int cmd_simulate(const std::string& scenario_path, const std::string& out, bool force, int threads) {
   const sim::Scenario scenario = scenario_from(scenario_path);
   sim::check_output_dir(out, force);  // fail before any work is done
 
   // build the world, then stream scans into the dataset
-  const scenes::Scene scene = scenes::make_scene(scenario.scene, scenario.seed);
+  const scenes::Scene scene = checked_scene(scenario, scenario_path);
   const sim::SensorIntrinsics intrinsics = sim::make_intrinsics(scenario.lidar);
   sim::DatasetWriter writer(out, force, scenario, intrinsics, scene);
   ProgressBar bar;
   const auto start = std::chrono::steady_clock::now();
   const sim::SimulationSummary summary =
       sim::run_simulation(scenario, scene, threads, [&](const sim::SimulationStep& step) {
-        writer.write(step);
+        writer.write(step);  // throws Interrupted once SIGINT or SIGTERM arrived
         const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
         bar.update(step.scan.index + 1, step.scan_count,
                    to_sec(step.scan.stamp) + 1.0 / scenario.lidar.rate_hz, wall);
@@ -79,6 +89,8 @@ int cmd_simulate(const std::string& scenario_path, const std::string& out, bool 
 
 int cmd_run(const std::string& scenario_path, const std::string& out, bool force, int threads) {
   const sim::Scenario scenario = scenario_from(scenario_path);
+  sim::check_output_dir(out, force, "metrics.json");  // fail before any work is done
+  if (!scenario.scene.route.empty()) (void)checked_scene(scenario, scenario_path);
   const nlohmann::json m = reports::run_experiment(scenario, out, force, threads);
   const auto& ate = m["ate"]["aligned"];
   const auto& time = m["time_ms"]["total"];
@@ -93,17 +105,23 @@ int cmd_run(const std::string& scenario_path, const std::string& out, bool force
 
 int cmd_scene(const std::string& scenario_path, const std::string& out, bool force) {
   const sim::Scenario scenario = scenario_from(scenario_path);
-  if (fs::exists(out) && !force) throw std::runtime_error(out + ": exists (use --force to replace it)");
-  const scenes::Scene scene = scenes::make_scene(scenario.scene, scenario.seed);
-  sim::export_scene_ply(scene, out);
+  // the dataset rules for one file: replaced only with --force, and only if kfsim wrote it
+  sim::check_output(sim::normalise_output_path(out), force, sim::OutputKind::File, sim::kPlyMarker);
+  const scenes::Scene scene = checked_scene(scenario, scenario_path);
+  sim::export_scene_ply(scene, out, force);
   std::printf("%s: %s scene, %zu objects, %zu triangles, route %.1f m\n", out.c_str(), scene.type.c_str(),
               scene.objects.size(), scene.triangle_count(), scene.route.length());
   return 0;
 }
 
+/// The subcommands, for the check that runs before CLI11 (which would show the main help for "kfsim simulat
+/// --help" and exit 0).
+constexpr const char* kSubcommands[] = {"simulate", "run", "scene", "config"};
+
 }  // namespace
 
 int main(int argc, char** argv) {
+  sim::install_interrupt_handlers();
   CLI::App app{"kfsim: deterministic LiDAR simulation and keyframe test harness"};
   app.require_subcommand(1);
   std::string scenario_path, out;
@@ -130,25 +148,57 @@ int main(int argc, char** argv) {
   scene->add_option("scenario", scenario_path, "scenario YAML file (default: built-in default scenario)")
       ->check(CLI::ExistingFile);
   scene->add_option("--out,-o", out, "output .ply file")->required();
-  scene->add_flag("--force", force, "replace an existing file");
+  scene->add_flag("--force", force, "replace an existing file written by kfsim");
 
   auto* config = app.add_subcommand("config", "print the resolved scenario (defaults filled in) as JSON");
   config->add_option("scenario", scenario_path, "scenario YAML file")->check(CLI::ExistingFile);
 
-  CLI11_PARSE(app, argc, argv);
+  // usage errors exit 2 with CLI11's message; help exits 0; the first word that is not an option must name a
+  // subcommand, also when --help follows it
+  for (int i = 1; i < argc; ++i) {
+    const std::string word = argv[i];
+    if (word.empty() || word[0] == '-') continue;
+    if (std::find(std::begin(kSubcommands), std::end(kSubcommands), word) == std::end(kSubcommands)) {
+      std::fprintf(stderr, "kfsim: error: unknown subcommand '%s' (expected simulate, run, scene or config)\n%s",
+                   word.c_str(), app.help().c_str());
+      return 2;
+    }
+    break;
+  }
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::CallForHelp& e) {
+    return app.exit(e);
+  } catch (const CLI::CallForAllHelp& e) {
+    return app.exit(e);
+  } catch (const CLI::ParseError& e) {
+    app.exit(e);  // prints CLI11's message
+    return 2;
+  }
+
   try {
     if (simulate->parsed()) return cmd_simulate(scenario_path, out, force, threads);
     if (run->parsed()) return cmd_run(scenario_path, out, force, threads);
     if (scene->parsed()) return cmd_scene(scenario_path, out, force);
     if (config->parsed()) {
-      std::cout << sim::to_json(scenario_from(scenario_path)).dump(2) << "\n";
+      // the checks simulate and run make before any work: scene, route, sensor mode, vehicle
+      const sim::Scenario scenario = scenario_from(scenario_path);
+      const scenes::Scene world = checked_scene(scenario, scenario_path);
+      (void)sim::make_intrinsics(scenario.lidar);
+      const sim::Vehicle vehicle(world, scenario.vehicle, scenario.imu, scenario.seed);
+      std::cout << sim::to_json(scenario).dump(2) << "\n";
       return 0;
     }
+  } catch (const sim::Interrupted& e) {
+    // the staged output was removed while the exception unwound
+    std::fprintf(stderr, "kfsim: %s; unfinished output removed\n", e.what());
+    return e.exit_code();
   } catch (const std::exception& e) {
-    // config errors already name the file and key; others get the scenario file for context
-    const bool is_config = dynamic_cast<const sim::ConfigError*>(&e) != nullptr;
-    std::fprintf(stderr, "kfsim: error: %s%s\n",
-                 is_config || scenario_path.empty() ? "" : (scenario_path + ": ").c_str(), e.what());
+    // config and output errors already name the file; others get the scenario file for context
+    const bool named = dynamic_cast<const sim::ConfigError*>(&e) != nullptr ||
+                       dynamic_cast<const sim::OutputError*>(&e) != nullptr;
+    std::fprintf(stderr, "kfsim: error: %s%s\n", named || scenario_path.empty() ? "" : (scenario_path + ": ").c_str(),
+                 e.what());
     return 2;
   }
   return 1;

@@ -10,6 +10,7 @@
 #include "kf/core/metrics.hpp"
 #include "kf/core/odometry.hpp"
 #include "kf/sim/dataset.hpp"
+#include "kf/sim/output.hpp"
 #include "kf/sim/simulation.hpp"
 
 namespace kf::reports {
@@ -32,12 +33,6 @@ nlohmann::json to_json(const RpeResult& r) {
                        {"translation_percent", l.translation_percent}, {"rotation_deg_per_m", l.rotation_deg_per_m}});
   return {{"segments", r.num_segments}, {"translation_percent", r.translation_percent},
           {"rotation_deg_per_m", r.rotation_deg_per_m}, {"per_length", lengths}};
-}
-
-void write_text(const fs::path& file, const std::string& text) {
-  std::ofstream out(file);
-  out << text;
-  if (!out) throw std::runtime_error(file.string() + ": write error");
 }
 
 void write_trajectory(const fs::path& dir, const std::string& stem, const std::vector<StampedPose>& poses) {
@@ -130,13 +125,10 @@ nlohmann::json run_experiment(const sim::Scenario& scenario, const fs::path& out
                   {"message", sim_summary.vehicle.message}};
   m["wall_seconds"] = sim_summary.wall_seconds;
 
-  // write everything under a temporary name; metrics.json last
-  fs::path tmp = fs::absolute(out);
-  tmp += ".partial-" + std::to_string(::getpid());
-  std::error_code ec;
-  fs::remove_all(tmp, ec);
-  if (!fs::create_directories(tmp, ec)) throw std::runtime_error(tmp.string() + ": cannot create folder: " + ec.message());
-  try {
+  // write everything under DIR.partial-PID (metrics.json last), then swap it into place
+  sim::StagedOutput staged(out, force, sim::OutputKind::Folder, "metrics.json");
+  const fs::path& tmp = staged.staging();
+  {
     write_trajectory(tmp, "estimate", estimate);
     write_trajectory(tmp, "groundtruth", ground_truth);
     std::string csv =
@@ -156,20 +148,10 @@ nlohmann::json run_experiment(const sim::Scenario& scenario, const fs::path& out
         if (c == ',' || c == '\n') c = ';';
       csv += row + message + "\n";
     }
-    write_text(tmp / "scans.csv", csv);
-    write_text(tmp / "metrics.json", m.dump(2) + "\n");
-  } catch (...) {
-    fs::remove_all(tmp, ec);
-    throw;
+    sim::write_file(tmp / "scans.csv", csv);
+    sim::write_file(tmp / "metrics.json", m.dump(2) + "\n");
   }
-
-  // move into place; an older run is replaced only when forced
-  if (fs::exists(out, ec)) {
-    sim::check_output_dir(out, force, "metrics.json");
-    fs::remove_all(out, ec);
-  }
-  fs::rename(tmp, out, ec);
-  if (ec) throw std::runtime_error(out.string() + ": cannot rename " + tmp.string() + ": " + ec.message());
+  staged.commit();  // an older run is replaced only when forced, and never lost
   return m;
 }
 

@@ -4,15 +4,12 @@
 
 #include <embree3/rtcore_config.h>
 #include <mujoco/mujoco.h>
-#include <pcl/PCLPointCloud2.h>
-#include <pcl/PolygonMesh.h>
-#include <pcl/io/pcd_io.h>
-#include <pcl/io/ply_io.h>
 #include <pcl/pcl_config.h>
-#include <unistd.h>
 #include <xxhash.h>
 
 #include <algorithm>
+#include <array>
+#include <cstdio>
 #include <cstring>
 #include <fstream>
 #include <limits>
@@ -22,45 +19,49 @@ namespace kf::sim {
 namespace fs = std::filesystem;
 namespace {
 
-using Field = pcl::PCLPointField;
+/// One field of a binary PCD: name, PCD type letter (F, U) and size in bytes.
+struct PcdField {
+  const char* name;
+  char type;
+  int size;
+};
 
-/// An empty organised PCLPointCloud2 with the given fields packed in order.
-pcl::PCLPointCloud2 make_cloud(const std::vector<std::pair<const char*, std::uint8_t>>& fields, int width,
-                               int height) {
-  pcl::PCLPointCloud2 cloud;
-  std::uint32_t offset = 0;
-  for (const auto& [name, type] : fields) {
-    Field f;
-    f.name = name;
-    f.offset = offset;
-    f.datatype = type;
-    f.count = 1;
-    offset += static_cast<std::uint32_t>(pcl::getFieldSize(type));
-    cloud.fields.push_back(f);
+/// A binary PCD (v0.7, organised width x height, not dense) built in memory: the header, then room for the
+/// points, which the caller fills through data(). Written with checked calls, never through mmap.
+class PcdBuffer {
+ public:
+  PcdBuffer(const std::vector<PcdField>& fields, int width, int height) {
+    // the header, assembled by appending (GCC 12 warns falsely about chains of operator+ on strings)
+    std::string names, sizes, types, counts;
+    int step = 0;
+    for (const PcdField& f : fields) {
+      names.append(" ").append(f.name);
+      sizes.append(" ").append(std::to_string(f.size));
+      types.append(" ").push_back(f.type);
+      counts.append(" 1");
+      step += f.size;
+    }
+    const std::size_t n = static_cast<std::size_t>(width) * static_cast<std::size_t>(height);
+    bytes_.append("# .PCD v0.7 - Point Cloud Data file format\nVERSION 0.7\nFIELDS").append(names);
+    bytes_.append("\nSIZE").append(sizes).append("\nTYPE").append(types).append("\nCOUNT").append(counts);
+    bytes_.append("\nWIDTH ").append(std::to_string(width)).append("\nHEIGHT ").append(std::to_string(height));
+    bytes_.append("\nVIEWPOINT 0 0 0 1 0 0 0\nPOINTS ").append(std::to_string(n)).append("\nDATA binary\n");
+    header_ = bytes_.size();
+    bytes_.resize(header_ + n * static_cast<std::size_t>(step));
   }
-  cloud.width = static_cast<std::uint32_t>(width);
-  cloud.height = static_cast<std::uint32_t>(height);
-  cloud.point_step = offset;
-  cloud.row_step = offset * cloud.width;
-  cloud.is_dense = false;
-  cloud.data.resize(static_cast<std::size_t>(cloud.row_step) * cloud.height);
-  return cloud;
-}
+  std::uint8_t* data() { return reinterpret_cast<std::uint8_t*>(bytes_.data() + header_); }
+  void write(const fs::path& file) const { write_file(file, bytes_); }
+
+ private:
+  std::string bytes_;
+  std::size_t header_ = 0;
+};
 
 /// Appends bytes of @p value at @p p and advances it.
 template <class T>
 void put(std::uint8_t*& p, T value) {
   std::memcpy(p, &value, sizeof(T));
   p += sizeof(T);
-}
-
-void write_pcd(const fs::path& file, const pcl::PCLPointCloud2& cloud) {
-  pcl::PCDWriter writer;
-  if (writer.writeBinary(file.string(), cloud) != 0) throw std::runtime_error(file.string() + ": cannot write PCD");
-}
-
-void write_tum_line(std::FILE* f, TimeNs t, const Iso3d& T) {
-  std::fputs(tum_line(StampedPose{t, T}).c_str(), f);
 }
 
 nlohmann::json matrix16(const Iso3d& T, double translation_scale) {
@@ -99,23 +100,7 @@ std::uint32_t kind_rgb(scenes::SurfaceKind kind) {
 }  // namespace
 
 void check_output_dir(const fs::path& dir, bool force, const char* marker) {
-  std::error_code ec;
-  if (!fs::exists(dir, ec)) {
-    // missing parents are created later (like mkdir -p); the nearest existing one must be a writable folder
-    fs::path parent = fs::absolute(dir).parent_path();
-    while (!fs::exists(parent, ec) && parent.has_relative_path()) parent = parent.parent_path();
-    if (!fs::is_directory(parent, ec))
-      throw std::runtime_error(dir.string() + ": parent " + parent.string() + " is not a folder");
-    if (::access(parent.c_str(), W_OK) != 0)
-      throw std::runtime_error(dir.string() + ": parent folder " + parent.string() + " is not writable");
-    return;
-  }
-  if (!fs::is_directory(dir, ec)) throw std::runtime_error(dir.string() + ": exists and is not a folder");
-  if (fs::is_empty(dir, ec)) return;
-  if (!force) throw std::runtime_error(dir.string() + ": exists and is not empty (use --force to replace it)");
-  if (!fs::exists(dir / marker, ec))
-    throw std::runtime_error(dir.string() + ": exists and is not a kfsim output (no " + marker +
-                             "); refusing to replace it");
+  check_output(normalise_output_path(dir), force, OutputKind::Folder, marker);
 }
 
 std::vector<int> pixel_shift_by_row(const SensorIntrinsics& in) {
@@ -125,21 +110,17 @@ std::vector<int> pixel_shift_by_row(const SensorIntrinsics& in) {
   return shift;
 }
 
-std::FILE* DatasetWriter::open_text(const std::string& name) {
-  std::FILE* f = std::fopen((tmp_ / name).c_str(), "w");
-  if (!f) throw std::runtime_error((tmp_ / name).string() + ": cannot open for writing");
-  return f;
-}
-
 DatasetWriter::DatasetWriter(const fs::path& dir, bool force, const Scenario& scenario,
                              const SensorIntrinsics& intrinsics, const scenes::Scene& scene)
-    : dir_(dir),
+    : staged_(dir, force, OutputKind::Folder, "manifest.json"),
       intrinsics_(intrinsics),
       shift_(pixel_shift_by_row(intrinsics)),
       destaggered_nan_(scenario.lidar.cloud_layout == "destaggered_nan"),
-      force_(force),
       scenario_json_(to_json(scenario)) {
-  check_output_dir(dir, force);
+  const fs::path& tmp = staged_.staging();
+  std::error_code ec;
+  if (!fs::create_directory(tmp / "scans", ec) || !fs::create_directory(tmp / "truth", ec))
+    throw OutputError(tmp.string() + ": cannot create folder: " + ec.message());
 
   // every pixel's beam origin and direction in the sensor frame, for the noiseless hit points
   const int W = intrinsics.columns;
@@ -153,29 +134,19 @@ DatasetWriter::DatasetWriter(const fs::path& dir, bool force, const Scenario& sc
       }
     }
 
-  // create the temporary folder beside the target (and missing parents, like mkdir -p)
-  tmp_ = fs::absolute(dir);
-  tmp_ += ".partial-" + std::to_string(::getpid());
-  std::error_code ec;
-  fs::create_directories(tmp_.parent_path(), ec);
-  if (ec) throw std::runtime_error(dir.string() + ": cannot create parent folder: " + ec.message());
-  fs::remove_all(tmp_, ec);
-  if (!fs::create_directories(tmp_ / "scans", ec) || !fs::create_directories(tmp_ / "truth", ec))
-    throw std::runtime_error(tmp_.string() + ": cannot create folder: " + ec.message());
-
   // text streams written scan by scan
-  tum_ = open_text("poses_tum.txt");
-  kitti_ = open_text("poses_kitti.txt");
-  times_ = open_text("times.txt");
-  base_ = open_text("base_poses_tum.txt");
-  imu_ = open_text("imu.csv");
-  std::fprintf(tum_, "# timestamp tx ty tz qx qy qz qw  (ground-truth T_world_sensor at each scan stamp)\n");
-  std::fprintf(base_, "# timestamp tx ty tz qx qy qz qw  (ground-truth T_world_base at the physics rate)\n");
-  std::fprintf(imu_, "t_ns,acc_x,acc_y,acc_z,gyro_x,gyro_y,gyro_z\n");
+  tum_ = OutFile(tmp / "poses_tum.txt");
+  kitti_ = OutFile(tmp / "poses_kitti.txt");
+  times_ = OutFile(tmp / "times.txt");
+  base_ = OutFile(tmp / "base_poses_tum.txt");
+  imu_ = OutFile(tmp / "imu.csv");
+  tum_.write("# timestamp tx ty tz qx qy qz qw  (ground-truth T_world_sensor at each scan stamp)\n");
+  base_.write("# timestamp tx ty tz qx qy qz qw  (ground-truth T_world_base at the physics rate)\n");
+  imu_.write("t_ns,acc_x,acc_y,acc_z,gyro_x,gyro_y,gyro_z\n");
 
   // sensor metadata and scene summary
-  std::ofstream(tmp_ / "metadata.json")
-      << ouster_metadata(intrinsics, scenario.vehicle.T_base_sensor(), scenario.lidar.cloud_layout).dump(2) << "\n";
+  write_file(tmp / "metadata.json",
+             ouster_metadata(intrinsics, scenario.vehicle.T_base_sensor(), scenario.lidar.cloud_layout).dump(2) + "\n");
   nlohmann::json s;
   s["type"] = scene.type;
   s["seed"] = scene.seed;
@@ -189,19 +160,14 @@ DatasetWriter::DatasetWriter(const fs::path& dir, bool force, const Scenario& sc
     s["objects"].push_back({{"id", i + 1}, {"name", o.name}, {"kind", scenes::to_string(o.kind)},
                             {"reflectivity", o.reflectivity}, {"triangles", o.mesh.triangles.size()}});
   }
-  std::ofstream(tmp_ / "scene.json") << s.dump(1) << "\n";
+  write_file(tmp / "scene.json", s.dump(1) + "\n");
 }
 
-DatasetWriter::~DatasetWriter() {
-  for (std::FILE* f : {tum_, kitti_, times_, base_, imu_})
-    if (f) std::fclose(f);
-  if (!committed_) {
-    std::error_code ec;
-    fs::remove_all(tmp_, ec);
-  }
-}
+DatasetWriter::~DatasetWriter() = default;  // the files close once, then the staging is removed unless committed
 
 void DatasetWriter::write(const SimulationStep& step) {
+  throw_if_interrupted();
+  const fs::path& tmp = staged_.staging();
   const Scan& scan = step.scan;
   char name[32];
   std::snprintf(name, sizeof(name), "%06d", scan.index);
@@ -216,12 +182,10 @@ void DatasetWriter::write(const SimulationStep& step) {
   const float none = destaggered_nan_ ? std::numeric_limits<float>::quiet_NaN() : 0.0f;
 
   // the scan, laid out as Ouster's ROS driver does (sensor frame, organised)
-  pcl::PCLPointCloud2 cloud = make_cloud({{"x", Field::FLOAT32}, {"y", Field::FLOAT32}, {"z", Field::FLOAT32},
-                                          {"intensity", Field::FLOAT32}, {"t", Field::UINT32},
-                                          {"reflectivity", Field::UINT16}, {"ring", Field::UINT16},
-                                          {"ambient", Field::UINT16}, {"range", Field::UINT32}},
-                                         scan.columns, scan.rows);
-  std::uint8_t* p = cloud.data.data();
+  PcdBuffer cloud({{"x", 'F', 4}, {"y", 'F', 4}, {"z", 'F', 4}, {"intensity", 'F', 4}, {"t", 'U', 4},
+                   {"reflectivity", 'U', 2}, {"ring", 'U', 2}, {"ambient", 'U', 2}, {"range", 'U', 4}},
+                  scan.columns, scan.rows);
+  std::uint8_t* p = cloud.data();
   for (int i = 0; i < scan.rows; ++i)
     for (int c = 0; c < W; ++c) {
       const LidarPoint& q = scan.points[source(i, c)];
@@ -229,16 +193,14 @@ void DatasetWriter::write(const SimulationStep& step) {
       put(p, ok ? q.x : none), put(p, ok ? q.y : none), put(p, ok ? q.z : none), put(p, q.intensity), put(p, q.t);
       put(p, q.reflectivity), put(p, q.ring), put(p, q.ambient), put(p, q.range);
     }
-  write_pcd(tmp_ / "scans" / (std::string(name) + ".pcd"), cloud);
+  cloud.write(tmp / "scans" / (std::string(name) + ".pcd"));
 
   // per-pixel ground truth in the same layout: the noiseless hit point o + (range_true - n) d in the sensor
   // frame, range, world normal, ids
-  pcl::PCLPointCloud2 truth = make_cloud({{"x", Field::FLOAT32}, {"y", Field::FLOAT32}, {"z", Field::FLOAT32},
-                                          {"range_true", Field::FLOAT32}, {"normal_x", Field::FLOAT32},
-                                          {"normal_y", Field::FLOAT32}, {"normal_z", Field::FLOAT32},
-                                          {"object_id", Field::UINT32}, {"primitive_id", Field::UINT32}},
-                                         scan.columns, scan.rows);
-  p = truth.data.data();
+  PcdBuffer truth({{"x", 'F', 4}, {"y", 'F', 4}, {"z", 'F', 4}, {"range_true", 'F', 4}, {"normal_x", 'F', 4},
+                   {"normal_y", 'F', 4}, {"normal_z", 'F', 4}, {"object_id", 'U', 4}, {"primitive_id", 'U', 4}},
+                  scan.columns, scan.rows);
+  p = truth.data();
   const auto n = static_cast<float>(intrinsics_.beam_origin_offset);
   for (int i = 0; i < scan.rows; ++i)
     for (int c = 0; c < W; ++c) {
@@ -251,34 +213,36 @@ void DatasetWriter::write(const SimulationStep& step) {
       put(p, g.range), put(p, g.normal_world.x()), put(p, g.normal_world.y()), put(p, g.normal_world.z());
       put(p, g.object_id), put(p, g.primitive_id);
     }
-  write_pcd(tmp_ / "truth" / (std::string(name) + ".pcd"), truth);
+  truth.write(tmp / "truth" / (std::string(name) + ".pcd"));
 
-  // sensor pose of every column
-  std::FILE* cols = open_text("truth/" + std::string(name) + "_columns.tum");
-  for (int m = 0; m < scan.columns; ++m)  // row 0 holds each column's time offset
-    write_tum_line(cols, scan.stamp + static_cast<TimeNs>(scan.points[static_cast<size_t>(m)].t),
-                   scan.T_world_sensor[static_cast<size_t>(m)]);
-  std::fclose(cols);
+  // sensor pose of every column (row 0 of the in-memory scan, measurement order, holds each column's time)
+  std::string columns;
+  for (int m = 0; m < scan.columns; ++m)
+    columns += tum_line(StampedPose{scan.stamp + static_cast<TimeNs>(scan.points[static_cast<size_t>(m)].t),
+                                    scan.T_world_sensor[static_cast<size_t>(m)]});
+  write_file(tmp / "truth" / (std::string(name) + "_columns.tum"), columns);
 
   // scan poses in TUM and KITTI form, physics-rate base poses, IMU
-  write_tum_line(tum_, scan.stamp, step.T_world_sensor);
-  std::fputs(kitti_line(step.T_world_sensor).c_str(), kitti_);
-  std::fprintf(times_, "%.9f\n", to_sec(scan.stamp));
-  for (const StampedPose& b : step.base_poses) write_tum_line(base_, b.t, b.T);
-  for (const ImuSample& s : step.imu)
-    std::fprintf(imu_, "%lld,%.9f,%.9f,%.9f,%.9f,%.9f,%.9f\n", static_cast<long long>(s.t), s.acc.x(), s.acc.y(),
-                 s.acc.z(), s.gyro.x(), s.gyro.y(), s.gyro.z());
+  tum_.write(tum_line(StampedPose{scan.stamp, step.T_world_sensor}));
+  kitti_.write(kitti_line(step.T_world_sensor));
+  char line[256];
+  std::snprintf(line, sizeof(line), "%.9f\n", to_sec(scan.stamp));
+  times_.write(line);
+  for (const StampedPose& b : step.base_poses) base_.write(tum_line(b));
+  for (const ImuSample& s : step.imu) {
+    std::snprintf(line, sizeof(line), "%lld,%.9f,%.9f,%.9f,%.9f,%.9f,%.9f\n", static_cast<long long>(s.t), s.acc.x(),
+                  s.acc.y(), s.acc.z(), s.gyro.x(), s.gyro.y(), s.gyro.z());
+    imu_.write(line);
+  }
 }
 
 std::string DatasetWriter::commit(const SimulationSummary& summary) {
-  // close the streams, checking for write errors (a full disk must not look like success)
-  for (std::FILE** f : {&tum_, &kitti_, &times_, &base_, &imu_}) {
-    if (std::ferror(*f) || std::fclose(*f) != 0) throw std::runtime_error(tmp_.string() + ": write error");
-    *f = nullptr;
-  }
+  // close the streams, each checked (a full disk must not look like success)
+  throw_if_interrupted();
+  for (OutFile* f : {&tum_, &kitti_, &times_, &base_, &imu_}) f->close();
 
   // the manifest goes last: its presence marks a complete dataset
-  const std::string hash = content_hash(tmp_);
+  const std::string hash = content_hash(staged_.staging());
   nlohmann::json m;
   m["format"] = "kfsim-dataset-1";
   m["scenario"] = scenario_json_;
@@ -297,22 +261,10 @@ std::string DatasetWriter::commit(const SimulationSummary& summary) {
                   {"distance_m", summary.vehicle.distance}, {"message", summary.vehicle.message}};
   m["content_hash"] = {{"algorithm", "XXH3-128 over sorted paths and bytes, manifest.json excluded"},
                        {"value", hash}};
-  {
-    std::ofstream out(tmp_ / "manifest.json");
-    out << m.dump(2) << "\n";
-    if (!out) throw std::runtime_error((tmp_ / "manifest.json").string() + ": write error");
-  }
+  write_file(staged_.staging() / "manifest.json", m.dump(2) + "\n");
 
-  // move into place; replace an older dataset only when forced
-  std::error_code ec;
-  if (fs::exists(dir_, ec)) {
-    check_output_dir(dir_, force_);
-    fs::remove_all(dir_, ec);
-    if (ec) throw std::runtime_error(dir_.string() + ": cannot remove old dataset: " + ec.message());
-  }
-  fs::rename(tmp_, dir_, ec);
-  if (ec) throw std::runtime_error(dir_.string() + ": cannot rename " + tmp_.string() + ": " + ec.message());
-  committed_ = true;
+  // swap into place; an older dataset is replaced only when forced, and never lost
+  staged_.commit();
   return hash;
 }
 
@@ -333,6 +285,10 @@ std::string content_hash(const fs::path& dir) {
     while (in) {
       in.read(buffer.data(), static_cast<std::streamsize>(buffer.size()));
       XXH3_128bits_update(state, buffer.data(), static_cast<std::size_t>(in.gcount()));
+    }
+    if (in.bad() || !in.eof()) {
+      XXH3_freeState(state);
+      throw OutputError((dir / rel).string() + ": read error while hashing");
     }
   }
   const XXH128_hash_t h = XXH3_128bits_digest(state);
@@ -400,55 +356,51 @@ nlohmann::json ouster_metadata(const SensorIntrinsics& in, const Iso3d& T_base_s
   return j;
 }
 
-void export_scene_ply(const scenes::Scene& scene, const fs::path& file) {
+void export_scene_ply(const scenes::Scene& scene, const fs::path& file, bool force) {
+  StagedOutput staged(file, force, OutputKind::File, kPlyMarker);
+
   // vertices with colour by surface kind; the route as a 0.3 m ribbon 5 cm above the terrain
   constexpr double kRibbonHalfWidth = 0.15, kRibbonLift = 0.05;
   std::vector<std::pair<Vec3f, std::uint32_t>> vertices;
-  std::vector<pcl::Vertices> polygons;
+  std::vector<std::array<std::int32_t, 3>> faces;
   for (const auto& o : scene.objects) {
-    const auto base = static_cast<pcl::index_t>(vertices.size());
+    const auto base = static_cast<std::int32_t>(vertices.size());
     for (const Vec3f& v : o.mesh.vertices) vertices.emplace_back(v, kind_rgb(o.kind));
-    for (const auto& t : o.mesh.triangles) {
-      pcl::Vertices poly;
-      poly.vertices = {base + t[0], base + t[1], base + t[2]};
-      polygons.push_back(poly);
-    }
+    for (const auto& t : o.mesh.triangles)
+      faces.push_back({base + static_cast<std::int32_t>(t[0]), base + static_cast<std::int32_t>(t[1]),
+                       base + static_cast<std::int32_t>(t[2])});
   }
   const auto& w = scene.route.waypoints;
   const std::size_t legs = scene.route.mode == scenes::RouteMode::Loop ? w.size() : w.size() - 1;
   for (std::size_t i = 0; w.size() >= 2 && i < legs; ++i) {
     const Vec2d a = w[i], b = w[(i + 1) % w.size()];
     const Vec2d n = Vec2d(-(b - a).y(), (b - a).x()).normalized() * kRibbonHalfWidth;
-    const auto base = static_cast<pcl::index_t>(vertices.size());
+    const auto base = static_cast<std::int32_t>(vertices.size());
     for (const Vec2d& q : {Vec2d(a + n), Vec2d(a - n), Vec2d(b - n), Vec2d(b + n)})
       vertices.emplace_back(Vec3f(static_cast<float>(q.x()), static_cast<float>(q.y()),
                                   static_cast<float>(scene.terrain.height(q.x(), q.y()) + kRibbonLift)),
                             0xffeb3bu);
-    pcl::Vertices t1, t2;
-    t1.vertices = {base, base + 1, base + 2};
-    t2.vertices = {base, base + 2, base + 3};
-    polygons.push_back(t1);
-    polygons.push_back(t2);
+    faces.push_back({base, base + 1, base + 2});
+    faces.push_back({base, base + 2, base + 3});
   }
 
-  pcl::PolygonMesh mesh;
-  mesh.cloud = make_cloud({{"x", Field::FLOAT32}, {"y", Field::FLOAT32}, {"z", Field::FLOAT32},
-                           {"rgb", Field::FLOAT32}},
-                          static_cast<int>(vertices.size()), 1);
-  std::uint8_t* p = mesh.cloud.data.data();
-  for (const auto& [v, rgb] : vertices) put(p, v.x()), put(p, v.y()), put(p, v.z()), put(p, rgb);
-  mesh.polygons = std::move(polygons);
-
-  // write beside the target, then rename
-  const fs::path tmp = fs::path(file.string() + ".partial-" + std::to_string(::getpid()) + ".ply");
-  if (pcl::io::savePLYFileBinary(tmp.string(), mesh) != 0) {
-    std::error_code ec;
-    fs::remove(tmp, ec);
-    throw std::runtime_error(file.string() + ": cannot write PLY");
+  // binary little-endian PLY: x y z as float, red green blue as uchar, faces as uchar count + int indices
+  std::string bytes = std::string("ply\nformat binary_little_endian 1.0\n") + kPlyMarker + "\nelement vertex " +
+                      std::to_string(vertices.size()) +
+                      "\nproperty float x\nproperty float y\nproperty float z\nproperty uchar red\n"
+                      "property uchar green\nproperty uchar blue\nelement face " +
+                      std::to_string(faces.size()) + "\nproperty list uchar int vertex_indices\nend_header\n";
+  const std::size_t header = bytes.size();
+  bytes.resize(header + vertices.size() * 15 + faces.size() * 13);
+  auto* p = reinterpret_cast<std::uint8_t*>(bytes.data() + header);
+  for (const auto& [v, rgb] : vertices) {
+    put(p, v.x()), put(p, v.y()), put(p, v.z());
+    put(p, static_cast<std::uint8_t>(rgb >> 16)), put(p, static_cast<std::uint8_t>(rgb >> 8)),
+        put(p, static_cast<std::uint8_t>(rgb));
   }
-  std::error_code ec;
-  fs::rename(tmp, file, ec);
-  if (ec) throw std::runtime_error(file.string() + ": cannot rename from " + tmp.string() + ": " + ec.message());
+  for (const auto& f : faces) put(p, std::uint8_t{3}), put(p, f[0]), put(p, f[1]), put(p, f[2]);
+  write_file(staged.staging(), bytes);
+  staged.commit();
 }
 
 }  // namespace kf::sim

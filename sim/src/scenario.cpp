@@ -3,7 +3,9 @@
 #include <yaml-cpp/yaml.h>
 
 #include <cmath>
+#include <filesystem>
 #include <fstream>
+#include <map>
 #include <set>
 #include <sstream>
 #include <type_traits>
@@ -22,31 +24,32 @@ class YamlReader {
     const YAML::Node n = take(key);
     if (!n) return;
     const std::string text = scalar(key, n, "a number");
-    // parse strictly: the whole scalar must be a number of the field's type
-    T parsed{};
+    // parse strictly: the whole scalar must be a number; integers are range-checked as parsed (64-bit), before
+    // they are narrowed to the field's type
     bool ok = false;
     try {
+      std::size_t used = 0;
       if constexpr (std::is_unsigned_v<T>) {
         ok = !text.empty() && text[0] != '-';
-        std::size_t used = 0;
-        if (ok) parsed = static_cast<T>(std::stoull(text, &used, 10)), ok = used == text.size();
+        if (ok) {
+          const unsigned long long v = std::stoull(text, &used, 10);
+          ok = used == text.size() && static_cast<long double>(v) >= lo && static_cast<long double>(v) <= hi;
+          if (ok) value = static_cast<T>(v);
+        }
       } else if constexpr (std::is_integral_v<T>) {
-        std::size_t used = 0;
-        parsed = static_cast<T>(std::stoll(text, &used, 10));
-        ok = used == text.size();
+        const long long v = std::stoll(text, &used, 10);
+        ok = used == text.size() && static_cast<long double>(v) >= lo && static_cast<long double>(v) <= hi;
+        if (ok) value = static_cast<T>(v);
       } else {
-        std::size_t used = 0;
-        parsed = static_cast<T>(std::stod(text, &used));
-        ok = used == text.size() && std::isfinite(static_cast<double>(parsed));
+        const double parsed = std::stod(text, &used);
+        ok = used == text.size() && std::isfinite(parsed) && parsed >= lo && parsed <= hi;
+        if (ok) value = static_cast<T>(parsed);
       }
     } catch (const std::exception&) {
       ok = false;
     }
     if (!ok)
       fail(n, key, text, std::string(std::is_integral_v<T> ? "an integer" : "a number") + range_text(lo, hi, unit));
-    if (static_cast<double>(parsed) < lo || static_cast<double>(parsed) > hi)
-      fail(n, key, text, "a value" + range_text(lo, hi, unit));
-    value = parsed;
   }
 
   void flag(const char* key, bool& value) {
@@ -60,13 +63,13 @@ class YamlReader {
 
   void text(const char* key, std::string& value) {
     const YAML::Node n = take(key);
-    if (n) value = scalar(key, n, "a string");
+    if (n) value = utf8(key, n, scalar(key, n, "a string"));
   }
 
   void choice(const char* key, std::string& value, std::initializer_list<const char*> choices) {
     const YAML::Node n = take(key);
     if (!n) return;
-    const std::string text = scalar(key, n, "a string");
+    const std::string text = utf8(key, n, scalar(key, n, "a string"));
     std::string expected = "one of";
     for (const char* c : choices) {
       if (text == c) {
@@ -141,11 +144,33 @@ class YamlReader {
   template <class S>
   static void read_struct(const YAML::Node& node, const std::string& source, const std::string& prefix, S& value) {
     YamlReader reader(node, source, prefix);
+    reader.refuse_duplicates();
     value.fields(reader);
     reader.finish();
   }
 
  private:
+  /// A key given twice is an error naming it and both lines (yaml-cpp would silently keep the first).
+  void refuse_duplicates() const {
+    std::map<std::string, YAML::Mark> first;
+    for (const auto& kv : node_) {
+      const std::string key = kv.first.Scalar();
+      const auto [it, fresh] = first.emplace(key, kv.first.Mark());
+      if (!fresh)
+        throw ConfigError(where(kv.first) + "duplicate key '" + path(key.c_str()) + "' (lines " +
+                          std::to_string(it->second.line + 1) + " and " + std::to_string(kv.first.Mark().line + 1) +
+                          ")");
+    }
+  }
+  /// The string if it is valid UTF-8; otherwise an error naming the key (nlohmann-json's strict dump checks it).
+  std::string utf8(const char* key, const YAML::Node& n, const std::string& text) const {
+    try {
+      (void)nlohmann::json(text).dump();
+    } catch (const nlohmann::json::type_error&) {
+      throw ConfigError(where(n) + path(key) + ": not valid UTF-8 text");
+    }
+    return text;
+  }
   YAML::Node take(const char* key) {
     seen_.insert(key);
     order_.emplace_back(key);
@@ -157,9 +182,11 @@ class YamlReader {
   }
   std::string path(const char* key) const { return prefix_.empty() ? key : prefix_ + "." + key; }
   std::string where(const YAML::Node& n) const {
+    // appended piece by piece (GCC 12 warns falsely about chains of operator+ on strings)
     const YAML::Mark m = n.Mark();
-    return source_ + (m.line >= 0 ? ":" + std::to_string(m.line + 1) + ":" + std::to_string(m.column + 1) : "") +
-           ": ";
+    std::string text = source_;
+    if (m.line >= 0) text.append(":").append(std::to_string(m.line + 1)).append(":").append(std::to_string(m.column + 1));
+    return text.append(": ");
   }
   static std::string range_text(double lo, double hi, const char* unit) {
     std::ostringstream s;
@@ -203,6 +230,9 @@ class JsonWriter {
   nlohmann::json& out_;
 };
 
+constexpr double kMaxRouteLeg = 1e5;  // [m]
+constexpr std::uintmax_t kMaxScenarioBytes = 1 << 20;
+
 /// Checks that involve more than one field; names the file and the keys.
 void validate(const Scenario& s, const std::string& source) {
   try {
@@ -210,6 +240,15 @@ void validate(const Scenario& s, const std::string& source) {
   } catch (const std::invalid_argument& e) {
     throw ConfigError(source + ": " + e.what());
   }
+  // a custom route's legs are split into 2 m pieces later: a leg longer than any terrain must not get there
+  const auto& route = s.scene.route;
+  for (std::size_t i = 0; i + 1 < route.size(); ++i)
+    if (!((route[i + 1] - route[i]).stableNorm() <= kMaxRouteLeg)) {
+      std::ostringstream msg;
+      msg << source << ": scene.route[" << i << "] to scene.route[" << i + 1 << "]: a leg of "
+          << (route[i + 1] - route[i]).stableNorm() << " m, expected at most " << kMaxRouteLeg << " m";
+      throw ConfigError(msg.str());
+    }
   if (s.vehicle.physics_dt > 0.0 && s.vehicle.physics_dt > 1.0 / s.imu.rate_hz + 1e-12) {
     std::ostringstream msg;
     msg << source << ": vehicle.physics_dt: got '" << s.vehicle.physics_dt << "', expected at most the IMU period "
@@ -237,11 +276,40 @@ Scenario parse_scenario(const std::string& yaml_text, const std::string& source)
 }
 
 Scenario load_scenario(const std::string& path) {
+  // a regular file of bounded size only: a FIFO or device would block or never end
+  std::error_code ec;
+  const std::filesystem::file_status st = std::filesystem::status(path, ec);
+  if (ec) throw ConfigError(path + ": cannot open scenario file: " + ec.message());
+  if (!std::filesystem::is_regular_file(st)) throw ConfigError(path + ": not a regular file (scenario files are YAML files)");
+  const std::uintmax_t size = std::filesystem::file_size(path, ec);
+  if (ec) throw ConfigError(path + ": cannot open scenario file: " + ec.message());
+  if (size > kMaxScenarioBytes)
+    throw ConfigError(path + ": " + std::to_string(size) + " bytes, expected a scenario file of at most " +
+                      std::to_string(kMaxScenarioBytes) + " bytes (1 MiB)");
   std::ifstream in(path, std::ios::binary);
   if (!in) throw ConfigError(path + ": cannot open scenario file");
-  std::stringstream buffer;
-  buffer << in.rdbuf();
-  return parse_scenario(buffer.str(), path);
+  std::string text(static_cast<std::size_t>(size) + 1, '\0');
+  in.read(text.data(), static_cast<std::streamsize>(text.size()));
+  if (in.bad()) throw ConfigError(path + ": read error");
+  text.resize(static_cast<std::size_t>(in.gcount()));
+  if (text.size() > kMaxScenarioBytes) throw ConfigError(path + ": grew beyond 1 MiB while being read");
+  return parse_scenario(text, path);
+}
+
+void check_scene(const Scenario& scenario, const scenes::Scene& scene, const std::string& source) {
+  // the user's own waypoints on the terrain grid, by the user's index (before any leg is split)
+  const auto& hf = scene.terrain;
+  const Vec2d lo = hf.origin, hi = hf.origin + Vec2d((hf.nx - 1) * hf.cell, (hf.ny - 1) * hf.cell);
+  const auto& route = scenario.scene.route;
+  for (std::size_t i = 0; i < route.size(); ++i) {
+    const Vec2d& w = route[i];
+    if (w.x() >= lo.x() && w.x() <= hi.x() && w.y() >= lo.y() && w.y() <= hi.y()) continue;
+    std::ostringstream msg;
+    msg << source << ": scene.route[" << i << "] = (" << w.x() << ", " << w.y()
+        << ") is outside the terrain grid [" << lo.x() << ", " << hi.x() << "] x [" << lo.y() << ", " << hi.y()
+        << "] m";
+    throw ConfigError(msg.str());
+  }
 }
 
 nlohmann::json to_json(const Scenario& scenario) {

@@ -4,6 +4,9 @@
 #include <pcl/PCLPointCloud2.h>
 #include <pcl/io/pcd_io.h>
 
+#include <sys/mount.h>
+#include <sys/stat.h>
+#include <sys/wait.h>
 #include <unistd.h>
 
 #include <cmath>
@@ -13,6 +16,7 @@
 #include <fstream>
 #include <nlohmann/json.hpp>
 #include <sstream>
+#include <thread>
 
 namespace fs = std::filesystem;
 
@@ -24,9 +28,10 @@ struct Result {
 };
 
 /// Runs kfsim with @p args, capturing its output.
-Result kfsim(const std::string& args) {
+Result kfsim(const std::string& args, const fs::path& cwd = {}) {
   const fs::path log = fs::temp_directory_path() / ("kfsim_test_" + std::to_string(::getpid()) + ".log");
-  const std::string cmd = std::string(KF_KFSIM) + " " + args + " > " + log.string() + " 2>&1";
+  const std::string cmd = (cwd.empty() ? "" : "cd " + cwd.string() + " && ") + std::string(KF_KFSIM) + " " + args +
+                          " > " + log.string() + " 2>&1";
   const int status = std::system(cmd.c_str());
   std::ifstream in(log);
   std::stringstream text;
@@ -273,4 +278,117 @@ odometry: {keyframe_policy: fixed, preprocess: {voxel_size: 0.4}}
   EXPECT_EQ(bad.code, 2);
   EXPECT_NE(bad.output.find("odometry.gicp.max_iteration"), std::string::npos) << bad.output;
   EXPECT_FALSE(fs::exists(dir_ / "bad_run"));
+}
+
+TEST_F(KfsimTest, TrailingSlashAndDotOutputsNeverLoseADataset) {
+  ASSERT_EQ(kfsim("simulate " + path("small.yaml") + " --out " + path("ds")).code, 0);
+  // "ds/" used to stage inside the old dataset and lose both
+  const Result slash = kfsim("simulate " + path("small.yaml") + " --out " + path("ds") + "/ --force");
+  ASSERT_EQ(slash.code, 0) << slash.output;
+  EXPECT_TRUE(fs::exists(dir_ / "ds/manifest.json"));
+  EXPECT_EQ(partial_count(), 0);
+  // "." and ".." are refused, and the dataset stays
+  for (const char* out : {".", "..", "./"}) {
+    const Result dot = kfsim("simulate " + path("small.yaml") + " --out " + out + " --force", dir_ / "ds");
+    EXPECT_EQ(dot.code, 2) << out << dot.output;
+    EXPECT_NE(dot.output.find("'.' and '..' are not accepted"), std::string::npos) << dot.output;
+    EXPECT_TRUE(fs::exists(dir_ / "ds/manifest.json"));
+  }
+  EXPECT_EQ(partial_count(), 0);
+}
+
+TEST_F(KfsimTest, AFullDiskIsExitTwoNamingTheFileAndLeavesNothing) {
+  // 1 MiB of tmpfs holds less than one scan with its truth (0.49 + 0.59 MB): the first truth PCD fills it
+  const fs::path mnt = dir_ / "small_disk";
+  fs::create_directories(mnt);
+  if (::mount("tmpfs", mnt.c_str(), "tmpfs", 0, "size=1m") != 0) GTEST_SKIP() << "cannot mount a tmpfs here";
+  const Result r = kfsim("simulate " + path("small.yaml") + " --out " + (mnt / "ds").string());
+  const bool empty = fs::is_empty(mnt);
+  ::umount(mnt.c_str());
+  EXPECT_EQ(r.code, 2) << r.output;
+  EXPECT_NE(r.output.find("No space left on device"), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find((mnt / "ds.partial-").string()), std::string::npos) << r.output;  // names the file
+  EXPECT_TRUE(empty);
+}
+
+TEST_F(KfsimTest, SigintAndSigtermRemoveTheUnfinishedDataset) {
+  write("long.yaml", std::string(kSmall).replace(std::string(kSmall).find("duration: 0.3"), 13, "duration: 30"));
+  for (const int sig : {SIGTERM, SIGINT}) {
+    SCOPED_TRACE(sig);
+    const pid_t child = ::fork();
+    ASSERT_GE(child, 0);
+    if (child == 0) {
+      const std::string log = path("signal.log");
+      std::freopen(log.c_str(), "w", stdout);
+      std::freopen(log.c_str(), "a", stderr);
+      ::execl(KF_KFSIM, KF_KFSIM, "simulate", path("long.yaml").c_str(), "--out", path("ds").c_str(), nullptr);
+      ::_exit(127);
+    }
+    // wait until the first scan is staged, then interrupt
+    const fs::path first = dir_ / ("ds.partial-" + std::to_string(child)) / "scans/000000.pcd";
+    for (int i = 0; i < 6000 && !fs::exists(first); ++i) std::this_thread::sleep_for(std::chrono::milliseconds(10));
+    ASSERT_TRUE(fs::exists(first));
+    ::kill(child, sig);
+    int status = 0;
+    ASSERT_EQ(::waitpid(child, &status, 0), child);
+    ASSERT_TRUE(WIFEXITED(status));
+    EXPECT_EQ(WEXITSTATUS(status), 128 + sig);
+    EXPECT_FALSE(fs::exists(dir_ / "ds"));
+    EXPECT_EQ(partial_count(), 0);
+  }
+}
+
+TEST_F(KfsimTest, StaleStagingOfAGoneProcessIsRemovedAndSaid) {
+  // a process id above any Linux pid_max (2^22) never runs
+  fs::create_directories(dir_ / "ds.partial-999999999/scans");
+  const Result r = kfsim("simulate " + path("small.yaml") + " --out " + path("ds"));
+  ASSERT_EQ(r.code, 0) << r.output;
+  EXPECT_NE(r.output.find("removed " + path("ds.partial-999999999")), std::string::npos) << r.output;
+  EXPECT_EQ(partial_count(), 0);
+}
+
+TEST_F(KfsimTest, SceneExportFollowsTheDatasetRules) {
+  // a folder is never replaced by a file, and nothing is left beside it
+  fs::create_directories(dir_ / "folder");
+  const Result folder = kfsim("scene " + path("small.yaml") + " --out " + path("folder") + " --force");
+  EXPECT_EQ(folder.code, 2) << folder.output;
+  EXPECT_NE(folder.output.find("is a folder"), std::string::npos) << folder.output;
+  // a file kfsim did not write is kept, even with --force
+  write("mine.ply", "ply\nformat ascii 1.0\ncomment by hand\nend_header\n");
+  const Result foreign = kfsim("scene " + path("small.yaml") + " --out " + path("mine.ply") + " --force");
+  EXPECT_EQ(foreign.code, 2) << foreign.output;
+  EXPECT_NE(foreign.output.find("not written by kfsim"), std::string::npos) << foreign.output;
+  std::ifstream mine(dir_ / "mine.ply");
+  std::string all((std::istreambuf_iterator<char>(mine)), std::istreambuf_iterator<char>());
+  EXPECT_NE(all.find("by hand"), std::string::npos);
+  // our own export is replaced with --force, through a staged file
+  ASSERT_EQ(kfsim("scene " + path("small.yaml") + " --out " + path("scene.ply")).code, 0);
+  EXPECT_EQ(kfsim("scene " + path("small.yaml") + " --out " + path("scene.ply") + " --force").code, 0);
+  EXPECT_EQ(partial_count(), 0);
+}
+
+TEST_F(KfsimTest, UsageErrorsExitTwo) {
+  for (const char* args : {"simulate --bogus --out x", "simulate", "simulate --out x --threads 4294967297",
+                           "simulat --help", "bogus", ""}) {
+    const Result r = kfsim(args);
+    EXPECT_EQ(r.code, 2) << args << "\n" << r.output;
+  }
+  EXPECT_NE(kfsim("simulat --help").output.find("unknown subcommand 'simulat'"), std::string::npos);
+  EXPECT_EQ(kfsim("--help").code, 0);
+  EXPECT_EQ(kfsim("simulate --help").code, 0);
+  EXPECT_FALSE(fs::exists(dir_ / "x"));
+}
+
+TEST_F(KfsimTest, ConfigRunsTheSimulateChecksAndRefusesAFifo) {
+  write("off.yaml", "scene: {type: campus, route: [[0, 5], [900, 900], [901, 900]]}\n");
+  const Result off = kfsim("config " + path("off.yaml"));
+  EXPECT_EQ(off.code, 2) << off.output;
+  EXPECT_NE(off.output.find("scene.route[1] = (900, 900) is outside the terrain grid"), std::string::npos)
+      << off.output;
+  write("obstacle.yaml", "scene: {type: campus, route: [[-10, 0], [10, 0]]}\n");
+  EXPECT_NE(kfsim("config " + path("obstacle.yaml")).output.find("is inside obstacle"), std::string::npos);
+  ASSERT_EQ(::mkfifo(path("fifo.yaml").c_str(), 0600), 0);
+  const Result fifo = kfsim("config " + path("fifo.yaml"));  // must not hang
+  EXPECT_EQ(fifo.code, 2) << fifo.output;
+  EXPECT_NE(fifo.output.find("not a regular file"), std::string::npos) << fifo.output;
 }

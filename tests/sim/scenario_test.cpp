@@ -3,7 +3,11 @@
 
 #include <gtest/gtest.h>
 
+#include <sys/stat.h>
+#include <unistd.h>
+
 #include <filesystem>
+#include <fstream>
 
 using kf::sim::ConfigError;
 using kf::sim::parse_scenario;
@@ -115,4 +119,69 @@ TEST(Scenario, ShippedExamplesParse) {
     ++count;
   }
   EXPECT_GE(count, 4);
+}
+
+TEST(Scenario, IntegersAreRangeCheckedBeforeNarrowing) {
+  // 4294967297 = 2^32 + 1 used to become 1 in a 32-bit int and pass the check
+  EXPECT_NE(error_of("threads: 4294967297\n").find("threads: got '4294967297'"), std::string::npos);
+  EXPECT_NE(error_of("lidar: {columns: 4294968320}\n").find("lidar.columns"), std::string::npos);  // 2^32 + 1024
+  EXPECT_NE(error_of("threads: 99999999999999999999\n").find("threads"), std::string::npos);      // beyond 64 bits
+  EXPECT_EQ(parse_scenario("seed: 18000000000000000000\n").seed, 18000000000000000000ull);
+}
+
+TEST(Scenario, DuplicateKeysNameTheKeyAndBothLines) {
+  const std::string e = error_of("seed: 1\nduration: 2\nseed: 3\n");
+  EXPECT_NE(e.find("duplicate key 'seed'"), std::string::npos) << e;
+  EXPECT_NE(e.find("lines 1 and 3"), std::string::npos) << e;
+  EXPECT_NE(error_of("lidar:\n  noise: true\n  noise: false\n").find("duplicate key 'lidar.noise'"),
+            std::string::npos);
+}
+
+TEST(Scenario, InvalidUtf8InAStringIsNamed) {
+  EXPECT_NE(error_of(std::string("name: a\xff\n")).find("name: not valid UTF-8"), std::string::npos)
+      << error_of("name: a\xff\n");
+  EXPECT_NE(error_of(std::string("name: a\xc3\n")).find("name: not valid UTF-8"), std::string::npos);
+  EXPECT_EQ(parse_scenario("name: caf\xc3\xa9\n").name, "caf\xc3\xa9");
+}
+
+TEST(Scenario, HugeRouteLegIsRefusedWithTheUsersIndex) {
+  const std::string e = error_of("scene: {route: [[0, 0], [1, 0], [1e300, 0]]}\n");
+  EXPECT_NE(e.find("scene.route[1] to scene.route[2]"), std::string::npos) << e;
+}
+
+TEST(Scenario, CustomRouteOffTheTerrainNamesTheUsersWaypoint) {
+  const auto s = parse_scenario("scene: {type: hallway, route: [[0, 0], [2, 0], [5000, 0]]}\n", "r.yaml");
+  const kf::scenes::Scene scene = kf::scenes::make_scene(s.scene, s.seed);
+  try {
+    kf::sim::check_scene(s, scene, "r.yaml");
+    FAIL() << "no error";
+  } catch (const ConfigError& e) {
+    EXPECT_NE(std::string(e.what()).find("r.yaml: scene.route[2] = (5000, 0) is outside the terrain grid"),
+              std::string::npos)
+        << e.what();
+  }
+}
+
+TEST(Scenario, OversizedAndNonRegularFilesAreRefused) {
+  const auto dir = std::filesystem::temp_directory_path() / ("scenario_files_" + std::to_string(::getpid()));
+  std::filesystem::create_directories(dir);
+  const auto big = dir / "big.yaml";
+  std::ofstream(big) << "name: x\n" << std::string(1 << 20, '#') << "\n";
+  try {
+    kf::sim::load_scenario(big.string());
+    ADD_FAILURE() << "no error";
+  } catch (const ConfigError& e) {
+    EXPECT_NE(std::string(e.what()).find(big.string() + ": "), std::string::npos);
+    EXPECT_NE(std::string(e.what()).find("1 MiB"), std::string::npos) << e.what();
+  }
+  // a FIFO with no writer would block a plain read for ever
+  const auto fifo = dir / "fifo.yaml";
+  ASSERT_EQ(::mkfifo(fifo.c_str(), 0600), 0);
+  try {
+    kf::sim::load_scenario(fifo.string());
+    ADD_FAILURE() << "no error";
+  } catch (const ConfigError& e) {
+    EXPECT_NE(std::string(e.what()).find("not a regular file"), std::string::npos) << e.what();
+  }
+  std::filesystem::remove_all(dir);
 }

@@ -14,23 +14,24 @@
 ///   metadata.json             Ouster-style sensor metadata
 ///   scene.json                scene summary (objects, degenerate axis, route)
 ///   manifest.json             scenario, seed, versions, counts, vehicle status, content hash (written last)
-/// Everything is written under DIR.partial-PID and renamed to DIR only when complete.
+/// Everything is written under DIR.partial-PID and swapped into place only when complete (see output.hpp);
+/// every write and close is checked, and any failure (a full disk) fails the run, naming the file.
 
 #include <nlohmann/json.hpp>
 
-#include <cstdio>
 #include <filesystem>
 #include <string>
 #include <vector>
 
+#include "kf/sim/output.hpp"
 #include "kf/sim/scenario.hpp"
 #include "kf/sim/simulation.hpp"
 
 namespace kf::sim {
 
-/// Prepares an output location: refuses an existing non-empty DIR unless @p force, and refuses to replace a
-/// folder without the kfsim @p marker file (not one of our outputs) even with force. Throws std::runtime_error
-/// naming the path.
+/// Checks an output folder before any work: check_output(normalise_output_path(dir), force, Folder, marker).
+/// Refuses an existing non-empty DIR unless @p force, and a folder without the kfsim @p marker file (not one of
+/// our outputs) even with force. Throws OutputError naming the path.
 void check_output_dir(const std::filesystem::path& dir, bool force, const char* marker = "manifest.json");
 
 /// Ouster's destaggering shift of each row, round(azimuth_i [deg] * W / 360) [columns]: pixel (row i, measurement
@@ -41,33 +42,28 @@ std::vector<int> pixel_shift_by_row(const SensorIntrinsics& intrinsics);
 /// Streams one dataset to disk. Not committed output is removed by the destructor.
 class DatasetWriter {
  public:
-  /// Creates DIR.partial-PID next to @p dir and writes metadata.json and scene.json. Throws std::runtime_error.
+  /// Creates DIR.partial-PID next to @p dir and writes metadata.json and scene.json. Throws OutputError.
   DatasetWriter(const std::filesystem::path& dir, bool force, const Scenario& scenario,
                 const SensorIntrinsics& intrinsics, const scenes::Scene& scene);
   ~DatasetWriter();
   DatasetWriter(const DatasetWriter&) = delete;
   DatasetWriter& operator=(const DatasetWriter&) = delete;
 
-  /// Writes one step's scan, truth, poses and IMU samples.
+  /// Writes one step's scan, truth, poses and IMU samples. Throws OutputError, or Interrupted once SIGINT or
+  /// SIGTERM arrived.
   void write(const SimulationStep& step);
-  /// Writes manifest.json (with the content hash) and renames the folder into place. Returns the hash.
+  /// Closes the streams, writes manifest.json (with the content hash) and swaps the folder into place.
+  /// Returns the hash. Throws OutputError or Interrupted.
   std::string commit(const SimulationSummary& summary);
 
  private:
-  std::FILE* open_text(const std::string& name);
-  std::filesystem::path dir_, tmp_;
+  StagedOutput staged_;
   SensorIntrinsics intrinsics_;
   std::vector<int> shift_;                 // per row, applied when destaggering
   bool destaggered_nan_ = true;            // lidar.cloud_layout
   std::vector<float> ray_origin_, ray_direction_;  // per measurement pixel, sensor frame, xyz interleaved
-  bool force_ = false;
-  bool committed_ = false;
   nlohmann::json scenario_json_;
-  std::FILE* tum_ = nullptr;
-  std::FILE* kitti_ = nullptr;
-  std::FILE* times_ = nullptr;
-  std::FILE* base_ = nullptr;
-  std::FILE* imu_ = nullptr;
+  OutFile tum_, kitti_, times_, base_, imu_;
 };
 
 /// Content hash (XXH3-128, hex) of every file under @p dir except manifest.json, in sorted path order, over
@@ -80,8 +76,12 @@ std::string content_hash(const std::filesystem::path& dir);
 nlohmann::json ouster_metadata(const SensorIntrinsics& intrinsics, const Iso3d& T_base_sensor,
                                const std::string& cloud_layout = "destaggered_nan");
 
-/// Writes the scene's triangles (coloured by surface kind) and its route (a thin raised ribbon) as binary PLY,
-/// through a temporary name. Throws std::runtime_error.
-void export_scene_ply(const scenes::Scene& scene, const std::filesystem::path& file);
+/// The comment line every PLY kfsim writes carries; an existing file is replaced (with force) only if it has it.
+inline constexpr const char* kPlyMarker = "comment kfsim scene export";
+
+/// Writes the scene's triangles (coloured by surface kind) and its route (a thin raised ribbon) as binary PLY
+/// (vertex x y z red green blue, triangle faces), staged under FILE.partial-PID. An existing @p file is replaced
+/// only with @p force and only if kfsim wrote it. Throws OutputError or Interrupted.
+void export_scene_ply(const scenes::Scene& scene, const std::filesystem::path& file, bool force);
 
 }  // namespace kf::sim

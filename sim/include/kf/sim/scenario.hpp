@@ -1,8 +1,9 @@
 #pragma once
 /// @file scenario.hpp
 /// A scenario: everything that determines a simulated dataset (scene, vehicle, IMU, LiDAR, duration, seed).
-/// Read from YAML field by field; unknown keys, wrong types and out-of-range values are errors that name the
-/// file, the key, the value and what was expected.
+/// Read from YAML field by field; unknown keys, duplicate keys, wrong types, out-of-range values (checked on the
+/// parsed 64-bit value) and invalid UTF-8 in strings are errors that name the file, the key, the value and what
+/// was expected.
 
 #include <nlohmann/json.hpp>
 
@@ -50,8 +51,12 @@ class ConfigError : public std::runtime_error {
 
 /// Parses YAML text; @p source names it in messages (a file path or "<string>"). Throws ConfigError.
 Scenario parse_scenario(const std::string& yaml_text, const std::string& source = "<string>");
-/// Reads and parses a scenario file. Throws ConfigError (also for an unreadable file).
+/// Reads and parses a scenario file: a regular file of at most 1 MiB (a FIFO or device is refused, not read).
+/// Throws ConfigError (also for an unreadable file).
 Scenario load_scenario(const std::string& path);
+/// The checks that need the built scene (scenes::make_scene of @p scenario): every waypoint of a custom route,
+/// by the user's index (scene.route[i]), lies on the terrain grid. Throws ConfigError naming @p source.
+void check_scene(const Scenario& scenario, const scenes::Scene& scene, const std::string& source);
 /// Every field of the resolved scenario, defaults included.
 nlohmann::json to_json(const Scenario& scenario);
 
