@@ -5,12 +5,12 @@
 
 #include <cmath>
 #include <cstdio>
-#include <fstream>
 #include <map>
 
 #include "kf/core/metrics.hpp"
 #include "kf/core/odometry.hpp"
 #include "kf/sim/dataset.hpp"
+#include "kf/sim/output.hpp"
 #include "kf/sim/simulation.hpp"
 
 namespace kf::reports {
@@ -57,13 +57,6 @@ nlohmann::json scan_mean(double sum, int used, int not_ok) {
   return {{"mean", used > 0 ? nlohmann::json(sum / used) : nlohmann::json(nullptr)},
           {"scans", used},
           {"scans_not_ok", not_ok}};
-}
-
-void write_text(const fs::path& file, const std::string& text) {
-  std::ofstream out(file);
-  out << text;
-  out.close();
-  if (!out) throw std::runtime_error(file.string() + ": write error");
 }
 
 void write_trajectory(const fs::path& dir, const std::string& stem, const std::vector<StampedPose>& poses) {
@@ -263,29 +256,14 @@ nlohmann::json run_experiment(const sim::Scenario& scenario, const fs::path& out
   m["failures"] = failures;
   m["wall_seconds"] = sim_summary.wall_seconds;
 
-  // write everything under a temporary name; metrics.json last
-  fs::path tmp = fs::absolute(out);
-  tmp += ".partial-" + std::to_string(::getpid());
-  std::error_code ec;
-  fs::remove_all(tmp, ec);
-  if (!fs::create_directories(tmp, ec)) throw std::runtime_error(tmp.string() + ": cannot create folder: " + ec.message());
-  try {
-    write_trajectory(tmp, "estimate", odometry.trajectory());
-    write_trajectory(tmp, "groundtruth", ground_truth);
-    write_text(tmp / "scans.csv", scans_csv(odometry, score.pose_errors));
-    write_text(tmp / "metrics.json", m.dump(2) + "\n");
-  } catch (...) {
-    fs::remove_all(tmp, ec);
-    throw;
-  }
-
-  // move into place; an older run is replaced only when forced
-  if (fs::exists(out, ec)) {
-    sim::check_output_dir(out, force, "metrics.json");
-    fs::remove_all(out, ec);
-  }
-  fs::rename(tmp, out, ec);
-  if (ec) throw std::runtime_error(out.string() + ": cannot rename " + tmp.string() + ": " + ec.message());
+  // write everything under DIR.partial-PID (metrics.json last), then swap it into place
+  sim::StagedOutput staged(out, force, sim::OutputKind::Folder, "metrics.json");
+  const fs::path& tmp = staged.staging();
+  write_trajectory(tmp, "estimate", odometry.trajectory());
+  write_trajectory(tmp, "groundtruth", ground_truth);
+  sim::write_file(tmp / "scans.csv", scans_csv(odometry, score.pose_errors));
+  sim::write_file(tmp / "metrics.json", m.dump(2) + "\n");
+  staged.commit();  // an older run is replaced only when forced, and never lost
   return m;
 }
 
