@@ -358,12 +358,13 @@ std::string Vehicle::Impl::make_mjcf(const scenes::Scene& scene, const Iso3d& T_
 
   x << "<mujoco model=\"kf_vehicle\">\n"
     << "  <compiler angle=\"radian\" inertiafromgeom=\"true\"/>\n"
-    // timestep: physics_dt; integrator: semi-implicit Euler (contacts are soft, 2.5 ms resolves their 20 ms time
-    // constant); cone, solver: mujoco's fast defaults (pyramidal, Newton); jacobian: dense (10 dofs);
-    // iterations/tolerance: 50 Newton iterations to 1e-10 suffice for ~30 contacts
-    << "  <option timestep=\"" << static_cast<double>(dt_ns) * 1e-9 << "\" gravity=\"0 0 -9.81\""
-    << " integrator=\"Euler\" cone=\"pyramidal\" jacobian=\"dense\" solver=\"Newton\" iterations=\"50\""
-    << " tolerance=\"1e-10\"/>\n"
+    // timestep: physics_dt; gravity: kStandardGravity (the one constant core's IMU model uses too); integrator:
+    // semi-implicit Euler (contacts are soft, 2.5 ms resolves their 20 ms time constant); cone, solver: mujoco's
+    // fast defaults (pyramidal, Newton); jacobian: dense (10 dofs); iterations/tolerance: 50 Newton iterations to
+    // 1e-10 suffice for ~30 contacts
+    << "  <option timestep=\"" << static_cast<double>(dt_ns) * 1e-9 << "\""
+    << " gravity=\"0 0 " << -kStandardGravity << "\" integrator=\"Euler\" cone=\"pyramidal\" jacobian=\"dense\""
+    << " solver=\"Newton\" iterations=\"50\" tolerance=\"1e-10\"/>\n"
     // contact buffers: a wheel on the height field makes up to ~8 contacts, obstacles a few more
     << "  <size nconmax=\"128\" njmax=\"640\"/>\n"
     << "  <default>\n"

@@ -231,7 +231,7 @@ TEST_F(VehicleTest, ImuReadsGravityWhenLevel) {
   ASSERT_EQ(r.imu.size(), 801u);  // 200 Hz from t = 0
   EXPECT_EQ(r.imu[1].t - r.imu[0].t, 5'000'000);
   // at rest from the first sample: the vehicle settled before t = 0
-  EXPECT_NEAR(r.imu[0].acc.z(), 9.81, 0.01);
+  EXPECT_NEAR(r.imu[0].acc.z(), kStandardGravity, 1e-4);  // the model's gravity is the core constant
   EXPECT_LT(std::abs(r.imu[0].acc.x()), 1.0);  // the speed ramp starts at t = 0 (at most 1 m/s^2)
   EXPECT_NEAR(r.imu[0].acc.y(), 0.0, 0.01);
   EXPECT_NEAR(r.imu[0].gyro.norm(), 0.0, 1e-3);
@@ -240,7 +240,7 @@ TEST_F(VehicleTest, ImuReadsGravityWhenLevel) {
   for (const auto& m : r.imu)
     if (m.t > to_ns(3.0)) mean += m.acc, ++n;  // cruising at constant speed
   mean /= n;
-  EXPECT_NEAR(mean.z(), 9.81, 0.02);
+  EXPECT_NEAR(mean.z(), kStandardGravity, 0.02);
   EXPECT_NEAR(mean.x(), 0.0, 0.05);
   EXPECT_NEAR(mean.y(), 0.0, 0.02);
 }
@@ -266,7 +266,7 @@ TEST_F(VehicleTest, ImuIntegratesToPoseChange) {
       // rotation: body-frame rates; velocity: specific force rotated by the mid-period attitude, plus gravity
       const Vec3d w = m.gyro * P;
       const Mat3d R_mid = interpolate_pose(r.poses, m.t - to_ns(0.5 * P)).linear();
-      dv += (R_mid * m.acc + Vec3d(0, 0, -9.81)) * P;
+      dv += (R_mid * m.acc + gravity_world()) * P;
       if (w.norm() > 0) q = q * Eigen::Quaterniond(Eigen::AngleAxisd(w.norm(), w.normalized()));
     }
     const Mat3d R_true = interpolate_pose(r.poses, a).linear().transpose() * interpolate_pose(r.poses, b).linear();
