@@ -28,8 +28,11 @@
 //   flat grid becomes a plane (analytic contacts, about twice as fast).
 // - obstacles farther than max_cross_track + 2 m from the route are left out of the model (they can only be
 //   reached after the vehicle has been reported off route); the LiDAR still sees every object.
-// - semi-implicit Euler at physics_dt (by default the IMU period capped at 2.5 ms), MuJoCo's default soft contacts (20 ms time constant,
-//   critically damped), friction mu = 0.8; the controller runs at 100 Hz; 1 s of settling before t = 0.
+// - semi-implicit Euler at physics_dt (by default the IMU period capped at 2.5 ms), MuJoCo's default soft
+//   contacts (20 ms time constant, critically damped), friction mu = 0.8; the controller runs at 100 Hz.
+// - parked (1 s of settling before t = 0, then the still start): the wheel servos hold the wheel angles (a
+//   position brake) and mujoco's noslip pass makes static friction hold, so the base stays within micrometres
+//   even on a slope; the noslip pass is switched off for driving.
 
 namespace kf::sim {
 
@@ -89,6 +92,8 @@ constexpr double kPivotEnter = 1.05;       // heading error that starts a turn o
 constexpr double kPivotExit = 0.30;        // heading error that ends it [rad] (17 deg)
 constexpr double kPivotRate = 1.0;         // yaw rate of a turn on the spot [rad/s]
 constexpr double kSettleTime = 1.0;        // settling before t = 0 [s]
+constexpr double kBrakeGain = 20.0;        // wheel brake: commanded rate per rad off the held angle [1/s]
+constexpr int kParkedNoslip = 20;          // noslip iterations while parked (no creep of the soft friction)
 constexpr double kLegEndTolerance = 0.30;  // a leg is done this close to its end [m]
 
 // ---- route: one or more legs (polylines), each followed by pure pursuit ----
@@ -227,9 +232,14 @@ struct Vehicle::Impl {
   int root_dof = -1;                // first dof of the free joint (3 linear world-frame, 3 angular body-frame)
   int acc_adr = -1, gyro_adr = -1;  // sensordata addresses
   int ctrl_left[2] = {-1, -1}, ctrl_right[2] = {-1, -1};
+  int wheel_ctrl[4] = {-1, -1, -1, -1};  // actuator of each wheel
+  int wheel_qpos[4] = {-1, -1, -1, -1};  // qpos address of each wheel hinge
+  double wheel_hold[4] = {0, 0, 0, 0};   // braked wheel angles [rad]
 
   // time
   TimeNs dt_ns = 0;          // physics step [ns]
+  TimeNs still_ns = 0;       // end of the still start [ns]
+  bool parked = true;        // settling and the still start: wheels braked, noslip on
   std::int64_t step = 0;     // physics steps taken
   int control_every = 1;     // physics steps per controller update
   bool first_pose_emitted = false;
@@ -274,6 +284,8 @@ struct Vehicle::Impl {
   std::string make_mjcf(const scenes::Scene& scene, const Iso3d& T_world_base0) const;
   void load(const scenes::Scene& scene);
   void control();
+  void brake();
+  void release();
   void add_imu_reading(const Vec3d& acc, const Vec3d& gyro, TimeNs a, TimeNs b, std::vector<ImuSample>& out);
   ImuSample noisy(TimeNs t, const Vec3d& acc, const Vec3d& gyro);
 };
@@ -478,6 +490,11 @@ void Vehicle::Impl::load(const scenes::Scene& scene) {
   ctrl_left[1] = mj_name2id(m, mjOBJ_ACTUATOR, "wheel_rear_left");
   ctrl_right[0] = mj_name2id(m, mjOBJ_ACTUATOR, "wheel_front_right");
   ctrl_right[1] = mj_name2id(m, mjOBJ_ACTUATOR, "wheel_rear_right");
+  const int wheel_ctrl_ids[4] = {ctrl_left[0], ctrl_left[1], ctrl_right[0], ctrl_right[1]};
+  for (int i = 0; i < 4; ++i) {
+    wheel_ctrl[i] = wheel_ctrl_ids[i];
+    wheel_qpos[i] = m->jnt_qposadr[m->actuator_trnid[2 * wheel_ctrl_ids[i]]];
+  }
 
   d = mj_makeData(m);
   mj_forward(m, d);
@@ -587,6 +604,20 @@ void Vehicle::Impl::control() {
   }
 }
 
+// parking brake: the velocity servos turned into stiff position servos on the held wheel angles (a zero rate
+// command alone is a damper and lets the vehicle creep down a slope)
+void Vehicle::Impl::brake() {
+  for (int i = 0; i < 4; ++i) d->ctrl[wheel_ctrl[i]] = -kBrakeGain * (d->qpos[wheel_qpos[i]] - wheel_hold[i]);
+}
+
+// end of the still start: the follower takes over; noslip off again (it is there only to make static friction
+// hold: mujoco's soft friction lets a braked vehicle creep ~1.5 mm/s down an 8.5 degree slope, and driving, whose
+// turns rely on wheel slip, runs twice as fast without it). the one place the model's options change, once.
+void Vehicle::Impl::release() {
+  parked = false;
+  m->opt.noslip_iterations = 0;
+}
+
 ImuSample Vehicle::Impl::noisy(TimeNs t, const Vec3d& acc, const Vec3d& gyro) {
   ImuSample out;
   out.t = t;
@@ -648,8 +679,10 @@ Vehicle::Vehicle(const scenes::Scene& scene, const VehicleConfig& config, const 
   I.cfg = config;
   I.imu_cfg = imu;
   I.seed = seed;
-  if (!(config.physics_dt >= 0.0) || !(imu.rate_hz > 0.0) || !(config.speed > 0.0))
-    throw std::invalid_argument("vehicle: physics_dt must be >= 0, speed and imu.rate_hz positive");
+  if (!(config.physics_dt >= 0.0) || !(config.still_duration >= 0.0) || !(imu.rate_hz > 0.0) ||
+      !(config.speed > 0.0))
+    throw std::invalid_argument(
+        "vehicle: physics_dt and still_duration must be >= 0, speed and imu.rate_hz positive");
   const double dt = config.time_step(imu.rate_hz);
   I.dt_ns = to_ns(dt);
   I.imu_period_ns = to_ns(1.0 / imu.rate_hz);
@@ -675,11 +708,17 @@ Vehicle::Vehicle(const scenes::Scene& scene, const VehicleConfig& config, const 
   I.mjcf = I.make_mjcf(scene, T0);
   I.load(scene);
 
-  // settle onto the suspension-less soft contacts with the wheels held, so t = 0 starts at rest (the imu reads
+  // settle onto the suspension-less soft contacts with the wheels braked, so t = 0 starts at rest (the imu reads
   // gravity from its first sample; no drop transient)
+  for (int i = 0; i < 4; ++i) I.wheel_hold[i] = I.d->qpos[I.wheel_qpos[i]];
+  I.m->opt.noslip_iterations = kParkedNoslip;
   const int settle_steps = static_cast<int>(std::lround(kSettleTime / dt));
-  for (int i = 0; i < settle_steps; ++i) mj_step(I.m, I.d);
+  for (int i = 0; i < settle_steps; ++i) {
+    I.brake();
+    mj_step(I.m, I.d);
+  }
   I.d->time = 0.0;
+  I.still_ns = to_ns(config.still_duration);
 }
 
 Vehicle::~Vehicle() = default;
@@ -691,8 +730,11 @@ void Vehicle::advance_to(TimeNs t, std::vector<StampedPose>& base_poses, std::ve
     I.first_pose_emitted = true;
   }
   while (I.time_ns() < t) {
-    // controller at its own rate, then one physics step (sensors are evaluated at the pre-step state)
-    if (I.step % I.control_every == 0) I.control();
+    // still start: brakes held every step; then the controller at its own rate; then one physics step (sensors
+    // are evaluated at the pre-step state)
+    if (I.parked && I.time_ns() >= I.still_ns) I.release();
+    if (I.parked) I.brake();
+    else if (I.step % I.control_every == 0) I.control();
     const TimeNs a = I.time_ns();
     mj_step(I.m, I.d);
     ++I.step;

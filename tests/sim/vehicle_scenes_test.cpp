@@ -3,6 +3,8 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
+
 #include "kf/sim/vehicle.hpp"
 
 namespace kf::sim {
@@ -33,14 +35,20 @@ TEST_P(VehicleOnScene, FollowsTheRouteFor30s) {
   std::vector<StampedPose> poses;
   std::vector<ImuSample> samples;
   v.advance_to(to_ns(30.0), poses, samples);
+  // the still start holds on the scene's terrain
+  double moved = 0.0;
+  for (const auto& p : poses)
+    if (p.t <= to_ns(VehicleConfig{}.still_duration))
+      moved = std::max(moved, (p.T.translation() - poses.front().T.translation()).norm());
+  EXPECT_LT(moved, 1e-3);
   const auto& st = v.status();
   EXPECT_FALSE(st.off_route) << st.message;
   EXPECT_FALSE(st.stuck) << st.message;
   EXPECT_LT(v.cross_track_rms(), 0.5);
   EXPECT_GT(st.distance, 30.0);
   EXPECT_EQ(v.warning_count(), 0);
-  std::printf("%s: distance %.1f m, cross-track rms %.3f m, max %.3f m\n", GetParam().name, st.distance,
-              v.cross_track_rms(), st.max_cross_track);
+  std::printf("%s: distance %.1f m, cross-track rms %.3f m, max %.3f m, still start moved %.2e m\n",
+              GetParam().name, st.distance, v.cross_track_rms(), st.max_cross_track, moved);
 }
 
 INSTANTIATE_TEST_SUITE_P(Defaults, VehicleOnScene,

@@ -178,13 +178,14 @@ TEST_F(VehicleTest, TraverseReachesSpeedAndStopsAtTheEnd) {
   VehicleConfig cfg;
   cfg.speed = 3.0;
   Vehicle v(s, cfg, ideal_imu(), 1);
-  Drive r = drive(v, 16.0);
+  Drive r = drive(v, cfg.still_duration + 16.0);  // standing, then 3 s of the speed ramp, cruising, stopping
   const auto& st = v.status();
   EXPECT_TRUE(st.finished);
   EXPECT_FALSE(st.off_route || st.stuck) << st.message;
   EXPECT_LT(v.cross_track_rms(), 0.05);
-  EXPECT_NEAR(mean_speed(r.poses, 4.0, 8.0), 3.0, 0.03 * 3.0);  // within 3% of the target
-  std::printf("traverse: speed %.4f m/s (target 3), cross-track rms %.4f m\n", mean_speed(r.poses, 4.0, 8.0),
+  const double t0 = cfg.still_duration;
+  EXPECT_NEAR(mean_speed(r.poses, t0 + 4.0, t0 + 8.0), 3.0, 0.03 * 3.0);  // within 3% of the target
+  std::printf("traverse: speed %.4f m/s (target 3), cross-track rms %.4f m\n", mean_speed(r.poses, t0 + 4.0, t0 + 8.0),
               v.cross_track_rms());
   EXPECT_LT((v.T_world_base().translation().head<2>() - Vec2d(15, 0)).norm(), 0.5);
   EXPECT_LT(v.velocity_world().norm(), 0.05);
@@ -209,13 +210,14 @@ TEST_F(VehicleTest, OutAndBackTurnsAndReturns) {
 
 TEST_F(VehicleTest, UphillTraverseOnSlope) {
   Scene s = straight_scene(RouteMode::Traverse, 0.15);  // 8.5 degrees uphill along +x
+  const double t0 = VehicleConfig{}.still_duration;
   Vehicle v(s, VehicleConfig{}, ideal_imu(), 1);
-  Drive r = drive(v, 20.0);
+  Drive r = drive(v, t0 + 20.0);
   const auto& st = v.status();
   EXPECT_TRUE(st.finished);
   EXPECT_FALSE(st.off_route || st.stuck) << st.message;
   EXPECT_LT(v.cross_track_rms(), 0.1);
-  EXPECT_NEAR(mean_speed(r.poses, 4.0, 10.0), 2.0 * std::cos(std::atan(0.15)), 0.05 * 2.0);
+  EXPECT_NEAR(mean_speed(r.poses, t0 + 4.0, t0 + 10.0), 2.0 * std::cos(std::atan(0.15)), 0.05 * 2.0);
   // the base rides at its rest height above the terrain, pitched with it
   const Iso3d T = v.T_world_base();
   EXPECT_NEAR(T.translation().z() - s.terrain.height(T.translation().x(), T.translation().y()), 0.54, 0.05);
@@ -226,23 +228,59 @@ TEST_F(VehicleTest, UphillTraverseOnSlope) {
 
 TEST_F(VehicleTest, ImuReadsGravityWhenLevel) {
   Scene s = straight_scene(RouteMode::Traverse);
+  const double t0 = VehicleConfig{}.still_duration;
   Vehicle v(s, VehicleConfig{}, ideal_imu(), 1);
-  Drive r = drive(v, 4.0);
-  ASSERT_EQ(r.imu.size(), 801u);  // 200 Hz from t = 0
+  Drive r = drive(v, t0 + 4.0);
+  ASSERT_EQ(r.imu.size(), static_cast<size_t>(std::lround(200 * (t0 + 4.0))) + 1);  // 200 Hz from t = 0
   EXPECT_EQ(r.imu[1].t - r.imu[0].t, 5'000'000);
   // at rest from the first sample: the vehicle settled before t = 0
   EXPECT_NEAR(r.imu[0].acc.z(), kStandardGravity, 1e-4);  // the model's gravity is the core constant
-  EXPECT_LT(std::abs(r.imu[0].acc.x()), 1.0);  // the speed ramp starts at t = 0 (at most 1 m/s^2)
-  EXPECT_NEAR(r.imu[0].acc.y(), 0.0, 0.01);
-  EXPECT_NEAR(r.imu[0].gyro.norm(), 0.0, 1e-3);
+  EXPECT_NEAR(r.imu[0].acc.x(), 0.0, 1e-4);
+  EXPECT_NEAR(r.imu[0].acc.y(), 0.0, 1e-4);
+  EXPECT_NEAR(r.imu[0].gyro.norm(), 0.0, 1e-4);
   Vec3d mean = Vec3d::Zero();
   int n = 0;
   for (const auto& m : r.imu)
-    if (m.t > to_ns(3.0)) mean += m.acc, ++n;  // cruising at constant speed
+    if (m.t > to_ns(t0 + 3.0)) mean += m.acc, ++n;  // cruising at constant speed
   mean /= n;
   EXPECT_NEAR(mean.z(), kStandardGravity, 0.02);
   EXPECT_NEAR(mean.x(), 0.0, 0.05);
   EXPECT_NEAR(mean.y(), 0.0, 0.02);
+}
+
+// the still start: braked at the route start, the base does not move and the ideal imu reads gravity in the base
+// frame (what LIO systems calibrate gravity and gyro bias from), then the vehicle drives; level and uphill
+TEST_F(VehicleTest, StillStartHoldsThenDrives) {
+  for (const double slope : {0.0, 0.15}) {
+    Scene s = straight_scene(RouteMode::Traverse, slope);
+    VehicleConfig cfg;
+    cfg.still_duration = 3.0;
+    Vehicle v(s, cfg, ideal_imu(), 1);
+    Drive r = drive(v, cfg.still_duration + 4.0);
+    const Iso3d T0 = r.poses.front().T;
+    double moved = 0.0, turned = 0.0;
+    for (const auto& p : r.poses) {
+      if (p.t > to_ns(cfg.still_duration)) break;
+      moved = std::max(moved, (p.T.translation() - T0.translation()).norm());
+      turned = std::max(turned, angle_deg(T0.linear().transpose() * p.T.linear()));
+    }
+    Vec3d acc = Vec3d::Zero(), gyro = Vec3d::Zero();
+    int n = 0;
+    for (const auto& m : r.imu)
+      if (m.t <= to_ns(cfg.still_duration)) acc += m.acc, gyro += m.gyro, ++n;
+    acc /= n;
+    gyro /= n;
+    const Vec3d expected = T0.linear().transpose() * Vec3d(0, 0, kStandardGravity);
+    std::printf("still start, slope %.2f: moved %.2e m, turned %.2e deg, accel error %.2e m/s^2, gyro %.2e rad/s\n",
+                slope, moved, turned, (acc - expected).norm(), gyro.norm());
+    EXPECT_LT(moved, 1e-3) << "slope " << slope;
+    EXPECT_LT(turned, 0.01) << "slope " << slope;
+    EXPECT_LT((acc - expected).norm(), 1e-3) << "slope " << slope;
+    EXPECT_LT(gyro.norm(), 1e-4) << "slope " << slope;
+    // then it drives: 4 s of the 1 m/s^2 ramp to 2 m/s cover about 6 m
+    EXPECT_GT(mean_speed(r.poses, cfg.still_duration + 3.0, cfg.still_duration + 4.0), 1.5) << "slope " << slope;
+    EXPECT_FALSE(v.status().stuck || v.status().off_route) << v.status().message;
+  }
 }
 
 // integrate 1 s windows of the ideal imu and compare with the ground-truth pose change

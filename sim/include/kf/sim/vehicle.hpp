@@ -11,6 +11,9 @@
 /// obstacles. Follower: pure pursuit on the route (turn on the spot when the look-ahead point is more than 60 deg
 /// off the heading, e.g. the turn-around of OutAndBack), PI control of forward speed and yaw rate, speed ramped
 /// at 1 m/s^2, limited by curvature (1.5 m/s^2 lateral) and by the distance left at the end of an open route.
+/// Still start: from t = 0 the vehicle stands braked at the route start for VehicleConfig::still_duration (it has
+/// settled on its contacts before t = 0), so the IMU reads gravity plus noise and bias only, as LIO systems expect
+/// for calibrating gravity and gyro bias; then it drives.
 /// MuJoCo errors throw std::runtime_error from a handler installed once (the mjData is then unusable); MuJoCo
 /// warnings are counted (mujoco_warning_count()). Stepping runs at 100-230x real time on one core.
 
@@ -29,6 +32,7 @@ namespace kf::sim {
 /// The scenario's `vehicle:` block.
 struct VehicleConfig {
   double speed = 2.0;               ///< target forward speed [m/s]
+  double still_duration = 2.0;      ///< standing still, wheels braked, at the route start from t = 0 [s]
   std::string route_mode = "scene"; ///< "scene" (the scene's own), "loop", "out_and_back" or "traverse"
   double physics_dt = 0.0;          ///< MuJoCo time step [s]; 0 = auto: min(2.5 ms, IMU period), see time_step()
   double lookahead = 3.0;           ///< pure-pursuit look-ahead distance [m]
@@ -39,6 +43,7 @@ struct VehicleConfig {
 
   template <class V> void fields(V& v) {
     v.num("speed", speed, 0.1, 20.0, "m/s");
+    v.num("still_duration", still_duration, 0.0, 60.0, "s");
     v.choice("route_mode", route_mode, {"scene", "loop", "out_and_back", "traverse"});
     v.num("physics_dt", physics_dt, 0.0, 0.01, "s");
     v.num("lookahead", lookahead, 0.5, 20.0, "m");
