@@ -89,18 +89,22 @@ constexpr double kDecelMax = 1.5;          // speed ramp down [m/s^2]
 constexpr double kStopDecel = 0.8;         // planned deceleration to the end of an open leg [m/s^2]
 constexpr double kLateralAccelMax = 1.5;   // curvature speed limit [m/s^2]
 constexpr double kPivotEnter = 1.05;       // heading error that starts a turn on the spot [rad] (60 deg)
-constexpr double kPivotExit = 0.30;        // heading error that ends it [rad] (17 deg)
+constexpr double kPivotExit = 0.10;        // heading error that ends it [rad] (6 deg)
 constexpr double kPivotRate = 1.0;         // yaw rate of a turn on the spot [rad/s]
 constexpr double kSettleTime = 1.0;        // settling before t = 0 [s]
 constexpr double kBrakeGain = 20.0;        // wheel brake: commanded rate per rad off the held angle [1/s]
 constexpr int kParkedNoslip = 20;          // noslip iterations while parked (no creep of the soft friction)
-constexpr double kLegEndTolerance = 0.30;  // a leg is done this close to its end [m]
+constexpr double kLegEndTolerance = 0.30;  // a leg (or a sharp corner) is done this close to its end [m]
+constexpr double kSharpCorner = 100.0 * M_PI / 180.0;  // a vertex turning more is driven stop-turn-go [rad]
+constexpr double kStuckSpeed = 0.1;        // progress slower than this fraction of the target speed is stuck
+constexpr double kPivotAllowance = 2.0 * M_PI / kPivotRate;  // pivoting may add one revolution's time [s]
 
 // ---- route: one or more legs (polylines), each followed by pure pursuit ----
 
 struct Leg {
   std::vector<Vec2d> p;   // vertices; closed legs repeat the first vertex at the end
   std::vector<double> s;  // cumulative arc length at each vertex [m]
+  std::vector<double> sharp;  // arc lengths of the sharp corners (turning more than kSharpCorner), in (0, L] [m]
   bool closed = false;
   double length() const { return s.back(); }
 
@@ -113,7 +117,26 @@ struct Leg {
       if (leg.p.empty() || (q - leg.p.back()).norm() > 1e-9) leg.p.push_back(q);
     leg.s.assign(leg.p.size(), 0.0);
     for (size_t i = 1; i < leg.p.size(); ++i) leg.s[i] = leg.s[i - 1] + (leg.p[i] - leg.p[i - 1]).norm();
+    // sharp corners: interior vertices, and for a closed leg the closing vertex (arc length L)
+    const size_t n = leg.p.size();
+    for (size_t i = 1; i + 1 < n + (leg.closed ? 1 : 0); ++i) {
+      const Vec2d a = leg.p[i] - leg.p[i - 1], b = (i + 1 < n ? leg.p[i + 1] : leg.p[1]) - leg.p[i];
+      const double turn = std::abs(std::atan2(a.x() * b.y() - a.y() * b.x(), a.dot(b)));
+      if (turn > kSharpCorner) leg.sharp.push_back(leg.s[i]);
+    }
     return leg;
+  }
+
+  // the first sharp corner after arc length sv (unwrapped for closed legs); infinity if none
+  double next_sharp(double sv) const {
+    if (sharp.empty()) return std::numeric_limits<double>::infinity();
+    if (!closed) {
+      const auto it = std::upper_bound(sharp.begin(), sharp.end(), sv);
+      return it == sharp.end() ? std::numeric_limits<double>::infinity() : *it;
+    }
+    const double lap = std::floor(sv / length()) * length();
+    const auto it = std::upper_bound(sharp.begin(), sharp.end(), sv - lap);
+    return it == sharp.end() ? lap + length() + sharp.front() : lap + *it;
   }
 
   // arc length folded onto one pass (closed) or clamped to the leg (open)
@@ -257,8 +280,12 @@ struct Vehicle::Impl {
   double done_length = 0.0;   // length of finished legs [m]
   double v_des = 0.0;         // ramped speed set point [m/s]
   double int_v = 0.0, int_w = 0.0;  // PI integrators
+  double corner_done = 0.0;   // arc length of the last sharp corner reached on this leg (unwrapped) [m]
   bool pivot = false;
-  double slow_time = 0.0;     // time spent below 10% of the target speed [s]
+  double progress_mark = 0.0;      // route distance at the last progress step [m]
+  double no_progress_time = 0.0;   // time since then [s]
+  double pivot_time = 0.0;         // of which turning on the spot [s]
+  double route_length = 0.0;       // all legs, one lap of a loop [m]
   double cross_sum_sq = 0.0;
   std::int64_t cross_count = 0;
   VehicleStatus status;
@@ -512,9 +539,11 @@ void Vehicle::Impl::control() {
   const double w_z = qvel[5];  // free joint angular velocity is in the body frame
   const double target = cfg.speed;
 
-  // progress along the current leg: the closest point in a short window ahead (no jumps across the route)
+  // progress along the current leg: the closest point in a short window ahead (no jumps across the route), never
+  // behind the progress so far (at a sharp corner the incoming leg passes close to the outgoing one; sliding back
+  // onto it used to trap the vehicle circling)
   const Leg* L = &legs[leg];
-  auto [s_new, cross] = L->project(xy, s - 0.5, s + 1.0 + 2.0 * target * dt);
+  auto [s_new, cross] = L->project(xy, s, s + 1.0 + 2.0 * target * dt);
   s = s_new;
 
   // leg end: next leg (out and back) or the route is finished
@@ -524,6 +553,7 @@ void Vehicle::Impl::control() {
       ++leg;
       L = &legs[leg];
       s = 0.0;
+      corner_done = 0.0;
       cross = (L->point_at(0.0) - xy).norm();
     } else {
       status.finished = true;
@@ -531,6 +561,14 @@ void Vehicle::Impl::control() {
   }
   if (L->closed && s >= L->length()) status.finished = true;  // keeps driving laps
   status.distance = done_length + std::max(0.0, s);
+  status.route_fraction = std::min(1.0, status.distance / route_length);
+
+  // sharp corners: reached this close, the look-ahead moves on to the next leg (a turn on the spot follows)
+  double s_corner = L->next_sharp(corner_done);
+  while (s >= s_corner - kLegEndTolerance) {
+    corner_done = s_corner;
+    s_corner = L->next_sharp(corner_done);
+  }
 
   // cross-track error and leaving the route
   status.cross_track = cross;
@@ -551,26 +589,30 @@ void Vehicle::Impl::control() {
     v_des = 0.0;
     pivot = false;
   } else {
-    // pure pursuit: the look-ahead point in the heading frame
-    const double s_goal = L->closed ? s + cfg.lookahead : std::min(s + cfg.lookahead, L->length());
-    const Vec2d goal = L->point_at(s_goal);
+    // pure pursuit: the look-ahead point in the heading frame, no farther than the next sharp corner or the end
+    // of an open leg (the vehicle drives up to them instead of cutting across)
+    const double s_stop = L->closed ? s_corner : std::min(s_corner, L->length());
+    const Vec2d goal = L->point_at(std::min(s + cfg.lookahead, s_stop));
     const Vec2d rel = goal - xy;
     const double dist = std::max(rel.norm(), 1e-3);
     const double alpha = wrap_angle(std::atan2(rel.y(), rel.x()) - yaw);
+    const bool was_pivot = pivot;
     if (std::abs(alpha) > kPivotEnter) pivot = true;
     if (std::abs(alpha) < kPivotExit) pivot = false;
+    if (pivot != was_pivot) int_v = int_w = 0.0;  // a pivot's integrals (wheel scrub) mislead driving and back
 
     if (pivot) {
       // turn on the spot towards the look-ahead point
       v_goal = 0.0;
       w_goal = std::clamp(2.0 * alpha, -kPivotRate, kPivotRate);
     } else {
-      // speed: target, limited by curvature and by the distance left to stop at the end of an open leg
+      // speed: target, limited by curvature and by the distance left to stop at the next sharp corner or the end
+      // of an open leg
       const double kappa = 2.0 * std::sin(alpha) / dist;
       v_goal = target;
       if (std::abs(kappa) > 1e-6) v_goal = std::min(v_goal, std::sqrt(kLateralAccelMax / std::abs(kappa)));
-      if (!L->closed)
-        v_goal = std::min(v_goal, std::max(0.3, std::sqrt(2.0 * kStopDecel * std::max(0.0, L->length() - s))));
+      if (std::isfinite(s_stop))
+        v_goal = std::min(v_goal, std::max(0.3, std::sqrt(2.0 * kStopDecel * std::max(0.0, s_stop - s))));
       v_goal *= std::max(0.0, std::cos(alpha));
       w_goal = v_goal * kappa;
     }
@@ -579,14 +621,24 @@ void Vehicle::Impl::control() {
     w_goal = pivot ? w_goal : v_des * (std::abs(v_goal) > 1e-9 ? w_goal / v_goal : 0.0);
   }
 
-  // stuck: slow for too long while the route is not finished (turning on the spot counts as moving)
-  const bool moving = std::abs(v_fwd) >= 0.1 * target || (pivot && std::abs(w_z) >= 0.1);
-  slow_time = (moving || (status.finished && !L->closed)) ? 0.0 : slow_time + dt;
-  if (slow_time >= cfg.stuck_timeout && !status.stuck) {
+  // stuck: progress along the route (not motion: circling moves too) slower than 10% of the target speed for
+  // stuck_timeout, i.e. less than one progress step gained in that time; turning on the spot (corners, the
+  // turn-around) may add up to one revolution's time
+  const double progress_step = kStuckSpeed * target * cfg.stuck_timeout;
+  if (status.distance >= progress_mark + progress_step || (status.finished && !L->closed)) {
+    progress_mark = status.distance;
+    no_progress_time = pivot_time = 0.0;
+  } else {
+    no_progress_time += dt;
+    if (pivot) pivot_time += dt;
+  }
+  if (no_progress_time >= cfg.stuck_timeout + std::min(pivot_time, kPivotAllowance) && !status.stuck) {
     status.stuck = true;
     status.message += (status.message.empty() ? "" : "; ") + std::string("stuck at t = ") + fmt(t_now) +
-                      " s, position " + xy_string(xy) + ": speed " + fmt(std::abs(v_fwd)) +
-                      " m/s below 10% of the target " + fmt(target) + " m/s for " + fmt(cfg.stuck_timeout, 1) + " s";
+                      " s, position " + xy_string(xy) + ": " + fmt(progress_step, 2) +
+                      " m of progress along the route not reached in " + fmt(no_progress_time, 1) + " s (at " +
+                      fmt(status.distance, 1) + " of " + fmt(route_length, 1) + " m; speed " + fmt(std::abs(v_fwd)) +
+                      " m/s, yaw rate " + fmt(w_z) + " rad/s)";
   }
 
   // pi control of forward speed and yaw rate -> left/right rim speeds
@@ -691,6 +743,7 @@ Vehicle::Vehicle(const scenes::Scene& scene, const VehicleConfig& config, const 
   // route
   I.validate_route(scene);
   I.build_route(scene);
+  for (const auto& leg : I.legs) I.route_length += leg.length();
 
   // start pose: first waypoint, facing along the route, aligned with the terrain, wheels just touching
   const auto& hf = scene.terrain;

@@ -224,6 +224,37 @@ TEST_F(VehicleTest, UphillTraverseOnSlope) {
   EXPECT_NEAR(std::asin(T.linear()(2, 0)), std::atan(0.15), 0.01);  // nose up
 }
 
+// a zig-zag on flat ground: 10 m legs joined by corners turning 118, 150, 150 and 118 degrees (headings 0, 118,
+// -32, 118, 0 degrees); pure pursuit used to slide back onto the incoming leg at the sharp ones and circle
+Scene zigzag_scene() {
+  Scene s = flat_scene();
+  std::vector<Vec2d> corners{{-20, -8}};
+  for (const double heading_deg : {0.0, 118.0, -32.0, 118.0, 0.0}) {
+    const double h = heading_deg * M_PI / 180.0;
+    corners.push_back(corners.back() + 10.0 * Vec2d(std::cos(h), std::sin(h)));
+  }
+  s.route.waypoints = densify(corners);
+  s.route.mode = RouteMode::Traverse;
+  return s;
+}
+
+TEST_F(VehicleTest, ZigZagWithSharpCornersIsFinished) {
+  Scene s = zigzag_scene();  // 50 m
+  VehicleConfig cfg;
+  cfg.max_cross_track = 50.0;  // a trapped drive must not hide behind a loose bound: the bound is checked below
+  Vehicle v(s, cfg, ideal_imu(), 1);
+  Drive r = drive(v, 60.0);
+  const auto& st = v.status();
+  std::printf("zig-zag: finished %d, distance %.1f m, cross-track rms %.3f m, max %.3f m\n", st.finished,
+              st.distance, v.cross_track_rms(), st.max_cross_track);
+  EXPECT_TRUE(st.finished) << st.message;
+  EXPECT_GT(st.route_fraction, 0.99);
+  EXPECT_FALSE(st.stuck) << st.message;
+  EXPECT_LT(st.max_cross_track, 0.5);
+  EXPECT_LT(v.cross_track_rms(), 0.15);
+  EXPECT_LT((v.T_world_base().translation().head<2>() - s.route.waypoints.back()).norm(), 0.5);
+}
+
 // ---- imu ----
 
 TEST_F(VehicleTest, ImuReadsGravityWhenLevel) {
@@ -428,9 +459,48 @@ TEST_F(VehicleTest, WallAcrossTheRouteGetsStuck) {
   const auto& st = v.status();
   EXPECT_TRUE(st.stuck);
   EXPECT_FALSE(st.finished);
+  EXPECT_NEAR(st.route_fraction, 15.0 / 30.0, 0.03);  // the wall is at x = 0.5 m of -15..15 m
   EXPECT_NE(st.message.find("stuck"), std::string::npos) << st.message;
   EXPECT_LT(v.T_world_base().translation().x(), 0.5 - 0.2 - 0.7);  // the chassis stopped at the wall
   std::printf("stuck message: %s\n", st.message.c_str());
+}
+
+// a loop smaller than the vehicle (radius 0.6 m, a 1.52 m long chassis) cannot be followed: the vehicle turns and
+// shuffles about without making progress; moving is not progress, so it is stuck within stuck_timeout plus at
+// most one revolution's time of turning on the spot (the old rule counted turning as moving and never fired)
+TEST_F(VehicleTest, CirclingWithoutProgressGetsStuck) {
+  Scene s = flat_scene();
+  for (int k = 0; k < 8; ++k) s.route.waypoints.push_back(0.6 * Vec2d(std::cos(k * M_PI / 4), std::sin(k * M_PI / 4)));
+  s.route.mode = RouteMode::Loop;
+  VehicleConfig cfg;
+  cfg.stuck_timeout = 3.0;
+  cfg.max_cross_track = 50.0;
+  Vehicle v(s, cfg, ideal_imu(), 1);
+  Drive r;
+  double t_stuck = -1.0;
+  for (double t = 0.1; t < 30.0 && t_stuck < 0; t += 0.1) {
+    v.advance_to(to_ns(t), r.poses, r.imu);
+    if (v.status().stuck) t_stuck = t;
+  }
+  const auto& st = v.status();
+  std::printf("circling: stuck at t = %.1f s, %.2f of the route; %s\n", t_stuck, st.route_fraction, st.message.c_str());
+  ASSERT_TRUE(st.stuck);
+  EXPECT_NE(st.message.find("stuck"), std::string::npos) << st.message;
+  EXPECT_NE(st.message.find("progress"), std::string::npos) << st.message;
+  EXPECT_FALSE(st.finished);
+  EXPECT_LT(st.route_fraction, 0.1);
+  const double t_drive = cfg.still_duration;
+  EXPECT_GE(t_stuck, t_drive + cfg.stuck_timeout);
+  EXPECT_LE(t_stuck, t_drive + cfg.stuck_timeout + 2.0 * M_PI / 1.0 + 0.2);  // one revolution at 1 rad/s
+  // it was moving all along: travelled and turned more than the route asks for
+  double path = 0.0, turned = 0.0;
+  for (size_t i = 1; i < r.poses.size(); ++i) {
+    path += (r.poses[i].T.translation() - r.poses[i - 1].T.translation()).head<2>().norm();
+    turned += angle_deg(r.poses[i - 1].T.linear().transpose() * r.poses[i].T.linear());
+  }
+  EXPECT_GT(path, 1.0);
+  EXPECT_GT(turned, 180.0);
+  std::printf("circling: travelled %.2f m, turned %.0f deg\n", path, turned);
 }
 
 TEST_F(VehicleTest, OffRouteIsReported) {

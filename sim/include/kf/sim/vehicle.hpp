@@ -11,6 +11,8 @@
 /// obstacles. Follower: pure pursuit on the route (turn on the spot when the look-ahead point is more than 60 deg
 /// off the heading, e.g. the turn-around of OutAndBack), PI control of forward speed and yaw rate, speed ramped
 /// at 1 m/s^2, limited by curvature (1.5 m/s^2 lateral) and by the distance left at the end of an open route.
+/// Progress along the route is monotone (the projection never goes back). Sharp corners (turning more than
+/// 100 deg) are driven stop-turn-go: look-ahead and speed stop at the corner, then the vehicle turns on the spot.
 /// Still start: from t = 0 the vehicle stands braked at the route start for VehicleConfig::still_duration (it has
 /// settled on its contacts before t = 0), so the IMU reads gravity plus noise and bias only, as LIO systems expect
 /// for calibrating gravity and gyro bias; then it drives.
@@ -37,7 +39,7 @@ struct VehicleConfig {
   double physics_dt = 0.0;          ///< MuJoCo time step [s]; 0 = auto: min(2.5 ms, IMU period), see time_step()
   double lookahead = 3.0;           ///< pure-pursuit look-ahead distance [m]
   double max_cross_track = 2.0;     ///< farther than this from the route counts as off-route [m]
-  double stuck_timeout = 5.0;       ///< below 10% of target speed this long counts as stuck [s]
+  double stuck_timeout = 5.0;       ///< progress along the route below 10% of target speed this long is stuck [s]
   Vec3d sensor_xyz{0.3, 0.0, 0.6};  ///< LiDAR sensor frame origin in the base frame [m]
   Vec3d sensor_rpy{0.0, 0.0, 0.0};  ///< LiDAR sensor frame roll, pitch, yaw in the base frame [deg]
 
@@ -89,10 +91,13 @@ using kf::ImuSample;
 struct VehicleStatus {
   bool finished = false;        ///< the route is complete (Traverse/OutAndBack end, Loop after one lap)
   bool off_route = false;       ///< cross-track error exceeded max_cross_track at some point
-  bool stuck = false;           ///< speed stayed below 10% of target for stuck_timeout
+  /// progress along the route (not motion: circling moves) stayed below 10% of the target speed for
+  /// stuck_timeout (plus up to one revolution's time while turning on the spot)
+  bool stuck = false;
   double cross_track = 0.0;     ///< current distance to the route [m]
   double max_cross_track = 0.0; ///< worst so far [m]
-  double distance = 0.0;        ///< travelled along the route [m]
+  double distance = 0.0;        ///< progress along the route (all legs, laps of a loop add up) [m]
+  double route_fraction = 0.0;  ///< share of the route completed, distance / route length, capped at 1
   std::string message;          ///< human-readable reason when off_route or stuck
 };
 
