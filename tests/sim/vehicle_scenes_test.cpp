@@ -1,10 +1,11 @@
-// The vehicle on the generated default scenes: it follows their routes without leaving them, getting stuck or
-// raising MuJoCo warnings.
+// The vehicle on the generated default scenes and on the shipped scenarios (scenes/scenarios/*.yaml, for their
+// whole duration): it follows their routes without leaving them, getting stuck or raising MuJoCo warnings.
 
 #include <gtest/gtest.h>
 
 #include <algorithm>
 
+#include "kf/sim/scenario.hpp"
 #include "kf/sim/vehicle.hpp"
 
 namespace kf::sim {
@@ -54,6 +55,32 @@ TEST_P(VehicleOnScene, FollowsTheRouteFor30s) {
 INSTANTIATE_TEST_SUITE_P(Defaults, VehicleOnScene,
                          ::testing::Values(SceneCase{"hallway", hallway}, SceneCase{"campus", campus},
                                            SceneCase{"forest", forest}),
+                         [](const ::testing::TestParamInfo<SceneCase>& p) { return std::string(p.param.name); });
+
+// the shipped scenarios, vehicle only (no LiDAR), for their whole duration with their own vehicle and imu blocks
+class VehicleOnScenario : public VehicleOnScene {};
+
+TEST_P(VehicleOnScenario, DrivesTheWholeDuration) {
+  const Scenario sc = load_scenario(std::string(KF_SOURCE_DIR) + "/scenes/scenarios/" + GetParam().name + ".yaml");
+  const scenes::Scene scene = scenes::make_scene(sc.scene, sc.seed);
+  Vehicle v(scene, sc.vehicle, sc.imu, sc.seed);
+  std::vector<StampedPose> poses;
+  std::vector<ImuSample> samples;
+  v.advance_to(to_ns(sc.duration), poses, samples);
+  const auto& st = v.status();
+  EXPECT_FALSE(st.off_route) << st.message;
+  EXPECT_FALSE(st.stuck) << st.message;
+  EXPECT_LT(v.cross_track_rms(), 0.5);
+  EXPECT_EQ(v.warning_count(), 0);
+  std::printf("%s (%.0f s): distance %.1f m (%.2f of the route, finished %d), cross-track rms %.3f m, max %.3f m\n",
+              GetParam().name, sc.duration, st.distance, st.route_fraction, st.finished, v.cross_track_rms(),
+              st.max_cross_track);
+}
+
+INSTANTIATE_TEST_SUITE_P(Shipped, VehicleOnScenario,
+                         ::testing::Values(SceneCase{"campus", nullptr}, SceneCase{"forest", nullptr},
+                                           SceneCase{"forest_long", nullptr}, SceneCase{"hallway", nullptr},
+                                           SceneCase{"hallway_featureless", nullptr}),
                          [](const ::testing::TestParamInfo<SceneCase>& p) { return std::string(p.param.name); });
 
 }  // namespace
