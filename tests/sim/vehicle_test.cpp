@@ -1,5 +1,6 @@
-// Tests of the MuJoCo skid-steer vehicle: route following per mode, speed, IMU truth against the pose, IMU noise
-// statistics, determinism, impossible routes, getting stuck. Scenes are built by hand (flat and sloped grids).
+// Tests of the MuJoCo skid-steer vehicle: route following per mode and around sharp corners, speed, the still
+// start, IMU truth against the pose, IMU noise statistics, determinism, impossible routes, getting stuck (blocked
+// or circling). Scenes are built by hand (flat and sloped grids).
 
 #include <gtest/gtest.h>
 
