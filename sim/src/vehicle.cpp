@@ -28,8 +28,11 @@
 //   flat grid becomes a plane (analytic contacts, about twice as fast).
 // - obstacles farther than max_cross_track + 2 m from the route are left out of the model (they can only be
 //   reached after the vehicle has been reported off route); the LiDAR still sees every object.
-// - semi-implicit Euler at physics_dt (by default the IMU period capped at 2.5 ms), MuJoCo's default soft contacts (20 ms time constant,
-//   critically damped), friction mu = 0.8; the controller runs at 100 Hz; 1 s of settling before t = 0.
+// - semi-implicit Euler at physics_dt (by default the IMU period capped at 2.5 ms), MuJoCo's default soft
+//   contacts (20 ms time constant, critically damped), friction mu = 0.8; the controller runs at 100 Hz.
+// - parked (1 s of settling before t = 0, then the still start): the wheel servos hold the wheel angles (a
+//   position brake) and mujoco's noslip pass makes static friction hold, so the base stays within micrometres
+//   even on a slope; the noslip pass is switched off for driving.
 
 namespace kf::sim {
 
@@ -86,16 +89,22 @@ constexpr double kDecelMax = 1.5;          // speed ramp down [m/s^2]
 constexpr double kStopDecel = 0.8;         // planned deceleration to the end of an open leg [m/s^2]
 constexpr double kLateralAccelMax = 1.5;   // curvature speed limit [m/s^2]
 constexpr double kPivotEnter = 1.05;       // heading error that starts a turn on the spot [rad] (60 deg)
-constexpr double kPivotExit = 0.30;        // heading error that ends it [rad] (17 deg)
+constexpr double kPivotExit = 0.10;        // heading error that ends it [rad] (6 deg)
 constexpr double kPivotRate = 1.0;         // yaw rate of a turn on the spot [rad/s]
 constexpr double kSettleTime = 1.0;        // settling before t = 0 [s]
-constexpr double kLegEndTolerance = 0.30;  // a leg is done this close to its end [m]
+constexpr double kBrakeGain = 20.0;        // wheel brake: commanded rate per rad off the held angle [1/s]
+constexpr int kParkedNoslip = 20;          // noslip iterations while parked (no creep of the soft friction)
+constexpr double kLegEndTolerance = 0.30;  // a leg (or a sharp corner) is done this close to its end [m]
+constexpr double kSharpCorner = 100.0 * M_PI / 180.0;  // a vertex turning more is driven stop-turn-go [rad]
+constexpr double kStuckSpeed = 0.1;        // progress slower than this fraction of the target speed is stuck
+constexpr double kPivotAllowance = 2.0 * M_PI / kPivotRate;  // pivoting may add one revolution's time [s]
 
 // ---- route: one or more legs (polylines), each followed by pure pursuit ----
 
 struct Leg {
   std::vector<Vec2d> p;   // vertices; closed legs repeat the first vertex at the end
   std::vector<double> s;  // cumulative arc length at each vertex [m]
+  std::vector<double> sharp;  // arc lengths of the sharp corners (turning more than kSharpCorner), in (0, L] [m]
   bool closed = false;
   double length() const { return s.back(); }
 
@@ -108,7 +117,26 @@ struct Leg {
       if (leg.p.empty() || (q - leg.p.back()).norm() > 1e-9) leg.p.push_back(q);
     leg.s.assign(leg.p.size(), 0.0);
     for (size_t i = 1; i < leg.p.size(); ++i) leg.s[i] = leg.s[i - 1] + (leg.p[i] - leg.p[i - 1]).norm();
+    // sharp corners: interior vertices, and for a closed leg the closing vertex (arc length L)
+    const size_t n = leg.p.size();
+    for (size_t i = 1; i + 1 < n + (leg.closed ? 1 : 0); ++i) {
+      const Vec2d a = leg.p[i] - leg.p[i - 1], b = (i + 1 < n ? leg.p[i + 1] : leg.p[1]) - leg.p[i];
+      const double turn = std::abs(std::atan2(a.x() * b.y() - a.y() * b.x(), a.dot(b)));
+      if (turn > kSharpCorner) leg.sharp.push_back(leg.s[i]);
+    }
     return leg;
+  }
+
+  // the first sharp corner after arc length sv (unwrapped for closed legs); infinity if none
+  double next_sharp(double sv) const {
+    if (sharp.empty()) return std::numeric_limits<double>::infinity();
+    if (!closed) {
+      const auto it = std::upper_bound(sharp.begin(), sharp.end(), sv);
+      return it == sharp.end() ? std::numeric_limits<double>::infinity() : *it;
+    }
+    const double lap = std::floor(sv / length()) * length();
+    const auto it = std::upper_bound(sharp.begin(), sharp.end(), sv - lap);
+    return it == sharp.end() ? lap + length() + sharp.front() : lap + *it;
   }
 
   // arc length folded onto one pass (closed) or clamped to the leg (open)
@@ -227,9 +255,14 @@ struct Vehicle::Impl {
   int root_dof = -1;                // first dof of the free joint (3 linear world-frame, 3 angular body-frame)
   int acc_adr = -1, gyro_adr = -1;  // sensordata addresses
   int ctrl_left[2] = {-1, -1}, ctrl_right[2] = {-1, -1};
+  int wheel_ctrl[4] = {-1, -1, -1, -1};  // actuator of each wheel
+  int wheel_qpos[4] = {-1, -1, -1, -1};  // qpos address of each wheel hinge
+  double wheel_hold[4] = {0, 0, 0, 0};   // braked wheel angles [rad]
 
   // time
   TimeNs dt_ns = 0;          // physics step [ns]
+  TimeNs still_ns = 0;       // end of the still start [ns]
+  bool parked = true;        // settling and the still start: wheels braked, noslip on
   std::int64_t step = 0;     // physics steps taken
   int control_every = 1;     // physics steps per controller update
   bool first_pose_emitted = false;
@@ -247,8 +280,12 @@ struct Vehicle::Impl {
   double done_length = 0.0;   // length of finished legs [m]
   double v_des = 0.0;         // ramped speed set point [m/s]
   double int_v = 0.0, int_w = 0.0;  // PI integrators
+  double corner_done = 0.0;   // arc length of the last sharp corner reached on this leg (unwrapped) [m]
   bool pivot = false;
-  double slow_time = 0.0;     // time spent below 10% of the target speed [s]
+  double progress_mark = 0.0;      // route distance at the last progress step [m]
+  double no_progress_time = 0.0;   // time since then [s]
+  double pivot_time = 0.0;         // of which turning on the spot [s]
+  double route_length = 0.0;       // all legs, one lap of a loop [m]
   double cross_sum_sq = 0.0;
   std::int64_t cross_count = 0;
   VehicleStatus status;
@@ -274,6 +311,8 @@ struct Vehicle::Impl {
   std::string make_mjcf(const scenes::Scene& scene, const Iso3d& T_world_base0) const;
   void load(const scenes::Scene& scene);
   void control();
+  void brake();
+  void release();
   void add_imu_reading(const Vec3d& acc, const Vec3d& gyro, TimeNs a, TimeNs b, std::vector<ImuSample>& out);
   ImuSample noisy(TimeNs t, const Vec3d& acc, const Vec3d& gyro);
 };
@@ -358,12 +397,13 @@ std::string Vehicle::Impl::make_mjcf(const scenes::Scene& scene, const Iso3d& T_
 
   x << "<mujoco model=\"kf_vehicle\">\n"
     << "  <compiler angle=\"radian\" inertiafromgeom=\"true\"/>\n"
-    // timestep: physics_dt; integrator: semi-implicit Euler (contacts are soft, 2.5 ms resolves their 20 ms time
-    // constant); cone, solver: mujoco's fast defaults (pyramidal, Newton); jacobian: dense (10 dofs);
-    // iterations/tolerance: 50 Newton iterations to 1e-10 suffice for ~30 contacts
-    << "  <option timestep=\"" << static_cast<double>(dt_ns) * 1e-9 << "\" gravity=\"0 0 -9.81\""
-    << " integrator=\"Euler\" cone=\"pyramidal\" jacobian=\"dense\" solver=\"Newton\" iterations=\"50\""
-    << " tolerance=\"1e-10\"/>\n"
+    // timestep: physics_dt; gravity: kStandardGravity (the one constant core's IMU model uses too); integrator:
+    // semi-implicit Euler (contacts are soft, 2.5 ms resolves their 20 ms time constant); cone, solver: mujoco's
+    // fast defaults (pyramidal, Newton); jacobian: dense (10 dofs); iterations/tolerance: 50 Newton iterations to
+    // 1e-10 suffice for ~30 contacts
+    << "  <option timestep=\"" << static_cast<double>(dt_ns) * 1e-9 << "\""
+    << " gravity=\"0 0 " << -kStandardGravity << "\" integrator=\"Euler\" cone=\"pyramidal\" jacobian=\"dense\""
+    << " solver=\"Newton\" iterations=\"50\" tolerance=\"1e-10\"/>\n"
     // contact buffers: a wheel on the height field makes up to ~8 contacts, obstacles a few more
     << "  <size nconmax=\"128\" njmax=\"640\"/>\n"
     << "  <default>\n"
@@ -477,6 +517,11 @@ void Vehicle::Impl::load(const scenes::Scene& scene) {
   ctrl_left[1] = mj_name2id(m, mjOBJ_ACTUATOR, "wheel_rear_left");
   ctrl_right[0] = mj_name2id(m, mjOBJ_ACTUATOR, "wheel_front_right");
   ctrl_right[1] = mj_name2id(m, mjOBJ_ACTUATOR, "wheel_rear_right");
+  const int wheel_ctrl_ids[4] = {ctrl_left[0], ctrl_left[1], ctrl_right[0], ctrl_right[1]};
+  for (int i = 0; i < 4; ++i) {
+    wheel_ctrl[i] = wheel_ctrl_ids[i];
+    wheel_qpos[i] = m->jnt_qposadr[m->actuator_trnid[2 * wheel_ctrl_ids[i]]];
+  }
 
   d = mj_makeData(m);
   mj_forward(m, d);
@@ -494,9 +539,11 @@ void Vehicle::Impl::control() {
   const double w_z = qvel[5];  // free joint angular velocity is in the body frame
   const double target = cfg.speed;
 
-  // progress along the current leg: the closest point in a short window ahead (no jumps across the route)
+  // progress along the current leg: the closest point in a short window ahead (no jumps across the route), never
+  // behind the progress so far (at a sharp corner the incoming leg passes close to the outgoing one; sliding back
+  // onto it used to trap the vehicle circling)
   const Leg* L = &legs[leg];
-  auto [s_new, cross] = L->project(xy, s - 0.5, s + 1.0 + 2.0 * target * dt);
+  auto [s_new, cross] = L->project(xy, s, s + 1.0 + 2.0 * target * dt);
   s = s_new;
 
   // leg end: next leg (out and back) or the route is finished
@@ -506,6 +553,7 @@ void Vehicle::Impl::control() {
       ++leg;
       L = &legs[leg];
       s = 0.0;
+      corner_done = 0.0;
       cross = (L->point_at(0.0) - xy).norm();
     } else {
       status.finished = true;
@@ -513,6 +561,14 @@ void Vehicle::Impl::control() {
   }
   if (L->closed && s >= L->length()) status.finished = true;  // keeps driving laps
   status.distance = done_length + std::max(0.0, s);
+  status.route_fraction = std::min(1.0, status.distance / route_length);
+
+  // sharp corners: reached this close, the look-ahead moves on to the next leg (a turn on the spot follows)
+  double s_corner = L->next_sharp(corner_done);
+  while (s >= s_corner - kLegEndTolerance) {
+    corner_done = s_corner;
+    s_corner = L->next_sharp(corner_done);
+  }
 
   // cross-track error and leaving the route
   status.cross_track = cross;
@@ -533,26 +589,30 @@ void Vehicle::Impl::control() {
     v_des = 0.0;
     pivot = false;
   } else {
-    // pure pursuit: the look-ahead point in the heading frame
-    const double s_goal = L->closed ? s + cfg.lookahead : std::min(s + cfg.lookahead, L->length());
-    const Vec2d goal = L->point_at(s_goal);
+    // pure pursuit: the look-ahead point in the heading frame, no farther than the next sharp corner or the end
+    // of an open leg (the vehicle drives up to them instead of cutting across)
+    const double s_stop = L->closed ? s_corner : std::min(s_corner, L->length());
+    const Vec2d goal = L->point_at(std::min(s + cfg.lookahead, s_stop));
     const Vec2d rel = goal - xy;
     const double dist = std::max(rel.norm(), 1e-3);
     const double alpha = wrap_angle(std::atan2(rel.y(), rel.x()) - yaw);
+    const bool was_pivot = pivot;
     if (std::abs(alpha) > kPivotEnter) pivot = true;
     if (std::abs(alpha) < kPivotExit) pivot = false;
+    if (pivot != was_pivot) int_v = int_w = 0.0;  // a pivot's integrals (wheel scrub) mislead driving and back
 
     if (pivot) {
       // turn on the spot towards the look-ahead point
       v_goal = 0.0;
       w_goal = std::clamp(2.0 * alpha, -kPivotRate, kPivotRate);
     } else {
-      // speed: target, limited by curvature and by the distance left to stop at the end of an open leg
+      // speed: target, limited by curvature and by the distance left to stop at the next sharp corner or the end
+      // of an open leg
       const double kappa = 2.0 * std::sin(alpha) / dist;
       v_goal = target;
       if (std::abs(kappa) > 1e-6) v_goal = std::min(v_goal, std::sqrt(kLateralAccelMax / std::abs(kappa)));
-      if (!L->closed)
-        v_goal = std::min(v_goal, std::max(0.3, std::sqrt(2.0 * kStopDecel * std::max(0.0, L->length() - s))));
+      if (std::isfinite(s_stop))
+        v_goal = std::min(v_goal, std::max(0.3, std::sqrt(2.0 * kStopDecel * std::max(0.0, s_stop - s))));
       v_goal *= std::max(0.0, std::cos(alpha));
       w_goal = v_goal * kappa;
     }
@@ -561,14 +621,24 @@ void Vehicle::Impl::control() {
     w_goal = pivot ? w_goal : v_des * (std::abs(v_goal) > 1e-9 ? w_goal / v_goal : 0.0);
   }
 
-  // stuck: slow for too long while the route is not finished (turning on the spot counts as moving)
-  const bool moving = std::abs(v_fwd) >= 0.1 * target || (pivot && std::abs(w_z) >= 0.1);
-  slow_time = (moving || (status.finished && !L->closed)) ? 0.0 : slow_time + dt;
-  if (slow_time >= cfg.stuck_timeout && !status.stuck) {
+  // stuck: progress along the route (not motion: circling moves too) slower than 10% of the target speed for
+  // stuck_timeout, i.e. less than one progress step gained in that time; turning on the spot (corners, the
+  // turn-around) may add up to one revolution's time
+  const double progress_step = kStuckSpeed * target * cfg.stuck_timeout;
+  if (status.distance >= progress_mark + progress_step || (status.finished && !L->closed)) {
+    progress_mark = status.distance;
+    no_progress_time = pivot_time = 0.0;
+  } else {
+    no_progress_time += dt;
+    if (pivot) pivot_time += dt;
+  }
+  if (no_progress_time >= cfg.stuck_timeout + std::min(pivot_time, kPivotAllowance) && !status.stuck) {
     status.stuck = true;
     status.message += (status.message.empty() ? "" : "; ") + std::string("stuck at t = ") + fmt(t_now) +
-                      " s, position " + xy_string(xy) + ": speed " + fmt(std::abs(v_fwd)) +
-                      " m/s below 10% of the target " + fmt(target) + " m/s for " + fmt(cfg.stuck_timeout, 1) + " s";
+                      " s, position " + xy_string(xy) + ": " + fmt(progress_step, 2) +
+                      " m of progress along the route not reached in " + fmt(no_progress_time, 1) + " s (at " +
+                      fmt(status.distance, 1) + " of " + fmt(route_length, 1) + " m; speed " + fmt(std::abs(v_fwd)) +
+                      " m/s, yaw rate " + fmt(w_z) + " rad/s)";
   }
 
   // pi control of forward speed and yaw rate -> left/right rim speeds
@@ -584,6 +654,20 @@ void Vehicle::Impl::control() {
     d->ctrl[ctrl_left[i]] = left;
     d->ctrl[ctrl_right[i]] = right;
   }
+}
+
+// parking brake: the velocity servos turned into stiff position servos on the held wheel angles (a zero rate
+// command alone is a damper and lets the vehicle creep down a slope)
+void Vehicle::Impl::brake() {
+  for (int i = 0; i < 4; ++i) d->ctrl[wheel_ctrl[i]] = -kBrakeGain * (d->qpos[wheel_qpos[i]] - wheel_hold[i]);
+}
+
+// end of the still start: the follower takes over; noslip off again (it is there only to make static friction
+// hold: mujoco's soft friction lets a braked vehicle creep ~1.5 mm/s down an 8.5 degree slope, and driving, whose
+// turns rely on wheel slip, runs twice as fast without it). the one place the model's options change, once.
+void Vehicle::Impl::release() {
+  parked = false;
+  m->opt.noslip_iterations = 0;
 }
 
 ImuSample Vehicle::Impl::noisy(TimeNs t, const Vec3d& acc, const Vec3d& gyro) {
@@ -647,8 +731,10 @@ Vehicle::Vehicle(const scenes::Scene& scene, const VehicleConfig& config, const 
   I.cfg = config;
   I.imu_cfg = imu;
   I.seed = seed;
-  if (!(config.physics_dt >= 0.0) || !(imu.rate_hz > 0.0) || !(config.speed > 0.0))
-    throw std::invalid_argument("vehicle: physics_dt must be >= 0, speed and imu.rate_hz positive");
+  if (!(config.physics_dt >= 0.0) || !(config.still_duration >= 0.0) || !(imu.rate_hz > 0.0) ||
+      !(config.speed > 0.0))
+    throw std::invalid_argument(
+        "vehicle: physics_dt and still_duration must be >= 0, speed and imu.rate_hz positive");
   const double dt = config.time_step(imu.rate_hz);
   I.dt_ns = to_ns(dt);
   I.imu_period_ns = to_ns(1.0 / imu.rate_hz);
@@ -657,6 +743,7 @@ Vehicle::Vehicle(const scenes::Scene& scene, const VehicleConfig& config, const 
   // route
   I.validate_route(scene);
   I.build_route(scene);
+  for (const auto& leg : I.legs) I.route_length += leg.length();
 
   // start pose: first waypoint, facing along the route, aligned with the terrain, wheels just touching
   const auto& hf = scene.terrain;
@@ -674,11 +761,17 @@ Vehicle::Vehicle(const scenes::Scene& scene, const VehicleConfig& config, const 
   I.mjcf = I.make_mjcf(scene, T0);
   I.load(scene);
 
-  // settle onto the suspension-less soft contacts with the wheels held, so t = 0 starts at rest (the imu reads
+  // settle onto the suspension-less soft contacts with the wheels braked, so t = 0 starts at rest (the imu reads
   // gravity from its first sample; no drop transient)
+  for (int i = 0; i < 4; ++i) I.wheel_hold[i] = I.d->qpos[I.wheel_qpos[i]];
+  I.m->opt.noslip_iterations = kParkedNoslip;
   const int settle_steps = static_cast<int>(std::lround(kSettleTime / dt));
-  for (int i = 0; i < settle_steps; ++i) mj_step(I.m, I.d);
+  for (int i = 0; i < settle_steps; ++i) {
+    I.brake();
+    mj_step(I.m, I.d);
+  }
   I.d->time = 0.0;
+  I.still_ns = to_ns(config.still_duration);
 }
 
 Vehicle::~Vehicle() = default;
@@ -690,8 +783,11 @@ void Vehicle::advance_to(TimeNs t, std::vector<StampedPose>& base_poses, std::ve
     I.first_pose_emitted = true;
   }
   while (I.time_ns() < t) {
-    // controller at its own rate, then one physics step (sensors are evaluated at the pre-step state)
-    if (I.step % I.control_every == 0) I.control();
+    // still start: brakes held every step; then the controller at its own rate; then one physics step (sensors
+    // are evaluated at the pre-step state)
+    if (I.parked && I.time_ns() >= I.still_ns) I.release();
+    if (I.parked) I.brake();
+    else if (I.step % I.control_every == 0) I.control();
     const TimeNs a = I.time_ns();
     mj_step(I.m, I.d);
     ++I.step;

@@ -1,5 +1,6 @@
-// Tests of the MuJoCo skid-steer vehicle: route following per mode, speed, IMU truth against the pose, IMU noise
-// statistics, determinism, impossible routes, getting stuck. Scenes are built by hand (flat and sloped grids).
+// Tests of the MuJoCo skid-steer vehicle: route following per mode and around sharp corners, speed, the still
+// start, IMU truth against the pose, IMU noise statistics, determinism, impossible routes, getting stuck (blocked
+// or circling). Scenes are built by hand (flat and sloped grids).
 
 #include <gtest/gtest.h>
 
@@ -178,13 +179,14 @@ TEST_F(VehicleTest, TraverseReachesSpeedAndStopsAtTheEnd) {
   VehicleConfig cfg;
   cfg.speed = 3.0;
   Vehicle v(s, cfg, ideal_imu(), 1);
-  Drive r = drive(v, 16.0);
+  Drive r = drive(v, cfg.still_duration + 16.0);  // standing, then 3 s of the speed ramp, cruising, stopping
   const auto& st = v.status();
   EXPECT_TRUE(st.finished);
   EXPECT_FALSE(st.off_route || st.stuck) << st.message;
   EXPECT_LT(v.cross_track_rms(), 0.05);
-  EXPECT_NEAR(mean_speed(r.poses, 4.0, 8.0), 3.0, 0.03 * 3.0);  // within 3% of the target
-  std::printf("traverse: speed %.4f m/s (target 3), cross-track rms %.4f m\n", mean_speed(r.poses, 4.0, 8.0),
+  const double t0 = cfg.still_duration;
+  EXPECT_NEAR(mean_speed(r.poses, t0 + 4.0, t0 + 8.0), 3.0, 0.03 * 3.0);  // within 3% of the target
+  std::printf("traverse: speed %.4f m/s (target 3), cross-track rms %.4f m\n", mean_speed(r.poses, t0 + 4.0, t0 + 8.0),
               v.cross_track_rms());
   EXPECT_LT((v.T_world_base().translation().head<2>() - Vec2d(15, 0)).norm(), 0.5);
   EXPECT_LT(v.velocity_world().norm(), 0.05);
@@ -209,40 +211,108 @@ TEST_F(VehicleTest, OutAndBackTurnsAndReturns) {
 
 TEST_F(VehicleTest, UphillTraverseOnSlope) {
   Scene s = straight_scene(RouteMode::Traverse, 0.15);  // 8.5 degrees uphill along +x
+  const double t0 = VehicleConfig{}.still_duration;
   Vehicle v(s, VehicleConfig{}, ideal_imu(), 1);
-  Drive r = drive(v, 20.0);
+  Drive r = drive(v, t0 + 20.0);
   const auto& st = v.status();
   EXPECT_TRUE(st.finished);
   EXPECT_FALSE(st.off_route || st.stuck) << st.message;
   EXPECT_LT(v.cross_track_rms(), 0.1);
-  EXPECT_NEAR(mean_speed(r.poses, 4.0, 10.0), 2.0 * std::cos(std::atan(0.15)), 0.05 * 2.0);
+  EXPECT_NEAR(mean_speed(r.poses, t0 + 4.0, t0 + 10.0), 2.0 * std::cos(std::atan(0.15)), 0.05 * 2.0);
   // the base rides at its rest height above the terrain, pitched with it
   const Iso3d T = v.T_world_base();
   EXPECT_NEAR(T.translation().z() - s.terrain.height(T.translation().x(), T.translation().y()), 0.54, 0.05);
   EXPECT_NEAR(std::asin(T.linear()(2, 0)), std::atan(0.15), 0.01);  // nose up
 }
 
+// a zig-zag on flat ground: 10 m legs joined by corners turning 118, 150, 150 and 118 degrees (headings 0, 118,
+// -32, 118, 0 degrees); pure pursuit used to slide back onto the incoming leg at the sharp ones and circle
+Scene zigzag_scene() {
+  Scene s = flat_scene();
+  std::vector<Vec2d> corners{{-20, -8}};
+  for (const double heading_deg : {0.0, 118.0, -32.0, 118.0, 0.0}) {
+    const double h = heading_deg * M_PI / 180.0;
+    corners.push_back(corners.back() + 10.0 * Vec2d(std::cos(h), std::sin(h)));
+  }
+  s.route.waypoints = densify(corners);
+  s.route.mode = RouteMode::Traverse;
+  return s;
+}
+
+TEST_F(VehicleTest, ZigZagWithSharpCornersIsFinished) {
+  Scene s = zigzag_scene();  // 50 m
+  VehicleConfig cfg;
+  cfg.max_cross_track = 50.0;  // a trapped drive must not hide behind a loose bound: the bound is checked below
+  Vehicle v(s, cfg, ideal_imu(), 1);
+  Drive r = drive(v, 60.0);
+  const auto& st = v.status();
+  std::printf("zig-zag: finished %d, distance %.1f m, cross-track rms %.3f m, max %.3f m\n", st.finished,
+              st.distance, v.cross_track_rms(), st.max_cross_track);
+  EXPECT_TRUE(st.finished) << st.message;
+  EXPECT_GT(st.route_fraction, 0.99);
+  EXPECT_FALSE(st.stuck) << st.message;
+  EXPECT_LT(st.max_cross_track, 0.5);
+  EXPECT_LT(v.cross_track_rms(), 0.15);
+  EXPECT_LT((v.T_world_base().translation().head<2>() - s.route.waypoints.back()).norm(), 0.5);
+}
+
 // ---- imu ----
 
 TEST_F(VehicleTest, ImuReadsGravityWhenLevel) {
   Scene s = straight_scene(RouteMode::Traverse);
+  const double t0 = VehicleConfig{}.still_duration;
   Vehicle v(s, VehicleConfig{}, ideal_imu(), 1);
-  Drive r = drive(v, 4.0);
-  ASSERT_EQ(r.imu.size(), 801u);  // 200 Hz from t = 0
+  Drive r = drive(v, t0 + 4.0);
+  ASSERT_EQ(r.imu.size(), static_cast<size_t>(std::lround(200 * (t0 + 4.0))) + 1);  // 200 Hz from t = 0
   EXPECT_EQ(r.imu[1].t - r.imu[0].t, 5'000'000);
   // at rest from the first sample: the vehicle settled before t = 0
-  EXPECT_NEAR(r.imu[0].acc.z(), 9.81, 0.01);
-  EXPECT_LT(std::abs(r.imu[0].acc.x()), 1.0);  // the speed ramp starts at t = 0 (at most 1 m/s^2)
-  EXPECT_NEAR(r.imu[0].acc.y(), 0.0, 0.01);
-  EXPECT_NEAR(r.imu[0].gyro.norm(), 0.0, 1e-3);
+  EXPECT_NEAR(r.imu[0].acc.z(), kStandardGravity, 1e-4);  // the model's gravity is the core constant
+  EXPECT_NEAR(r.imu[0].acc.x(), 0.0, 1e-4);
+  EXPECT_NEAR(r.imu[0].acc.y(), 0.0, 1e-4);
+  EXPECT_NEAR(r.imu[0].gyro.norm(), 0.0, 1e-4);
   Vec3d mean = Vec3d::Zero();
   int n = 0;
   for (const auto& m : r.imu)
-    if (m.t > to_ns(3.0)) mean += m.acc, ++n;  // cruising at constant speed
+    if (m.t > to_ns(t0 + 3.0)) mean += m.acc, ++n;  // cruising at constant speed
   mean /= n;
-  EXPECT_NEAR(mean.z(), 9.81, 0.02);
+  EXPECT_NEAR(mean.z(), kStandardGravity, 0.02);
   EXPECT_NEAR(mean.x(), 0.0, 0.05);
   EXPECT_NEAR(mean.y(), 0.0, 0.02);
+}
+
+// the still start: braked at the route start, the base does not move and the ideal imu reads gravity in the base
+// frame (what LIO systems calibrate gravity and gyro bias from), then the vehicle drives; level and uphill
+TEST_F(VehicleTest, StillStartHoldsThenDrives) {
+  for (const double slope : {0.0, 0.15}) {
+    Scene s = straight_scene(RouteMode::Traverse, slope);
+    VehicleConfig cfg;
+    cfg.still_duration = 3.0;
+    Vehicle v(s, cfg, ideal_imu(), 1);
+    Drive r = drive(v, cfg.still_duration + 4.0);
+    const Iso3d T0 = r.poses.front().T;
+    double moved = 0.0, turned = 0.0;
+    for (const auto& p : r.poses) {
+      if (p.t > to_ns(cfg.still_duration)) break;
+      moved = std::max(moved, (p.T.translation() - T0.translation()).norm());
+      turned = std::max(turned, angle_deg(T0.linear().transpose() * p.T.linear()));
+    }
+    Vec3d acc = Vec3d::Zero(), gyro = Vec3d::Zero();
+    int n = 0;
+    for (const auto& m : r.imu)
+      if (m.t <= to_ns(cfg.still_duration)) acc += m.acc, gyro += m.gyro, ++n;
+    acc /= n;
+    gyro /= n;
+    const Vec3d expected = T0.linear().transpose() * Vec3d(0, 0, kStandardGravity);
+    std::printf("still start, slope %.2f: moved %.2e m, turned %.2e deg, accel error %.2e m/s^2, gyro %.2e rad/s\n",
+                slope, moved, turned, (acc - expected).norm(), gyro.norm());
+    EXPECT_LT(moved, 1e-3) << "slope " << slope;
+    EXPECT_LT(turned, 0.01) << "slope " << slope;
+    EXPECT_LT((acc - expected).norm(), 1e-3) << "slope " << slope;
+    EXPECT_LT(gyro.norm(), 1e-4) << "slope " << slope;
+    // then it drives: 4 s of the 1 m/s^2 ramp to 2 m/s cover about 6 m
+    EXPECT_GT(mean_speed(r.poses, cfg.still_duration + 3.0, cfg.still_duration + 4.0), 1.5) << "slope " << slope;
+    EXPECT_FALSE(v.status().stuck || v.status().off_route) << v.status().message;
+  }
 }
 
 // integrate 1 s windows of the ideal imu and compare with the ground-truth pose change
@@ -266,7 +336,7 @@ TEST_F(VehicleTest, ImuIntegratesToPoseChange) {
       // rotation: body-frame rates; velocity: specific force rotated by the mid-period attitude, plus gravity
       const Vec3d w = m.gyro * P;
       const Mat3d R_mid = interpolate_pose(r.poses, m.t - to_ns(0.5 * P)).linear();
-      dv += (R_mid * m.acc + Vec3d(0, 0, -9.81)) * P;
+      dv += (R_mid * m.acc + gravity_world()) * P;
       if (w.norm() > 0) q = q * Eigen::Quaterniond(Eigen::AngleAxisd(w.norm(), w.normalized()));
     }
     const Mat3d R_true = interpolate_pose(r.poses, a).linear().transpose() * interpolate_pose(r.poses, b).linear();
@@ -390,9 +460,48 @@ TEST_F(VehicleTest, WallAcrossTheRouteGetsStuck) {
   const auto& st = v.status();
   EXPECT_TRUE(st.stuck);
   EXPECT_FALSE(st.finished);
+  EXPECT_NEAR(st.route_fraction, 15.0 / 30.0, 0.03);  // the wall is at x = 0.5 m of -15..15 m
   EXPECT_NE(st.message.find("stuck"), std::string::npos) << st.message;
   EXPECT_LT(v.T_world_base().translation().x(), 0.5 - 0.2 - 0.7);  // the chassis stopped at the wall
   std::printf("stuck message: %s\n", st.message.c_str());
+}
+
+// a loop smaller than the vehicle (radius 0.6 m, a 1.52 m long chassis) cannot be followed: the vehicle turns and
+// shuffles about without making progress; moving is not progress, so it is stuck within stuck_timeout plus at
+// most one revolution's time of turning on the spot (the old rule counted turning as moving and never fired)
+TEST_F(VehicleTest, CirclingWithoutProgressGetsStuck) {
+  Scene s = flat_scene();
+  for (int k = 0; k < 8; ++k) s.route.waypoints.push_back(0.6 * Vec2d(std::cos(k * M_PI / 4), std::sin(k * M_PI / 4)));
+  s.route.mode = RouteMode::Loop;
+  VehicleConfig cfg;
+  cfg.stuck_timeout = 3.0;
+  cfg.max_cross_track = 50.0;
+  Vehicle v(s, cfg, ideal_imu(), 1);
+  Drive r;
+  double t_stuck = -1.0;
+  for (double t = 0.1; t < 30.0 && t_stuck < 0; t += 0.1) {
+    v.advance_to(to_ns(t), r.poses, r.imu);
+    if (v.status().stuck) t_stuck = t;
+  }
+  const auto& st = v.status();
+  std::printf("circling: stuck at t = %.1f s, %.2f of the route; %s\n", t_stuck, st.route_fraction, st.message.c_str());
+  ASSERT_TRUE(st.stuck);
+  EXPECT_NE(st.message.find("stuck"), std::string::npos) << st.message;
+  EXPECT_NE(st.message.find("progress"), std::string::npos) << st.message;
+  EXPECT_FALSE(st.finished);
+  EXPECT_LT(st.route_fraction, 0.1);
+  const double t_drive = cfg.still_duration;
+  EXPECT_GE(t_stuck, t_drive + cfg.stuck_timeout);
+  EXPECT_LE(t_stuck, t_drive + cfg.stuck_timeout + 2.0 * M_PI / 1.0 + 0.2);  // one revolution at 1 rad/s
+  // it was moving all along: travelled and turned more than the route asks for
+  double path = 0.0, turned = 0.0;
+  for (size_t i = 1; i < r.poses.size(); ++i) {
+    path += (r.poses[i].T.translation() - r.poses[i - 1].T.translation()).head<2>().norm();
+    turned += angle_deg(r.poses[i - 1].T.linear().transpose() * r.poses[i].T.linear());
+  }
+  EXPECT_GT(path, 1.0);
+  EXPECT_GT(turned, 180.0);
+  std::printf("circling: travelled %.2f m, turned %.0f deg\n", path, turned);
 }
 
 TEST_F(VehicleTest, OffRouteIsReported) {
