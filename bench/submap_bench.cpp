@@ -25,7 +25,8 @@
 #include <vector>
 
 #include "kf/core/gicp.hpp"
-#include "kf/core/keyframes.hpp"
+#include "kf/core/keyframe_policies.hpp"
+#include "kf/core/submap_policies.hpp"
 #include "kf/core/submap_generation.hpp"
 #include "kf/sim/simulation.hpp"
 

@@ -103,17 +103,12 @@ struct Odometry::Aligned {
   Iso3d T_world_sensor = Iso3d::Identity();
 };
 
-Odometry::Odometry(const OdometryConfig& config)
-    : config_(config), T_imu_sensor_(config.T_imu_sensor), submap_policy_(config.submap) {
-  // the keyframe baseline
-  if (config_.keyframe_policy == "fixed") {
-    keyframe_policy_ = std::make_unique<FixedDistanceKeyframePolicy>(config_.fixed_keyframes);
-  } else if (config_.keyframe_policy == "dlio_adaptive") {
-    keyframe_policy_ = std::make_unique<DlioKeyframePolicy>(config_.dlio_keyframes);
-  } else {
-    throw std::invalid_argument("odometry.keyframe_policy: '" + config_.keyframe_policy +
-                                "' is not one of \"fixed\", \"dlio_adaptive\"");
-  }
+Odometry::Odometry(const OdometryConfig& config) : config_(config), T_imu_sensor_(config.T_imu_sensor) {
+  // the strategies, by name from their tables (these throw std::invalid_argument naming the key)
+  descriptor_ = make_descriptor(config_.descriptor);
+  keyframe_policy_ = make_keyframe_policy(config_.keyframe_policy, config_.keyframes, "odometry.keyframe_policy");
+  SubmapPolicyConfigs submap_configs{config_.dlio_submap, config_.submodular_submap, config_.gicp};
+  submap_policy_ = make_submap_policy(config_.submap_policy, submap_configs, "odometry.submap_policy");
   if (!T_imu_sensor_.matrix().allFinite())
     throw std::invalid_argument("odometry: the extrinsic T_imu_sensor is not finite");
   degeneracy_.config = config_.degeneracy;
@@ -130,6 +125,10 @@ const ScanRecord& Odometry::register_scan(const OdometryScan& scan, std::span<co
   record.index = static_cast<int>(records_.size()) - 1;
   record.stamp = scan.stamp;
   record.input_points = scan.points_sensor.size();
+  const auto finish = [&]() -> const ScanRecord& {
+    record.time.total_ms = ms_since(t_start);
+    return record;
+  };
 
   // imu samples are kept even when the scan is dropped
   buffer_imu(imu);
@@ -138,90 +137,64 @@ const ScanRecord& Odometry::register_scan(const OdometryScan& scan, std::span<co
   if (!calibration_.done) {
     record.status = ScanStatus::kImuCalibrating;
     record.message = "waiting for " + std::to_string(config_.imu_calibration_s) + " s of IMU samples at rest";
-    record.time.total_ms = ms_since(t_start);
-    return record;
+    return finish();
   }
-
   // a stamp that does not move forward cannot be integrated to: drop the scan
   if (initialized_ && scan.stamp <= state_.t) {
     record.status = ScanStatus::kNonIncreasingStamp;
     record.message = "stamp " + std::to_string(scan.stamp) + " ns is not after the previous " +
                      std::to_string(state_.t) + " ns; scan dropped";
     record.T_world_sensor = record.T_world_sensor_predicted = state_.T_world_imu * T_imu_sensor_;
-    record.time.total_ms = ms_since(t_start);
-    return record;
+    return finish();
   }
 
   // 1. predict the motion to the scan's end and deskew each point to the stamp
   Clock::time_point t0 = Clock::now();
-  const bool offsets_ok = scan.t_offset_ns.empty() || scan.t_offset_ns.size() == scan.points_sensor.size();
   std::vector<Vec3d> points;
   std::vector<std::uint32_t> offsets;
-  points.reserve(scan.points_sensor.size());
-  if (offsets_ok) {
-    offsets.reserve(scan.t_offset_ns.size());
-    for (std::size_t i = 0; i < scan.points_sensor.size(); ++i) {
-      if (!is_valid_point(scan.points_sensor[i])) continue;
-      points.push_back(scan.points_sensor[i]);
-      if (!scan.t_offset_ns.empty()) offsets.push_back(scan.t_offset_ns[i]);
-    }
-  }
-  record.valid_points = points.size();
+  check_input(scan, &points, &offsets, record);
   const TimeNs t_end = scan.stamp + (offsets.empty() ? 0 : *std::max_element(offsets.begin(), offsets.end()));
-  const Prediction prediction = predict(scan, t_end);
+  const Prediction prediction = predict(scan.stamp, t_end);
   record.used_imu = prediction.used_imu;
   record.T_world_sensor_predicted = prediction.T_world_sensor;
   if (config_.deskew) points = deskew(points, offsets, prediction);
   record.time.deskew_ms = ms_since(t0);
 
-  // bad input: say what is wrong
-  if (scan.points_sensor.empty()) {
-    record.status = ScanStatus::kEmptyScan;
-    record.message = "scan has no points";
-  } else if (!offsets_ok) {
-    record.status = ScanStatus::kBadTimeOffsets;
-    record.message = "t_offset_ns has " + std::to_string(scan.t_offset_ns.size()) + " entries for " +
-                     std::to_string(scan.points_sensor.size()) + " points";
-  } else if (points.empty()) {
-    record.status = ScanStatus::kNoValidPoints;
-    record.message = "all " + std::to_string(scan.points_sensor.size()) + " points are non-finite or zero";
-  }
-
   // 2. preprocess: crop, voxel grid, kd-tree, covariances
   t0 = Clock::now();
   double scan_spaciousness_m = 0.0;
   PreparedCloud cloud;
-  if (record.ok()) {
-    cloud = preprocess_scan(points, &scan_spaciousness_m);
-    record.preprocessed_points = cloud.cloud.size();
-    const std::size_t needed =
-        static_cast<std::size_t>(std::max(config_.min_points, config_.gicp.min_correspondences));
-    if (cloud.cloud.size() < needed) {
-      record.status = ScanStatus::kTooFewPoints;
-      record.message = std::to_string(cloud.cloud.size()) + " points after preprocessing (" +
-                       std::to_string(record.valid_points) + " valid), need " + std::to_string(needed);
-    }
-  }
+  if (record.ok()) cloud = preprocess_checked(points, &scan_spaciousness_m, record);
   record.time.preprocess_ms = ms_since(t0);
 
-  // 3. align scan-to-submap from the prediction; the first usable scan becomes the first keyframe
+  // 3. descriptor of the deskewed scan
+  t0 = Clock::now();
+  std::vector<float> descriptor;
+  if (record.ok()) descriptor = descriptor_->compute(points);
+  record.time.descriptor_ms = ms_since(t0);
+
+  // 4. submap for this scan
+  t0 = Clock::now();
+  const PreparedCloud* submap = record.ok() ? select_submap(cloud, prediction, record) : nullptr;
+  record.time.submap_ms = ms_since(t0);
+
+  // 5. align scan-to-submap from the prediction; the first usable scan becomes the first keyframe
   t0 = Clock::now();
   Iso3d T_world_sensor = prediction.T_world_sensor;
-  record.submap_keyframes = static_cast<int>(submap_builder_.ids().size());
-  if (record.ok() && !store_.empty()) {
-    const Aligned aligned = align(cloud, prediction.T_world_sensor, record);
+  if (record.ok() && submap != nullptr) {
+    const Aligned aligned = align(cloud, *submap, prediction.T_world_sensor, record);
     if (aligned.ok) T_world_sensor = aligned.T_world_sensor;
-  } else if (record.ok()) {
+  } else if (record.ok() && store_.empty()) {
     record.message = "first keyframe";
   }
   record.time.alignment_ms = ms_since(t0);
 
-  // 4. update pose, velocity and biases
+  // 6. update pose, velocity and biases
   update_state(prediction, T_world_sensor, scan.stamp);
   record.T_world_sensor = T_world_sensor;
   record.v_world = state_.v_world;
 
-  // 5. degeneracy and keyframe decision; 6. submap for the next scan
+  // 7. degeneracy and keyframe decision
   t0 = Clock::now();
   if (record.status == ScanStatus::kOk || record.status == ScanStatus::kAlignmentFailed ||
       record.status == ScanStatus::kAlignmentRejected)
@@ -229,15 +202,53 @@ const ScanRecord& Odometry::register_scan(const OdometryScan& scan, std::span<co
   record.spaciousness_m = degeneracy_.spaciousness_m;
   record.density_m2 = degeneracy_.density_m2;
   record.degeneracy_m3 = degeneracy_.degeneracy(record.lambda_min_tt);
-  record.degenerate = record.ok() && record.index >= 0 && record.correspondences > 0 &&
-                      degeneracy_.is_degenerate(record.lambda_min_tt);
-  if (record.ok()) update_keyframes(std::move(cloud), T_world_sensor, scan.stamp, record);
-  update_submap(T_world_sensor, record);
-  record.time.submap_ms = ms_since(t0);
+  record.degenerate = record.ok() && record.correspondences > 0 && degeneracy_.is_degenerate(record.lambda_min_tt);
+  if (record.ok()) decide_keyframe(std::move(cloud), std::move(descriptor), T_world_sensor, record);
+  record.time.keyframe_ms = ms_since(t0);
 
   trajectory_.push_back(StampedPose{scan.stamp, T_world_sensor});
-  record.time.total_ms = ms_since(t_start);
-  return record;
+  return finish();
+}
+
+// the scan's valid points and their offsets; bad input gets a status that says what is wrong
+void Odometry::check_input(const OdometryScan& scan, std::vector<Vec3d>* points, std::vector<std::uint32_t>* offsets,
+                           ScanRecord& record) const {
+  const bool offsets_ok = scan.t_offset_ns.empty() || scan.t_offset_ns.size() == scan.points_sensor.size();
+  points->reserve(scan.points_sensor.size());
+  if (offsets_ok) {
+    offsets->reserve(scan.t_offset_ns.size());
+    for (std::size_t i = 0; i < scan.points_sensor.size(); ++i) {
+      if (!is_valid_point(scan.points_sensor[i])) continue;
+      points->push_back(scan.points_sensor[i]);
+      if (!scan.t_offset_ns.empty()) offsets->push_back(scan.t_offset_ns[i]);
+    }
+  }
+  record.valid_points = points->size();
+  if (scan.points_sensor.empty()) {
+    record.status = ScanStatus::kEmptyScan;
+    record.message = "scan has no points";
+  } else if (!offsets_ok) {
+    record.status = ScanStatus::kBadTimeOffsets;
+    record.message = "t_offset_ns has " + std::to_string(scan.t_offset_ns.size()) + " entries for " +
+                     std::to_string(scan.points_sensor.size()) + " points";
+  } else if (points->empty()) {
+    record.status = ScanStatus::kNoValidPoints;
+    record.message = "all " + std::to_string(scan.points_sensor.size()) + " points are non-finite or zero";
+  }
+}
+
+// preprocess and check that enough is left to align
+PreparedCloud Odometry::preprocess_checked(const std::vector<Vec3d>& points, double* scan_spaciousness_m,
+                                           ScanRecord& record) const {
+  PreparedCloud cloud = preprocess_scan(points, scan_spaciousness_m);
+  record.preprocessed_points = cloud.cloud.size();
+  const std::size_t needed = static_cast<std::size_t>(std::max(config_.min_points, config_.gicp.min_correspondences));
+  if (cloud.cloud.size() < needed) {
+    record.status = ScanStatus::kTooFewPoints;
+    record.message = std::to_string(cloud.cloud.size()) + " points after preprocessing (" +
+                     std::to_string(record.valid_points) + " valid), need " + std::to_string(needed);
+  }
+  return cloud;
 }
 
 // keep finite, time-ordered samples; drop what the next integration no longer needs
@@ -273,14 +284,14 @@ void Odometry::calibrate_imu(const ImuSample& s) {
   c.done = true;
 }
 
-Odometry::Prediction Odometry::predict(const OdometryScan& scan, TimeNs t_end) {
+Odometry::Prediction Odometry::predict(TimeNs stamp, TimeNs t_end) {
   Prediction p;
   const std::span<const ImuSample> samples(imu_buffer_);
   const bool have_imu = config_.use_imu && !samples.empty();
 
   // first scan: gravity-aligned orientation with zero yaw at the origin, at rest
   if (!initialized_) {
-    state_.t = scan.stamp;
+    state_.t = stamp;
     state_.T_world_imu = Iso3d::Identity();
     if (have_imu && config_.imu_calibration_s > 0.0) {
       // from the static calibration window
@@ -294,18 +305,18 @@ Odometry::Prediction Odometry::predict(const OdometryScan& scan, TimeNs t_end) {
     state_.v_world.setZero();
     initialized_ = true;
   }
-  p.dt_s = to_sec(scan.stamp - state_.t);
+  p.dt_s = to_sec(stamp - state_.t);
 
   // imu mode when the samples cover the interval from the previous stamp to the scan's end
   const TimeNs gap = config_.max_imu_gap_ns;
   if (have_imu && samples.front().t <= state_.t + gap && samples.back().t >= t_end - gap) {
     p.used_imu = true;
     p.imu = ImuTrajectory(state_, samples, t_end, config_.imu);
-    p.at_stamp = p.imu.state_at(scan.stamp);
+    p.at_stamp = p.imu.state_at(stamp);
   } else {
     // constant velocity of the body from the last two estimates
     p.at_stamp = state_;
-    p.at_stamp.t = scan.stamp;
+    p.at_stamp.t = stamp;
     p.at_stamp.T_world_imu = motion_.extrapolate(state_.T_world_imu, p.dt_s);
     p.at_stamp.v_world = motion_.v_world;
   }
@@ -345,16 +356,16 @@ PreparedCloud Odometry::preprocess_scan(const std::vector<Vec3d>& points_sensor,
   return out;
 }
 
-Odometry::Aligned Odometry::align(const PreparedCloud& scan, const Iso3d& T_world_sensor_predicted,
-                                  ScanRecord& record) const {
+Odometry::Aligned Odometry::align(const PreparedCloud& scan, const PreparedCloud& submap,
+                                  const Iso3d& T_world_sensor_predicted, ScanRecord& record) const {
   Aligned out;
-  if (submap_ == nullptr || submap_->cloud.empty()) {
+  if (submap.cloud.empty()) {
     record.status = ScanStatus::kAlignmentFailed;
     record.message = "submap is empty";
     return out;
   }
   // gicp from the prediction
-  const GicpResult r = align_gicp(scan.cloud, submap_->cloud, submap_->tree, T_world_sensor_predicted, config_.gicp);
+  const GicpResult r = align_gicp(scan.cloud, submap.cloud, submap.tree, T_world_sensor_predicted, config_.gicp);
   record.correspondences = r.num_correspondences;
   record.gicp_iterations = r.iterations;
   record.gicp_converged = r.converged;
@@ -422,35 +433,48 @@ void Odometry::update_state(const Prediction& prediction, const Iso3d& T_world_s
   if (first_after != imu_buffer_.begin()) imu_buffer_.erase(imu_buffer_.begin(), first_after - 1);
 }
 
-void Odometry::update_keyframes(PreparedCloud&& scan, const Iso3d& T_world_sensor, TimeNs stamp,
-                                ScanRecord& record) {
-  // the policy sees the smoothed spaciousness and density and this alignment's degeneracy
+const PreparedCloud* Odometry::select_submap(const PreparedCloud& scan, const Prediction& prediction,
+                                             ScanRecord& record) {
+  if (store_.empty()) return nullptr;
+  // the policy picks keyframes for this scan; merge and index them only when the set changed
+  const Clock::time_point t0 = Clock::now();
+  const SubmapQuery query{scan.cloud, prediction.T_world_sensor, trajectory_.empty() ? prediction.T_world_sensor
+                                                                                     : trajectory_.back().T,
+                          static_cast<std::uint64_t>(record.index), keyframe_policy_->distance_threshold_m()};
+  const SubmapSelection selection = submap_policy_->select(query, store_);
+  record.time.submap_select_ms = ms_since(t0);
+  record.submap_keyframes = static_cast<int>(selection.ids.size());
+  record.submap_stop_reason = selection.stop_reason;
+  record.submap_evaluations = selection.evaluations;
+  record.submap_evaluations_pruned = selection.evaluations_pruned;
+  if (selection.ids.empty()) {
+    record.status = ScanStatus::kAlignmentFailed;
+    record.message = std::string("submap policy '") + submap_policy_->name() + "' selected no keyframe" +
+                     (selection.stop_reason[0] != 0 ? std::string(" (") + selection.stop_reason + ")" : "");
+    return nullptr;
+  }
+  const PreparedCloud* submap = &submap_builder_.build(selection.ids, store_);
+  record.submap_rebuilt = submap_builder_.rebuilt();
+  return submap;
+}
+
+void Odometry::decide_keyframe(PreparedCloud&& scan, std::vector<float>&& descriptor, const Iso3d& T_world_sensor,
+                               ScanRecord& record) {
+  // the policy sees the smoothed spaciousness and density, this alignment's degeneracy and the descriptor
   ScanStats stats;
-  stats.t = stamp;
+  stats.t = record.stamp;
   stats.spaciousness_m = degeneracy_.spaciousness_m;
   stats.density_m2 = degeneracy_.density_m2;
   stats.lambda_min_tt = record.lambda_min_tt;
   stats.degeneracy_m3 = record.degeneracy_m3;
-  const bool add = keyframe_policy_->should_add(T_world_sensor, stats, store_.infos());
-
-  // dlio couples the concave-hull alpha to its keyframe distance threshold
-  if (config_.couple_concave_alpha) {
-    if (const auto* dlio = dynamic_cast<const DlioKeyframePolicy*>(keyframe_policy_.get()))
-      submap_policy_.set_concave_alpha(std::max(1e-3, dlio->threshold_m()));
-    else
-      submap_policy_.set_concave_alpha(std::max(1e-3, config_.fixed_keyframes.distance_m));
-  }
-  if (!add) return;
+  stats.descriptor = descriptor;
+  const KeyframeDecision decision = keyframe_policy_->decide(T_world_sensor, stats, store_.infos());
+  record.descriptor_distance = decision.descriptor_distance;
+  record.keyframe_gamma = decision.gamma;
+  if (!decision.add) return;
   record.keyframe_added = true;
-  record.keyframe_id = store_.add(stamp, T_world_sensor, std::move(scan));
-}
-
-void Odometry::update_submap(const Iso3d& T_world_sensor, ScanRecord& record) {
-  if (store_.empty()) return;
-  // pick keyframes around the pose; merge and index them only when the set changed
-  const std::vector<int> ids = submap_policy_.select(T_world_sensor, store_.infos());
-  submap_ = &submap_builder_.build(ids, store_);
-  record.submap_rebuilt = submap_builder_.rebuilt();
+  record.keyframe_reason = decision.reason;
+  record.keyframe_id = store_.add(record.stamp, T_world_sensor, std::move(scan), std::move(descriptor));
 }
 
 }  // namespace kf

@@ -164,7 +164,7 @@ RunScore score_run(const Odometry& odometry, const std::vector<StampedPose>& gro
   m["rpe"] = {{"kitti", to_json(rpe_kitti)}, {"short", to_json(rpe_short)}};
   m["keyframes"] = {{"count", odometry.keyframes().size()},
                     {"bytes", odometry.keyframe_bytes()},
-                    {"policy", odometry.keyframe_policy_name()}};
+                    {"policy", odometry.keyframe_policy().name()}};
   m["time_ms"] = {{"total", to_json(time_stats(total))},
                   {"deskew", to_json(time_stats(deskew))},
                   {"preprocess", to_json(time_stats(preprocess))},

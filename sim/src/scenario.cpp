@@ -66,12 +66,12 @@ class YamlReader {
     if (n) value = utf8(key, n, scalar(key, n, "a string"));
   }
 
-  void choice(const char* key, std::string& value, std::initializer_list<const char*> choices) {
+  template <class Choices = std::initializer_list<const char*>> void choice(const char* key, std::string& value, const Choices& choices) {
     const YAML::Node n = take(key);
     if (!n) return;
     const std::string text = utf8(key, n, scalar(key, n, "a string"));
     std::string expected = "one of";
-    for (const char* c : choices) {
+    for (const auto& c : choices) {
       if (text == c) {
         value = text;
         return;
@@ -212,7 +212,7 @@ class JsonWriter {
   void num(const char* key, T& value, double, double, const char*) { out_[key] = value; }
   void flag(const char* key, bool& value) { out_[key] = value; }
   void text(const char* key, std::string& value) { out_[key] = value; }
-  void choice(const char* key, std::string& value, std::initializer_list<const char*>) { out_[key] = value; }
+  template <class Choices = std::initializer_list<const char*>> void choice(const char* key, std::string& value, const Choices&) { out_[key] = value; }
   void vec3(const char* key, Vec3d& value, const char*) { out_[key] = {value.x(), value.y(), value.z()}; }
   void points2(const char* key, std::vector<Vec2d>& value, const char*) {
     out_[key] = nlohmann::json::array();

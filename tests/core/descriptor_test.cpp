@@ -38,9 +38,9 @@ std::vector<Vec3d> room_from(const Vec3d& position, std::uint64_t seed = 1, doub
 // collects the options of a config's "type" choice
 struct ChoiceLister {
   std::vector<std::string> options;
-  void choice(const char* key, std::string&, std::initializer_list<const char*> choices) {
+  template <class Choices = std::initializer_list<const char*>> void choice(const char* key, std::string&, const Choices& choices) {
     if (std::string(key) == "type")
-      for (const char* c : choices) options.emplace_back(c);
+      for (const auto& c : choices) options.emplace_back(c);
   }
   template <class T> void num(const char*, T&, double, double, const char*) {}
 };

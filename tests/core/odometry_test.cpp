@@ -125,7 +125,7 @@ OdometryScan make_scan(const std::vector<Vec3d>& points_world, const std::functi
 OdometryConfig test_config(const std::string& keyframe_policy) {
   OdometryConfig c;
   c.keyframe_policy = keyframe_policy;
-  c.fixed_keyframes.distance_m = 2.0;  // the room is 16 x 10 m
+  c.keyframes.fixed.distance_m = 2.0;  // the room is 16 x 10 m
   c.preprocess = PreprocessConfig{};   // no vehicle body to crop
   c.preprocess.voxel_size_m = 0.3;
   c.preprocess.min_range_m = 0.5;
@@ -175,7 +175,7 @@ SequenceResult run_sequence(const OdometryConfig& config, int num_scans, const S
   for (const ScanRecord& r : out.records) out.mean_total_ms += r.time.total_ms / out.records.size();
   if (print)
     std::printf("[ %s ] %d scans: ATE rmse %.4f m, max %.4f m, rot %.3f deg; %zu keyframes, %zu B; %.1f ms/scan\n",
-                odom.keyframe_policy_name(), num_scans, out.ate.rmse_m, out.ate.max_m, out.ate.rotation_rmse_deg,
+                odom.keyframe_policy().name(), num_scans, out.ate.rmse_m, out.ate.max_m, out.ate.rotation_rmse_deg,
                 out.keyframes, out.keyframe_bytes, out.mean_total_ms);
   return out;
 }
@@ -471,7 +471,7 @@ struct CountingVisitor {
   int count = 0;
   template <class T> void num(const char*, T&, double, double, const char*) { ++count; }
   void flag(const char*, bool&) { ++count; }
-  void choice(const char*, std::string&, std::initializer_list<const char*>) { ++count; }
+  template <class Choices = std::initializer_list<const char*>> void choice(const char*, std::string&, const Choices&) { ++count; }
   void vec3(const char*, Vec3d&, const char*) { ++count; }
   template <class S> void sub(const char*, S& s) { s.fields(*this); }
 };

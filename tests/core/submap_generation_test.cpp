@@ -1,6 +1,7 @@
 // tests for core/src/submap_generation.cpp (paper Alg. 2): pruned == unpruned, greedy against exhaustive search,
 // a hallway whose x constraint lives in a few keyframes, the N-nearest baseline, stop reasons, bad configs
 #include "kf/core/submap_generation.hpp"
+#include "kf/core/submap_policies.hpp"
 
 #include "synthetic_clouds.hpp"
 

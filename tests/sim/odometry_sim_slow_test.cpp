@@ -104,7 +104,9 @@ void check_baselines(const sim::Scenario& scenario, double max_ate_m, double max
     EXPECT_LT(x.ate.rmse_m, max_ate_m) << x.name;
     EXPECT_LT(x.rpe.translation_percent, max_drift_percent) << x.name;
     EXPECT_GE(x.keyframes, 2u) << x.name;
-    // TILT-CHECK
+    // a start at rest: gravity from the static window, so the estimate keeps the true "up"
+    EXPECT_LT(x.ate_4dof.tilt_max_deg, 1.0) << x.name;
+    EXPECT_LT(x.ate_4dof.rmse_m, 4.0 * max_ate_m) << x.name;
     // well-constrained scenes: almost no scan is flagged degenerate
     EXPECT_LE(x.degenerate, x.aligned / 20) << x.name;
   }

@@ -1,17 +1,19 @@
 #pragma once
 /// @file odometry.hpp
-/// LiDAR-inertial odometry that wires the pieces together (KISS-ICP-style pipeline, DLIO-style baselines):
+/// LiDAR-inertial odometry as the paper's loop (KISS-ICP-style pipeline; register_scan reads as these steps):
 ///
 ///   register_scan(scan, imu):
 ///     1. predict + deskew: propagate the IMU (or a constant-velocity model) to the scan's end and move every
 ///        point to the sensor frame at the scan stamp, using the pose at the point's own time
 ///     2. preprocess: drop invalid points and the vehicle footprint, voxel downsample, kd-tree, covariances
-///     3. align: GICP scan-to-submap from the predicted pose (the first good scan becomes the first keyframe at
-///        the IMU-initialised pose: gravity aligned, zero yaw, at the world origin)
-///     4. update: pose, velocity and biases from the alignment
-///     5. keyframes: degeneracy (DegeneracyTracker), then the keyframe policy decides; KeyframeStore keeps it
-///     6. submap: the submap policy picks keyframes around the new pose; SubmapBuilder rebuilds the merged cloud
-///        and kd-tree only when the set changes (used by the next scan)
+///     3. descriptor phi(E) of the deskewed scan (descriptor.hpp)
+///     4. submap: the submap policy (submap_policies.hpp: DLIO's, or Alg. 2) picks keyframes for this scan;
+///        SubmapBuilder merges them (cached while the set is unchanged)
+///     5. align: GICP scan-to-submap from the prediction; returns H, H_tt, lambda_min and its eigenvector (the
+///        first usable scan becomes the first keyframe at the IMU-initialised pose: gravity aligned, zero yaw)
+///     6. update: pose, velocity and biases from the alignment
+///     7. keyframe: degeneracy d (degeneracy.hpp), then the keyframe policy (keyframe_policies.hpp: the DLIO
+///        baselines, or Alg. 1) decides; KeyframeStore keeps the scan, its pose and its descriptor
 ///
 /// It sees only what a robot would: scans with their stamps and per-point times, the IMU, and the extrinsic
 /// calibration; never ground truth.
@@ -28,11 +30,14 @@
 /// trajectory entry). The constructor throws std::invalid_argument on a bad configuration (boundary error).
 
 #include "kf/core/degeneracy.hpp"
+#include "kf/core/descriptor.hpp"
 #include "kf/core/geometry.hpp"
 #include "kf/core/gicp.hpp"
 #include "kf/core/imu.hpp"
-#include "kf/core/keyframes.hpp"
+#include "kf/core/keyframe_policies.hpp"
+#include "kf/core/keyframe_store.hpp"
 #include "kf/core/point_cloud.hpp"
+#include "kf/core/submap_policies.hpp"
 
 #include <cstddef>
 #include <cstdint>
@@ -74,12 +79,13 @@ struct OdometryConfig {
   /// seen from its sensor mount) cropped.
   PreprocessConfig preprocess = default_preprocess();
   GicpConfig gicp;                             ///< scan-to-submap registration
-  std::string keyframe_policy = "dlio_adaptive";  ///< "fixed" (fixed distance) or "dlio_adaptive" (DLIO's rule)
-  FixedDistanceKeyframeConfig fixed_keyframes;    ///< options of "fixed"
-  DlioKeyframeConfig dlio_keyframes;              ///< options of "dlio_adaptive"
-  DlioSubmapConfig submap;                        ///< DLIO submap (knn + convex + concave hull keyframes)
-  bool couple_concave_alpha = true;  ///< set the concave-hull alpha to the keyframe distance threshold (as DLIO)
-  DegeneracyConfig degeneracy;       ///< smoothing of spaciousness and density
+  DescriptorConfig descriptor;                 ///< phi(E) of every scan (Alg. 1, summaries)
+  std::string keyframe_policy = "dlio_adaptive";  ///< one of keyframe_policy_names()
+  KeyframePolicyConfigs keyframes;                ///< options of each keyframe policy
+  std::string submap_policy = "dlio";             ///< one of submap_policy_names()
+  DlioSubmapConfig dlio_submap;                   ///< options of "dlio" (knn + convex + concave hull keyframes)
+  SubmodularSubmapConfig submodular_submap;       ///< options of "submodular" (Alg. 2)
+  DegeneracyConfig degeneracy;       ///< smoothing of spaciousness and density, the degenerate flag
 
   bool deskew = true;                ///< deskew points to the scan stamp with the predicted motion
   bool use_imu = true;               ///< use IMU samples for prediction; false (or no samples): constant velocity
@@ -116,11 +122,14 @@ struct OdometryConfig {
   template <class V> void fields(V& v) {
     v.sub("preprocess", preprocess);
     v.sub("gicp", gicp);
-    v.choice("keyframe_policy", keyframe_policy, {"fixed", "dlio_adaptive"});
-    v.sub("fixed_keyframes", fixed_keyframes);
-    v.sub("dlio_keyframes", dlio_keyframes);
-    v.sub("submap", submap);
-    v.flag("couple_concave_alpha", couple_concave_alpha);
+    v.sub("descriptor", descriptor);
+    v.choice("keyframe_policy", keyframe_policy, keyframe_policy_names());
+    v.sub("fixed_keyframes", keyframes.fixed);
+    v.sub("dlio_keyframes", keyframes.dlio);
+    v.sub("descriptor_keyframes", keyframes.descriptor);
+    v.choice("submap_policy", submap_policy, submap_policy_names());
+    v.sub("dlio_submap", dlio_submap);
+    v.sub("submodular_submap", submodular_submap);
     v.sub("degeneracy", degeneracy);
     v.flag("deskew", deskew);
     v.flag("use_imu", use_imu);
@@ -165,8 +174,11 @@ const char* to_string(ScanStatus status);
 struct ScanTimings {
   double deskew_ms = 0.0;      ///< prediction (IMU integration) and deskewing
   double preprocess_ms = 0.0;  ///< filter, voxel, kd-tree, covariances
+  double descriptor_ms = 0.0;  ///< phi(E)
+  double submap_ms = 0.0;      ///< submap selection (submap_select_ms) and merged-cloud (re)build
+  double submap_select_ms = 0.0;  ///< the submap policy alone (Alg. 2's generation, DLIO's knn + hulls)
   double alignment_ms = 0.0;   ///< GICP
-  double submap_ms = 0.0;      ///< keyframe decision, submap selection and (re)build
+  double keyframe_ms = 0.0;    ///< degeneracy and keyframe decision (and storing a keyframe)
   double total_ms = 0.0;       ///< whole call
 };
 
@@ -185,7 +197,10 @@ struct ScanRecord {
   std::size_t valid_points = 0;               ///< finite, non-zero points
   std::size_t preprocessed_points = 0;        ///< after crop and voxel grid
   int submap_keyframes = 0;                   ///< keyframes in the submap the scan was aligned against
-  bool submap_rebuilt = false;                ///< step 6 rebuilt the merged submap
+  bool submap_rebuilt = false;                ///< step 4 rebuilt the merged submap
+  std::string submap_stop_reason;             ///< Alg. 2: why its greedy stopped
+  std::size_t submap_evaluations = 0;         ///< Alg. 2: gain evaluations
+  std::size_t submap_evaluations_pruned = 0;  ///< Alg. 2: evaluations saved by its bound
   /// lambda_min(H_tt) / correspondences: the information per correspondence in the weakest translation
   /// direction [1/m^2] (so that it does not grow with the number of points; see degeneracy.hpp)
   double lambda_min_tt = 0.0;
@@ -202,6 +217,9 @@ struct ScanRecord {
   double correction_deg = 0.0;                ///< rotation angle of the same [deg]
   bool keyframe_added = false;
   int keyframe_id = -1;                       ///< id of the added keyframe, else -1
+  std::string keyframe_reason;                ///< why it was added ("first", "distance", "descriptor", ...)
+  double descriptor_distance = 0.0;           ///< Alg. 1: descriptor distance to the nearest keyframe (NaN: none)
+  double keyframe_gamma = 0.0;                ///< Alg. 1: suboptimality added by this keyframe
 
   bool ok() const { return status == ScanStatus::kOk; }
 };
@@ -235,7 +253,7 @@ struct ConstantVelocity {
 /// LiDAR-inertial odometry (see the file comment for the pipeline). Not thread-safe; one instance per sequence.
 class Odometry {
  public:
-  /// Throws std::invalid_argument naming the field for a bad configuration (unknown keyframe policy).
+  /// Throws std::invalid_argument naming the field for a bad configuration (unknown policy or descriptor).
   explicit Odometry(const OdometryConfig& config = {});
   ~Odometry();
   Odometry(const Odometry&) = delete;
@@ -256,8 +274,10 @@ class Odometry {
   /// Current IMU state (at the last scan's stamp).
   const ImuState& imu_state() const { return state_; }
   const OdometryConfig& config() const { return config_; }
-  /// Name of the keyframe policy in use ("fixed_distance", "dlio").
-  const char* keyframe_policy_name() const { return keyframe_policy_->name(); }
+  /// The keyframe policy in use (name(), and Alg. 1's objective through keyframe_objective()).
+  const KeyframePolicy& keyframe_policy() const { return *keyframe_policy_; }
+  /// The submap policy in use.
+  const SubmapPolicy& submap_policy() const { return *submap_policy_; }
   /// Whether the static IMU calibration is complete (always true without a window or without IMU).
   bool imu_calibrated() const { return calibration_.done; }
 
@@ -268,22 +288,28 @@ class Odometry {
   // pipeline steps, one per line of register_scan
   void buffer_imu(std::span<const ImuSample> imu);
   void calibrate_imu(const ImuSample& sample);
-  Prediction predict(const OdometryScan& scan, TimeNs t_end);
+  void check_input(const OdometryScan& scan, std::vector<Vec3d>* points, std::vector<std::uint32_t>* offsets,
+                   ScanRecord& record) const;
+  Prediction predict(TimeNs stamp, TimeNs t_end);
   std::vector<Vec3d> deskew(const std::vector<Vec3d>& points_sensor, std::span<const std::uint32_t> t_offset_ns,
                             const Prediction& prediction) const;
   PreparedCloud preprocess_scan(const std::vector<Vec3d>& points_sensor, double* scan_spaciousness_m) const;
-  Aligned align(const PreparedCloud& scan, const Iso3d& T_world_sensor_predicted, ScanRecord& record) const;
+  PreparedCloud preprocess_checked(const std::vector<Vec3d>& points, double* scan_spaciousness_m,
+                                   ScanRecord& record) const;
+  const PreparedCloud* select_submap(const PreparedCloud& scan, const Prediction& prediction, ScanRecord& record);
+  Aligned align(const PreparedCloud& scan, const PreparedCloud& submap, const Iso3d& T_world_sensor_predicted,
+                ScanRecord& record) const;
   void update_state(const Prediction& prediction, const Iso3d& T_world_sensor, TimeNs stamp);
-  void update_keyframes(PreparedCloud&& scan, const Iso3d& T_world_sensor, TimeNs stamp, ScanRecord& record);
-  void update_submap(const Iso3d& T_world_sensor, ScanRecord& record);
+  void decide_keyframe(PreparedCloud&& scan, std::vector<float>&& descriptor, const Iso3d& T_world_sensor,
+                       ScanRecord& record);
 
   OdometryConfig config_;
   Iso3d T_imu_sensor_ = Iso3d::Identity();
+  std::unique_ptr<ScanDescriptor> descriptor_;
   std::unique_ptr<KeyframePolicy> keyframe_policy_;
-  DlioSubmapPolicy submap_policy_;
+  std::unique_ptr<SubmapPolicy> submap_policy_;
   KeyframeStore store_;
   SubmapBuilder submap_builder_;
-  const PreparedCloud* submap_ = nullptr;  // the builder's cached submap (world frame)
   DegeneracyTracker degeneracy_;
 
   // static imu calibration: sums over the window

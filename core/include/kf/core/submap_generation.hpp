@@ -39,7 +39,7 @@
 
 #include "kf/core/geometry.hpp"
 #include "kf/core/gicp.hpp"
-#include "kf/core/keyframes.hpp"
+#include "kf/core/keyframe_store.hpp"
 #include "kf/core/point_cloud.hpp"
 
 #include <array>

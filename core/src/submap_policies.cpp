@@ -1,4 +1,4 @@
-#include "kf/core/keyframes.hpp"
+#include "kf/core/submap_policies.hpp"
 
 #include <Eigen/Eigenvalues>
 
@@ -12,33 +12,12 @@
 #include <cmath>
 #include <limits>
 #include <numeric>
+#include <stdexcept>
 #include <utility>
 
 namespace kf {
 
 namespace {
-
-constexpr double kDegToRad = 3.14159265358979323846 / 180.0;
-
-// distance from @p position to the nearest keyframe (ties: lowest index), its index, and how many keyframes
-// lie within @p nearby_radius_m
-struct Nearest {
-  double distance_m = 0.0;
-  std::size_t index = 0;
-  int num_nearby = 0;
-};
-
-Nearest nearest_keyframe(const Vec3d& position, const std::vector<KeyframeInfo>& keyframes,
-                         double nearby_radius_m) {
-  Nearest out;
-  out.distance_m = std::numeric_limits<double>::infinity();
-  for (std::size_t i = 0; i < keyframes.size(); ++i) {
-    const double d = (keyframes[i].T_world_sensor.translation() - position).norm();
-    if (d <= nearby_radius_m) ++out.num_nearby;
-    if (d < out.distance_m) out.distance_m = d, out.index = i;
-  }
-  return out;
-}
 
 // the k candidates nearest by distance (ties: lower id first; include_ties also keeps every candidate at the
 // k-th distance, as DLIO's pushSubmapIndices does); candidates are indices into dists and ids
@@ -114,35 +93,6 @@ std::vector<int> pcl_hull_indices(Hull& hull, const pcl::PointCloud<pcl::PointXY
 }
 
 }  // namespace
-
-// ---------------------------------------------------------------------------------------------------------------
-// keyframe baselines
-
-bool FixedDistanceKeyframePolicy::should_add(const Iso3d& T_world_sensor, const ScanStats& /*stats*/,
-                                             const std::vector<KeyframeInfo>& keyframes) {
-  if (keyframes.empty()) return true;
-  return nearest_keyframe(T_world_sensor.translation(), keyframes, 0.0).distance_m > config_.distance_m;
-}
-
-bool DlioKeyframePolicy::should_add(const Iso3d& T_world_sensor, const ScanStats& stats,
-                                    const std::vector<KeyframeInfo>& keyframes) {
-  // distance threshold: clamped spaciousness (DLIO's setAdaptiveParams) or fixed
-  const double m = std::isfinite(stats.spaciousness_m) ? stats.spaciousness_m : 0.0;
-  threshold_m_ = config_.adaptive ? std::clamp(m, config_.adaptive_min_m, config_.adaptive_max_m)
-                                  : config_.distance_m;
-  if (keyframes.empty()) return true;
-
-  // nearest keyframe and the number of keyframes nearby
-  const Nearest nearest =
-      nearest_keyframe(T_world_sensor.translation(), keyframes, config_.nearby_factor * threshold_m_);
-  if (nearest.distance_m > threshold_m_) return true;
-
-  // rotation to the nearest keyframe, only where few keyframes are around
-  if (config_.rotation_deg <= 0.0) return false;
-  const Mat3d R_kf_sensor = keyframes[nearest.index].T_world_sensor.linear().transpose() * T_world_sensor.linear();
-  const double theta = Eigen::AngleAxisd(R_kf_sensor).angle();
-  return theta > config_.rotation_deg * kDegToRad && nearest.num_nearby <= config_.max_nearby;
-}
 
 // ---------------------------------------------------------------------------------------------------------------
 // hulls
@@ -259,97 +209,52 @@ std::vector<int> DlioSubmapPolicy::select(const Iso3d& T_world_sensor, const std
   return selected;
 }
 
-bool SubmapSetTracker::update(const std::vector<int>& ids) {
-  const bool changed = !valid_ || ids != ids_;
-  if (changed) ids_ = ids;
-  valid_ = true;
-  return changed;
+SubmapSelection DlioSubmapPolicy::select(const SubmapQuery& query, const KeyframeStore& store) {
+  // dlio couples the concave-hull alpha to its keyframe distance threshold
+  if (config_.couple_concave_alpha && query.keyframe_distance_m > 0.0)
+    config_.concave_alpha_m = std::max(1e-3, query.keyframe_distance_m);
+  SubmapSelection out;
+  out.ids = select(query.T_world_sensor_latest, store.infos());
+  return out;
 }
 
 // ---------------------------------------------------------------------------------------------------------------
-// keyframe store
+// the paper's Alg. 2
 
-std::size_t kdtree_bytes_estimate(std::size_t num_points) {
-  if (num_points == 0) return 0;
-  // nanoflann 1.4.2: nodes of 40 B rounded to its 16 B word, from 8192 B pool blocks with an 8 B header
-  constexpr std::size_t kNodeBytes = 48, kBlockBytes = 8192, kBlockHeader = 8, kPointsPerLeaf = 7;
-  constexpr std::size_t kNodesPerBlock = (kBlockBytes - kBlockHeader) / kNodeBytes;
-  const std::size_t nodes = num_points <= 10 ? 1 : 2 * ((num_points + kPointsPerLeaf - 1) / kPointsPerLeaf) - 1;
-  const std::size_t blocks = (nodes + kNodesPerBlock - 1) / kNodesPerBlock;
-  return num_points * sizeof(std::uint32_t) + blocks * kBlockBytes;
+SubmodularSubmapPolicy::SubmodularSubmapPolicy(const SubmodularSubmapConfig& config, const GicpConfig& gicp)
+    : config_(config), gicp_(gicp) {
+  validate(config_);
 }
 
-std::size_t prepared_cloud_bytes(const PreparedCloud& cloud) {
-  return cloud.cloud.points.capacity() * sizeof(Vec3d) + cloud.cloud.covariances.capacity() * sizeof(Mat3d) +
-         kdtree_bytes_estimate(cloud.tree.size());
-}
-
-std::size_t Keyframe::bytes() const {
-  return sizeof(Keyframe) + prepared_cloud_bytes(cloud) + descriptor.capacity() * sizeof(float);
-}
-
-int KeyframeStore::add(TimeNs t, const Iso3d& T_world_sensor, PreparedCloud cloud, std::vector<float> descriptor) {
-  const int id = static_cast<int>(keyframes_.size());
-  Keyframe& kf = keyframes_.emplace_back();
-  kf.id = id;
-  kf.t = t;
-  kf.T_world_sensor = T_world_sensor;
-  kf.cloud = std::move(cloud);
-  kf.descriptor = std::move(descriptor);
-  // spans point at the descriptors' heap buffers, which stay put when keyframes_ reallocates
-  infos_.push_back(KeyframeInfo{id, t, T_world_sensor, std::span<const float>(kf.descriptor)});
-  return id;
-}
-
-void KeyframeStore::set_descriptor(int id, std::vector<float> descriptor) {
-  Keyframe& kf = keyframes_[static_cast<std::size_t>(id)];
-  kf.descriptor = std::move(descriptor);
-  infos_[static_cast<std::size_t>(id)].descriptor = std::span<const float>(kf.descriptor);
-}
-
-std::size_t KeyframeStore::total_bytes() const {
-  std::size_t total = 0;
-  for (const Keyframe& kf : keyframes_) total += kf.bytes();
-  return total;
+SubmapSelection SubmodularSubmapPolicy::select(const SubmapQuery& query, const KeyframeStore& store) {
+  SubmapSelection out;
+  if (store.empty()) return out;
+  const SubmapGeneration g =
+      generate_submap(query.scan, query.T_world_sensor_predicted, store, config_, gicp_, query.scan_index);
+  out.ids = g.ids;
+  out.stop_reason = to_string(g.stop_reason);
+  out.candidates = g.candidates;
+  out.evaluations = g.evaluations;
+  out.evaluations_pruned = g.evaluations_pruned;
+  out.lambda_min = g.lambda_min;
+  return out;
 }
 
 // ---------------------------------------------------------------------------------------------------------------
-// submap builder
+// the name table
 
-const PreparedCloud& SubmapBuilder::build(const std::vector<int>& ids, const KeyframeStore& store) {
-  rebuilt_ = tracker_.update(ids);
-  if (!rebuilt_) return submap_;
+const std::vector<std::string>& submap_policy_names() {
+  static const std::vector<std::string> names = {"dlio", "submodular"};
+  return names;
+}
 
-  // drop the old tree before touching the buffer it reads
-  submap_.tree = KdTree();
-  PointCloud& merged = submap_.cloud;
-  merged.points.clear();
-  merged.covariances.clear();
-  std::size_t total = 0;
-  bool all_covariances = true;
-  for (int id : ids) {
-    const PointCloud& c = store[id].cloud.cloud;
-    total += c.size();
-    all_covariances = all_covariances && (c.empty() || c.has_covariances());
-  }
-  merged.points.reserve(total);
-  if (all_covariances) merged.covariances.reserve(total);
-
-  // world-frame points and rotated covariances, in id order
-  for (int id : ids) {
-    const Keyframe& kf = store[id];
-    const Mat3d R = kf.T_world_sensor.linear();
-    for (const Vec3d& p : kf.cloud.cloud.points) merged.points.push_back(kf.T_world_sensor * p);
-    if (all_covariances)
-      for (const Mat3d& C : kf.cloud.cloud.covariances) merged.covariances.push_back(R * C * R.transpose());
-  }
-
-  // one kd-tree over the merged buffer
-  submap_.tree = KdTree(merged.points);
-  submap_.stats = PreprocessStats{};
-  submap_.stats.input_points = total;
-  submap_.stats.output_points = total;
-  return submap_;
+std::unique_ptr<SubmapPolicy> make_submap_policy(const std::string& name, const SubmapPolicyConfigs& configs,
+                                                 const std::string& key) {
+  if (name == "dlio") return std::make_unique<DlioSubmapPolicy>(configs.dlio);
+  if (name == "submodular") return std::make_unique<SubmodularSubmapPolicy>(configs.submodular, configs.gicp);
+  std::string allowed;
+  for (const std::string& n : submap_policy_names()) allowed += (allowed.empty() ? "\"" : ", \"") + n + "\"";
+  throw std::invalid_argument(key + ": '" + name + "' is not one of " + allowed);
 }
 
 }  // namespace kf

@@ -1,0 +1,187 @@
+#pragma once
+/// @file keyframe_policies.hpp
+/// Keyframe policies: whether the current scan (already aligned) becomes a keyframe. The baselines the paper
+/// compares against (DLIO/DLIOM-style, DESIGN.md Sec. 5 "Baselines") and the paper's Alg. 1, behind one
+/// interface, chosen by name from one table (keyframe_policy_names / make_keyframe_policy).
+/// Units: m, rad inside (degrees only in config fields named *_deg).
+
+#include "kf/core/geometry.hpp"
+#include "kf/core/keyframe_store.hpp"
+
+#include <cstddef>
+#include <limits>
+#include <memory>
+#include <span>
+#include <string>
+#include <vector>
+
+namespace kf {
+
+// ---------------------------------------------------------------------------------------------------------------
+// interface
+
+/// What a keyframe policy may look at besides the pose. Fields a policy does not use may stay at their defaults.
+struct ScanStats {
+  TimeNs t = 0;                       ///< scan time stamp [ns]
+  double spaciousness_m = 0.0;        ///< smoothed spaciousness m (median horizontal range) [m]
+  double density_m2 = 0.0;            ///< smoothed density z (DLIO: mean squared distance to k neighbours) [m^2]
+  double lambda_min_tt = 0.0;         ///< smallest eigenvalue of the alignment's H_tt per correspondence [1/m^2]
+  double degeneracy_m3 = 0.0;         ///< d = sqrt(z) / lambda_min (degeneracy.hpp) [m^3]
+  std::span<const float> descriptor;  ///< unit descriptor phi(E) of the scan; empty when none was computed
+};
+
+/// A keyframe policy's answer for one scan.
+struct KeyframeDecision {
+  bool add = false;
+  const char* reason = "";  ///< why it was added: "first", "distance", "rotation", "descriptor", "degeneracy"
+  /// Alg. 1: distance in descriptor space to the nearest keyframe (NaN for other policies / no keyframes)
+  double descriptor_distance = std::numeric_limits<double>::quiet_NaN();
+  double gamma = 0.0;       ///< Alg. 1: the suboptimality this keyframe adds, alpha - descriptor distance
+};
+
+
+/// Decides whether the current scan (pose T_world_sensor, already aligned) becomes a keyframe.
+class KeyframePolicy {
+ public:
+  virtual ~KeyframePolicy() = default;
+  /// Whether the scan should be added, and why. @p keyframes are the existing ones (none: always added).
+  /// A policy may keep state (e.g. its last threshold); call once per scan, in scan order.
+  virtual KeyframeDecision decide(const Iso3d& T_world_sensor, const ScanStats& stats,
+                                  const std::vector<KeyframeInfo>& keyframes) = 0;
+  /// decide(...).add.
+  bool should_add(const Iso3d& T_world_sensor, const ScanStats& stats, const std::vector<KeyframeInfo>& keyframes) {
+    return decide(T_world_sensor, stats, keyframes).add;
+  }
+  /// Name for reports and configuration (as in keyframe_policy_names()).
+  virtual const char* name() const = 0;
+  /// The distance threshold in force after the last decide call [m]; 0 when the policy has none. DLIO couples
+  /// its concave-hull alpha to it.
+  virtual double distance_threshold_m() const { return 0.0; }
+};
+
+
+// ---------------------------------------------------------------------------------------------------------------
+// keyframe baselines
+
+/// Fixed-distance baseline options.
+struct FixedDistanceKeyframeConfig {
+  double distance_m = 5.0;  ///< new keyframe when the nearest keyframe is farther than this [m]
+
+  template <class V> void fields(V& v) { v.num("distance", distance_m, 0.0, 1e4, "m"); }
+};
+
+/// New keyframe when the distance from the scan position to the nearest keyframe position exceeds distance_m
+/// (strictly); the first scan is always a keyframe. Orientation is ignored.
+class FixedDistanceKeyframePolicy final : public KeyframePolicy {
+ public:
+  explicit FixedDistanceKeyframePolicy(const FixedDistanceKeyframeConfig& config = {}) : config_(config) {}
+  KeyframeDecision decide(const Iso3d& T_world_sensor, const ScanStats& stats,
+                          const std::vector<KeyframeInfo>& keyframes) override;
+  const char* name() const override { return "fixed"; }
+  double distance_threshold_m() const override { return config_.distance_m; }
+
+ private:
+  FixedDistanceKeyframeConfig config_;
+};
+
+/// DLIO keyframe rule options (Chen, Nemiroff, Lopez 2023; defaults as in DLIO's cfg and DESIGN.md).
+struct DlioKeyframeConfig {
+  bool adaptive = true;            ///< threshold = clamp(spaciousness, min, max); false: threshold = distance_m
+  double distance_m = 1.0;         ///< fixed distance threshold when not adaptive (DLIO's keyframe/threshD) [m]
+  double adaptive_min_m = 0.5;     ///< lower clamp of the adaptive threshold [m]
+  double adaptive_max_m = 5.0;     ///< upper clamp of the adaptive threshold [m]
+  double rotation_deg = 45.0;      ///< rotation to the nearest keyframe that triggers a keyframe [deg]; 0 = off
+  double nearby_factor = 1.5;      ///< keyframes within nearby_factor * threshold count as "nearby"
+  int max_nearby = 1;              ///< the rotation trigger fires only with at most this many nearby keyframes
+
+  template <class V> void fields(V& v) {
+    v.flag("adaptive", adaptive);
+    v.num("distance", distance_m, 0.0, 1e4, "m");
+    v.num("adaptive_min", adaptive_min_m, 0.0, 1e4, "m");
+    v.num("adaptive_max", adaptive_max_m, 0.0, 1e4, "m");
+    v.num("rotation", rotation_deg, 0.0, 180.0, "deg");
+    v.num("nearby_factor", nearby_factor, 0.0, 100.0, "");
+    v.num("max_nearby", max_nearby, 0, 1000000, "");
+  }
+};
+
+/// DLIO's rule (dlio::OdomNode::updateKeyframes with setAdaptiveParams): threshold D = clamp(m, 0.5, 5) m with m
+/// the smoothed spaciousness (ScanStats::spaciousness_m), or the fixed distance_m. With d the distance to the
+/// nearest keyframe (ties: lowest id) and theta the rotation angle between the scan and that keyframe:
+///   add if d > D, or if theta > rotation_deg and at most max_nearby keyframes lie within nearby_factor * D
+///   (distance <= 1.5 D, the nearest one included). The first scan is always a keyframe.
+class DlioKeyframePolicy final : public KeyframePolicy {
+ public:
+  explicit DlioKeyframePolicy(const DlioKeyframeConfig& config = {}) : config_(config) {}
+  KeyframeDecision decide(const Iso3d& T_world_sensor, const ScanStats& stats,
+                          const std::vector<KeyframeInfo>& keyframes) override;
+  const char* name() const override { return "dlio_adaptive"; }
+  /// Distance threshold D used by the last decide call [m] (DLIO also sets its concave-hull alpha to it).
+  double distance_threshold_m() const override { return threshold_m_; }
+
+ private:
+  DlioKeyframeConfig config_;
+  double threshold_m_ = 0.0;
+};
+
+// ---------------------------------------------------------------------------------------------------------------
+// the paper's Alg. 1
+
+/// Alg. 1 options. alpha and beta were chosen on simulated data (README, "Choosing alpha and beta").
+struct DescriptorKeyframeConfig {
+  double alpha = 0.3;       ///< descriptor distance above which a scan is a keyframe [-] (unit descriptors: 0..2)
+  double beta_m3 = 0.025;   ///< degeneracy d at or above which a scan is a keyframe [m^3] (degeneracy.hpp)
+
+  template <class V> void fields(V& v) {
+    v.num("alpha", alpha, 1e-6, 2.0, "");
+    v.num("beta", beta_m3, 0.0, 1e6, "m^3");
+  }
+};
+
+/// The paper's Alg. 1 (DESIGN.md Sec. 5): with d_min the descriptor distance to the nearest keyframe,
+///   no keyframes yet: add, gamma = 0;  d_min > alpha: add, gamma = 0;
+///   else d = degeneracy >= beta: add, gamma = alpha - d_min;  else: do not add.
+/// It keeps f(K) = sum over keyframes of the descriptor distance to the nearest earlier one (the first counts 0,
+/// f of one keyframe being 0) and sum gamma, so that f(K) >= (alpha / 2) f(K*) - sum gamma (the paper's
+/// proposition) gives f(K*) <= 2 (f(K) + sum gamma) / alpha.
+/// Scans without a descriptor never pass the descriptor rule (only the degeneracy rule can add them).
+class DescriptorKeyframePolicy final : public KeyframePolicy {
+ public:
+  explicit DescriptorKeyframePolicy(const DescriptorKeyframeConfig& config = {}) : config_(config) {}
+  KeyframeDecision decide(const Iso3d& T_world_sensor, const ScanStats& stats,
+                          const std::vector<KeyframeInfo>& keyframes) override;
+  const char* name() const override { return "descriptor"; }
+  /// f(K) of the keyframes added so far.
+  double objective() const { return objective_; }
+  /// Sum of gamma over the keyframes added so far.
+  double gamma_sum() const { return gamma_sum_; }
+  /// The proposition's upper bound on the optimum: 2 (f(K) + sum gamma) / alpha.
+  double optimum_upper_bound() const { return 2.0 * (objective_ + gamma_sum_) / config_.alpha; }
+  const DescriptorKeyframeConfig& config() const { return config_; }
+
+ private:
+  DescriptorKeyframeConfig config_;
+  double objective_ = 0.0;
+  double gamma_sum_ = 0.0;
+};
+
+/// f(K) = sum_i min_{j < i} |phi(K_i) - phi(K_j)| of descriptors in keyframe order (the first term is 0).
+double keyframe_objective(const std::vector<std::span<const float>>& descriptors);
+
+// ---------------------------------------------------------------------------------------------------------------
+// the name table
+
+/// Options of every keyframe policy (each policy reads its own).
+struct KeyframePolicyConfigs {
+  FixedDistanceKeyframeConfig fixed;
+  DlioKeyframeConfig dlio;
+  DescriptorKeyframeConfig descriptor;
+};
+
+/// Names of the keyframe policies, in table order: "fixed", "dlio_adaptive", "descriptor".
+const std::vector<std::string>& keyframe_policy_names();
+/// Builds the named policy; throws std::invalid_argument naming @p key and the allowed names otherwise.
+std::unique_ptr<KeyframePolicy> make_keyframe_policy(const std::string& name, const KeyframePolicyConfigs& configs,
+                                                     const std::string& key = "keyframe_policy");
+
+}  // namespace kf

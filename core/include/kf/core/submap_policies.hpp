@@ -1,0 +1,152 @@
+#pragma once
+/// @file submap_policies.hpp
+/// Submap policies: which keyframes the current scan is aligned against. DLIO's submap (k nearest + k nearest
+/// convex-hull + k nearest concave-hull keyframes) and the paper's Alg. 2, behind one interface, chosen by name
+/// from one table (submap_policy_names / make_submap_policy).
+
+#include "kf/core/geometry.hpp"
+#include "kf/core/gicp.hpp"
+#include "kf/core/keyframe_store.hpp"
+#include "kf/core/submap_generation.hpp"
+
+#include <cstddef>
+#include <cstdint>
+#include <memory>
+#include <span>
+#include <string>
+#include <vector>
+
+namespace kf {
+
+// ---------------------------------------------------------------------------------------------------------------
+// interface
+
+/// What a submap policy sees when it picks the submap for the scan about to be aligned.
+struct SubmapQuery {
+  const PointCloud& scan;                               ///< deskewed, preprocessed, with covariances; sensor frame
+  Iso3d T_world_sensor_predicted = Iso3d::Identity();   ///< the scan's predicted pose
+  Iso3d T_world_sensor_latest = Iso3d::Identity();      ///< the latest estimate (the previous scan's pose)
+  std::uint64_t scan_index = 0;                         ///< register_scan call number (keys seeded samples)
+  double keyframe_distance_m = 0.0;                     ///< the keyframe policy's distance threshold (0: none) [m]
+};
+
+/// A submap policy's answer, with what it did (for the per-scan record).
+struct SubmapSelection {
+  std::vector<int> ids;                 ///< selected keyframe ids, ascending, unique
+  const char* stop_reason = "";         ///< Alg. 2: why the greedy stopped (kSubmapStopReasonNames)
+  std::size_t candidates = 0;           ///< Alg. 2: keyframes within the candidate radius
+  std::size_t evaluations = 0;          ///< Alg. 2: gain evaluations
+  std::size_t evaluations_pruned = 0;   ///< Alg. 2: evaluations the bound saved
+  double lambda_min = 0.0;              ///< Alg. 2: lambda_min of its own sub-Hessian objective [1/m^2]
+};
+
+/// Picks the keyframes the current scan is aligned against.
+class SubmapPolicy {
+ public:
+  virtual ~SubmapPolicy() = default;
+  /// The submap for the scan in @p query from the keyframes in @p store (empty store: empty selection).
+  virtual SubmapSelection select(const SubmapQuery& query, const KeyframeStore& store) = 0;
+  /// Name for reports and configuration (as in submap_policy_names()).
+  virtual const char* name() const = 0;
+};
+
+
+// ---------------------------------------------------------------------------------------------------------------
+// submap baseline
+
+/// DLIO submap options (DLIO cfg submap/keyframe/{knn, kcv, kcc}).
+struct DlioSubmapConfig {
+  int knn = 10;                    ///< nearest keyframes by position
+  int convex_knn = 10;             ///< nearest keyframes among the convex-hull vertices
+  int concave_knn = 10;            ///< nearest keyframes among the concave-hull (alpha shape) vertices
+  double concave_alpha_m = 1.0;    ///< alpha of pcl::ConcaveHull [m] (DLIO: the keyframe distance threshold)
+  int min_keyframes_convex = 4;    ///< fewer keyframes: no convex hull (as DLIO)
+  int min_keyframes_concave = 5;   ///< fewer keyframes: no concave hull (as DLIO)
+  double flat_ratio = 1e-3;        ///< layout eigenvalue ratio below which a dimension counts as flat (as PCL)
+  bool include_ties = false;       ///< DLIO keeps every keyframe at the k-th distance; false: exactly k, low id first
+  bool couple_concave_alpha = true;  ///< alpha = the keyframe policy's distance threshold when it has one (as DLIO)
+
+  template <class V> void fields(V& v) {
+    v.num("knn", knn, 0, 100000, "");
+    v.num("convex_knn", convex_knn, 0, 100000, "");
+    v.num("concave_knn", concave_knn, 0, 100000, "");
+    v.num("concave_alpha", concave_alpha_m, 1e-6, 1e6, "m");
+    v.num("min_keyframes_convex", min_keyframes_convex, 3, 100000, "");
+    v.num("min_keyframes_concave", min_keyframes_concave, 3, 100000, "");
+    v.num("flat_ratio", flat_ratio, 0.0, 1.0, "");
+    v.flag("include_ties", include_ties);
+    v.flag("couple_concave_alpha", couple_concave_alpha);
+  }
+};
+
+/// Hull vertices of a keyframe layout, as indices into the positions given.
+struct KeyframeHulls {
+  int dimension = 0;             ///< affine dimension of the layout used: 0 (one point), 1, 2 or 3
+  std::vector<int> convex;       ///< convex-hull vertices, ascending
+  std::vector<int> concave;      ///< concave-hull (alpha shape boundary) vertices, ascending
+};
+
+/// Convex and concave hull vertices of @p positions_world [m]. The layout's affine dimension comes from the
+/// eigenvalues l1 >= l2 >= l3 of the position covariance: l2 < flat_ratio l1 is a line, l3 < flat_ratio l1 a
+/// plane. 3-D: pcl::ConvexHull and pcl::ConcaveHull (dimension 3). Plane: positions projected onto the best-fit
+/// plane; the convex hull by Andrew's monotone chain (PCL's 2-D hull picks its projection from three sample
+/// points and can fall back to rand()), the concave hull by pcl::ConcaveHull (dimension 2). Line: convex hull =
+/// the two extreme points, no concave hull. A point: nothing. Hulls are skipped below min_keyframes_*. qhull is
+/// never given a degenerate layout, so it prints nothing.
+KeyframeHulls keyframe_hulls(const std::vector<Vec3d>& positions_world, const DlioSubmapConfig& config);
+
+/// DLIO's submap (dlio::OdomNode::buildSubmap): the union of the knn keyframes nearest to the scan position, the
+/// convex_knn nearest convex-hull vertices and the concave_knn nearest concave-hull vertices, sorted and unique.
+/// Hulls are of the keyframe positions (keyframe_hulls). Distances are Euclidean in 3-D; ties go to the lower id
+/// unless include_ties.
+class DlioSubmapPolicy final : public SubmapPolicy {
+ public:
+  explicit DlioSubmapPolicy(const DlioSubmapConfig& config = {}) : config_(config) {}
+  /// DLIO builds the submap from the latest estimate (query.T_world_sensor_latest), before the scan is seen.
+  SubmapSelection select(const SubmapQuery& query, const KeyframeStore& store) override;
+  /// The rule itself, from a position and the keyframes' poses.
+  std::vector<int> select(const Iso3d& T_world_sensor, const std::vector<KeyframeInfo>& keyframes);
+  const char* name() const override { return "dlio"; }
+  /// Sets the concave-hull alpha [m] (DLIO couples it to the adaptive keyframe threshold).
+  void set_concave_alpha(double alpha_m) { config_.concave_alpha_m = alpha_m; }
+  /// Hulls computed by the last select call (keyframe ids), for reports and tests.
+  const KeyframeHulls& last_hulls() const { return hulls_; }
+
+ private:
+  DlioSubmapConfig config_;
+  KeyframeHulls hulls_;
+};
+
+// ---------------------------------------------------------------------------------------------------------------
+// the paper's Alg. 2
+
+/// Alg. 2 as a submap policy: generate_submap for the scan about to be aligned, from its predicted pose.
+class SubmodularSubmapPolicy final : public SubmapPolicy {
+ public:
+  /// @p gicp gives the correspondence distance (the alignment's own); throws std::invalid_argument on a bad config.
+  SubmodularSubmapPolicy(const SubmodularSubmapConfig& config, const GicpConfig& gicp);
+  SubmapSelection select(const SubmapQuery& query, const KeyframeStore& store) override;
+  const char* name() const override { return "submodular"; }
+
+ private:
+  SubmodularSubmapConfig config_;
+  GicpConfig gicp_;
+};
+
+// ---------------------------------------------------------------------------------------------------------------
+// the name table
+
+/// Options of every submap policy.
+struct SubmapPolicyConfigs {
+  DlioSubmapConfig dlio;
+  SubmodularSubmapConfig submodular;
+  GicpConfig gicp;  ///< the alignment's settings (Alg. 2 matches points as GICP will)
+};
+
+/// Names of the submap policies, in table order: "dlio", "submodular".
+const std::vector<std::string>& submap_policy_names();
+/// Builds the named policy; throws std::invalid_argument naming @p key and the allowed names otherwise.
+std::unique_ptr<SubmapPolicy> make_submap_policy(const std::string& name, const SubmapPolicyConfigs& configs,
+                                                 const std::string& key = "submap_policy");
+
+}  // namespace kf

@@ -1,0 +1,140 @@
+#include "kf/core/keyframe_policies.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <stdexcept>
+
+namespace kf {
+
+namespace {
+
+constexpr double kDegToRad = 3.14159265358979323846 / 180.0;
+
+// distance from @p position to the nearest keyframe (ties: lowest index), its index, and how many keyframes
+// lie within @p nearby_radius_m
+struct Nearest {
+  double distance_m = 0.0;
+  std::size_t index = 0;
+  int num_nearby = 0;
+};
+
+Nearest nearest_keyframe(const Vec3d& position, const std::vector<KeyframeInfo>& keyframes,
+                         double nearby_radius_m) {
+  Nearest out;
+  out.distance_m = std::numeric_limits<double>::infinity();
+  for (std::size_t i = 0; i < keyframes.size(); ++i) {
+    const double d = (keyframes[i].T_world_sensor.translation() - position).norm();
+    if (d <= nearby_radius_m) ++out.num_nearby;
+    if (d < out.distance_m) out.distance_m = d, out.index = i;
+  }
+  return out;
+}
+
+
+}  // namespace
+
+// ---------------------------------------------------------------------------------------------------------------
+// keyframe baselines
+
+KeyframeDecision FixedDistanceKeyframePolicy::decide(const Iso3d& T_world_sensor, const ScanStats& /*stats*/,
+                                                     const std::vector<KeyframeInfo>& keyframes) {
+  if (keyframes.empty()) return {true, "first"};
+  if (nearest_keyframe(T_world_sensor.translation(), keyframes, 0.0).distance_m > config_.distance_m)
+    return {true, "distance"};
+  return {};
+}
+
+KeyframeDecision DlioKeyframePolicy::decide(const Iso3d& T_world_sensor, const ScanStats& stats,
+                                            const std::vector<KeyframeInfo>& keyframes) {
+  // distance threshold: clamped spaciousness (DLIO's setAdaptiveParams) or fixed
+  const double m = std::isfinite(stats.spaciousness_m) ? stats.spaciousness_m : 0.0;
+  threshold_m_ = config_.adaptive ? std::clamp(m, config_.adaptive_min_m, config_.adaptive_max_m)
+                                  : config_.distance_m;
+  if (keyframes.empty()) return {true, "first"};
+
+  // nearest keyframe and the number of keyframes nearby
+  const Nearest nearest =
+      nearest_keyframe(T_world_sensor.translation(), keyframes, config_.nearby_factor * threshold_m_);
+  if (nearest.distance_m > threshold_m_) return {true, "distance"};
+
+  // rotation to the nearest keyframe, only where few keyframes are around
+  if (config_.rotation_deg <= 0.0) return {};
+  const Mat3d R_kf_sensor = keyframes[nearest.index].T_world_sensor.linear().transpose() * T_world_sensor.linear();
+  const double theta = Eigen::AngleAxisd(R_kf_sensor).angle();
+  if (theta > config_.rotation_deg * kDegToRad && nearest.num_nearby <= config_.max_nearby) return {true, "rotation"};
+  return {};
+}
+
+// ---------------------------------------------------------------------------------------------------------------
+// the paper's Alg. 1
+
+namespace {
+
+double distance(std::span<const float> a, std::span<const float> b) {
+  double sum = 0.0;
+  for (std::size_t i = 0; i < a.size(); ++i) {
+    const double d = static_cast<double>(a[i]) - static_cast<double>(b[i]);
+    sum += d * d;
+  }
+  return std::sqrt(sum);
+}
+
+}  // namespace
+
+KeyframeDecision DescriptorKeyframePolicy::decide(const Iso3d& /*T_world_sensor*/, const ScanStats& stats,
+                                                  const std::vector<KeyframeInfo>& keyframes) {
+  KeyframeDecision out;
+  // line 1: the nearest keyframe in descriptor space (keyframes of another descriptor size are skipped)
+  double d_min = std::numeric_limits<double>::infinity();
+  for (const KeyframeInfo& k : keyframes)
+    if (!stats.descriptor.empty() && k.descriptor.size() == stats.descriptor.size())
+      d_min = std::min(d_min, distance(stats.descriptor, k.descriptor));
+  if (std::isfinite(d_min)) out.descriptor_distance = d_min;
+
+  // lines 2-3: the first keyframe, or far in descriptor space: add with no suboptimality
+  if (keyframes.empty()) {
+    out.add = true, out.reason = "first";
+  } else if (!stats.descriptor.empty() && d_min > config_.alpha) {
+    out.add = true, out.reason = "descriptor";
+    objective_ += d_min;
+  } else if (stats.degeneracy_m3 >= config_.beta_m3) {
+    // lines 5-8: degenerate alignment: add, at a marginal value alpha - gamma = d_min
+    out.add = true, out.reason = "degeneracy";
+    const double d = std::isfinite(d_min) ? d_min : 0.0;
+    out.gamma = std::max(0.0, config_.alpha - d);
+    objective_ += d;
+    gamma_sum_ += out.gamma;
+  }
+  return out;
+}
+
+double keyframe_objective(const std::vector<std::span<const float>>& descriptors) {
+  double f = 0.0;
+  for (std::size_t i = 1; i < descriptors.size(); ++i) {
+    double d_min = std::numeric_limits<double>::infinity();
+    for (std::size_t j = 0; j < i; ++j) d_min = std::min(d_min, distance(descriptors[i], descriptors[j]));
+    f += d_min;
+  }
+  return f;
+}
+
+// ---------------------------------------------------------------------------------------------------------------
+// the name table
+
+const std::vector<std::string>& keyframe_policy_names() {
+  static const std::vector<std::string> names = {"fixed", "dlio_adaptive", "descriptor"};
+  return names;
+}
+
+std::unique_ptr<KeyframePolicy> make_keyframe_policy(const std::string& name, const KeyframePolicyConfigs& configs,
+                                                     const std::string& key) {
+  if (name == "fixed") return std::make_unique<FixedDistanceKeyframePolicy>(configs.fixed);
+  if (name == "dlio_adaptive") return std::make_unique<DlioKeyframePolicy>(configs.dlio);
+  if (name == "descriptor") return std::make_unique<DescriptorKeyframePolicy>(configs.descriptor);
+  std::string allowed;
+  for (const std::string& n : keyframe_policy_names()) allowed += (allowed.empty() ? "\"" : ", \"") + n + "\"";
+  throw std::invalid_argument(key + ": '" + name + "' is not one of " + allowed);
+}
+
+}  // namespace kf

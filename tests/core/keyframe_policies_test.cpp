@@ -1,0 +1,234 @@
+// tests for core/src/keyframe_policies.cpp: the keyframe baselines and Alg. 1
+#include "kf/core/keyframe_policies.hpp"
+
+#include <gtest/gtest.h>
+#include <nanoflann.hpp>
+
+#include <cmath>
+#include <cstdint>
+#include <numeric>
+#include <random>
+#include <span>
+#include <stdexcept>
+#include <string>
+
+namespace kf {
+namespace {
+
+constexpr double kPi = 3.14159265358979323846;
+
+Iso3d make_pose(const Vec3d& t, double yaw_deg = 0.0) {
+  Iso3d T = Iso3d::Identity();
+  T.linear() = Eigen::AngleAxisd(yaw_deg * kPi / 180.0, Vec3d::UnitZ()).toRotationMatrix();
+  T.translation() = t;
+  return T;
+}
+
+// runs a policy over a pose sequence and returns the indices of the scans that became keyframes
+std::vector<int> run_policy(KeyframePolicy& policy, const std::vector<Iso3d>& poses, double spaciousness_m) {
+  std::vector<KeyframeInfo> keyframes;
+  std::vector<int> added;
+  ScanStats stats;
+  stats.spaciousness_m = spaciousness_m;
+  for (std::size_t i = 0; i < poses.size(); ++i) {
+    if (policy.should_add(poses[i], stats, keyframes)) {
+      keyframes.push_back(KeyframeInfo{static_cast<int>(keyframes.size()), 0, poses[i], {}});
+      added.push_back(static_cast<int>(i));
+    }
+  }
+  return added;
+}
+
+
+// ------------------------------------------------------------------------------------------------------------
+// keyframe policies
+
+TEST(FixedDistanceKeyframes, StraightLineEverySixMetres) {
+  // 1 m steps: with D = 5 m a keyframe needs a distance > 5, i.e. 6 m past the previous one; rotation is ignored
+  std::vector<Iso3d> poses;
+  for (int i = 0; i <= 20; ++i) poses.push_back(make_pose(Vec3d(i, 0.0, 0.0), 30.0 * i));
+  FixedDistanceKeyframePolicy policy;
+  EXPECT_EQ(run_policy(policy, poses, 0.0), (std::vector<int>{0, 6, 12, 18}));
+  EXPECT_STREQ(policy.name(), "fixed");
+}
+
+TEST(FixedDistanceKeyframes, NearestKeyframeNotLast) {
+  // drive out 8 m and back: coming back, the keyframes laid on the way out are near, so none is added
+  std::vector<Iso3d> poses;
+  for (int i = 0; i <= 8; ++i) poses.push_back(make_pose(Vec3d(i, 0.0, 0.0)));
+  for (int i = 7; i >= 0; --i) poses.push_back(make_pose(Vec3d(i, 0.5, 0.0)));
+  FixedDistanceKeyframePolicy policy(FixedDistanceKeyframeConfig{3.0});
+  EXPECT_EQ(run_policy(policy, poses, 0.0), (std::vector<int>{0, 4, 8}));
+}
+
+// straight 1 m steps along x to x = 4, then turning in place at x = 4 in 20 deg steps to 180 deg
+std::vector<Iso3d> straight_then_turn() {
+  std::vector<Iso3d> poses;
+  for (int i = 0; i <= 4; ++i) poses.push_back(make_pose(Vec3d(i, 0.0, 0.0)));  // scans 0..4
+  for (int k = 1; k <= 9; ++k) poses.push_back(make_pose(Vec3d(4.0, 0.0, 0.0), 20.0 * k));  // scans 5..13
+  return poses;
+}
+
+TEST(DlioKeyframes, AdaptiveDistanceAndRotationWithFewNearby) {
+  // m = 1 m: D = 1; keyframes at x = 0, 2, 4 (d > 1); turning at x = 4 the rotation to the nearest keyframe
+  // (the one at x = 4) passes 45 deg at 60 deg (scan 7), with only that keyframe within 1.5 m: a keyframe. From
+  // then on two keyframes lie at distance 0 (the nearest is the lower id, yaw 0) so no more rotation keyframes.
+  DlioKeyframePolicy policy;
+  EXPECT_EQ(run_policy(policy, straight_then_turn(), 1.0), (std::vector<int>{0, 2, 4, 7}));
+  EXPECT_DOUBLE_EQ(policy.distance_threshold_m(), 1.0);
+  EXPECT_STREQ(policy.name(), "dlio_adaptive");
+}
+
+TEST(DlioKeyframes, LargerThresholdCountsNearbyWithinOneAndAHalf) {
+  // m = 2 m: D = 2; keyframes at x = 0, 3; at x = 4 the nearest keyframe (x = 3, 1 m) is the only one within
+  // 3 m, so turning past 45 deg (scan 7) adds one
+  DlioKeyframePolicy policy;
+  EXPECT_EQ(run_policy(policy, straight_then_turn(), 2.0), (std::vector<int>{0, 3, 7}));
+  // with two keyframes within 1.5 D = 3 m no rotation keyframe: keyframes at x = 0 and 2.5 (scans 0, 5); at
+  // x = 1 both are within 3 m (scan 6, turned 90 deg: none); at x = 4 only x = 2.5 is (scan 7: one)
+  std::vector<Iso3d> poses;
+  for (int i = 0; i <= 5; ++i) poses.push_back(make_pose(Vec3d(0.5 * i, 0.0, 0.0)));
+  poses.push_back(make_pose(Vec3d(1.0, 0.0, 0.0), 90.0));
+  poses.push_back(make_pose(Vec3d(4.0, 0.0, 0.0), 90.0));
+  DlioKeyframePolicy second;
+  EXPECT_EQ(run_policy(second, poses, 2.0), (std::vector<int>{0, 5, 7}));
+}
+
+TEST(DlioKeyframes, ThresholdIsClampedSpaciousness) {
+  DlioKeyframePolicy policy;
+  const std::vector<KeyframeInfo> none;
+  ScanStats stats;
+  for (const auto& [m, expected] : std::vector<std::pair<double, double>>{{0.1, 0.5}, {3.0, 3.0}, {20.0, 5.0}}) {
+    stats.spaciousness_m = m;
+    EXPECT_TRUE(policy.should_add(Iso3d::Identity(), stats, none));
+    EXPECT_DOUBLE_EQ(policy.distance_threshold_m(), expected);
+  }
+  // fixed mode ignores spaciousness
+  DlioKeyframeConfig config;
+  config.adaptive = false;
+  config.distance_m = 2.5;
+  DlioKeyframePolicy fixed(config);
+  stats.spaciousness_m = 0.1;
+  fixed.should_add(Iso3d::Identity(), stats, none);
+  EXPECT_DOUBLE_EQ(fixed.distance_threshold_m(), 2.5);
+}
+
+// ------------------------------------------------------------------------------------------------------------
+// the paper's Alg. 1
+
+// random unit descriptors (seeded)
+std::vector<std::vector<float>> random_descriptors(int n, int dim, std::uint32_t seed) {
+  std::mt19937 rng(seed);
+  std::normal_distribution<double> normal;
+  std::vector<std::vector<float>> out(static_cast<std::size_t>(n), std::vector<float>(static_cast<std::size_t>(dim)));
+  for (auto& d : out) {
+    double norm = 0.0;
+    std::vector<double> v(static_cast<std::size_t>(dim));
+    for (double& x : v) x = normal(rng), norm += x * x;
+    for (std::size_t i = 0; i < v.size(); ++i) d[i] = static_cast<float>(v[i] / std::sqrt(norm));
+  }
+  return out;
+}
+
+// f(K) for a set given as indices, in increasing index order (the order keyframes are taken)
+double objective_of(const std::vector<std::vector<float>>& desc, const std::vector<int>& set) {
+  std::vector<std::span<const float>> spans;
+  for (int i : set) spans.emplace_back(desc[static_cast<std::size_t>(i)]);
+  return keyframe_objective(spans);
+}
+
+// f is monotone and submodular as a function of the SET (the paper's proof: the marginal value of K is its
+// distance to the nearest keyframe of the set); checked on random nested sets A subset of B and an element K
+// added last, which is how Alg. 1 adds keyframes (in scan order)
+TEST(Alg1, ObjectiveIsMonotoneAndSubmodularOnNestedSets) {
+  const auto desc = random_descriptors(40, 16, 3);
+  std::mt19937 rng(9);
+  for (int trial = 0; trial < 200; ++trial) {
+    std::vector<int> b, a;
+    for (int i = 0; i < 39; ++i)
+      if (rng() % 2) b.push_back(i);
+    for (int i : b)
+      if (rng() % 2) a.push_back(i);
+    const int k = 39;
+    std::vector<int> ak = a, bk = b;
+    ak.push_back(k), bk.push_back(k);
+    const double gain_a = objective_of(desc, ak) - objective_of(desc, a);
+    const double gain_b = objective_of(desc, bk) - objective_of(desc, b);
+    if (!a.empty()) {
+      EXPECT_GE(gain_a, 0.0);                      // monotone
+      EXPECT_GE(gain_a + 1e-12, gain_b) << trial;  // diminishing returns
+    }
+    EXPECT_GE(objective_of(desc, b) + 1e-12, objective_of(desc, a));  // f(A) <= f(B)
+  }
+}
+
+// the rules, the gamma bookkeeping, and the proposition f(K) >= (alpha / 2) f(K*) - sum gamma against the
+// brute-force optimum over every keyframe set of the same size drawn from the same scans
+TEST(Alg1, RulesAndTheSuboptimalityBoundAgainstBruteForce) {
+  for (std::uint32_t seed = 1; seed <= 20; ++seed) {
+    const auto desc = random_descriptors(14, 8, seed);
+    DescriptorKeyframeConfig config;
+    config.alpha = 0.9;
+    config.beta_m3 = 1.0;
+    DescriptorKeyframePolicy policy(config);
+    std::mt19937 rng(seed);
+    std::vector<KeyframeInfo> keyframes;
+    std::vector<int> chosen;
+    double gamma_sum = 0.0;
+    for (int i = 0; i < 14; ++i) {
+      ScanStats stats;
+      stats.descriptor = desc[static_cast<std::size_t>(i)];
+      stats.degeneracy_m3 = (rng() % 4 == 0) ? 2.0 : 0.1;  // every fourth scan or so is degenerate
+      const KeyframeDecision d = policy.decide(Iso3d::Identity(), stats, keyframes);
+      // the rules, transcribed
+      if (keyframes.empty()) {
+        EXPECT_TRUE(d.add);
+        EXPECT_STREQ(d.reason, "first");
+      } else if (d.descriptor_distance > config.alpha) {
+        EXPECT_TRUE(d.add);
+        EXPECT_EQ(d.gamma, 0.0);
+      } else if (stats.degeneracy_m3 >= config.beta_m3) {
+        EXPECT_TRUE(d.add);
+        EXPECT_STREQ(d.reason, "degeneracy");
+        EXPECT_NEAR(d.gamma, config.alpha - d.descriptor_distance, 1e-12);
+      } else {
+        EXPECT_FALSE(d.add);
+      }
+      if (!d.add) continue;
+      keyframes.push_back(KeyframeInfo{static_cast<int>(keyframes.size()), 0, Iso3d::Identity(),
+                                       desc[static_cast<std::size_t>(i)]});
+      chosen.push_back(i);
+      gamma_sum += d.gamma;
+    }
+    const double f = objective_of(desc, chosen);
+    EXPECT_NEAR(policy.objective(), f, 1e-9);
+    EXPECT_NEAR(policy.gamma_sum(), gamma_sum, 1e-12);
+    // brute force: the best set of the same size (in scan order)
+    const int n = 14, k = static_cast<int>(chosen.size());
+    double best = 0.0;
+    for (unsigned mask = 0; mask < (1u << n); ++mask) {
+      if (__builtin_popcount(mask) != k) continue;
+      std::vector<int> set;
+      for (int i = 0; i < n; ++i)
+        if (mask & (1u << i)) set.push_back(i);
+      best = std::max(best, objective_of(desc, set));
+    }
+    EXPECT_GE(f + 1e-12, config.alpha / 2.0 * best - gamma_sum) << seed;
+    EXPECT_GE(policy.optimum_upper_bound() + 1e-12, best) << seed;
+  }
+}
+
+TEST(KeyframePolicyTable, BuildsEveryNameAndRejectsOthers) {
+  for (const std::string& name : keyframe_policy_names())
+    EXPECT_EQ(make_keyframe_policy(name, KeyframePolicyConfigs{})->name(), name);
+  try {
+    make_keyframe_policy("every_scan", KeyframePolicyConfigs{}, "odometry.keyframe_policy");
+    FAIL() << "no throw";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("odometry.keyframe_policy: 'every_scan' is not one of"), std::string::npos);
+    EXPECT_NE(std::string(e.what()).find("\"descriptor\""), std::string::npos);
+  }
+}
+
+}  // namespace
+}  // namespace kf
