@@ -177,7 +177,7 @@ RunScore score_run(const Odometry& odometry, const std::vector<StampedPose>& gro
                                            : nlohmann::json(nullptr)},
                      {"scans_aligned", aligned},
                      {"scans_not_ok", not_ok},
-                     {"flag_threshold_m3", odometry.config().degeneracy.flag_threshold_m3}};
+                     {"flag_lambda", odometry.config().degeneracy.flag_lambda}};
   return score;
 }
 

@@ -17,9 +17,17 @@
 /// lambda is GicpResult::lambda_min_tt / num_correspondences. With plane-regularised covariances (eigenvalues
 /// eps, 1, 1) a correspondence gives up to 1 / (2 eps) along its surface normal and 1 / 2 along its plane, so a
 /// direction no surface faces sits near 0.5 1/m^2 and well-constrained directions at tens to hundreds.
-/// Calibration on the simulator (README, "Degeneracy"): the featureless corridor has d of 0.03-0.4 m^3, the
-/// hallway with doors and pillars 0.007-0.03, the forest 0.010-0.018, the campus 0.004-0.005 (5th-95th
-/// percentiles); a scan is flagged degenerate at d >= DegeneracyConfig::flag_threshold_m3 = 0.025 m^3.
+///
+/// The degenerate flag is lambda < DegeneracyConfig::flag_lambda, not a threshold on d: d's sqrt(z) makes a sparse
+/// sensor look more degenerate than a dense one in the same place (the OS0-32's z is about 3x the OS1-128's at
+/// 0.4 m voxels), while lambda per correspondence is nearly the same for both. Calibration on the simulator
+/// (16 s drives of the shipped scenarios, `kfsim run`; 1st / 50th / 95th percentiles of lambda [1/m^2]):
+///   forest OS1-128 19 / 26 / 95, OS0-32 19 / 28 / 73; campus OS1-128 63 / 78 / 87, OS0-32 26 / 44 / 58;
+///   hallway with doors and pillars OS1-128 12 / 20 / 27, OS0-32 1.4 / 3.4 / 14;
+///   featureless corridor OS1-128 0.8 / 8.4 / 9.7 (its open mouth and far-field ring arcs give the ~8),
+///   OS0-32 1.4 / 1.6 / 2.3.
+/// flag_lambda = 12 flags every featureless-corridor scan and no forest or campus scan. d, used by Alg. 1's beta
+/// rule: forest 0.004-0.030 m^3, campus 0.004-0.022, featureless corridor 0.03-0.4 (5th-95th percentiles).
 
 #include "kf/core/geometry.hpp"
 
@@ -34,11 +42,11 @@ double spaciousness(const std::vector<Vec3d>& points_sensor);
 /// Smoothing and flag options.
 struct DegeneracyConfig {
   double smoothing = 0.95;  ///< weight of the previous value: m_k = s m_{k-1} + (1 - s) M_k (same for z)
-  double flag_threshold_m3 = 0.025;  ///< an alignment with d >= this is flagged degenerate [m^3]
+  double flag_lambda = 12.0;  ///< an alignment with lambda per correspondence below this is degenerate [1/m^2]
 
   template <class V> void fields(V& v) {
     v.num("smoothing", smoothing, 0.0, 1.0, "");
-    v.num("flag_threshold", flag_threshold_m3, 0.0, 1e6, "m^3");
+    v.num("flag_lambda", flag_lambda, 0.0, 1e6, "1/m^2");
   }
 };
 
@@ -55,9 +63,9 @@ struct DegeneracyTracker {
   /// d = sqrt(z) / lambda [m^3] with lambda = lambda_min(H_tt) per correspondence [1/m^2]; +inf when
   /// lambda <= 0 or z <= 0 (fully degenerate / unknown).
   double degeneracy(double lambda_min_per_correspondence) const;
-  /// The degenerate flag: degeneracy(lambda) >= config.flag_threshold_m3.
+  /// The degenerate flag: lambda per correspondence < config.flag_lambda.
   bool is_degenerate(double lambda_min_per_correspondence) const {
-    return degeneracy(lambda_min_per_correspondence) >= config.flag_threshold_m3;
+    return lambda_min_per_correspondence < config.flag_lambda;
   }
 };
 
