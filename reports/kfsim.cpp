@@ -97,26 +97,30 @@ std::string fixed_or_na(const nlohmann::json& value, const char* format) {
 
 int cmd_run(const std::string& scenario_path, const std::string& out, bool force, int threads) {
   const sim::Scenario scenario = scenario_from(scenario_path);
-  sim::check_output_dir(out, force, "metrics.json");  // fail before any work is done
-  if (!scenario.scene.route.empty()) (void)checked_scene(scenario, scenario_path);
   const nlohmann::json m = reports::run_experiment(scenario, out, force, threads);
-  const auto& ate = m["ate"];
   const auto& vehicle = m["vehicle"];
   const std::string vehicle_status = vehicle["stuck"].get<bool>()       ? "STUCK"
                                      : vehicle["off_route"].get<bool>() ? "OFF ROUTE"
                                      : vehicle["finished"].get<bool>()  ? "route finished"
                                                                         : "on route";
-  std::printf("%s: vehicle %s, %d scans (%d not ok, %d calibrating) over %.1f m, ATE %.3f m 4-DoF (%.3f m SE(3), "
-              "tilt %.2f deg rms), drift %s %% (short segments), %d keyframes (%.1f MB), degenerate %d of %d, "
-              "%.1f ms/scan mean%s\n",
-              out.c_str(), vehicle_status.c_str(), m["scans"].get<int>(), m["scans_not_ok"].get<int>(),
-              m["scans_imu_calibrating"].get<int>(), m["path_length_m"].get<double>(),
-              ate["position_yaw_aligned"]["rmse_m"].get<double>(), ate["se3_aligned"]["rmse_m"].get<double>(),
-              ate["position_yaw_aligned"]["tilt_rmse_deg"].get<double>(),
-              fixed_or_na(m["rpe"]["short"]["translation_percent"], "%.2f").c_str(), m["keyframes"]["count"].get<int>(),
-              m["keyframes"]["bytes"].get<double>() / 1e6, m["degenerate"]["scans"].get<int>(),
-              m["degenerate"]["scans_aligned"].get<int>(), m["time_ms"]["total"]["mean"].get<double>(),
-              m["estimate_frozen"].get<bool>() ? ", ESTIMATE FROZEN" : "");
+  std::printf("%s: vehicle %s (%.0f %% of the route), %.1f m driven\n", out.c_str(), vehicle_status.c_str(),
+              100.0 * vehicle["route_fraction"].get<double>(), m["path_length_m"].get<double>());
+  for (const auto& s : m["strategies"]) {
+    const auto& sm = s["metrics"];
+    const auto& ate = sm["ate"];
+    std::printf("  %s: %d scans (%d not ok, %d calibrating), ATE %.3f m 4-DoF (%.3f m SE(3), tilt %.2f deg rms), "
+                "drift %s %% (short segments), %d keyframes (%.1f MB), %s keyframes/submap, degenerate %d of %d, "
+                "%.1f ms/scan mean%s\n",
+                s["name"].get<std::string>().c_str(), sm["scans"].get<int>(), sm["scans_not_ok"].get<int>(),
+                sm["scans_imu_calibrating"].get<int>(), ate["position_yaw_aligned"]["rmse_m"].get<double>(),
+                ate["se3_aligned"]["rmse_m"].get<double>(), ate["position_yaw_aligned"]["tilt_rmse_deg"].get<double>(),
+                fixed_or_na(sm["rpe"]["short"]["translation_percent"], "%.2f").c_str(),
+                sm["keyframes"]["count"].get<int>(), sm["keyframes"]["bytes"].get<double>() / 1e6,
+                fixed_or_na(sm["submap_keyframes"]["mean"], "%.1f").c_str(), sm["degenerate"]["scans"].get<int>(),
+                sm["degenerate"]["scans_aligned"].get<int>(), sm["time_ms"]["total"]["mean"].get<double>(),
+                sm["estimate_frozen"].get<bool>() ? ", ESTIMATE FROZEN" : "");
+  }
+  std::printf("%s/comparison.md: the comparison table\n", out.c_str());
   // failures are reported, and fail the command: 3 the vehicle, 4 the odometry
   for (const auto& f : m["failures"]) std::fprintf(stderr, "kfsim: %s\n", f.get<std::string>().c_str());
   if (vehicle["off_route"].get<bool>() || vehicle["stuck"].get<bool>()) return 3;

@@ -6,6 +6,7 @@
 #include <cmath>
 #include <cstdio>
 #include <map>
+#include <memory>
 
 #include "kf/core/metrics.hpp"
 #include "kf/core/odometry.hpp"
@@ -116,9 +117,10 @@ RunScore score_run(const Odometry& odometry, const std::vector<StampedPose>& gro
   const RpeResult rpe_short = relative_pose_error(estimate, ground_truth, RpeConfig::short_segments());
 
   // per-scan statistics; means are over aligned scans (not the first keyframe), with the others counted
-  std::vector<double> total, deskew, preprocess, alignment, submap;
-  std::map<std::string, int> statuses;
+  std::vector<double> total, deskew, preprocess, descriptor, submap, submap_select, alignment, keyframe;
+  std::map<std::string, int> statuses, stop_reasons, keyframe_reasons;
   double lambda_sum = 0.0, submap_sum = 0.0;
+  std::size_t evaluations = 0, pruned = 0;
   int aligned = 0, not_ok = 0, calibrating = 0, degenerate = 0;
   for (const ScanRecord& r : records) {
     ++statuses[to_string(r.status)];
@@ -129,8 +131,15 @@ RunScore score_run(const Odometry& odometry, const std::vector<StampedPose>& gro
     total.push_back(r.time.total_ms);
     deskew.push_back(r.time.deskew_ms);
     preprocess.push_back(r.time.preprocess_ms);
-    alignment.push_back(r.time.alignment_ms);
+    descriptor.push_back(r.time.descriptor_ms);
     submap.push_back(r.time.submap_ms);
+    submap_select.push_back(r.time.submap_select_ms);
+    alignment.push_back(r.time.alignment_ms);
+    keyframe.push_back(r.time.keyframe_ms);
+    if (r.keyframe_added) ++keyframe_reasons[r.keyframe_reason];
+    if (!r.submap_stop_reason.empty()) ++stop_reasons[r.submap_stop_reason];
+    evaluations += r.submap_evaluations;
+    pruned += r.submap_evaluations_pruned;
     if (!r.ok()) {
       ++not_ok;
       continue;
@@ -162,14 +171,28 @@ RunScore score_run(const Odometry& odometry, const std::vector<StampedPose>& gro
   m["ate"] = {{"se3_aligned", to_json(ate)}, {"position_yaw_aligned", to_json(ate_4dof)},
               {"origin_aligned", to_json(ate_origin)}};
   m["rpe"] = {{"kitti", to_json(rpe_kitti)}, {"short", to_json(rpe_short)}};
+  nlohmann::json policy_figures = nlohmann::json::object();
+  for (const auto& [name, value] : odometry.keyframe_policy().figures()) policy_figures[name] = value;
   m["keyframes"] = {{"count", odometry.keyframes().size()},
                     {"bytes", odometry.keyframe_bytes()},
-                    {"policy", odometry.keyframe_policy().name()}};
+                    {"policy", odometry.keyframe_policy().name()},
+                    {"reasons", keyframe_reasons},
+                    {"policy_figures", policy_figures}};
+  m["submap"] = {{"policy", odometry.submap_policy().name()},
+                 {"stop_reasons", stop_reasons},
+                 {"evaluations", evaluations},
+                 {"evaluations_pruned", pruned},
+                 {"pruned_share", evaluations + pruned > 0
+                                      ? nlohmann::json(static_cast<double>(pruned) / (evaluations + pruned))
+                                      : nlohmann::json(nullptr)}};
   m["time_ms"] = {{"total", to_json(time_stats(total))},
                   {"deskew", to_json(time_stats(deskew))},
                   {"preprocess", to_json(time_stats(preprocess))},
+                  {"descriptor", to_json(time_stats(descriptor))},
+                  {"submap", to_json(time_stats(submap))},
+                  {"submap_select", to_json(time_stats(submap_select))},
                   {"alignment", to_json(time_stats(alignment))},
-                  {"submap", to_json(time_stats(submap))}};
+                  {"keyframe", to_json(time_stats(keyframe))}};
   m["submap_keyframes"] = scan_mean(submap_sum, aligned, not_ok);
   m["lambda_min_tt_per_correspondence"] = scan_mean(lambda_sum, aligned, not_ok);
   m["degenerate"] = {{"scans", degenerate},
@@ -221,47 +244,133 @@ std::string scans_csv(const Odometry& odometry, const std::vector<PoseErrorSampl
 // ---------------------------------------------------------------------------------------------------------------
 // the experiment
 
+namespace {
+
+// one comparison row, from a strategy's metrics; "n/a" for a figure without data
+std::string table_cell(const nlohmann::json& value, const char* format, double scale = 1.0) {
+  if (value.is_null()) return "n/a";
+  char buf[64];
+  std::snprintf(buf, sizeof(buf), format, value.get<double>() * scale);
+  return buf;
+}
+
+struct Column {
+  const char* title;
+  const char* pointer;  // JSON pointer into a strategy's metrics
+  const char* format;
+  double scale;
+};
+
+const std::vector<Column>& comparison_columns() {
+  static const std::vector<Column> columns = {
+      {"keyframes", "/keyframes/count", "%.0f", 1.0},
+      {"keyframe MB", "/keyframes/bytes", "%.2f", 1e-6},
+      {"ATE 4-DoF [m]", "/ate/position_yaw_aligned/rmse_m", "%.3f", 1.0},
+      {"ATE SE(3) [m]", "/ate/se3_aligned/rmse_m", "%.3f", 1.0},
+      {"tilt rms [deg]", "/ate/position_yaw_aligned/tilt_rmse_deg", "%.2f", 1.0},
+      {"RPE 10-50 m [%]", "/rpe/short/translation_percent", "%.2f", 1.0},
+      {"keyframes/submap", "/submap_keyframes/mean", "%.2f", 1.0},
+      {"lambda_min [1/m^2]", "/lambda_min_tt_per_correspondence/mean", "%.1f", 1.0},
+      {"ms/scan", "/time_ms/total/mean", "%.1f", 1.0},
+      {"ms/scan p95", "/time_ms/total/p95", "%.1f", 1.0},
+      {"submap ms", "/time_ms/submap/mean", "%.2f", 1.0},
+      {"align ms", "/time_ms/alignment/mean", "%.1f", 1.0},
+      {"not ok", "/scans_not_ok", "%.0f", 1.0},
+      {"degenerate", "/degenerate/scans", "%.0f", 1.0},
+  };
+  return columns;
+}
+
+}  // namespace
+
+std::string comparison_table(const nlohmann::json& strategies) {
+  // appended piece by piece (GCC 12 warns falsely about chains of operator+ on strings)
+  std::string md = "| strategy | keyframe policy | submap policy |", rule = "|---|---|---|";
+  for (const Column& c : comparison_columns()) {
+    md.append(" ").append(c.title).append(" |");
+    rule.append("---|");
+  }
+  md.append("\n").append(rule).append("\n");
+  for (const auto& s : strategies) {
+    const nlohmann::json& m = s["metrics"];
+    md.append("| ").append(s["name"].get<std::string>());
+    md.append(" | ").append(m["keyframes"]["policy"].get<std::string>());
+    md.append(" | ").append(m["submap"]["policy"].get<std::string>()).append(" |");
+    for (const Column& c : comparison_columns()) {
+      const nlohmann::json::json_pointer ptr(c.pointer);
+      md.append(" ").append(m.contains(ptr) ? table_cell(m[ptr], c.format, c.scale) : "n/a").append(" |");
+    }
+    md.append("\n");
+  }
+  return md;
+}
+
 nlohmann::json run_experiment(const sim::Scenario& scenario, const fs::path& out, bool force, int threads) {
   sim::check_output_dir(out, force, "metrics.json");
 
-  // the odometry sees what the robot would: scans, the imu and the extrinsic calibration
-  Odometry odometry(sim::odometry_config(scenario));
+  // every strategy's odometry sees what the robot would: scans, the imu and the extrinsic calibration
+  const std::vector<sim::Strategy> strategies = sim::run_strategies(scenario);
+  std::vector<std::unique_ptr<Odometry>> odometries;
+  for (const sim::Strategy& s : strategies)
+    odometries.push_back(std::make_unique<Odometry>(sim::odometry_config(scenario, s.odometry)));
 
-  // simulate and estimate scan by scan, keeping only the ground-truth poses at the scan stamps
+  // simulate once; every strategy estimates scan by scan on the same scans; keep the ground truth at the stamps
   const scenes::Scene scene = scenes::make_scene(scenario.scene, scenario.seed);
   std::vector<StampedPose> ground_truth;
   const sim::SimulationSummary sim_summary =
       sim::run_simulation(scenario, scene, threads, [&](const sim::SimulationStep& step) {
-        odometry.register_scan(sim::to_odometry_scan(step.scan), step.imu);
+        const OdometryScan scan = sim::to_odometry_scan(step.scan);
+        for (auto& odometry : odometries) odometry->register_scan(scan, step.imu);
         ground_truth.push_back(StampedPose{step.scan.stamp, step.T_world_sensor});
       });
 
-  // score the estimate against ground truth
-  const RunScore score = score_run(odometry, ground_truth);
-  nlohmann::json m;
-  m["format"] = "kfsim-run-2";
-  m["scenario"] = sim::to_json(scenario);
-  m.update(score.metrics);
-  m["peak_rss_bytes"] = peak_rss_bytes();
+  // score each strategy against ground truth; what went wrong, in words (empty: nothing)
   const sim::VehicleStatus& v = sim_summary.vehicle;
-  m["vehicle"] = {{"finished", v.finished},   {"off_route", v.off_route},
-                  {"stuck", v.stuck},         {"max_cross_track_m", v.max_cross_track},
-                  {"distance_m", v.distance}, {"message", v.message}};
-  // what went wrong, in words (empty: nothing)
   nlohmann::json failures = nlohmann::json::array();
-  if (v.off_route || v.stuck) failures.push_back(std::string("vehicle ") + (v.stuck ? "stuck" : "off route") + ": " + v.message);
-  if (score.scans_not_ok > 0) failures.push_back(std::to_string(score.scans_not_ok) + " scans not ok");
-  if (score.frozen) failures.push_back("estimate frozen: it moved less than half the true path");
-  if (odometry.trajectory().empty()) failures.push_back("no estimate: every scan was dropped");
+  if (v.off_route || v.stuck)
+    failures.push_back(std::string("vehicle ") + (v.stuck ? "stuck" : "off route") + ": " + v.message);
+  std::vector<RunScore> scores;
+  nlohmann::json per_strategy = nlohmann::json::array();
+  for (std::size_t i = 0; i < strategies.size(); ++i) {
+    scores.push_back(score_run(*odometries[i], ground_truth));
+    const RunScore& score = scores.back();
+    const std::string& name = strategies[i].name;
+    if (score.scans_not_ok > 0) failures.push_back(name + ": " + std::to_string(score.scans_not_ok) + " scans not ok");
+    if (score.frozen) failures.push_back(name + ": estimate frozen: it moved less than half the true path");
+    if (odometries[i]->trajectory().empty()) failures.push_back(name + ": no estimate: every scan was dropped");
+    per_strategy.push_back({{"name", name}, {"metrics", score.metrics}});
+  }
+
+  nlohmann::json m;
+  m["format"] = "kfsim-run-3";
+  m["scenario"] = sim::to_json(scenario);
+  m["strategies"] = per_strategy;
+  m["path_length_m"] = path_length(ground_truth);
+  // one process runs every strategy: its peak RSS covers all of them (keyframe bytes are per strategy, exact)
+  m["peak_rss_bytes"] = peak_rss_bytes();
+  m["vehicle"] = {{"finished", v.finished},
+                  {"route_fraction", v.route_fraction},
+                  {"off_route", v.off_route},
+                  {"stuck", v.stuck},
+                  {"max_cross_track_m", v.max_cross_track},
+                  {"distance_m", v.distance},
+                  {"message", v.message}};
   m["failures"] = failures;
   m["wall_seconds"] = sim_summary.wall_seconds;
 
-  // write everything under DIR.partial-PID (metrics.json last), then swap it into place
+  // write everything under DIR.partial-PID (metrics.json last), then swap it into place:
+  //   DIR/groundtruth_{tum,kitti}.txt, DIR/comparison.md, DIR/<strategy>/{estimate_*, scans.csv, metrics.json}
   sim::StagedOutput staged(out, force, sim::OutputKind::Folder, "metrics.json");
   const fs::path& tmp = staged.staging();
-  write_trajectory(tmp, "estimate", odometry.trajectory());
   write_trajectory(tmp, "groundtruth", ground_truth);
-  sim::write_file(tmp / "scans.csv", scans_csv(odometry, score.pose_errors));
+  for (std::size_t i = 0; i < strategies.size(); ++i) {
+    const fs::path dir = tmp / strategies[i].name;
+    fs::create_directories(dir);
+    write_trajectory(dir, "estimate", odometries[i]->trajectory());
+    sim::write_file(dir / "scans.csv", scans_csv(*odometries[i], scores[i].pose_errors));
+    sim::write_file(dir / "metrics.json", scores[i].metrics.dump(2) + "\n");
+  }
+  sim::write_file(tmp / "comparison.md", comparison_table(per_strategy));
   sim::write_file(tmp / "metrics.json", m.dump(2) + "\n");
   staged.commit();  // an older run is replaced only when forced, and never lost
   return m;

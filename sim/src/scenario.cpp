@@ -128,6 +128,22 @@ class YamlReader {
     read_struct(n, source_, path(key), value);
   }
 
+  /// A list of mappings, each read into a copy of @p prototype (so an item gives only what differs).
+  template <class S>
+  void list(const char* key, std::vector<S>& value, const S& prototype) {
+    const YAML::Node n = take(key);
+    if (!n || n.IsNull()) return;
+    if (!n.IsSequence()) fail(n, key, YAML::Dump(n), "a list of mappings");
+    value.clear();
+    for (std::size_t i = 0; i < n.size(); ++i) {
+      const std::string item = std::string(key) + "[" + std::to_string(i) + "]";
+      if (!n[i].IsMap()) fail(n[i], item.c_str(), YAML::Dump(n[i]), "a mapping of keys");
+      S element = prototype;
+      read_struct(n[i], source_, path(item.c_str()), element);
+      value.push_back(std::move(element));
+    }
+  }
+
   /// Fails on the first key that no field consumed.
   void finish() const {
     for (const auto& kv : node_) {
@@ -225,6 +241,16 @@ class JsonWriter {
     value.fields(w);
     out_[key] = std::move(child);
   }
+  template <class S>
+  void list(const char* key, std::vector<S>& value, const S&) {
+    out_[key] = nlohmann::json::array();
+    for (S& element : value) {
+      nlohmann::json child = nlohmann::json::object();
+      JsonWriter w(child);
+      element.fields(w);
+      out_[key].push_back(std::move(child));
+    }
+  }
 
  private:
   nlohmann::json& out_;
@@ -249,6 +275,29 @@ void validate(const Scenario& s, const std::string& source) {
           << (route[i + 1] - route[i]).stableNorm() << " m, expected at most " << kMaxRouteLeg << " m";
       throw ConfigError(msg.str());
     }
+  // strategies: unique names that can name a folder, and an odometry each that can be built
+  std::set<std::string> names;
+  for (std::size_t i = 0; i < s.strategies.size(); ++i) {
+    const std::string key = "strategies[" + std::to_string(i) + "]";
+    const std::string& name = s.strategies[i].name;
+    const bool safe = !name.empty() && name.size() <= 64 && name != "." && name != ".." &&
+                      name.find_first_not_of("abcdefghijklmnopqrstuvwxyzABCDEFGHIJKLMNOPQRSTUVWXYZ0123456789_-.") ==
+                          std::string::npos;
+    if (!safe)
+      throw ConfigError(source + ": " + key + ".name: got '" + name +
+                        "', expected 1-64 characters of letters, digits, '_', '-' or '.'");
+    if (!names.insert(name).second) throw ConfigError(source + ": " + key + ".name: '" + name + "' is used twice");
+    try {
+      Odometry check(s.strategies[i].odometry);
+    } catch (const std::invalid_argument& e) {
+      throw ConfigError(source + ": " + key + ": " + e.what());
+    }
+  }
+  try {
+    Odometry check(s.odometry);
+  } catch (const std::invalid_argument& e) {
+    throw ConfigError(source + ": " + e.what());
+  }
   if (s.vehicle.physics_dt > 0.0 && s.vehicle.physics_dt > 1.0 / s.imu.rate_hz + 1e-12) {
     std::ostringstream msg;
     msg << source << ": vehicle.physics_dt: got '" << s.vehicle.physics_dt << "', expected at most the IMU period "

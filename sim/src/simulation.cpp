@@ -11,10 +11,17 @@ int resolve_threads(int requested) {
   return std::max(1u, std::thread::hardware_concurrency());
 }
 
-OdometryConfig odometry_config(const Scenario& scenario) {
-  OdometryConfig config = scenario.odometry;
+OdometryConfig odometry_config(const Scenario& scenario) { return odometry_config(scenario, scenario.odometry); }
+
+OdometryConfig odometry_config(const Scenario& scenario, const OdometryConfig& odometry) {
+  OdometryConfig config = odometry;
   config.T_imu_sensor = scenario.vehicle.T_base_sensor();
   return config;
+}
+
+std::vector<Strategy> run_strategies(const Scenario& scenario) {
+  if (!scenario.strategies.empty()) return scenario.strategies;
+  return {Strategy{"default", scenario.odometry}};
 }
 
 OdometryScan to_odometry_scan(const Scan& scan) {

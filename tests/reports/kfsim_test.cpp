@@ -45,6 +45,13 @@ nlohmann::json read_json(const fs::path& file) {
   return nlohmann::json::parse(in);
 }
 
+std::string read(const fs::path& file) {
+  std::ifstream in(file);
+  std::stringstream text;
+  text << in.rdbuf();
+  return text.str();
+}
+
 /// A per-test scratch folder holding a small, fast scenario.
 class KfsimTest : public ::testing::Test {
  protected:
@@ -250,33 +257,97 @@ TEST_F(KfsimTest, MissingScenarioFileAndMissingOutAreUsageErrors) {
   EXPECT_FALSE(fs::exists(dir_ / "x"));
 }
 
+// several strategies run on the same scans, each in its folder, one comparison table
+TEST_F(KfsimTest, RunComparesStrategiesOnTheSameScans) {
+  write("cmp.yaml", R"(duration: 3.5
+scene: {type: campus}
+lidar: {model: os0-32, columns: 512, rate_hz: 10}
+strategies:
+  - {name: dlio, odometry: {keyframe_policy: dlio_adaptive, submap_policy: dlio}}
+  - {name: paper, odometry: {keyframe_policy: descriptor, submap_policy: submodular}}
+)");
+  const Result r = kfsim("run " + path("cmp.yaml") + " --out " + path("cmp"));
+  ASSERT_EQ(r.code, 0) << r.output;
+  const auto top = read_json(dir_ / "cmp/metrics.json");
+  ASSERT_EQ(top["strategies"].size(), 2u);
+  EXPECT_EQ(top["strategies"][1]["metrics"]["keyframes"]["policy"], "descriptor");
+  EXPECT_EQ(top["strategies"][1]["metrics"]["submap"]["policy"], "submodular");
+  EXPECT_TRUE(top["strategies"][1]["metrics"]["keyframes"]["policy_figures"].contains("optimum_upper_bound"));
+  EXPECT_EQ(top["strategies"][0]["metrics"]["scans"], top["strategies"][1]["metrics"]["scans"]);
+  const std::string table = read(dir_ / "cmp/comparison.md");
+  EXPECT_NE(table.find("| dlio | dlio_adaptive | dlio |"), std::string::npos) << table;
+  EXPECT_NE(table.find("| paper | descriptor | submodular |"), std::string::npos) << table;
+
+  // bad strategies: an error naming the key, exit 2, nothing written
+  const std::vector<std::pair<std::string, std::string>> bad = {
+      {"strategies: [{name: x, odometry: {keyframe_policy: every_scan}}]", "strategies[0].odometry.keyframe_policy"},
+      {"strategies: [{name: x, odometry: {descriptor_keyframes: {alpha: 0}}}]",
+       "strategies[0].odometry.descriptor_keyframes.alpha"},
+      {"strategies: [{name: x, odometry: {submodular_submap: {max_keyframes: 0}}}]",
+       "strategies[0].odometry.submodular_submap.max_keyframes"},
+      {"strategies: [{name: x}, {name: x}]", "strategies[1].name"},
+      {"strategies: [{name: a/b}]", "strategies[0].name"},
+      {"strategies: [{name: x, odometry: {submap_policy: nearest}}]", "strategies[0].odometry.submap_policy"},
+  };
+  for (const auto& [yaml, key] : bad) {
+    write("bad.yaml", yaml + "\n");
+    const Result b = kfsim("run " + path("bad.yaml") + " --out " + path("bad"));
+    EXPECT_EQ(b.code, 2) << yaml;
+    EXPECT_NE(b.output.find(key), std::string::npos) << yaml << "\n" << b.output;
+    EXPECT_FALSE(fs::exists(dir_ / "bad"));
+  }
+}
+
+// a vehicle that cannot follow its route (an octagon of 0.6 m radius, smaller than the vehicle) circles without
+// progress: kfsim run reports it as stuck and exits 3 (it used to exit 0)
+TEST_F(KfsimTest, RunExitsThreeWhenTheVehicleIsStuck) {
+  write("stuck.yaml", R"(duration: 14
+scene: {type: hallway, route: [[5.6, 0.0], [5.424, 0.424], [5.0, 0.6], [4.576, 0.424], [4.4, 0.0], [4.576, -0.424],
+                               [5.0, -0.6], [5.424, -0.424]]}
+vehicle: {stuck_timeout: 3, route_mode: loop, max_cross_track: 50}
+lidar: {model: os0-32, columns: 512, rate_hz: 10}
+)");
+  const Result r = kfsim("run " + path("stuck.yaml") + " --out " + path("stuck"));
+  EXPECT_EQ(r.code, 3) << r.output;
+  EXPECT_NE(r.output.find("vehicle STUCK"), std::string::npos) << r.output;
+  const auto m = read_json(dir_ / "stuck/metrics.json");
+  EXPECT_TRUE(m["vehicle"]["stuck"].get<bool>());
+  EXPECT_FALSE(m["vehicle"]["finished"].get<bool>());
+  ASSERT_FALSE(m["failures"].empty());
+  EXPECT_NE(m["failures"][0].get<std::string>().find("vehicle stuck"), std::string::npos);
+}
+
 TEST_F(KfsimTest, RunScoresTheOdometryAgainstGroundTruth) {
   write("run.yaml", R"(seed: 2
-duration: 2.0
+duration: 4.0
 scene: {type: campus}
 lidar: {model: os0-32, columns: 1024, rate_hz: 10}
 odometry: {keyframe_policy: fixed, preprocess: {voxel_size: 0.4}}
 )");
   const Result r = kfsim("run " + path("run.yaml") + " --out " + path("run"));
   ASSERT_EQ(r.code, 0) << r.output;
-  for (const char* f : {"metrics.json", "scans.csv", "estimate_tum.txt", "estimate_kitti.txt", "groundtruth_tum.txt",
-                        "groundtruth_kitti.txt"})
+  for (const char* f : {"metrics.json", "comparison.md", "groundtruth_tum.txt", "groundtruth_kitti.txt",
+                        "default/metrics.json", "default/scans.csv", "default/estimate_tum.txt",
+                        "default/estimate_kitti.txt"})
     EXPECT_TRUE(fs::exists(dir_ / "run" / f)) << f;
-  const auto m = read_json(dir_ / "run/metrics.json");
-  EXPECT_EQ(m["scans"], 20);
+  const auto top = read_json(dir_ / "run/metrics.json");
+  EXPECT_TRUE(top["failures"].empty()) << top["failures"];
+  EXPECT_GT(top["peak_rss_bytes"].get<double>(), 0.0);
+  ASSERT_EQ(top["strategies"].size(), 1u);
+  const auto& m = top["strategies"][0]["metrics"];
+  EXPECT_EQ(m, read_json(dir_ / "run/default/metrics.json"));
+  EXPECT_EQ(m["scans"], 40);
   // the first second is the static imu calibration; every scan after it is aligned
   EXPECT_EQ(m["scans_imu_calibrating"], 9);
-  EXPECT_EQ(m["status_counts"]["ok"], 11);
+  EXPECT_EQ(m["status_counts"]["ok"], 31);
   EXPECT_EQ(m["scans_not_ok"], 0);
   EXPECT_LT(m["ate"]["se3_aligned"]["rmse_m"].get<double>(), 0.05);
   EXPECT_GT(m["ate"]["position_yaw_aligned"]["matched"].get<int>(), 0);
   EXPECT_GE(m["keyframes"]["count"].get<int>(), 1);
   EXPECT_GT(m["keyframes"]["bytes"].get<double>(), 0.0);
-  EXPECT_GT(m["peak_rss_bytes"].get<double>(), 0.0);
   EXPECT_GT(m["lambda_min_tt_per_correspondence"]["mean"].get<double>(), 0.0);
   EXPECT_EQ(m["lambda_min_tt_per_correspondence"]["scans_not_ok"], 0);
-  EXPECT_TRUE(m["failures"].empty()) << m["failures"];
-  // a 2 s drive has no 10 m segment: no drift figure, and the summary says so
+  // a 4 s drive (2 s of it standing still) has no 10 m segment: no drift figure, and the summary says so
   EXPECT_TRUE(m["rpe"]["short"]["translation_percent"].is_null());
   EXPECT_NE(r.output.find("drift n/a"), std::string::npos) << r.output;
   EXPECT_NE(r.output.find("0 not ok"), std::string::npos) << r.output;

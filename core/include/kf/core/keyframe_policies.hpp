@@ -13,6 +13,7 @@
 #include <memory>
 #include <span>
 #include <string>
+#include <utility>
 #include <vector>
 
 namespace kf {
@@ -57,6 +58,8 @@ class KeyframePolicy {
   /// The distance threshold in force after the last decide call [m]; 0 when the policy has none. DLIO couples
   /// its concave-hull alpha to it.
   virtual double distance_threshold_m() const { return 0.0; }
+  /// Figures the policy keeps about its own run, by name, for reports (Alg. 1: its objective and bound).
+  virtual std::vector<std::pair<std::string, double>> figures() const { return {}; }
 };
 
 
@@ -151,6 +154,11 @@ class DescriptorKeyframePolicy final : public KeyframePolicy {
   KeyframeDecision decide(const Iso3d& T_world_sensor, const ScanStats& stats,
                           const std::vector<KeyframeInfo>& keyframes) override;
   const char* name() const override { return "descriptor"; }
+  /// objective f(K), gamma_sum, optimum_upper_bound, alpha, beta_m3.
+  std::vector<std::pair<std::string, double>> figures() const override {
+    return {{"objective", objective_}, {"gamma_sum", gamma_sum_}, {"optimum_upper_bound", optimum_upper_bound()},
+            {"alpha", config_.alpha}, {"beta_m3", config_.beta_m3}};
+  }
   /// f(K) of the keyframes added so far.
   double objective() const { return objective_; }
   /// Sum of gamma over the keyframes added so far.

@@ -1,12 +1,13 @@
 #pragma once
 /// @file run.hpp
-/// The experiment runner: simulate a scenario in memory, run the odometry on what the robot would see (scans,
-/// IMU, extrinsic), and score it against the simulator's ground truth.
-///   DIR/estimate_tum.txt, estimate_kitti.txt        estimated T_world_sensor per scan (TUM / KITTI)
-///   DIR/groundtruth_tum.txt, groundtruth_kitti.txt  ground-truth T_world_sensor at the same stamps
-///   DIR/scans.csv                                   one row per scan: status, time split, submap, lambda_min ...
-///   DIR/metrics.json                                ATE, RPE, keyframes, bytes, peak RSS, timing statistics,
-///                                                   degenerate share, vehicle status and "failures" (empty = none)
+/// The experiment runner: simulate a scenario in memory once, run every strategy's odometry on what the robot
+/// would see (scans, IMU, extrinsic), and score each against the simulator's ground truth.
+///   DIR/groundtruth_tum.txt, groundtruth_kitti.txt  ground-truth T_world_sensor at the scan stamps
+///   DIR/comparison.md                               one row per strategy: the paper's comparison
+///   DIR/metrics.json                                per strategy its metrics, the vehicle status, "failures"
+///   DIR/NAME/estimate_tum.txt, estimate_kitti.txt   strategy NAME's estimated T_world_sensor per scan
+///   DIR/NAME/scans.csv                              one row per scan: status, time split, lambda_min, flags ...
+///   DIR/NAME/metrics.json                           ATE (SE(3), 4-DoF, origin), RPE, keyframes, bytes, times ...
 /// Written under DIR.partial-PID and renamed when complete (metrics.json marks a complete run).
 
 #include <nlohmann/json.hpp>
@@ -36,6 +37,9 @@ struct RunScore {
 /// Means over scans are over the aligned ones and carry the count of scans that were not ok; a figure without
 /// data (no RPE segment, no aligned scan) is null.
 RunScore score_run(const Odometry& odometry, const std::vector<StampedPose>& ground_truth);
+
+/// The comparison table (Markdown) of per-strategy metrics [{name, metrics}, ...] as run_experiment writes them.
+std::string comparison_table(const nlohmann::json& strategies);
 
 /// scans.csv: one row per register_scan call (status, time split, lambda_min per correspondence, degenerate
 /// flag, weakest direction in the world frame, 4-DoF position and tilt error ...).

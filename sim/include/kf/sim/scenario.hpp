@@ -10,6 +10,7 @@
 #include <cstdint>
 #include <stdexcept>
 #include <string>
+#include <vector>
 
 #include "kf/core/odometry.hpp"
 #include "kf/scenes/scene.hpp"
@@ -17,6 +18,17 @@
 #include "kf/sim/vehicle.hpp"
 
 namespace kf::sim {
+
+/// One odometry configuration of a comparison: `kfsim run` runs every strategy on the same simulated scans.
+struct Strategy {
+  std::string name;         ///< names its output folder and its row in the comparison table
+  OdometryConfig odometry;  ///< the scenario's `odometry` block with this strategy's keys on top
+
+  template <class V> void fields(V& v) {
+    v.text("name", name);
+    v.sub("odometry", odometry);
+  }
+};
 
 /// The top-level configuration; defaults are the built-in default scenario.
 struct Scenario {
@@ -29,6 +41,8 @@ struct Scenario {
   ImuConfig imu;
   LidarConfig lidar;
   OdometryConfig odometry;       ///< used by `kfsim run`; its IMU-sensor extrinsic is taken from `vehicle`
+  /// `kfsim run` compares these (each starts from `odometry`); empty: one strategy, `odometry` itself
+  std::vector<Strategy> strategies;
 
   template <class V> void fields(V& v) {
     v.text("name", name);
@@ -40,6 +54,7 @@ struct Scenario {
     v.sub("imu", imu);
     v.sub("lidar", lidar);
     v.sub("odometry", odometry);
+    v.list("strategies", strategies, Strategy{"", odometry});
   }
 };
 

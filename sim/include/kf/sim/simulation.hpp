@@ -43,6 +43,10 @@ SimulationSummary run_simulation(const Scenario& scenario, const scenes::Scene& 
 /// calibration T_imu_sensor taken from the vehicle (the IMU sits at the base origin, so T_imu_sensor =
 /// T_base_sensor). The one place the extrinsic is set for kfsim run, the benchmarks and the tests.
 OdometryConfig odometry_config(const Scenario& scenario);
+/// The same for one of the scenario's strategies (or any odometry block): @p odometry with the vehicle's extrinsic.
+OdometryConfig odometry_config(const Scenario& scenario, const OdometryConfig& odometry);
+/// The strategies `kfsim run` compares: scenario.strategies, or one named "default" from scenario.odometry.
+std::vector<Strategy> run_strategies(const Scenario& scenario);
 
 /// What the robot sees of a scan: its returns (sensor frame) with their time offsets, nothing of the truth.
 OdometryScan to_odometry_scan(const Scan& scan);
