@@ -3,6 +3,7 @@
 // every scene with both sensors; and on the second lap of a loop the nearest first-lap descriptor was taken within
 // 5 m of the query (recall@1).
 #include "kf/core/descriptor.hpp"
+#include "kf/core/keyframe_policies.hpp"
 
 #include <gtest/gtest.h>
 
@@ -97,12 +98,17 @@ sim::Scenario drive(const std::string& scene, const std::string& model, double d
 
 }  // namespace
 
+// Alg. 1's alpha is chosen here: per scene and sensor, the median descriptor distance between scans that share a
+// third of their voxels (true Jaccard overlap 0.30-0.45); the default is the median of those (measured 0.108 ..
+// 0.311, median 0.196), so a keyframe is taken about where the nearest keyframe shares a third of the scan.
+constexpr double kAlphaOverlapLow = 0.3, kAlphaOverlapHigh = 0.45;
 TEST(DescriptorSpearman, DistanceFallsAsTrueOverlapRises) {
+  std::vector<double> half_overlap_distance;
   for (const char* model : {"os0-32", "os1-128"})
     for (const char* scene : {"forest", "hallway", "campus"}) {
       SCOPED_TRACE(std::string(scene) + " " + model);
-      // 6 s at 3 m/s: pairs from 0 to about 18 m apart, every 3rd scan (20 scans, 190 pairs)
-      const std::vector<Sample> samples = simulate(drive(scene, model, 6.0, 3.0), 3, true);
+      // 10 s at 3 m/s (2 s of it standing still): pairs from 0 to about 20 m apart, every 5th scan (190 pairs)
+      const std::vector<Sample> samples = simulate(drive(scene, model, 10.0, 3.0), 5, true);
       std::vector<double> overlap, distance;
       for (std::size_t i = 0; i < samples.size(); ++i)
         for (std::size_t j = i + 1; j < samples.size(); ++j) {
@@ -115,7 +121,25 @@ TEST(DescriptorSpearman, DistanceFallsAsTrueOverlapRises) {
       std::printf("spearman %-8s %-8s rho %.3f over %zu pairs (overlap %.2f..%.2f)\n", scene, model, rho,
                   overlap.size(), *jmin, *jmax);
       EXPECT_LT(rho, -0.7);  // measured -0.86 .. -0.99
+      std::vector<double> at_half;
+      for (std::size_t k = 0; k < overlap.size(); ++k)
+        if (overlap[k] >= kAlphaOverlapLow && overlap[k] <= kAlphaOverlapHigh) at_half.push_back(distance[k]);
+      if (at_half.size() < 5) continue;
+      std::nth_element(at_half.begin(), at_half.begin() + at_half.size() / 2, at_half.end());
+      half_overlap_distance.push_back(at_half[at_half.size() / 2]);
+      std::printf("alpha   %-8s %-8s median distance at overlap %.2f-%.2f: %.3f (%zu pairs)\n", scene, model,
+                  kAlphaOverlapLow, kAlphaOverlapHigh,
+                  half_overlap_distance.back(), at_half.size());
     }
+  ASSERT_GE(half_overlap_distance.size(), 4u);
+  const auto [lo, hi] = std::minmax_element(half_overlap_distance.begin(), half_overlap_distance.end());
+  const double alpha = DescriptorKeyframeConfig{}.alpha;
+  std::printf("alpha default %.3f, half-overlap distances %.3f .. %.3f\n", alpha, *lo, *hi);
+  std::nth_element(half_overlap_distance.begin(), half_overlap_distance.begin() + half_overlap_distance.size() / 2,
+                   half_overlap_distance.end());
+  EXPECT_GE(alpha, *lo);
+  EXPECT_LE(alpha, *hi);
+  EXPECT_NEAR(alpha, half_overlap_distance[half_overlap_distance.size() / 2], 0.05);
 }
 
 TEST(DescriptorRecall, SecondLapFindsFirstLapPlace) {

@@ -132,7 +132,7 @@ class DlioKeyframePolicy final : public KeyframePolicy {
 
 /// Alg. 1 options. alpha and beta were chosen on simulated data (README, "Choosing alpha and beta").
 struct DescriptorKeyframeConfig {
-  double alpha = 0.3;       ///< descriptor distance above which a scan is a keyframe [-] (unit descriptors: 0..2)
+  double alpha = 0.2;       ///< descriptor distance above which a scan is a keyframe [-] (unit descriptors: 0..2)
   double beta_m3 = 0.035;   ///< degeneracy d at or above which a scan is a keyframe [m^3] (degeneracy.hpp)
 
   template <class V> void fields(V& v) {
