@@ -3,6 +3,8 @@
 //   kfsim run      [SCENARIO.yaml] --out DIR [--force] [--threads N]   simulate, run the odometry, score it
 //   kfsim scene    [SCENARIO.yaml] --out FILE.ply [--force]            export the scene's triangles and route
 //   kfsim config   [SCENARIO.yaml]                                     print the resolved scenario as JSON
+//   kfsim render   RUN_OR_DATASET --out FILE.png [--view top|oblique] [--size WxH] ...   off-screen map snapshot
+//   kfsim check    RUN --baseline FILE.json [--update]                 compare metrics.json with a baseline
 // Without a scenario file the built-in default scenario is used.
 
 #include <CLI/CLI.hpp>
@@ -14,6 +16,9 @@
 #include <filesystem>
 #include <iostream>
 
+#include "kf/reports/check.hpp"
+#include "kf/reports/map_source.hpp"
+#include "kf/reports/render.hpp"
 #include "kf/reports/run.hpp"
 #include "kf/sim/dataset.hpp"
 #include "kf/sim/output.hpp"
@@ -135,9 +140,93 @@ int cmd_scene(const std::string& scenario_path, const std::string& out, bool for
   return 0;
 }
 
+/// kfsim render: what the folder holds, drawn off-screen, staged and swapped into place as one PNG.
+struct RenderArgs {
+  std::string input, out, size = "1024x768", bounds;
+  bool force = false;
+  reports::RenderOptions render;
+  reports::MapSourceOptions source;
+};
+
+int cmd_render(RenderArgs a) {
+  // the options first, then the output, before any loading
+  int w = 0, h = 0;
+  char tail = 0;
+  if (std::sscanf(a.size.c_str(), "%dx%d%c", &w, &h, &tail) != 2 || w < 16 || h < 16 || w > 8192 || h > 8192)
+    throw std::invalid_argument("--size '" + a.size + "': expected WxH, each 16..8192 px (e.g. 1024x768)");
+  a.render.width = w;
+  a.render.height = h;
+  if (!a.bounds.empty()) {
+    double b[6];
+    if (std::sscanf(a.bounds.c_str(), "%lf,%lf,%lf,%lf,%lf,%lf%c", &b[0], &b[1], &b[2], &b[3], &b[4], &b[5],
+                    &tail) != 6 ||
+        !(b[0] < b[3] && b[1] < b[4] && b[2] <= b[5]))
+      throw std::invalid_argument("--bounds '" + a.bounds +
+                                  "': expected xmin,ymin,zmin,xmax,ymax,zmax [m] with min < max");
+    a.render.bounds_min = Vec3d(b[0], b[1], b[2]);
+    a.render.bounds_max = Vec3d(b[3], b[4], b[5]);
+  }
+  sim::check_output(sim::normalise_output_path(a.out), a.force, sim::OutputKind::File, reports::kPngMarker);
+
+  // load, render, write under FILE.partial-PID, swap into place
+  const reports::MapSource source = reports::load_map_source(a.input, a.source);
+  const reports::Image image = reports::render_map(source.input, a.render);
+  sim::StagedOutput staged(a.out, a.force, sim::OutputKind::File, reports::kPngMarker);
+  reports::write_png(staged.staging(), image);
+  staged.commit();
+  std::printf("%s: %s %s, map of %d of %d %s (%zu points), %zu keyframes, %s view %dx%d\n", a.out.c_str(),
+              source.kind.c_str(), a.input.c_str(), source.scans_used, source.scans_total,
+              source.kind == "dataset" ? "scans" : "keyframe clouds", source.points,
+              source.input.keyframes_T_world_sensor.size(), a.render.view.c_str(), w, h);
+  return 0;
+}
+
+/// kfsim check: 0 pass, 1 a regression or a metric without data, 2 bad input (see check.hpp).
+int cmd_check(const std::string& run_dir, const std::string& baseline_file, bool update) {
+  const reports::Baseline baseline = reports::load_baseline(baseline_file);
+  const nlohmann::json metrics = reports::load_run_metrics(run_dir);
+  const std::vector<reports::CheckRow> rows = reports::check_metrics(baseline, metrics);
+  const int failed = reports::count_failures(rows);
+  if (update) {
+    // a metric without data cannot become a baseline: refuse, leave the file as it is
+    int no_data = 0;
+    for (const reports::CheckRow& r : rows)
+      if (r.status == reports::CheckStatus::kNoData) {
+        std::fprintf(stderr, "kfsim: check: %s: no data: %s\n", r.name.c_str(), r.note.c_str());
+        ++no_data;
+      }
+    if (no_data > 0) {
+      std::fprintf(stderr, "kfsim: check: %s not updated (%d metrics without data)\n", baseline_file.c_str(),
+                   no_data);
+      return 1;
+    }
+    std::vector<std::string> changes;
+    const std::string text = reports::updated_baseline(baseline, metrics, &changes);
+    sim::StagedOutput staged(baseline_file, true, sim::OutputKind::File, reports::kBaselineMarker);
+    sim::write_file(staged.staging(), text);
+    staged.commit();
+    std::printf("%s: updated from %s/metrics.json, %zu of %zu values changed\n", baseline_file.c_str(),
+                run_dir.c_str(), changes.size(), rows.size());
+    for (const std::string& c : changes) std::printf("  %s\n", c.c_str());
+    return 0;
+  }
+  std::fputs(reports::format_check_table(rows).c_str(), stdout);
+  if (failed == 0) {
+    std::printf("%s: %zu metrics within tolerance of %s\n", run_dir.c_str(), rows.size(), baseline_file.c_str());
+    return 0;
+  }
+  for (const reports::CheckRow& r : rows)
+    if (r.failed())
+      std::fprintf(stderr, "kfsim: check: %s %s: %s\n", r.name.c_str(), reports::to_string(r.status),
+                   r.note.c_str());
+  std::fprintf(stderr, "kfsim: check: %d of %zu metrics failed against %s\n", failed, rows.size(),
+               baseline_file.c_str());
+  return 1;
+}
+
 /// The subcommands, for the check that runs before CLI11 (which would show the main help for "kfsim simulat
 /// --help" and exit 0).
-constexpr const char* kSubcommands[] = {"simulate", "run", "scene", "config"};
+constexpr const char* kSubcommands[] = {"simulate", "run", "scene", "config", "render", "check"};
 
 }  // namespace
 
@@ -174,13 +263,53 @@ int main(int argc, char** argv) {
   auto* config = app.add_subcommand("config", "print the resolved scenario (defaults filled in) as JSON");
   config->add_option("scenario", scenario_path, "scenario YAML file")->check(CLI::ExistingFile);
 
+  RenderArgs ra;
+  auto* render = app.add_subcommand("render", "off-screen snapshot (OSMesa) of a run's or a dataset's map as PNG");
+  render->add_option("input", ra.input, "run folder (kfsim run) or dataset folder (kfsim simulate)")->required();
+  render->add_option("--out,-o", ra.out, "output .png file")->required();
+  render->add_flag("--force", ra.force, "replace an existing PNG written by kfsim");
+  render->add_option("--view", ra.render.view, "top (orthographic) or oblique (perspective)")
+      ->check(CLI::IsMember({"top", "oblique"}))
+      ->capture_default_str();
+  render->add_option("--size", ra.size, "image size WxH [px]")->capture_default_str();
+  render->add_option("--bounds", ra.bounds, "world box to frame: xmin,ymin,zmin,xmax,ymax,zmax [m] (default: all)");
+  render->add_option("--azimuth", ra.render.azimuth_deg, "oblique: camera direction from +x toward +y [deg]")
+      ->check(CLI::Range(-360.0, 360.0))
+      ->capture_default_str();
+  render->add_option("--elevation", ra.render.elevation_deg, "oblique: camera angle above the ground [deg]")
+      ->check(CLI::Range(1.0, 90.0))
+      ->capture_default_str();
+  render->add_option("--point-size", ra.render.point_size_px, "point diameter [px]")
+      ->check(CLI::Range(1.0, 64.0))
+      ->capture_default_str();
+  render->add_option("--max-keyframes", ra.source.max_keyframes, "dataset: at most this many scans in the map")
+      ->check(CLI::Range(1, 100000))
+      ->capture_default_str();
+  render->add_option("--every", ra.source.every, "dataset: every k-th scan (0 = from --max-keyframes)")
+      ->check(CLI::Range(0, 100000))
+      ->capture_default_str();
+  render->add_option("--voxel", ra.source.voxel_size_m, "voxel filter of the map [m] (0 = none)")
+      ->check(CLI::Range(0.0, 100.0))
+      ->capture_default_str();
+  render->add_option("--align", ra.source.align, "run: yaw (align the estimate to ground truth as 4-DoF ATE) or none")
+      ->check(CLI::IsMember({"yaw", "none"}))
+      ->capture_default_str();
+
+  std::string check_run, check_baseline;
+  bool check_update = false;
+  auto* check = app.add_subcommand("check", "compare a run's metrics.json with a baseline; exit 1 on a regression");
+  check->add_option("run", check_run, "run folder holding metrics.json")->required();
+  check->add_option("--baseline,-b", check_baseline, "baseline JSON file (see reports/baselines/)")->required();
+  check->add_flag("--update", check_update, "rewrite the baseline's values from this run and print what changed");
+
   // usage errors exit 2 with CLI11's message; help exits 0; the first word that is not an option must name a
   // subcommand, also when --help follows it
   for (int i = 1; i < argc; ++i) {
     const std::string word = argv[i];
     if (word.empty() || word[0] == '-') continue;
     if (std::find(std::begin(kSubcommands), std::end(kSubcommands), word) == std::end(kSubcommands)) {
-      std::fprintf(stderr, "kfsim: error: unknown subcommand '%s' (expected simulate, run, scene or config)\n%s",
+      std::fprintf(stderr,
+                   "kfsim: error: unknown subcommand '%s' (expected simulate, run, scene, config, render or check)\n%s",
                    word.c_str(), app.help().c_str());
       return 2;
     }
@@ -201,6 +330,8 @@ int main(int argc, char** argv) {
     if (simulate->parsed()) return cmd_simulate(scenario_path, out, force, threads);
     if (run->parsed()) return cmd_run(scenario_path, out, force, threads);
     if (scene->parsed()) return cmd_scene(scenario_path, out, force);
+    if (render->parsed()) return cmd_render(ra);
+    if (check->parsed()) return cmd_check(check_run, check_baseline, check_update);
     if (config->parsed()) {
       // the checks simulate and run make before any work: scene, route, sensor mode, vehicle
       const sim::Scenario scenario = scenario_from(scenario_path);

@@ -30,9 +30,11 @@ struct Box {
   Vec3d centre() const { return 0.5 * (min + max); }
 };
 
+bool explicit_bounds(const RenderOptions& o) { return (o.bounds_min.array() <= o.bounds_max.array()).all(); }
+
 // the box to frame: explicit bounds, or the box around all content grown by the margin
 Box framed_box(const RenderInput& in, const RenderOptions& o) {
-  if ((o.bounds_min.array() <= o.bounds_max.array()).all()) return {o.bounds_min, o.bounds_max};
+  if (explicit_bounds(o)) return {o.bounds_min, o.bounds_max};
   Box b{Vec3d::Constant(std::numeric_limits<double>::infinity()),
         Vec3d::Constant(-std::numeric_limits<double>::infinity())};
   auto grow = [&](const Vec3d& p) {
@@ -180,23 +182,60 @@ Camera make_camera(const RenderInput& input, const RenderOptions& options) {
   const Vec3d up = std::abs(f.z()) > 0.999 ? Vec3d(std::cos(az + kPi), std::sin(az + kPi), 0.0) : Vec3d::UnitZ();
   const Vec3d s = f.cross(up).normalized();
   const Vec3d u = s.cross(f);
-  // the nearest distance at which all eight corners of the box are inside the field of view
-  const double radius = std::max(0.5 * size.norm(), 1e-3);
-  double dist = 0.0;
-  for (int k = 0; k < 8; ++k) {
-    const Vec3d corner((k & 1) ? box.max.x() : box.min.x(), (k & 2) ? box.max.y() : box.min.y(),
-                       (k & 4) ? box.max.z() : box.min.z());
-    const Vec3d o = corner - c;
-    const double toward = o.dot(to_camera);
-    dist = std::max({dist, toward + std::abs(o.dot(s)) / tan_h, toward + std::abs(o.dot(u)) / tan_v});
+  // what to frame: the box's corners for explicit bounds, else the content (a fixed subsample of the points)
+  const bool fit_box = explicit_bounds(options);
+  std::vector<Vec3d> frame;
+  if (fit_box) {
+    for (int k = 0; k < 8; ++k)
+      frame.emplace_back((k & 1) ? box.max.x() : box.min.x(), (k & 2) ? box.max.y() : box.min.y(),
+                         (k & 4) ? box.max.z() : box.min.z());
+  } else {
+    const std::size_t step = std::max<std::size_t>(1, input.points_world.size() / 50000);
+    for (std::size_t i = 0; i < input.points_world.size(); i += step) frame.push_back(input.points_world[i]);
+    frame.insert(frame.end(), input.ground_truth.begin(), input.ground_truth.end());
+    frame.insert(frame.end(), input.estimate.begin(), input.estimate.end());
+    for (const Iso3d& T : input.keyframes_T_world_sensor) frame.push_back(T.translation());
+    std::erase_if(frame, [](const Vec3d& p) { return !p.allFinite(); });
   }
-  dist = std::max(dist, 1.1 * radius);  // the eye stays outside the box
-  const Vec3d eye = c + dist * to_camera;
+  // the nearest distance from @p target at which every framed point is in view
+  const auto fit_distance = [&](const Vec3d& target) {
+    double d = 0.0;
+    for (const Vec3d& p : frame) {
+      const Vec3d o = p - target;
+      const double toward = o.dot(to_camera);
+      d = std::max({d, toward + std::abs(o.dot(s)) / tan_h, toward + std::abs(o.dot(u)) / tan_v});
+    }
+    return d;
+  };
+  Vec3d target = c;
+  double dist = fit_distance(target);
+  if (!fit_box) {
+    // content: move the target to the middle of the content's image, twice, then fit again
+    for (int pass = 0; pass < 2 && !frame.empty(); ++pass) {
+      const Vec3d eye = target + dist * to_camera;
+      double x0 = 1e300, x1 = -1e300, y0 = 1e300, y1 = -1e300;
+      for (const Vec3d& p : frame) {
+        const Vec3d o = p - eye;
+        const double depth = o.dot(f);
+        if (!(depth > 1e-6 * dist)) continue;
+        x0 = std::min(x0, o.dot(s) / depth), x1 = std::max(x1, o.dot(s) / depth);
+        y0 = std::min(y0, o.dot(u) / depth), y1 = std::max(y1, o.dot(u) / depth);
+      }
+      if (x0 > x1) break;
+      target += dist * (0.5 * (x0 + x1) * s + 0.5 * (y0 + y1) * u);
+      dist = fit_distance(target);
+    }
+    dist *= 1.0 + 2.0 * options.margin;
+  }
+  const double radius = std::max(0.5 * size.norm(), 1e-3) + (target - c).norm();
+  dist = std::max(dist, 0.1 * radius);  // degenerate content still gets a viewpoint
+  const Vec3d eye = target + dist * to_camera;
   Eigen::Matrix4d R = Eigen::Matrix4d::Identity();
   R.block<1, 3>(0, 0) = s.transpose();
   R.block<1, 3>(1, 0) = u.transpose();
   R.block<1, 3>(2, 0) = -f.transpose();
   cam.T_eye_world = R * translation(-eye);
+  // depth range over the whole box (points nearer than 1 % of the distance are clipped)
   cam.projection = perspective(fovy, aspect, std::max(dist - 1.05 * radius, 0.01 * dist), dist + 1.05 * radius);
   return cam;
 }
@@ -253,10 +292,10 @@ Image render_map(const RenderInput& input, const RenderOptions& options) {
 
   // overlays drawn over the map: keyframe axes, then ground truth, then the estimate on top
   glDisable(GL_DEPTH_TEST);
-  glLineWidth(static_cast<float>(options.line_width_px));
+  glLineWidth(static_cast<float>(std::max(1.0, options.line_width_px - 1.0)));
   const Vec3d size = box.size();
   const double axis = options.axis_length_m > 0.0 ? options.axis_length_m
-                                                  : 0.015 * std::hypot(size.x(), size.y());
+                                                  : 0.01 * std::hypot(size.x(), size.y());
   glBegin(GL_LINES);
   for (const Iso3d& T : input.keyframes_T_world_sensor) {
     const Vec3d p = T.translation() - origin;
@@ -268,6 +307,7 @@ Image render_map(const RenderInput& input, const RenderOptions& options) {
     }
   }
   glEnd();
+  glLineWidth(static_cast<float>(options.line_width_px));
   draw_strip(input.ground_truth, origin, kGroundTruthColor);
   draw_strip(input.estimate, origin, kEstimateColor);
   glFinish();
@@ -330,7 +370,8 @@ std::string encode_png(const Image& image) {
   }
   std::vector<png_bytep> rows(static_cast<std::size_t>(image.height));
   for (int y = 0; y < image.height; ++y)
-    rows[static_cast<std::size_t>(y)] = const_cast<png_bytep>(image.rgb.data()) + static_cast<std::size_t>(y) * image.width * 3;
+    rows[static_cast<std::size_t>(y)] =
+        const_cast<png_bytep>(image.rgb.data()) + static_cast<std::size_t>(y) * image.width * 3;
   char key[] = "Software";
   char text[] = "kfsim render";
   png_text chunk{};

@@ -153,14 +153,20 @@ TEST(Render, MapCoversTheImageAndViewsDiffer) {
     write_png(fs::path(dir) / "render_test_top.png", top);
     write_png(fs::path(dir) / "render_test_oblique.png", oblique);
   }
-  // the box centre is at the image centre in both views
-  double z_min = 1e9, z_max = -1e9;
-  for (const Vec3d& p : in.points_world) z_min = std::min(z_min, p.z()), z_max = std::max(z_max, p.z());
+  // explicit bounds: the box centre is at the image centre, the whole box in view, in both views
+  o.bounds_min = Vec3d(0, 0, -2);
+  o.bounds_max = Vec3d(40, 40, 2);
   for (const char* view : {"top", "oblique"}) {
     o.view = view;
-    const Vec2d c = make_camera(in, o).project(Vec3d(19.9, 19.9, 0.5 * (z_min + z_max)));
+    const Camera cam = make_camera(in, o);
+    const Vec2d c = cam.project(Vec3d(20, 20, 0));
     EXPECT_NEAR(c.x(), 100.0, 1e-6) << view;
     EXPECT_NEAR(c.y(), 75.0, 1e-6) << view;
+    for (int k = 0; k < 8; ++k) {
+      const Vec2d px = cam.project(Vec3d(k & 1 ? 40 : 0, k & 2 ? 40 : 0, k & 4 ? 2 : -2));
+      EXPECT_TRUE(px.x() >= -1e-6 && px.x() <= 200 + 1e-6 && px.y() >= -1e-6 && px.y() <= 150 + 1e-6)
+          << view << " corner " << k << " at " << px.transpose();
+    }
   }
 }
 

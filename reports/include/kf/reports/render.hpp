@@ -64,7 +64,7 @@ struct RenderOptions {
   double fov_deg = 40.0;         ///< oblique: vertical field of view [deg]
   double point_size_px = 2.0;    ///< point diameter [px]
   double line_width_px = 2.0;    ///< trajectory line width [px]
-  double axis_length_m = 0.0;    ///< keyframe axis length [m]; 0 = 1.5 % of the box's horizontal diagonal
+  double axis_length_m = 0.0;    ///< keyframe axis length [m]; 0 = 1 % of the box's horizontal diagonal
   std::array<std::uint8_t, 3> background{255, 255, 255};  ///< RGB
 
   template <class V> void fields(V& v) {
@@ -96,8 +96,8 @@ struct Camera {
 
 /// The camera for @p input under @p options. Top view: the box's xy extent is fitted into the image with one
 /// scale for both axes (metres per pixel) and centred. Oblique: the camera looks at the box centre from
-/// azimuth / elevation, at the nearest distance where all eight corners of the box are in view. Throws RenderError
-/// for bad options.
+/// azimuth / elevation, at the nearest distance where all content (with explicit bounds: the whole box) is in
+/// view. Throws RenderError for bad options.
 Camera make_camera(const RenderInput& input, const RenderOptions& options);
 
 /// Renders @p input off-screen with OSMesa. Throws RenderError (bad options, no OSMesa context).
