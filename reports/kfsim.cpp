@@ -291,8 +291,9 @@ int main(int argc, char** argv) {
   render->add_option("--voxel", ra.source.voxel_size_m, "voxel filter of the map [m] (0 = none)")
       ->check(CLI::Range(0.0, 100.0))
       ->capture_default_str();
-  render->add_option("--align", ra.source.align, "run: yaw (align the estimate to ground truth as 4-DoF ATE) or none")
-      ->check(CLI::IsMember({"yaw", "none"}))
+  render->add_option("--align", ra.source.align,
+                     "run: align the estimate to ground truth as the 4-DoF ATE (yaw), the SE(3) ATE (se3), or none")
+      ->check(CLI::IsMember({"yaw", "se3", "none"}))
       ->capture_default_str();
 
   std::string check_run, check_baseline;

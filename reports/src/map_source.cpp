@@ -46,13 +46,16 @@ void require_file(const fs::path& file, const std::string& what) {
   if (!fs::is_regular_file(file, ec)) throw MapSourceError(file.string() + ": missing (" + what + ")");
 }
 
-Iso3d yaw_alignment(const std::vector<StampedPose>& estimate, const std::vector<StampedPose>& ground_truth) {
+// T_gt_est as the ATE computes it: position + yaw ("yaw") or rigid ("se3"), over poses matched by stamp
+Iso3d alignment(const std::vector<StampedPose>& estimate, const std::vector<StampedPose>& ground_truth,
+                const std::string& align) {
+  if (align == "none") return Iso3d::Identity();
   std::vector<Vec3d> src, dst;
   for (const auto& [i_est, i_gt] : associate_by_time(estimate, ground_truth)) {
     src.push_back(estimate[i_est].T.translation());
     dst.push_back(ground_truth[i_gt].T.translation());
   }
-  return align_position_yaw(src, dst);
+  return align == "se3" ? align_rigid(src, dst) : align_position_yaw(src, dst);
 }
 
 // the keyframe stamps of a scans.csv with stamp_ns and keyframe_added columns; none when it lacks them
@@ -131,7 +134,7 @@ MapSource load_run(const fs::path& dir, const MapSourceOptions& o) {
   out.kind = "run";
   const std::vector<StampedPose> estimate = read_tum(dir / "estimate_tum.txt");
   const std::vector<StampedPose> ground_truth = read_tum(dir / "groundtruth_tum.txt");
-  const Iso3d T_gt_est = o.align == "none" ? Iso3d::Identity() : yaw_alignment(estimate, ground_truth);
+  const Iso3d T_gt_est = alignment(estimate, ground_truth, o.align);
 
   // trajectories
   for (const StampedPose& p : ground_truth) out.input.ground_truth.push_back(p.T.translation());
@@ -222,8 +225,8 @@ std::vector<Vec3d> read_pcd_points(const fs::path& file, Iso3d* T_viewpoint) {
 MapSource load_map_source(const fs::path& dir, const MapSourceOptions& options) {
   std::error_code ec;
   if (!fs::is_directory(dir, ec)) throw MapSourceError(dir.string() + ": not a folder");
-  if (options.align != "yaw" && options.align != "none")
-    throw MapSourceError("align '" + options.align + "' is not one of yaw, none");
+  if (options.align != "yaw" && options.align != "se3" && options.align != "none")
+    throw MapSourceError("align '" + options.align + "' is not one of yaw, se3, none");
   if (options.max_keyframes < 1) throw MapSourceError("max_keyframes must be at least 1");
   if (fs::exists(dir / "estimate_tum.txt")) return load_run(dir, options);
   if (fs::exists(dir / "poses_tum.txt")) return load_dataset(dir, options);

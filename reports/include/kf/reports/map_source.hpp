@@ -10,7 +10,7 @@
 ///     the map from keyframes/*.pcd, when that folder exists: each cloud is transformed by its PCD VIEWPOINT
 ///     (T_world_sensor in the estimate's frame; identity when the points are already in that frame).
 ///     The estimate, its keyframes and its map are drawn after the position + yaw alignment to ground truth
-///     that the 4-DoF ATE uses (align = "yaw"), or as they are (align = "none").
+///     that the 4-DoF ATE uses (align = "yaw"), the rigid one of the SE(3) ATE ("se3"), or as they are ("none").
 
 #include <filesystem>
 #include <stdexcept>
@@ -34,14 +34,14 @@ struct MapSourceOptions {
   int every = 0;             ///< dataset: use every k-th scan; 0 = from max_keyframes
   double voxel_size_m = 0.2;  ///< voxel filter of each scan and of the merged map [m]; 0 = none
   double min_range_m = 0.3;  ///< dataset: returns nearer the sensor than this are dropped [m]
-  std::string align = "yaw";  ///< run: "yaw" (position + yaw alignment to ground truth) or "none"
+  std::string align = "yaw";  ///< run: "yaw" (position + yaw alignment to ground truth), "se3" or "none"
 
   template <class V> void fields(V& v) {
     v.num("max_keyframes", max_keyframes, 1, 100000, "");
     v.num("every", every, 0, 100000, "");
     v.num("voxel_size", voxel_size_m, 0.0, 100.0, "m");
     v.num("min_range", min_range_m, 0.0, 100.0, "m");
-    v.choice("align", align, {"yaw", "none"});
+    v.choice("align", align, {"yaw", "se3", "none"});
   }
 };
 
