@@ -85,6 +85,59 @@ std::vector<TimeNs> keyframe_stamps(const fs::path& csv) {
   return stamps;
 }
 
+// PCL's reader can crash on a file that is not PCD, so the header is checked first: FIELDS with x y z, sizes
+// and types for each, WIDTH x HEIGHT = POINTS, a known DATA kind, and for binary data enough bytes
+void check_pcd_header(const fs::path& file) {
+  std::ifstream in(file, std::ios::binary);
+  if (!in) throw MapSourceError(file.string() + ": cannot open");
+  const auto bad = [&](const std::string& why) {
+    return MapSourceError(file.string() + ": not a readable PCD file (" + why + ")");
+  };
+  std::vector<std::string> fields;
+  std::vector<long> sizes, counts;
+  std::size_t types = 0;
+  long width = -1, height = 1, points = -1;
+  std::string data, line;
+  for (int n = 0; n < 64 && data.empty() && std::getline(in, line); ++n) {
+    if (line.empty() || line[0] == '#') continue;
+    std::istringstream words(line);
+    std::string key, word;
+    words >> key;
+    std::vector<std::string> rest;
+    while (words >> word) rest.push_back(word);
+    try {
+      if (key == "FIELDS") fields = rest;
+      else if (key == "SIZE") for (const auto& w : rest) sizes.push_back(std::stol(w));
+      else if (key == "TYPE") types = rest.size();
+      else if (key == "COUNT") for (const auto& w : rest) counts.push_back(std::stol(w));
+      else if (key == "WIDTH" && rest.size() == 1) width = std::stol(rest[0]);
+      else if (key == "HEIGHT" && rest.size() == 1) height = std::stol(rest[0]);
+      else if (key == "POINTS" && rest.size() == 1) points = std::stol(rest[0]);
+      else if (key == "DATA" && rest.size() == 1) data = rest[0];
+      else if (key != "VERSION" && key != "VIEWPOINT") throw bad("unexpected header line '" + line + "'");
+    } catch (const std::logic_error&) {
+      throw bad("bad number in '" + line + "'");
+    }
+  }
+  for (const char* axis : {"x", "y", "z"})
+    if (std::find(fields.begin(), fields.end(), axis) == fields.end()) throw bad("no field " + std::string(axis));
+  if (counts.empty()) counts.assign(fields.size(), 1);
+  if (sizes.size() != fields.size() || types != fields.size() || counts.size() != fields.size())
+    throw bad("SIZE, TYPE and COUNT must list one value per field");
+  if (points < 0) points = width * height;
+  if (width < 0 || height < 1 || width * height != points) throw bad("WIDTH x HEIGHT is not POINTS");
+  if (data != "ascii" && data != "binary" && data != "binary_compressed") throw bad("DATA is not ascii or binary");
+  long point_bytes = 0;
+  for (std::size_t i = 0; i < sizes.size(); ++i) point_bytes += sizes[i] * counts[i];
+  std::error_code ec;
+  const auto file_bytes = static_cast<long>(fs::file_size(file, ec));
+  const auto header_bytes = static_cast<long>(in.tellg());
+  if (data == "binary" && (ec || file_bytes - header_bytes < points * point_bytes))
+    throw bad("truncated: " + std::to_string(points) + " points need " + std::to_string(points * point_bytes) +
+              " bytes");
+  if (data == "binary_compressed" && points > 0 && (ec || file_bytes - header_bytes < 8)) throw bad("truncated");
+}
+
 // the cloud's points mapped by @p T, voxel-filtered, appended to @p map
 void add_to_map(const std::vector<Vec3d>& points, const Iso3d& T, double voxel, std::vector<Vec3d>* map) {
   std::vector<Vec3d> world;
@@ -205,6 +258,7 @@ std::vector<StampedPose> read_tum(const fs::path& file) {
 
 std::vector<Vec3d> read_pcd_points(const fs::path& file, Iso3d* T_viewpoint) {
   require_file(file, "a PCD point cloud");
+  check_pcd_header(file);
   pcl::PointCloud<pcl::PointXYZ> cloud;
   if (pcl::io::loadPCDFile(file.string(), cloud) != 0)
     throw MapSourceError(file.string() + ": not a readable PCD file with fields x y z");
