@@ -168,6 +168,9 @@ int cmd_render(RenderArgs a) {
   }
   sim::check_output(sim::normalise_output_path(a.out), a.force, sim::OutputKind::File, reports::kPngMarker);
 
+  // points as wide as the map's voxels, so a filtered surface shows no gaps
+  a.render.point_size_m = a.source.voxel_size_m;
+
   // load, render, write under FILE.partial-PID, swap into place
   const reports::MapSource source = reports::load_map_source(a.input, a.source);
   const reports::Image image = reports::render_map(source.input, a.render);
@@ -279,7 +282,7 @@ int main(int argc, char** argv) {
   render->add_option("--elevation", ra.render.elevation_deg, "oblique: camera angle above the ground [deg]")
       ->check(CLI::Range(1.0, 90.0))
       ->capture_default_str();
-  render->add_option("--point-size", ra.render.point_size_px, "point diameter [px]")
+  render->add_option("--point-size", ra.render.point_size_px, "point diameter [px], at least (else the voxel size)")
       ->check(CLI::Range(1.0, 64.0))
       ->capture_default_str();
   render->add_option("--max-keyframes", ra.source.max_keyframes, "dataset: at most this many scans in the map")

@@ -8,6 +8,7 @@
 #include <cmath>
 #include <csetjmp>
 #include <cstdio>
+#include <cstdlib>
 #include <limits>
 #include <memory>
 
@@ -62,6 +63,7 @@ void check_options(const RenderOptions& o) {
     throw RenderError("view '" + o.view + "' is not one of top, oblique");
   if (!(o.point_size_px >= 1.0 && o.point_size_px <= 64.0) || !(o.line_width_px >= 1.0 && o.line_width_px <= 64.0))
     throw RenderError("point size and line width must be within 1..64 px");
+  if (!(o.point_size_m >= 0.0 && o.point_size_m <= 100.0)) throw RenderError("point size must be within 0..100 m");
   if (!(o.fov_deg >= 5.0 && o.fov_deg <= 120.0)) throw RenderError("fov must be within 5..120 deg");
   if (!(o.elevation_deg >= 1.0 && o.elevation_deg <= 90.0)) throw RenderError("elevation must be within 1..90 deg");
 }
@@ -116,6 +118,9 @@ std::pair<double, double> height_range(const std::vector<Vec3d>& points) {
 class OffscreenContext {
  public:
   OffscreenContext(int width, int height) : buffer_(static_cast<std::size_t>(width) * height * 4, 0) {
+    // softpipe (plain C) unless the user chose a driver: llvmpipe compiles its rasteriser for the CPU at hand,
+    // softpipe gives the same pixels on any x86-64 machine with the same Mesa
+    ::setenv("GALLIUM_DRIVER", "softpipe", 0);
     ctx_ = OSMesaCreateContextExt(OSMESA_RGBA, 24, 0, 0, nullptr);
     if (ctx_ == nullptr) throw RenderError("OSMesa: cannot create an off-screen OpenGL context");
     if (!OSMesaMakeCurrent(ctx_, buffer_.data(), GL_UNSIGNED_BYTE, width, height)) {
@@ -170,6 +175,7 @@ Camera make_camera(const RenderInput& input, const RenderOptions& options) {
     const double lift = 1.0 + 0.1 * size.z();
     cam.T_eye_world = translation(Vec3d(-c.x(), -c.y(), -(box.max.z() + lift)));
     cam.projection = ortho(-hw, hw, -hh, hh, 0.5 * lift, size.z() + 2.0 * lift);
+    cam.px_per_m = px_per_m;
     return cam;
   }
   // oblique: look at the centre from azimuth / elevation
@@ -235,6 +241,7 @@ Camera make_camera(const RenderInput& input, const RenderOptions& options) {
   R.block<1, 3>(1, 0) = u.transpose();
   R.block<1, 3>(2, 0) = -f.transpose();
   cam.T_eye_world = R * translation(-eye);
+  cam.px_per_m = options.height / (2.0 * dist * tan_v);
   // depth range over the whole box (points nearer than 1 % of the distance are clipped)
   cam.projection = perspective(fovy, aspect, std::max(dist - 1.05 * radius, 0.01 * dist), dist + 1.05 * radius);
   return cam;
@@ -279,7 +286,8 @@ Image render_map(const RenderInput& input, const RenderOptions& options) {
   }
   glEnable(GL_DEPTH_TEST);
   glDepthFunc(GL_LESS);
-  glPointSize(static_cast<float>(options.point_size_px));
+  const double point_px = std::clamp(std::max(options.point_size_px, options.point_size_m * cam.px_per_m), 1.0, 64.0);
+  glPointSize(static_cast<float>(std::ceil(point_px - 1e-9)));
   if (!xyz.empty()) {
     glEnableClientState(GL_VERTEX_ARRAY);
     glEnableClientState(GL_COLOR_ARRAY);

@@ -5,6 +5,7 @@
 /// (orthographic) or from an oblique viewpoint (perspective). The same input and options give the same image, and
 /// encode_png gives the same bytes (no time chunk, fixed compression settings).
 ///
+/// Mesa driver: softpipe (plain C) unless GALLIUM_DRIVER is set; llvmpipe compiles code for the CPU at hand.
 /// Colours: points by height with the viridis colour map (dark purple low, yellow high, over the 1st..99th
 /// percentile of the points' z); ground truth black; estimate orange; keyframe axes x red, y green, z blue.
 /// Trajectories and axes are drawn over the points (never hidden by trees or walls above them).
@@ -62,7 +63,10 @@ struct RenderOptions {
   double azimuth_deg = -120.0;   ///< oblique: direction from the box centre to the camera, from +x toward +y [deg]
   double elevation_deg = 35.0;   ///< oblique: camera height angle above the xy plane [deg]
   double fov_deg = 40.0;         ///< oblique: vertical field of view [deg]
-  double point_size_px = 2.0;    ///< point diameter [px]
+  double point_size_px = 2.0;    ///< point diameter [px], at least
+  /// point diameter in the world [m] (e.g. the map's voxel size, so a voxel-filtered surface shows no gaps):
+  /// converted with the camera's scale at its target (Camera::px_per_m); 0 = point_size_px only
+  double point_size_m = 0.0;
   double line_width_px = 2.0;    ///< trajectory line width [px]
   double axis_length_m = 0.0;    ///< keyframe axis length [m]; 0 = 1 % of the box's horizontal diagonal
   std::array<std::uint8_t, 3> background{255, 255, 255};  ///< RGB
@@ -78,6 +82,7 @@ struct RenderOptions {
     v.num("elevation", elevation_deg, 1.0, 90.0, "deg");
     v.num("fov", fov_deg, 5.0, 120.0, "deg");
     v.num("point_size", point_size_px, 1.0, 64.0, "px");
+    v.num("point_size_world", point_size_m, 0.0, 100.0, "m");
     v.num("line_width", line_width_px, 1.0, 64.0, "px");
     v.num("axis_length", axis_length_m, 0.0, 1000.0, "m");
   }
@@ -88,6 +93,7 @@ struct Camera {
   Eigen::Matrix4d T_eye_world = Eigen::Matrix4d::Identity();  ///< world -> eye (OpenGL eye frame, looking -z)
   Eigen::Matrix4d projection = Eigen::Matrix4d::Identity();   ///< eye -> clip
   int width = 0, height = 0;                                  ///< [px]
+  double px_per_m = 0.0;  ///< image scale: exact for the top view, at the look-at point for the oblique one
 
   /// Pixel coordinates of @p p_world: x from the left edge, y from the top edge [px]; pixel (i, j) covers
   /// [i, i+1) x [j, j+1). Points behind the camera give NaN.
