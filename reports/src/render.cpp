@@ -4,6 +4,8 @@
 #include <GL/gl.h>
 #include <png.h>
 
+#include <Eigen/Geometry>
+
 #include <algorithm>
 #include <cmath>
 #include <csetjmp>
@@ -43,7 +45,23 @@ Box framed_box(const RenderInput& in, const RenderOptions& o) {
     b.min = b.min.cwiseMin(p);
     b.max = b.max.cwiseMax(p);
   };
-  for (const Vec3d& p : in.points_world) grow(p);
+  // the points' 0.5th..99.5th percentile per axis (a few far returns do not shrink the map), then every
+  // trajectory pose and keyframe
+  std::vector<double> axis[3];
+  for (const Vec3d& p : in.points_world)
+    if (p.allFinite())
+      for (int k = 0; k < 3; ++k) axis[k].push_back(p[k]);
+  if (!axis[0].empty()) {
+    for (int k = 0; k < 3; ++k) {
+      std::vector<double>& v = axis[k];
+      const auto lo = static_cast<std::ptrdiff_t>(0.005 * static_cast<double>(v.size() - 1));
+      const auto hi = static_cast<std::ptrdiff_t>(0.995 * static_cast<double>(v.size() - 1));
+      std::nth_element(v.begin(), v.begin() + lo, v.end());
+      b.min[k] = v[static_cast<std::size_t>(lo)];
+      std::nth_element(v.begin(), v.begin() + hi, v.end());
+      b.max[k] = v[static_cast<std::size_t>(hi)];
+    }
+  }
   for (const Vec3d& p : in.ground_truth) grow(p);
   for (const Vec3d& p : in.estimate) grow(p);
   for (const Iso3d& T : in.keyframes_T_world_sensor) grow(T.translation());
@@ -197,7 +215,9 @@ Camera make_camera(const RenderInput& input, const RenderOptions& options) {
                          (k & 4) ? box.max.z() : box.min.z());
   } else {
     const std::size_t step = std::max<std::size_t>(1, input.points_world.size() / 50000);
-    for (std::size_t i = 0; i < input.points_world.size(); i += step) frame.push_back(input.points_world[i]);
+    const Eigen::AlignedBox3d inside(box.min, box.max);
+    for (std::size_t i = 0; i < input.points_world.size(); i += step)
+      if (inside.contains(input.points_world[i])) frame.push_back(input.points_world[i]);
     frame.insert(frame.end(), input.ground_truth.begin(), input.ground_truth.end());
     frame.insert(frame.end(), input.estimate.begin(), input.estimate.end());
     for (const Iso3d& T : input.keyframes_T_world_sensor) frame.push_back(T.translation());

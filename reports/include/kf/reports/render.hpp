@@ -55,8 +55,8 @@ struct RenderOptions {
   int width = 1024;        ///< image width [px]
   int height = 768;        ///< image height [px]
   std::string view = "top";  ///< "top" (orthographic, looking down -z, world x right, y up) or "oblique"
-  /// the world box to frame; when min > max in any axis (the default) the box around all content is used, grown
-  /// by margin on each side
+  /// the world box to frame; when min > max in any axis (the default) the box around the content is used (the
+  /// points' 0.5th..99.5th percentile per axis, every trajectory pose and keyframe), grown by margin on each side
   Vec3d bounds_min{1, 1, 1};   ///< [m]
   Vec3d bounds_max{-1, -1, -1};  ///< [m]
   double margin = 0.03;        ///< share of the automatic box's size added on each side
