@@ -1,0 +1,512 @@
+#include "kf/core/summarizer.hpp"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <limits>
+#include <memory>
+#include <queue>
+#include <stdexcept>
+
+#include "kf/core/random.hpp"
+
+namespace kf {
+namespace {
+
+constexpr int kBlock = 64;  // scans per distance block (fixed: scan i is always computed in block i / kBlock)
+
+/// The loss ground: which scans the loss sums over, their weights (summing to 1) and their descriptors.
+struct Ground {
+  std::vector<int> scan;       // scan index of each ground element
+  std::vector<float> weight;   // w_v
+  std::vector<float> d0;       // distance to e0 = ||phi(v)||
+  Eigen::MatrixXf X;           // dimension x r
+  Eigen::VectorXf sq;          // ||phi(v)||^2
+  Eigen::VectorXi ground_of;   // scan -> ground element, -1 if not in the ground
+
+  int size() const { return static_cast<int>(scan.size()); }
+  double loss_e0() const {
+    double s = 0.0;
+    for (int u = 0; u < size(); ++u) s += static_cast<double>(weight[static_cast<std::size_t>(u)]) * d0[static_cast<std::size_t>(u)];
+    return s;
+  }
+};
+
+/// The stratum [begin, end) of element j when @p n scans are cut into @p r strata.
+std::pair<int, int> stratum(int j, int n, int r) {
+  const auto begin = static_cast<int>(static_cast<std::int64_t>(j) * n / r);
+  const auto end = static_cast<int>(static_cast<std::int64_t>(j + 1) * n / r);
+  return {begin, end};
+}
+
+Ground make_ground(const DescriptorMatrix& E, int sample, std::uint64_t seed) {
+  const int n = static_cast<int>(E.cols());
+  Ground g;
+  if (sample <= 0 || sample >= n) {
+    // exact: every scan, weight 1/n
+    for (int v = 0; v < n; ++v) g.scan.push_back(v);
+    g.weight.assign(static_cast<std::size_t>(n), 1.0f / static_cast<float>(n));
+  } else {
+    // stratified: one seeded draw per stratum, weighing the stratum's share
+    for (int j = 0; j < sample; ++j) {
+      const auto [begin, end] = stratum(j, n, sample);
+      CounterRng rng(seed, stream_id("summary_loss_sample"), static_cast<std::uint64_t>(j));
+      const int pick = begin + std::min(end - begin - 1, static_cast<int>(rng.uniform() * (end - begin)));
+      g.scan.push_back(pick);
+      g.weight.push_back(static_cast<float>(end - begin) / static_cast<float>(n));
+    }
+  }
+  g.X.resize(E.rows(), g.size());
+  g.ground_of = Eigen::VectorXi::Constant(n, -1);
+  for (int u = 0; u < g.size(); ++u) {
+    g.X.col(u) = E.col(g.scan[static_cast<std::size_t>(u)]);
+    g.ground_of[g.scan[static_cast<std::size_t>(u)]] = u;
+  }
+  g.sq = g.X.colwise().squaredNorm().transpose();
+  for (int u = 0; u < g.size(); ++u) g.d0.push_back(std::sqrt(g.sq[u]));
+  return g;
+}
+
+/// Sparse distance rows of one block of scans: for each scan, the ground elements closer to it than to e0, with
+/// their distances, in increasing ground order (CSR).
+struct RowBlock {
+  std::vector<std::uint32_t> offset;  // per scan of the block, plus one
+  std::vector<std::uint32_t> index;   // ground element
+  std::vector<float> distance;        // ||phi(e) - phi(v)||
+
+  std::size_t bytes() const { return 4 * offset.size() + 4 * index.size() + 4 * distance.size(); }
+};
+
+/// Computes block @p b: one matrix product (block x ground), then the kept pairs.
+RowBlock compute_block(const DescriptorMatrix& E, const Ground& g, int b) {
+  const int n = static_cast<int>(E.cols());
+  const int begin = b * kBlock, count = std::min(kBlock, n - begin);
+  const Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> dot =
+      E.middleCols(begin, count).transpose() * g.X;
+  RowBlock rows;
+  rows.offset.push_back(0);
+  for (int i = 0; i < count; ++i) {
+    const int e = begin + i;
+    const float sq_e = E.col(e).squaredNorm();
+    const int self = g.ground_of[e];
+    const float* d = dot.row(i).data();
+    // d^2 = |e|^2 + |v|^2 - 2 e.v < |v|^2 (closer than e0) <=> 2 e.v > |e|^2
+    for (int u = 0; u < g.size(); ++u) {
+      if (u == self) {
+        rows.index.push_back(static_cast<std::uint32_t>(u));
+        rows.distance.push_back(0.0f);
+        continue;
+      }
+      if (!(2.0f * d[u] > sq_e)) continue;
+      const float dist = std::sqrt(std::max(0.0f, sq_e + g.sq[u] - 2.0f * d[u]));
+      if (!(dist < g.d0[static_cast<std::size_t>(u)])) continue;
+      rows.index.push_back(static_cast<std::uint32_t>(u));
+      rows.distance.push_back(dist);
+    }
+    rows.offset.push_back(static_cast<std::uint32_t>(rows.index.size()));
+  }
+  return rows;
+}
+
+/// One scan's sparse row (a view into a RowBlock).
+struct Row {
+  const std::uint32_t* index = nullptr;
+  const float* distance = nullptr;
+  std::size_t size = 0;
+};
+
+Row row_of(const RowBlock& block, int i) {
+  const std::size_t a = block.offset[static_cast<std::size_t>(i)], z = block.offset[static_cast<std::size_t>(i) + 1];
+  return {block.index.data() + a, block.distance.data() + a, z - a};
+}
+
+/// Delta(e | S) = sum_v w_v max(0, cur_v - d(e, v)), cur the nearest distances of S u {e0}.
+double gain(const Row& row, const std::vector<float>& cur, const std::vector<float>& weight) {
+  double s = 0.0;
+  for (std::size_t k = 0; k < row.size; ++k) {
+    const std::uint32_t u = row.index[k];
+    const float diff = cur[u] - row.distance[k];
+    if (diff > 0.0f) s += static_cast<double>(weight[u]) * static_cast<double>(diff);
+  }
+  return s;
+}
+
+/// Adds e to S: cur_v = min(cur_v, d(e, v)).
+void take(const Row& row, std::vector<float>& cur) {
+  for (std::size_t k = 0; k < row.size; ++k) cur[row.index[k]] = std::min(cur[row.index[k]], row.distance[k]);
+}
+
+SummaryValue value_of(const Ground& g, const std::vector<float>& cur) {
+  SummaryValue v;
+  for (int u = 0; u < g.size(); ++u) {
+    const auto k = static_cast<std::size_t>(u);
+    v.loss += static_cast<double>(g.weight[k]) * cur[k];
+    v.objective += static_cast<double>(g.weight[k]) * (g.d0[k] - cur[k]);
+  }
+  v.loss_e0 = g.loss_e0();
+  return v;
+}
+
+/// Distance rows for the greedy methods: every block computed once and kept while the cache has room, computed
+/// again on each access beyond it (the same values: the block decomposition is fixed).
+class RowStore {
+ public:
+  RowStore(const DescriptorMatrix& E, const Ground& g, double cache_mb)
+      : E_(E), g_(g), limit_(static_cast<std::size_t>(cache_mb * 1e6)),
+        blocks_(static_cast<std::size_t>((E.cols() + kBlock - 1) / kBlock)) {}
+
+  int block_count() const { return static_cast<int>(blocks_.size()); }
+  /// Block @p b, cached or computed into @p scratch.
+  const RowBlock& block(int b, RowBlock& scratch) {
+    auto& slot = blocks_[static_cast<std::size_t>(b)];
+    if (slot) return *slot;
+    scratch = compute_block(E_, g_, b);
+    if (used_ + scratch.bytes() <= limit_) {
+      used_ += scratch.bytes();
+      slot = std::make_unique<RowBlock>(std::move(scratch));
+      return *slot;
+    }
+    return scratch;
+  }
+
+ private:
+  const DescriptorMatrix& E_;
+  const Ground& g_;
+  std::size_t limit_, used_ = 0;
+  std::vector<std::unique_ptr<RowBlock>> blocks_;
+};
+
+/// Costs and budget of the constraint: (1, k) for a count, (bytes, budget) for a budget.
+struct Costs {
+  std::vector<double> cost;
+  double budget = 0.0;
+  int max_fit = 0;  // K: the most scans that fit (smallest first)
+  bool counted = true;
+};
+
+Costs make_costs(int n, std::span<const std::uint64_t> bytes, const SummaryConstraint& c) {
+  Costs costs;
+  if (c.keyframes > 0) {
+    costs.cost.assign(static_cast<std::size_t>(n), 1.0);
+    costs.budget = c.keyframes;
+    costs.max_fit = c.keyframes;
+    return costs;
+  }
+  costs.counted = false;
+  costs.budget = static_cast<double>(c.budget_bytes);
+  for (std::uint64_t b : bytes) costs.cost.push_back(static_cast<double>(b));
+  std::vector<double> sorted = costs.cost;
+  std::sort(sorted.begin(), sorted.end());
+  double used = 0.0;
+  for (double s : sorted) {
+    if (used + s > costs.budget) break;
+    used += s;
+    ++costs.max_fit;
+  }
+  return costs;
+}
+
+/// The best single scan that fits (ties: lowest index), from the singleton gains.
+void keep_best_single(SummaryResult& r, const std::vector<double>& single, const Costs& costs, const Ground& g) {
+  int best = -1;
+  for (std::size_t e = 0; e < single.size(); ++e)
+    if (costs.cost[e] <= costs.budget && (best < 0 || single[e] > single[static_cast<std::size_t>(best)]))
+      best = static_cast<int>(e);
+  if (best < 0 || !(single[static_cast<std::size_t>(best)] > r.value.objective)) return;
+  r.chosen = {best};
+  r.value.objective = single[static_cast<std::size_t>(best)];
+  r.value.loss = g.loss_e0() - r.value.objective;
+  r.stop_reason = "best single scan beats the set";
+}
+
+// ---- sieve-streaming ----
+
+struct Sieve {
+  int i = 0;                // threshold v = (1+eps)^i
+  double v = 0.0;
+  std::vector<float> cur;   // nearest distance of S u {e0} per ground element
+  std::vector<int> chosen;
+  double cost = 0.0;
+  double f = 0.0;           // f(S), the sum of the accepted gains
+};
+
+SummaryResult sieve_streaming(const DescriptorMatrix& E, const Ground& g, const Costs& costs, double eps,
+                              const std::function<void(int, int)>& progress) {
+  const int n = static_cast<int>(E.cols());
+  const double log_base = std::log1p(eps);
+  SummaryResult r;
+  std::vector<Sieve> sieves;  // sorted by i
+  std::vector<double> single(static_cast<std::size_t>(n), 0.0);
+  double m = 0.0;
+  for (int b = 0; b * kBlock < n; ++b) {
+    const RowBlock block = compute_block(E, g, b);
+    for (int j = 0; b * kBlock + j < n && j < kBlock; ++j) {
+      const int e = b * kBlock + j;
+      const double c = costs.cost[static_cast<std::size_t>(e)];
+      if (c > costs.budget) continue;  // never fits
+      const Row row = row_of(block, j);
+      r.kept_pairs += row.size;
+
+      // the single-scan value; a new maximum m closes the sieves below m and opens those up to 2 K m
+      const double s = gain(row, g.d0, g.weight);
+      single[static_cast<std::size_t>(e)] = s;
+      ++r.gain_evaluations;
+      if (s > m) {
+        m = s;
+        const int lo = static_cast<int>(std::ceil(std::log(m) / log_base - 1e-9));
+        const int hi = static_cast<int>(std::floor(std::log(2.0 * costs.max_fit * m) / log_base + 1e-9));
+        sieves.erase(sieves.begin(), std::find_if(sieves.begin(), sieves.end(), [&](const Sieve& v) { return v.i >= lo; }));
+        for (int i = sieves.empty() ? lo : std::max(lo, sieves.back().i + 1); i <= hi; ++i) {
+          Sieve v;
+          v.i = i;
+          v.v = std::exp(i * log_base);
+          v.cur = g.d0;
+          sieves.push_back(std::move(v));
+          ++r.sieves_opened;
+        }
+      }
+
+      // offer e to every sieve: it joins if it fits and its gain clears the sieve's threshold
+      for (Sieve& v : sieves) {
+        const double left = costs.budget - v.cost;
+        if (c > left) continue;
+        double delta = s;
+        if (!v.chosen.empty()) {
+          delta = gain(row, v.cur, g.weight);
+          ++r.gain_evaluations;
+        }
+        if (delta > 0.0 && delta >= c * (v.v / 2.0 - v.f) / left) {
+          take(row, v.cur);
+          v.chosen.push_back(e);
+          v.cost += c;
+          v.f += delta;
+        }
+      }
+    }
+    if (progress) progress(std::min(n, (b + 1) * kBlock), n);
+  }
+
+  // the best sieve (ties: the lowest threshold), or the best single scan if higher
+  const Sieve* best = nullptr;
+  SummaryValue best_value;
+  for (const Sieve& v : sieves) {
+    const SummaryValue value = value_of(g, v.cur);
+    if (!best || value.objective > best_value.objective) best = &v, best_value = value;
+  }
+  if (best) {
+    r.chosen = best->chosen;
+    r.value = best_value;
+    const bool full = costs.counted ? static_cast<int>(best->chosen.size()) >= costs.max_fit
+                                    : best->cost > costs.budget - 1e-9 * costs.budget;
+    r.stop_reason = full ? (costs.counted ? "k reached" : "budget full") : "stream ended";
+  } else {
+    r.value.loss_e0 = r.value.loss = g.loss_e0();
+    r.stop_reason = "no scan fits or adds value";
+  }
+  keep_best_single(r, single, costs, g);
+  return r;
+}
+
+// ---- greedy and lazy greedy ----
+
+/// Greedy by gain per cost among the scans that still fit; @p lazy evaluates only the top of a max-heap of
+/// stale gains (upper bounds by submodularity). Both stop at k, when nothing fits, or when no gain is left.
+SummaryResult greedy(const DescriptorMatrix& E, const Ground& g, const Costs& costs, double cache_mb, bool lazy,
+                     const std::function<void(int, int)>& progress) {
+  const int n = static_cast<int>(E.cols());
+  RowStore store(E, g, cache_mb);
+  RowBlock scratch;
+  SummaryResult r;
+  std::vector<float> cur = g.d0;
+  std::vector<char> taken(static_cast<std::size_t>(n), 0);
+  std::vector<double> single(static_cast<std::size_t>(n), 0.0);
+  double used = 0.0;
+  auto fits = [&](int e) { return costs.cost[static_cast<std::size_t>(e)] <= costs.budget - used; };
+  auto row = [&](int e, RowBlock& s) { return row_of(store.block(e / kBlock, s), e % kBlock); };
+  auto accept = [&](int e) {
+    RowBlock s;
+    take(row(e, s), cur);
+    taken[static_cast<std::size_t>(e)] = 1;
+    used += costs.cost[static_cast<std::size_t>(e)];
+    r.chosen.push_back(e);
+  };
+  const auto limit = static_cast<std::size_t>(costs.counted ? costs.max_fit : n);
+
+  // round 1 for both: every singleton gain (block by block)
+  for (int b = 0; b < store.block_count(); ++b) {
+    const RowBlock& block = store.block(b, scratch);
+    for (int j = 0; b * kBlock + j < n && j < kBlock; ++j) {
+      const Row rw = row_of(block, j);
+      single[static_cast<std::size_t>(b * kBlock + j)] = gain(rw, cur, g.weight);
+      r.kept_pairs += rw.size;
+      ++r.gain_evaluations;
+    }
+    if (progress) progress(std::min(n, (b + 1) * kBlock), n);
+  }
+
+  if (!lazy) {
+    std::vector<double> ratio(static_cast<std::size_t>(n));
+    for (int e = 0; e < n; ++e) ratio[static_cast<std::size_t>(e)] = single[static_cast<std::size_t>(e)] / costs.cost[static_cast<std::size_t>(e)];
+    while (r.chosen.size() < limit) {
+      // the largest gain per cost that fits (ties: lowest index)
+      int best = -1;
+      for (int e = 0; e < n; ++e)
+        if (!taken[static_cast<std::size_t>(e)] && fits(e) &&
+            (best < 0 || ratio[static_cast<std::size_t>(e)] > ratio[static_cast<std::size_t>(best)]))
+          best = e;
+      if (best < 0) {
+        r.stop_reason = costs.counted ? "no scan left" : "budget full";
+        break;
+      }
+      if (!(ratio[static_cast<std::size_t>(best)] > 0.0)) {
+        r.stop_reason = "no gain";
+        break;
+      }
+      accept(best);
+      // the next round's gains
+      for (int b = 0; b < store.block_count(); ++b) {
+        const RowBlock& block = store.block(b, scratch);
+        for (int j = 0; b * kBlock + j < n && j < kBlock; ++j) {
+          const int e = b * kBlock + j;
+          if (taken[static_cast<std::size_t>(e)] || !fits(e)) continue;
+          ratio[static_cast<std::size_t>(e)] = gain(row_of(block, j), cur, g.weight) / costs.cost[static_cast<std::size_t>(e)];
+          ++r.gain_evaluations;
+        }
+      }
+    }
+  } else {
+    // max-heap on (bound, -index), each with the round its bound was computed in
+    struct Entry {
+      double bound;
+      int e;
+      std::size_t round;
+      bool operator<(const Entry& o) const { return bound < o.bound || (bound == o.bound && e > o.e); }
+    };
+    std::priority_queue<Entry> heap;
+    for (int e = 0; e < n; ++e)
+      heap.push({single[static_cast<std::size_t>(e)] / costs.cost[static_cast<std::size_t>(e)], e, 0});
+    while (r.chosen.size() < limit) {
+      if (heap.empty()) {
+        r.stop_reason = costs.counted ? "no scan left" : "budget full";
+        break;
+      }
+      Entry top = heap.top();
+      heap.pop();
+      if (!fits(top.e)) continue;  // the used budget only grows: it never fits again
+      if (top.round == r.chosen.size()) {
+        if (!(top.bound > 0.0)) {
+          r.stop_reason = "no gain";
+          break;
+        }
+        accept(top.e);
+        continue;
+      }
+      RowBlock s;
+      top.bound = gain(row(top.e, s), cur, g.weight) / costs.cost[static_cast<std::size_t>(top.e)];
+      top.round = r.chosen.size();
+      ++r.gain_evaluations;
+      heap.push(top);
+    }
+  }
+  if (r.chosen.size() >= limit && r.stop_reason.empty()) r.stop_reason = costs.counted ? "k reached" : "no scan left";
+  r.value = value_of(g, cur);
+  keep_best_single(r, single, costs, g);
+  return r;
+}
+
+void check_inputs(const DescriptorMatrix& E, std::span<const std::uint64_t> bytes, const SummaryConstraint& c,
+                  const SummarizerConfig& config) {
+  const auto n = static_cast<long long>(E.cols());
+  if (n == 0 || E.rows() == 0) throw std::invalid_argument("summarize: descriptors: no scans");
+  if (!E.allFinite()) throw std::invalid_argument("summarize: descriptors: non-finite values");
+  if (std::find(summarizer_names().begin(), summarizer_names().end(), config.method) == summarizer_names().end())
+    throw std::invalid_argument("summarizer.method: unknown '" + config.method +
+                                "' (expected sieve_streaming, lazy_greedy or greedy)");
+  if (!(config.epsilon > 0.0 && config.epsilon < 1.0))
+    throw std::invalid_argument("summarizer.epsilon: need 0 < epsilon < 1, got " + std::to_string(config.epsilon));
+  if (config.loss_sample < 0)
+    throw std::invalid_argument("summarizer.loss_sample: need >= 0, got " + std::to_string(config.loss_sample));
+  if ((c.keyframes > 0) == (c.budget_bytes > 0))
+    throw std::invalid_argument("summarize: give exactly one of keyframes (k > 0) and budget (> 0 bytes)");
+  if (c.keyframes < 0 || c.keyframes > n)
+    throw std::invalid_argument("summarize: keyframes: need 1 <= k <= " + std::to_string(n) + " (the scans), got " +
+                                std::to_string(c.keyframes));
+  if (!bytes.empty() && static_cast<long long>(bytes.size()) != n)
+    throw std::invalid_argument("summarize: bytes: " + std::to_string(bytes.size()) + " values for " +
+                                std::to_string(n) + " scans");
+  if (c.budget_bytes > 0) {
+    if (bytes.empty()) throw std::invalid_argument("summarize: budget: needs the bytes of every scan");
+    if (*std::min_element(bytes.begin(), bytes.end()) > c.budget_bytes)
+      throw std::invalid_argument("summarize: budget: " + std::to_string(c.budget_bytes) +
+                                  " B is less than the smallest scan (" +
+                                  std::to_string(*std::min_element(bytes.begin(), bytes.end())) + " B)");
+  }
+}
+
+}  // namespace
+
+const std::vector<std::string>& summarizer_names() {
+  static const std::vector<std::string> names = {"sieve_streaming", "lazy_greedy", "greedy"};
+  return names;
+}
+
+SummaryResult summarize(const DescriptorMatrix& E, std::span<const std::uint64_t> bytes,
+                        const SummaryConstraint& constraint, const SummarizerConfig& config,
+                        const std::function<void(int, int)>& progress) {
+  check_inputs(E, bytes, constraint, config);
+  const auto start = std::chrono::steady_clock::now();
+  const int n = static_cast<int>(E.cols());
+  const Ground g = make_ground(E, config.loss_sample, config.seed);
+  const Costs costs = make_costs(n, bytes, constraint);
+  SummaryResult r = config.method == "sieve_streaming"
+                        ? sieve_streaming(E, g, costs, config.epsilon, progress)
+                        : greedy(E, g, costs, config.row_cache_mb, config.method == "lazy_greedy", progress);
+  r.method = config.method;
+  r.ground = g.size();
+  for (int e : r.chosen)
+    if (!bytes.empty()) r.bytes += bytes[static_cast<std::size_t>(e)];
+  r.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  return r;
+}
+
+SummaryValue evaluate_summary(const DescriptorMatrix& E, std::span<const int> chosen) {
+  const int n = static_cast<int>(E.cols());
+  const Eigen::VectorXf sq = E.colwise().squaredNorm().transpose();
+  std::vector<float> cur(static_cast<std::size_t>(n));
+  for (int v = 0; v < n; ++v) cur[static_cast<std::size_t>(v)] = std::sqrt(sq[v]);
+  SummaryValue value;
+  for (int v = 0; v < n; ++v) value.loss_e0 += cur[static_cast<std::size_t>(v)];
+  // nearest distances, kBlock chosen scans per matrix product
+  for (std::size_t a = 0; a < chosen.size(); a += kBlock) {
+    const std::size_t count = std::min<std::size_t>(kBlock, chosen.size() - a);
+    Eigen::MatrixXf S(E.rows(), static_cast<Eigen::Index>(count));
+    for (std::size_t i = 0; i < count; ++i) S.col(static_cast<Eigen::Index>(i)) = E.col(chosen[a + i]);
+    const Eigen::MatrixXf dot = S.transpose() * E;  // count x n
+    for (std::size_t i = 0; i < count; ++i) {
+      const int s = chosen[a + i];
+      for (int v = 0; v < n; ++v) {
+        const float d = v == s ? 0.0f
+                               : std::sqrt(std::max(0.0f, sq[s] + sq[v] - 2.0f * dot(static_cast<Eigen::Index>(i), v)));
+        cur[static_cast<std::size_t>(v)] = std::min(cur[static_cast<std::size_t>(v)], d);
+      }
+    }
+  }
+  for (int v = 0; v < n; ++v) value.loss += cur[static_cast<std::size_t>(v)];
+  value.loss /= n;
+  value.loss_e0 /= n;
+  value.objective = value.loss_e0 - value.loss;
+  return value;
+}
+
+double sample_error_bound(int scans, int sample, double delta) {
+  if (sample <= 0 || sample >= scans) return 0.0;
+  double sum_w2 = 0.0;
+  for (int j = 0; j < sample; ++j) {
+    const auto [begin, end] = stratum(j, scans, sample);
+    const double w = static_cast<double>(end - begin) / scans;
+    sum_w2 += w * w;
+  }
+  return std::sqrt(std::log(2.0 / delta) * sum_w2 / 2.0);
+}
+
+}  // namespace kf
