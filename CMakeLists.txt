@@ -32,6 +32,7 @@ find_path(RANDOM123_INCLUDE_DIR Random123/philox.h REQUIRED)
 find_package(PCL 1.13 REQUIRED COMPONENTS common search surface io registration kdtree)
 
 add_subdirectory(core)
+add_subdirectory(io)  # kf_io: dataset and output I/O without Embree or MuJoCo
 if(KF_BUILD_SIM)
   find_package(embree 3 REQUIRED)
   find_package(mujoco REQUIRED)

@@ -1,8 +1,15 @@
 # reports: the experiment runner and the kfsim program, which wire every part together (top of the chain)
 file(GLOB KF_REPORTS_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/*.cpp)
+list(FILTER KF_REPORTS_SOURCES EXCLUDE REGEX "/summarize\\.cpp$")
+# kfsim summarize: core + io only (no Embree, no MuJoCo), so summarizing recorded data needs no simulator
+add_library(kf_summarize STATIC ${CMAKE_CURRENT_SOURCE_DIR}/src/summarize.cpp)
+target_include_directories(kf_summarize PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
+target_link_libraries(kf_summarize PUBLIC kf_core kf_io nlohmann_json::nlohmann_json)
+kf_warnings(kf_summarize)
+
 add_library(kf_reports STATIC ${KF_REPORTS_SOURCES})
 target_include_directories(kf_reports PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
-target_link_libraries(kf_reports PUBLIC kf_sim)
+target_link_libraries(kf_reports PUBLIC kf_sim kf_summarize)
 kf_warnings(kf_reports)
 
 add_executable(kfsim ${CMAKE_CURRENT_SOURCE_DIR}/kfsim.cpp)

@@ -3,6 +3,7 @@
 //   kfsim run      [SCENARIO.yaml] --out DIR [--force] [--threads N]   simulate, run the odometry, score it
 //   kfsim scene    [SCENARIO.yaml] --out FILE.ply [--force]            export the scene's triangles and route
 //   kfsim config   [SCENARIO.yaml]                                     print the resolved scenario as JSON
+//   kfsim summarize --in DIR (--keyframes K | --budget SIZE) --out OUT  summary map of a dataset or run folder
 // Without a scenario file the built-in default scenario is used.
 
 #include <CLI/CLI.hpp>
@@ -15,6 +16,7 @@
 #include <iostream>
 
 #include "kf/reports/run.hpp"
+#include "kf/reports/summarize.hpp"
 #include "kf/sim/dataset.hpp"
 #include "kf/sim/output.hpp"
 #include "kf/sim/scenario.hpp"
@@ -135,9 +137,31 @@ int cmd_scene(const std::string& scenario_path, const std::string& out, bool for
   return 0;
 }
 
+int cmd_summarize(const reports::SummarizeOptions& options) {
+  const nlohmann::json j = reports::summarize_folder(options);
+  const auto& r = j["result"];
+  std::printf("%s: %d of %d scans (%.1f MB of %.1f MB) by %s, objective %.4f, loss %.4f (%s loss over %d scans), "
+              "%llu gain evaluations, %.3f s\n",
+              options.out.c_str(), r["keyframes"].get<int>(), j["input"]["scans"].get<int>(),
+              r["bytes"].get<double>() / 1e6, j["input"]["bytes_all_scans"].get<double>() / 1e6,
+              r["method"].get<std::string>().c_str(), r["objective"].get<double>(), r["loss"].get<double>(),
+              j["loss"]["mode"].get<std::string>().c_str(), r["loss_ground_scans"].get<int>(),
+              r["gain_evaluations"].get<unsigned long long>(), r["seconds"].get<double>());
+  if (!j["greedy"].is_null())
+    std::printf("  greedy: objective %.4f, loss %.4f, %llu gain evaluations, %.3f s\n",
+                j["greedy"]["objective"].get<double>(), j["greedy"]["loss"].get<double>(),
+                j["greedy"]["gain_evaluations"].get<unsigned long long>(), j["greedy"]["seconds"].get<double>());
+  if (j["summary_map"]["file"].is_null())
+    std::printf("  no summary map: %s\n", j["summary_map"]["reason"].get<std::string>().c_str());
+  else
+    std::printf("  summary map: %zu points (voxel %.2f m, world frame)\n", j["summary_map"]["points"].get<std::size_t>(),
+                j["summary_map"]["voxel_m"].get<double>());
+  return 0;
+}
+
 /// The subcommands, for the check that runs before CLI11 (which would show the main help for "kfsim simulat
 /// --help" and exit 0).
-constexpr const char* kSubcommands[] = {"simulate", "run", "scene", "config"};
+constexpr const char* kSubcommands[] = {"simulate", "run", "scene", "config", "summarize"};
 
 }  // namespace
 
@@ -174,13 +198,33 @@ int main(int argc, char** argv) {
   auto* config = app.add_subcommand("config", "print the resolved scenario (defaults filled in) as JSON");
   config->add_option("scenario", scenario_path, "scenario YAML file")->check(CLI::ExistingFile);
 
+  reports::SummarizeOptions summary;
+  std::string summary_in, summary_out, summary_poses;
+  auto* summarize = app.add_subcommand("summarize", "summary map of a dataset, run or PCD folder (paper Alg. 3)");
+  summarize->add_option("--in,-i", summary_in, "input folder: kfsim dataset, kfsim run folder, or PCD scans")
+      ->required();
+  summarize->add_option("--out,-o", summary_out, "output folder (summary_map.pcd, keyframes.csv, summary.json)")
+      ->required();
+  auto* keyframes = summarize->add_option("--keyframes,-k", summary.keyframes, "number of keyframes K");
+  summarize->add_option("--budget,-b", summary.budget, "byte budget, e.g. 100MB or 1.5GiB (12 B per point)")
+      ->excludes(keyframes);
+  summarize->add_option("--poses", summary_poses, "TUM pose file (default: DIR/poses_tum.txt, DIR/estimate_tum.txt)");
+  summarize->add_option("--method", summary.method, "sieve_streaming (default), lazy_greedy or greedy");
+  summarize->add_option("--epsilon", summary.epsilon, "sieve spacing (1+eps)^i, guarantee 1/2 - eps")
+      ->check(CLI::Range(0.001, 0.5));
+  summarize->add_option("--sample", summary.sample, "loss sample: auto, exact or a scan count");
+  summarize->add_option("--seed", summary.seed, "loss sample seed");
+  summarize->add_option("--voxel", summary.voxel_m, "voxel edge of the summary map [m] (default 0.2)");
+  summarize->add_flag("--compare-greedy", summary.compare_greedy, "also run greedy on the same loss");
+  summarize->add_flag("--force", summary.force, "replace an existing summary folder written by kfsim");
+
   // usage errors exit 2 with CLI11's message; help exits 0; the first word that is not an option must name a
   // subcommand, also when --help follows it
   for (int i = 1; i < argc; ++i) {
     const std::string word = argv[i];
     if (word.empty() || word[0] == '-') continue;
     if (std::find(std::begin(kSubcommands), std::end(kSubcommands), word) == std::end(kSubcommands)) {
-      std::fprintf(stderr, "kfsim: error: unknown subcommand '%s' (expected simulate, run, scene or config)\n%s",
+      std::fprintf(stderr, "kfsim: error: unknown subcommand '%s' (expected simulate, run, scene, config or summarize)\n%s",
                    word.c_str(), app.help().c_str());
       return 2;
     }
@@ -201,6 +245,14 @@ int main(int argc, char** argv) {
     if (simulate->parsed()) return cmd_simulate(scenario_path, out, force, threads);
     if (run->parsed()) return cmd_run(scenario_path, out, force, threads);
     if (scene->parsed()) return cmd_scene(scenario_path, out, force);
+    if (summarize->parsed()) {
+      if (keyframes->count() > 0 && summary.keyframes < 1)
+        throw std::invalid_argument("--keyframes: need K >= 1, got " + std::to_string(summary.keyframes));
+      summary.in = summary_in;
+      summary.out = summary_out;
+      summary.poses = summary_poses;
+      return cmd_summarize(summary);
+    }
     if (config->parsed()) {
       // the checks simulate and run make before any work: scene, route, sensor mode, vehicle
       const sim::Scenario scenario = scenario_from(scenario_path);

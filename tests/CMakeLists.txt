@@ -19,6 +19,7 @@ function(kf_add_tests part libs)
 endfunction()
 
 kf_add_tests(core kf_core)
+kf_add_tests(io kf_io)
 if(KF_BUILD_SIM)
   kf_add_tests(scenes kf_scenes)
   kf_add_tests(sim kf_sim)

@@ -1,4 +1,4 @@
-#include "kf/sim/output.hpp"
+#include "kf/io/output.hpp"
 
 #include <fcntl.h>
 #include <signal.h>
@@ -11,7 +11,7 @@
 #include <fstream>
 #include <utility>
 
-namespace kf::sim {
+namespace kf::io {
 namespace fs = std::filesystem;
 namespace {
 
@@ -268,4 +268,4 @@ void throw_if_interrupted() {
   if (const int sig = g_signal; sig != 0) throw Interrupted(sig);
 }
 
-}  // namespace kf::sim
+}  // namespace kf::io

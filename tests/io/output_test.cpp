@@ -8,10 +8,10 @@
 #include <fstream>
 #include <sstream>
 
-#include "kf/sim/output.hpp"
+#include "kf/io/output.hpp"
 
 namespace fs = std::filesystem;
-using namespace kf::sim;
+using namespace kf::io;
 
 namespace {
 
