@@ -77,8 +77,9 @@ struct RowBlock {
   std::size_t bytes() const { return 4 * offset.size() + 4 * index.size() + 4 * distance.size(); }
 };
 
-/// Computes block @p b: one matrix product (block x ground), then the kept pairs.
-RowBlock compute_block(const DescriptorMatrix& E, const Ground& g, int b) {
+/// Computes block @p b: one matrix product (block x ground), then the kept pairs. Column i of @p E is scan
+/// id[i] (the identity when @p id is empty).
+RowBlock compute_block(const DescriptorMatrix& E, const Ground& g, int b, std::span<const int> id = {}) {
   const int n = static_cast<int>(E.cols());
   const int begin = b * kBlock, count = std::min(kBlock, n - begin);
   const Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> dot =
@@ -88,7 +89,7 @@ RowBlock compute_block(const DescriptorMatrix& E, const Ground& g, int b) {
   for (int i = 0; i < count; ++i) {
     const int e = begin + i;
     const float sq_e = E.col(e).squaredNorm();
-    const int self = g.ground_of[e];
+    const int self = g.ground_of[id.empty() ? e : id[static_cast<std::size_t>(e)]];
     const float* d = dot.row(i).data();
     // d^2 = |e|^2 + |v|^2 - 2 e.v < |v|^2 (closer than e0) <=> 2 e.v > |e|^2
     for (int u = 0; u < g.size(); ++u) {
@@ -219,6 +220,9 @@ void keep_best_single(SummaryResult& r, const std::vector<double>& single, const
   r.stop_reason = "best single scan beats the set";
 }
 
+SummaryResult greedy(const DescriptorMatrix& E, const Ground& g, const Costs& costs, double cache_mb, bool lazy,
+                     const std::function<void(int, int)>& progress, const std::vector<int>& start);
+
 // ---- sieve-streaming ----
 
 struct Sieve {
@@ -230,18 +234,31 @@ struct Sieve {
   double f = 0.0;           // f(S), the sum of the accepted gains
 };
 
-SummaryResult sieve_streaming(const DescriptorMatrix& E, const Ground& g, const Costs& costs, double eps,
-                              const std::function<void(int, int)>& progress) {
+SummaryResult sieve_streaming(const DescriptorMatrix& E, const Ground& g, const Costs& costs,
+                              const SummarizerConfig& config, const std::function<void(int, int)>& progress) {
   const int n = static_cast<int>(E.cols());
+  const double eps = config.epsilon;
+  // the stream: the scans in their order, or a seeded permutation (Fisher-Yates)
+  std::vector<int> order(static_cast<std::size_t>(n));
+  for (int i = 0; i < n; ++i) order[static_cast<std::size_t>(i)] = i;
+  DescriptorMatrix shuffled;
+  if (config.order == "shuffled") {
+    CounterRng rng(config.seed, stream_id("summary_order"));
+    for (int i = n - 1; i > 0; --i)
+      std::swap(order[static_cast<std::size_t>(i)], order[rng.bits() % static_cast<std::uint64_t>(i + 1)]);
+    shuffled.resize(E.rows(), n);
+    for (int i = 0; i < n; ++i) shuffled.col(i) = E.col(order[static_cast<std::size_t>(i)]);
+  }
+  const DescriptorMatrix& stream = config.order == "shuffled" ? shuffled : E;
   const double log_base = std::log1p(eps);
   SummaryResult r;
   std::vector<Sieve> sieves;  // sorted by i
   std::vector<double> single(static_cast<std::size_t>(n), 0.0);
   double m = 0.0;
   for (int b = 0; b * kBlock < n; ++b) {
-    const RowBlock block = compute_block(E, g, b);
+    const RowBlock block = compute_block(stream, g, b, order);
     for (int j = 0; b * kBlock + j < n && j < kBlock; ++j) {
-      const int e = b * kBlock + j;
+      const int e = order[static_cast<std::size_t>(b * kBlock + j)];
       const double c = costs.cost[static_cast<std::size_t>(e)];
       if (c > costs.budget) continue;  // never fits
       const Row row = row_of(block, j);
@@ -304,6 +321,24 @@ SummaryResult sieve_streaming(const DescriptorMatrix& E, const Ground& g, const 
     r.stop_reason = "no scan fits or adds value";
   }
   keep_best_single(r, single, costs, g);
+
+  // a sieve may stop short of k (or the budget): fill the room by lazy greedy, a second pass (f only grows)
+  double used = 0.0;
+  for (int e : r.chosen) used += costs.cost[static_cast<std::size_t>(e)];
+  const bool room = costs.counted ? static_cast<int>(r.chosen.size()) < costs.max_fit
+                                  : std::any_of(costs.cost.begin(), costs.cost.end(),
+                                                [&](double c) { return c <= costs.budget - used; });
+  if (config.fill && room && !r.chosen.empty()) {
+    const SummaryResult f = greedy(E, g, costs, config.row_cache_mb, true, {}, r.chosen);
+    if (f.chosen.size() > r.chosen.size()) {
+      r.stop_reason += "; filled " + std::to_string(f.chosen.size() - r.chosen.size()) + " by lazy greedy (" +
+                       f.stop_reason + ")";
+      r.filled = static_cast<int>(f.chosen.size() - r.chosen.size());
+      r.chosen = f.chosen;
+      r.value = f.value;
+      r.gain_evaluations += f.gain_evaluations;
+    }
+  }
   return r;
 }
 
@@ -312,7 +347,7 @@ SummaryResult sieve_streaming(const DescriptorMatrix& E, const Ground& g, const 
 /// Greedy by gain per cost among the scans that still fit; @p lazy evaluates only the top of a max-heap of
 /// stale gains (upper bounds by submodularity). Both stop at k, when nothing fits, or when no gain is left.
 SummaryResult greedy(const DescriptorMatrix& E, const Ground& g, const Costs& costs, double cache_mb, bool lazy,
-                     const std::function<void(int, int)>& progress) {
+                     const std::function<void(int, int)>& progress, const std::vector<int>& start) {
   const int n = static_cast<int>(E.cols());
   RowStore store(E, g, cache_mb);
   RowBlock scratch;
@@ -331,8 +366,9 @@ SummaryResult greedy(const DescriptorMatrix& E, const Ground& g, const Costs& co
     r.chosen.push_back(e);
   };
   const auto limit = static_cast<std::size_t>(costs.counted ? costs.max_fit : n);
+  for (int e : start) accept(e);  // a set to complete (sieve_streaming's fill)
 
-  // round 1 for both: every singleton gain (block by block)
+  // round 1 for both: every gain given the start set, singletons when it is empty (block by block)
   for (int b = 0; b < store.block_count(); ++b) {
     const RowBlock& block = store.block(b, scratch);
     for (int j = 0; b * kBlock + j < n && j < kBlock; ++j) {
@@ -384,7 +420,8 @@ SummaryResult greedy(const DescriptorMatrix& E, const Ground& g, const Costs& co
     };
     std::priority_queue<Entry> heap;
     for (int e = 0; e < n; ++e)
-      heap.push({single[static_cast<std::size_t>(e)] / costs.cost[static_cast<std::size_t>(e)], e, 0});
+      if (!taken[static_cast<std::size_t>(e)])
+        heap.push({single[static_cast<std::size_t>(e)] / costs.cost[static_cast<std::size_t>(e)], e, r.chosen.size()});
     while (r.chosen.size() < limit) {
       if (heap.empty()) {
         r.stop_reason = costs.counted ? "no scan left" : "budget full";
@@ -410,7 +447,7 @@ SummaryResult greedy(const DescriptorMatrix& E, const Ground& g, const Costs& co
   }
   if (r.chosen.size() >= limit && r.stop_reason.empty()) r.stop_reason = costs.counted ? "k reached" : "no scan left";
   r.value = value_of(g, cur);
-  keep_best_single(r, single, costs, g);
+  if (start.empty()) keep_best_single(r, single, costs, g);
   return r;
 }
 
@@ -422,6 +459,8 @@ void check_inputs(const DescriptorMatrix& E, std::span<const std::uint64_t> byte
   if (std::find(summarizer_names().begin(), summarizer_names().end(), config.method) == summarizer_names().end())
     throw std::invalid_argument("summarizer.method: unknown '" + config.method +
                                 "' (expected sieve_streaming, lazy_greedy or greedy)");
+  if (config.order != "shuffled" && config.order != "stream")
+    throw std::invalid_argument("summarizer.order: unknown '" + config.order + "' (expected shuffled or stream)");
   if (!(config.epsilon > 0.0 && config.epsilon < 1.0))
     throw std::invalid_argument("summarizer.epsilon: need 0 < epsilon < 1, got " + std::to_string(config.epsilon));
   if (config.loss_sample < 0)
@@ -459,8 +498,8 @@ SummaryResult summarize(const DescriptorMatrix& E, std::span<const std::uint64_t
   const Ground g = make_ground(E, config.loss_sample, config.seed);
   const Costs costs = make_costs(n, bytes, constraint);
   SummaryResult r = config.method == "sieve_streaming"
-                        ? sieve_streaming(E, g, costs, config.epsilon, progress)
-                        : greedy(E, g, costs, config.row_cache_mb, config.method == "lazy_greedy", progress);
+                        ? sieve_streaming(E, g, costs, config, progress)
+                        : greedy(E, g, costs, config.row_cache_mb, config.method == "lazy_greedy", progress, {});
   r.method = config.method;
   r.ground = g.size();
   for (int e : r.chosen)

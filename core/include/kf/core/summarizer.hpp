@@ -10,11 +10,12 @@
 /// r independent draws, |f_sample(S) - f(S)| <= sqrt(ln(2/delta) / (2 r)) with probability 1 - delta.
 ///
 /// Methods (one name table, summarizer_names()):
-///   sieve_streaming  Badanidiyuru et al. 2014: one pass; thresholds v = (1+eps)^i with m <= v <= 2 K m, m the
+///   sieve_streaming  Badanidiyuru et al. 2014: one pass (over a seeded permutation by default); thresholds v = (1+eps)^i with m <= v <= 2 K m, m the
 ///                    largest single-scan value seen so far (sieves open lazily as m grows and close when v falls
 ///                    below m); a scan joins sieve v if it fits and its gain is at least
 ///                    cost(e) (v/2 - f(S_v)) / (B - cost(S_v)); the best sieve (or the best single scan, if
-///                    higher) is returned. With the keyframe count (cost 1, B = k, K = k) this is the paper's rule
+///                    higher) is returned, then (fill) completed by lazy greedy when it holds fewer than k
+///                    scans or leaves budget that a scan fits. With the keyframe count (cost 1, B = k, K = k) this is the paper's rule
 ///                    and guarantees f >= (1/2 - eps) OPT.
 ///   greedy           the paper's baseline: each round evaluates every remaining scan and takes the largest
 ///                    gain per cost (ties: lowest index) that fits; the best single scan is returned if higher.
@@ -52,9 +53,16 @@ struct SummarizerConfig {
   std::string method = "sieve_streaming";  ///< one of summarizer_names()
   double epsilon = 0.1;        ///< sieve spacing (1+eps)^i; streaming guarantee 1/2 - eps (count constraint)
   int loss_sample = 0;         ///< scans in the stratified loss sample; 0 (or >= the scan count) = exact loss
-  std::uint64_t seed = 1;      ///< seed of the loss sample
+  std::uint64_t seed = 1;      ///< seed of the loss sample and of the shuffled order
   double row_cache_mb = 1024;  ///< greedy methods keep distance rows up to this much memory [MB]; beyond, rows
                                ///< are recomputed (same values, slower)
+  std::string order = "shuffled";  ///< sieve_streaming's pass: "shuffled" (a permutation seeded by seed) or
+                                   ///< "stream" (scan order, as online). The guarantee holds for any order; in
+                                   ///< scan order, consecutive near-duplicate scans fill the sieves that already
+                                   ///< reached v/2 (measured: 4 of 4 scans in one part of a simulated loop)
+  bool fill = true;            ///< sieve_streaming: when the best sieve stops short of k (or the budget), fill
+                               ///< the room by lazy greedy from its set (a second pass; f only grows, so the
+                               ///< guarantee holds); false = the paper's Alg. 3 alone
 
   template <class V> void fields(V& v) {
     v.choice("method", method, {"sieve_streaming", "lazy_greedy", "greedy"});  // = summarizer_names()
@@ -62,6 +70,8 @@ struct SummarizerConfig {
     v.num("loss_sample", loss_sample, 0, 100000000, "scans");
     v.num("seed", seed, std::uint64_t{0}, std::uint64_t{1} << 62, "");
     v.num("row_cache", row_cache_mb, 0.0, 1.0e6, "MB");
+    v.choice("order", order, {"shuffled", "stream"});
+    v.flag("fill", fill);
   }
 };
 
@@ -88,6 +98,7 @@ struct SummaryResult {
   double seconds = 0.0;             ///< wall time of summarize() [s]
   int ground = 0;                   ///< scans the loss is evaluated on (all, or the sample size)
   int sieves_opened = 0;            ///< sieve_streaming: sieves opened over the pass
+  int filled = 0;                   ///< sieve_streaming: scans added by the fill after the pass
   std::uint64_t kept_pairs = 0;     ///< (scan, ground) pairs within the e0 distance, i.e. the sparse rows' size
   std::string stop_reason;          ///< why the set is not larger: "k reached", "budget full", "no gain", ...
 };
