@@ -7,7 +7,9 @@
 /// The loss ground G is all of E with w_v = 1/|E| (exact, the paper's loss), or a stratified seeded sample of E
 /// (loss_sample > 0): E in stream order is cut into r equal strata, one scan is drawn per stratum and weighs the
 /// stratum's share of E, so the estimate of f(S) is unbiased for a fixed S and, by Hoeffding's inequality over the
-/// r independent draws, |f_sample(S) - f(S)| <= sqrt(ln(2/delta) / (2 r)) with probability 1 - delta.
+/// r independent draws, |f_sample(S) - f(S)| <= sqrt(ln(2/delta) / (2 r)) with probability 1 - delta. A set
+/// chosen on the sample has an optimistic sampled value (a sampled scan covers itself with its stratum's weight);
+/// the tests hold it to the same bound for r >= 5 k, and kfsim's auto rule takes r = max(2000, 10 k).
 ///
 /// Methods (one name table, summarizer_names()):
 ///   sieve_streaming  Badanidiyuru et al. 2014: one pass (over a seeded permutation by default); thresholds v = (1+eps)^i with m <= v <= 2 K m, m the
