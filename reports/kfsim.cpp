@@ -5,6 +5,7 @@
 //   kfsim config   [SCENARIO.yaml]                                     print the resolved scenario as JSON
 //   kfsim render   RUN_OR_DATASET --out FILE.png [--view top|oblique] [--size WxH] ...   off-screen map snapshot
 //   kfsim check    RUN --baseline FILE.json [--update]                 compare metrics.json with a baseline
+//   kfsim summarize --in DIR (--keyframes K | --budget SIZE) --out OUT  summary map of a dataset or run folder
 // Without a scenario file the built-in default scenario is used.
 
 #include <CLI/CLI.hpp>
@@ -20,6 +21,7 @@
 #include "kf/reports/map_source.hpp"
 #include "kf/reports/render.hpp"
 #include "kf/reports/run.hpp"
+#include "kf/reports/summarize.hpp"
 #include "kf/sim/dataset.hpp"
 #include "kf/sim/output.hpp"
 #include "kf/sim/scenario.hpp"
@@ -231,9 +233,31 @@ int cmd_check(const std::string& run_dir, const std::string& baseline_file, bool
   return 1;
 }
 
+int cmd_summarize(const reports::SummarizeOptions& options) {
+  const nlohmann::json j = reports::summarize_folder(options);
+  const auto& r = j["result"];
+  std::printf("%s: %d of %d scans (%.1f MB of %.1f MB) by %s, objective %.4f, loss %.4f (%s loss over %d scans), "
+              "%llu gain evaluations, %.3f s\n",
+              options.out.c_str(), r["keyframes"].get<int>(), j["input"]["scans"].get<int>(),
+              r["bytes"].get<double>() / 1e6, j["input"]["bytes_all_scans"].get<double>() / 1e6,
+              r["method"].get<std::string>().c_str(), r["objective"].get<double>(), r["loss"].get<double>(),
+              j["loss"]["mode"].get<std::string>().c_str(), r["loss_ground_scans"].get<int>(),
+              r["gain_evaluations"].get<unsigned long long>(), r["seconds"].get<double>());
+  if (!j["greedy"].is_null())
+    std::printf("  greedy: objective %.4f, loss %.4f, %llu gain evaluations, %.3f s\n",
+                j["greedy"]["objective"].get<double>(), j["greedy"]["loss"].get<double>(),
+                j["greedy"]["gain_evaluations"].get<unsigned long long>(), j["greedy"]["seconds"].get<double>());
+  if (j["summary_map"]["file"].is_null())
+    std::printf("  no summary map: %s\n", j["summary_map"]["reason"].get<std::string>().c_str());
+  else
+    std::printf("  summary map: %zu points (voxel %.2f m, world frame)\n", j["summary_map"]["points"].get<std::size_t>(),
+                j["summary_map"]["voxel_m"].get<double>());
+  return 0;
+}
+
 /// The subcommands, for the check that runs before CLI11 (which would show the main help for "kfsim simulat
 /// --help" and exit 0).
-constexpr const char* kSubcommands[] = {"simulate", "run", "scene", "config", "render", "check"};
+constexpr const char* kSubcommands[] = {"simulate", "run", "scene", "config", "render", "check", "summarize"};
 
 }  // namespace
 
@@ -309,6 +333,25 @@ int main(int argc, char** argv) {
   check->add_option("run", check_run, "run folder holding metrics.json")->required();
   check->add_option("--baseline,-b", check_baseline, "baseline JSON file (see reports/baselines/)")->required();
   check->add_flag("--update", check_update, "rewrite the baseline's values from this run and print what changed");
+  reports::SummarizeOptions summary;
+  std::string summary_in, summary_out, summary_poses;
+  auto* summarize = app.add_subcommand("summarize", "summary map of a dataset, run or PCD folder (paper Alg. 3)");
+  summarize->add_option("--in,-i", summary_in, "input folder: kfsim dataset, kfsim run folder, or PCD scans")
+      ->required();
+  summarize->add_option("--out,-o", summary_out, "output folder (summary_map.pcd, keyframes.csv, summary.json)")
+      ->required();
+  auto* keyframes = summarize->add_option("--keyframes,-k", summary.keyframes, "number of keyframes K");
+  summarize->add_option("--budget,-b", summary.budget, "byte budget, e.g. 100MB or 1.5GiB (12 B per point)")
+      ->excludes(keyframes);
+  summarize->add_option("--poses", summary_poses, "TUM pose file (default: DIR/poses_tum.txt, DIR/estimate_tum.txt)");
+  summarize->add_option("--method", summary.method, "sieve_streaming (default), lazy_greedy or greedy");
+  summarize->add_option("--epsilon", summary.epsilon, "sieve spacing (1+eps)^i, guarantee 1/2 - eps")
+      ->check(CLI::Range(0.001, 0.5));
+  summarize->add_option("--sample", summary.sample, "loss sample: auto, exact or a scan count");
+  summarize->add_option("--seed", summary.seed, "loss sample seed");
+  summarize->add_option("--voxel", summary.voxel_m, "voxel edge of the summary map [m] (default 0.2)");
+  summarize->add_flag("--compare-greedy", summary.compare_greedy, "also run greedy on the same loss");
+  summarize->add_flag("--force", summary.force, "replace an existing summary folder written by kfsim");
 
   // usage errors exit 2 with CLI11's message; help exits 0; the first word that is not an option must name a
   // subcommand, also when --help follows it
@@ -317,7 +360,8 @@ int main(int argc, char** argv) {
     if (word.empty() || word[0] == '-') continue;
     if (std::find(std::begin(kSubcommands), std::end(kSubcommands), word) == std::end(kSubcommands)) {
       std::fprintf(stderr,
-                   "kfsim: error: unknown subcommand '%s' (expected simulate, run, scene, config, render or check)\n%s",
+                   "kfsim: error: unknown subcommand '%s' (expected simulate, run, scene, config, render, check or "
+                   "summarize)\n%s",
                    word.c_str(), app.help().c_str());
       return 2;
     }
@@ -340,6 +384,14 @@ int main(int argc, char** argv) {
     if (scene->parsed()) return cmd_scene(scenario_path, out, force);
     if (render->parsed()) return cmd_render(ra);
     if (check->parsed()) return cmd_check(check_run, check_baseline, check_update);
+    if (summarize->parsed()) {
+      if (keyframes->count() > 0 && summary.keyframes < 1)
+        throw std::invalid_argument("--keyframes: need K >= 1, got " + std::to_string(summary.keyframes));
+      summary.in = summary_in;
+      summary.out = summary_out;
+      summary.poses = summary_poses;
+      return cmd_summarize(summary);
+    }
     if (config->parsed()) {
       // the checks simulate and run make before any work: scene, route, sensor mode, vehicle
       const sim::Scenario scenario = scenario_from(scenario_path);
