@@ -167,10 +167,10 @@ const ScanRecord& Odometry::register_scan(const OdometryScan& scan, std::span<co
   if (record.ok()) cloud = preprocess_checked(points, &scan_spaciousness_m, record);
   record.time.preprocess_ms = ms_since(t0);
 
-  // 3. descriptor of the deskewed scan
+  // 3. descriptor of the deskewed scan (of every scan with a pose, for summaries; an empty one has a fixed vector)
   t0 = Clock::now();
-  std::vector<float> descriptor;
-  if (record.ok()) descriptor = descriptor_->compute(points);
+  std::vector<float> descriptor = descriptor_->compute(points);
+  record.descriptor = descriptor;
   record.time.descriptor_ms = ms_since(t0);
 
   // 4. submap for this scan

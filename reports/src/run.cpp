@@ -10,6 +10,7 @@
 
 #include "kf/core/metrics.hpp"
 #include "kf/core/odometry.hpp"
+#include "kf/io/descriptor_file.hpp"
 #include "kf/sim/dataset.hpp"
 #include "kf/sim/output.hpp"
 #include "kf/sim/simulation.hpp"
@@ -204,6 +205,17 @@ RunScore score_run(const Odometry& odometry, const std::vector<StampedPose>& gro
   return score;
 }
 
+io::DescriptorFile run_descriptors(const Odometry& odometry) {
+  // one row per estimated pose, in trajectory order (the summarizer pairs them with estimate_tum.txt); a scan's
+  // bytes are its returns as float32 x y z, as the summarizer counts dataset scans
+  io::DescriptorFile file;
+  for (const ScanRecord& r : odometry.records()) {
+    if (r.descriptor.empty()) continue;
+    file.append(r.stamp, 12u * r.valid_points, r.descriptor);
+  }
+  return file;
+}
+
 std::string scans_csv(const Odometry& odometry, const std::vector<PoseErrorSample>& pose_errors) {
   // pose errors (4-DoF aligned) by stamp
   std::map<TimeNs, PoseErrorSample> error_at;
@@ -368,6 +380,7 @@ nlohmann::json run_experiment(const sim::Scenario& scenario, const fs::path& out
     fs::create_directories(dir);
     write_trajectory(dir, "estimate", odometries[i]->trajectory());
     sim::write_file(dir / "scans.csv", scans_csv(*odometries[i], scores[i].pose_errors));
+    io::write_descriptors(dir / io::kDescriptorFileName, run_descriptors(*odometries[i]));
     sim::write_file(dir / "metrics.json", scores[i].metrics.dump(2) + "\n");
   }
   sim::write_file(tmp / "comparison.md", comparison_table(per_strategy));

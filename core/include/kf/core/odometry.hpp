@@ -195,6 +195,7 @@ struct ScanRecord {
   ScanTimings time;                           ///< [ms]
   std::size_t input_points = 0;               ///< points in the scan
   std::size_t valid_points = 0;               ///< finite, non-zero points
+  std::vector<float> descriptor;              ///< phi(E) of the deskewed scan (empty when the scan was dropped)
   std::size_t preprocessed_points = 0;        ///< after crop and voxel grid
   int submap_keyframes = 0;                   ///< keyframes in the submap the scan was aligned against
   bool submap_rebuilt = false;                ///< step 4 rebuilt the merged submap

@@ -7,6 +7,7 @@
 ///   DIR/metrics.json                                per strategy its metrics, the vehicle status, "failures"
 ///   DIR/NAME/estimate_tum.txt, estimate_kitti.txt   strategy NAME's estimated T_world_sensor per scan
 ///   DIR/NAME/scans.csv                              one row per scan: status, time split, lambda_min, flags ...
+///   DIR/NAME/descriptors.bin                        per estimated pose its descriptor (kfsim summarize --in DIR/NAME)
 ///   DIR/NAME/metrics.json                           ATE (SE(3), 4-DoF, origin), RPE, keyframes, bytes, times ...
 /// Written under DIR.partial-PID and renamed when complete (metrics.json marks a complete run).
 
@@ -18,6 +19,7 @@
 
 #include "kf/core/metrics.hpp"
 #include "kf/core/odometry.hpp"
+#include "kf/io/descriptor_file.hpp"
 #include "kf/sim/scenario.hpp"
 
 namespace kf::reports {
@@ -37,6 +39,9 @@ struct RunScore {
 /// Means over scans are over the aligned ones and carry the count of scans that were not ok; a figure without
 /// data (no RPE segment, no aligned scan) is null.
 RunScore score_run(const Odometry& odometry, const std::vector<StampedPose>& ground_truth);
+
+/// Per estimated pose its descriptor, stamp and scan bytes (DIR/NAME/descriptors.bin, read by kfsim summarize).
+io::DescriptorFile run_descriptors(const Odometry& odometry);
 
 /// The comparison table (Markdown) of per-strategy metrics [{name, metrics}, ...] as run_experiment writes them.
 std::string comparison_table(const nlohmann::json& strategies);
