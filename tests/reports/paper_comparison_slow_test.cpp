@@ -1,0 +1,82 @@
+// The paper's two comparisons (Sec. V) end to end on simulated ground truth, on drives the algorithms were not
+// tuned on (alpha and beta come from the descriptor grading drives, seed 5; these use the shipped scenarios):
+//   1. keyframe selection: Alg. 1 (descriptor) against DLIO's adaptive rule, both with DLIO's submap;
+//   2. submap generation with identical keyframes (every 5 m): Alg. 2 (submodular) against DLIO's submap.
+// The directions the paper reports are asserted with margins; the measured table is printed.
+#include "kf/reports/run.hpp"
+
+#include <gtest/gtest.h>
+
+#include <cstdio>
+#include <filesystem>
+#include <string>
+
+#include "kf/sim/scenario.hpp"
+
+using namespace kf;
+namespace fs = std::filesystem;
+
+namespace {
+
+const char* kStrategies = R"(
+strategies:
+  - {name: dlio, odometry: {keyframe_policy: dlio_adaptive, submap_policy: dlio}}
+  - {name: alg1, odometry: {keyframe_policy: descriptor, submap_policy: dlio}}
+  - {name: fixed5_dlio, odometry: {keyframe_policy: fixed, fixed_keyframes: {distance: 5}, submap_policy: dlio}}
+  - {name: fixed5_alg2, odometry: {keyframe_policy: fixed, fixed_keyframes: {distance: 5}, submap_policy: submodular}}
+)";
+
+// a shipped scenario with its duration and sensor replaced, and the four strategies
+sim::Scenario scenario(const std::string& name, double duration_s, const std::string& lidar) {
+  const std::string path = std::string(KF_SOURCE_DIR) + "/scenes/scenarios/" + name + ".yaml";
+  sim::Scenario s = sim::load_scenario(path);
+  const sim::Scenario strategies = sim::parse_scenario(std::string("lidar: ") + lidar + kStrategies, "strategies");
+  s.duration = duration_s;
+  s.lidar = strategies.lidar;
+  s.strategies = strategies.strategies;
+  return s;
+}
+
+const nlohmann::json& strategy(const nlohmann::json& m, const std::string& name) {
+  for (const auto& s : m["strategies"])
+    if (s["name"] == name) return s["metrics"];
+  throw std::runtime_error("no strategy " + name);
+}
+
+double at(const nlohmann::json& m, const char* pointer) { return m[nlohmann::json::json_pointer(pointer)].get<double>(); }
+
+void compare(const sim::Scenario& s) {
+  const fs::path out = fs::temp_directory_path() / ("kf_paper_" + s.name + "_" + std::to_string(::getpid()));
+  const nlohmann::json m = reports::run_experiment(s, out, true, 2);
+  std::printf("[ %s, %s %dx%d, %.0f s ]\n%s", s.name.c_str(), s.lidar.model.c_str(), s.lidar.columns,
+              s.lidar.rate_hz, s.duration, reports::comparison_table(m["strategies"]).c_str());
+  fs::remove_all(out);
+  EXPECT_FALSE(m["vehicle"]["off_route"].get<bool>());
+  for (const auto& st : m["strategies"]) EXPECT_EQ(st["metrics"]["scans_not_ok"], 0) << st["name"];
+
+  // 1. Alg. 1 keeps fewer keyframes (and bytes) than DLIO's adaptive rule at comparable accuracy
+  const auto& dlio = strategy(m, "dlio");
+  const auto& alg1 = strategy(m, "alg1");
+  EXPECT_LT(at(alg1, "/keyframes/count"), 0.9 * at(dlio, "/keyframes/count"));
+  EXPECT_LT(at(alg1, "/keyframes/bytes"), 0.9 * at(dlio, "/keyframes/bytes"));
+  EXPECT_LT(at(alg1, "/ate/position_yaw_aligned/rmse_m"), 1.5 * at(dlio, "/ate/position_yaw_aligned/rmse_m") + 0.02);
+
+  // 2. with the same keyframes, Alg. 2's submaps hold far fewer keyframes and constrain the weakest direction
+  //    at least as well (lambda_min per correspondence, same definition for both)
+  const auto& fixed_dlio = strategy(m, "fixed5_dlio");
+  const auto& fixed_alg2 = strategy(m, "fixed5_alg2");
+  EXPECT_EQ(at(fixed_dlio, "/keyframes/count"), at(fixed_alg2, "/keyframes/count"));
+  EXPECT_LT(at(fixed_alg2, "/submap_keyframes/mean"), 0.5 * at(fixed_dlio, "/submap_keyframes/mean"));
+  EXPECT_GT(at(fixed_alg2, "/lambda_min_tt_per_correspondence/mean"),
+            0.95 * at(fixed_dlio, "/lambda_min_tt_per_correspondence/mean"));
+}
+
+}  // namespace
+
+TEST(PaperComparison, CampusOs0_32) { compare(scenario("campus", 40.0, "{model: os0-32, columns: 1024, rate_hz: 10}")); }
+
+TEST(PaperComparison, ForestOs1_128) { compare(scenario("forest", 20.0, "{model: os1-128, columns: 1024, rate_hz: 20}")); }
+
+TEST(PaperComparison, HallwayWithSparseFeatures) {
+  compare(scenario("hallway", 20.0, "{model: os1-128, columns: 1024, rate_hz: 20}"));
+}
