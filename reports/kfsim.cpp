@@ -103,7 +103,9 @@ std::string fixed_or_na(const nlohmann::json& value, const char* format) {
 }
 
 int cmd_run(const std::string& scenario_path, const std::string& out, bool force, int threads) {
-  const sim::Scenario scenario = scenario_from(scenario_path);
+  // without a scenario file: the built-in comparison of the paper's strategies
+  const sim::Scenario scenario =
+      scenario_path.empty() ? sim::default_comparison_scenario() : scenario_from(scenario_path);
   const nlohmann::json m = reports::run_experiment(scenario, out, force, threads);
   const auto& vehicle = m["vehicle"];
   const std::string vehicle_status = vehicle["stuck"].get<bool>()       ? "STUCK"
@@ -278,7 +280,9 @@ int main(int argc, char** argv) {
       ->check(CLI::Range(0, 256));
 
   auto* run = app.add_subcommand("run", "simulate in memory, run the odometry and write trajectories and metrics");
-  run->add_option("scenario", scenario_path, "scenario YAML file (default: built-in default scenario)")
+  run->add_option("scenario", scenario_path,
+                  "scenario YAML file (default: the built-in comparison, a 40 s campus drive with the paper's "
+                  "strategies)")
       ->check(CLI::ExistingFile);
   run->add_option("--out,-o", out, "output folder")->required();
   run->add_flag("--force", force, "replace an existing run folder");

@@ -174,6 +174,7 @@ RunScore score_run(const Odometry& odometry, const std::vector<StampedPose>& gro
   m["rpe"] = {{"kitti", to_json(rpe_kitti)}, {"short", to_json(rpe_short)}};
   nlohmann::json policy_figures = nlohmann::json::object();
   for (const auto& [name, value] : odometry.keyframe_policy().figures()) policy_figures[name] = value;
+  m["odometry_map_bytes"] = odometry.map_bytes();  // the odometry's own map, apart from the simulator's memory
   m["keyframes"] = {{"count", odometry.keyframes().size()},
                     {"bytes", odometry.keyframe_bytes()},
                     {"policy", odometry.keyframe_policy().name()},

@@ -324,6 +324,21 @@ Scenario parse_scenario(const std::string& yaml_text, const std::string& source)
   return scenario;
 }
 
+Scenario default_comparison_scenario() {
+  return parse_scenario(R"(name: default_comparison
+duration: 40
+scene: {type: campus}
+lidar: {model: os0-32, columns: 1024, rate_hz: 10}
+strategies:
+  - {name: dlio, odometry: {keyframe_policy: dlio_adaptive, submap_policy: dlio}}
+  - {name: alg1, odometry: {keyframe_policy: descriptor, submap_policy: dlio}}
+  - {name: alg1_alg2, odometry: {keyframe_policy: descriptor, submap_policy: submodular}}
+  - {name: fixed5_dlio, odometry: {keyframe_policy: fixed, fixed_keyframes: {distance: 5}, submap_policy: dlio}}
+  - {name: fixed5_alg2, odometry: {keyframe_policy: fixed, fixed_keyframes: {distance: 5}, submap_policy: submodular}}
+)",
+                        "<built-in default comparison>");
+}
+
 Scenario load_scenario(const std::string& path) {
   // a regular file of bounded size only: a FIFO or device would block or never end
   std::error_code ec;

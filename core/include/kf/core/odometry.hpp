@@ -272,6 +272,9 @@ class Odometry {
   const KeyframeStore& keyframes() const { return store_; }
   /// Exact bytes held by keyframes (KeyframeStore::total_bytes) [B].
   std::size_t keyframe_bytes() const { return store_.total_bytes(); }
+  /// Bytes the odometry holds for its map: keyframe_bytes() plus the merged submap's buffers [B] (the IMU buffer,
+  /// the records and the trajectory are not counted).
+  std::size_t map_bytes() const { return store_.total_bytes() + submap_builder_.bytes(); }
   /// Current IMU state (at the last scan's stamp).
   const ImuState& imu_state() const { return state_; }
   const OdometryConfig& config() const { return config_; }

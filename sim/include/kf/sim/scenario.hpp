@@ -64,6 +64,11 @@ class ConfigError : public std::runtime_error {
   using std::runtime_error::runtime_error;
 };
 
+/// The built-in comparison `kfsim run` uses without a scenario file: a 40 s campus drive with an OS0-32 1024x10
+/// and the paper's two experiments as strategies: dlio (dlio_adaptive + dlio), alg1 (descriptor + dlio),
+/// alg1_alg2 (descriptor + submodular), and with keyframes every 5 m fixed5_dlio and fixed5_alg2.
+Scenario default_comparison_scenario();
+
 /// Parses YAML text; @p source names it in messages (a file path or "<string>"). Throws ConfigError.
 Scenario parse_scenario(const std::string& yaml_text, const std::string& source = "<string>");
 /// Reads and parses a scenario file: a regular file of at most 1 MiB (a FIFO or device is refused, not read).
