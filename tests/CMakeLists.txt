@@ -19,6 +19,10 @@ function(kf_add_tests part libs)
 endfunction()
 
 kf_add_tests(core kf_core)
+# submap_policies_test holds a transcription of DLIO's submap rule that calls PCL's hulls itself, as DLIO does
+target_include_directories(submap_policies_test SYSTEM PRIVATE ${PCL_SURFACE_INCLUDE_DIR})
+target_link_libraries(submap_policies_test PRIVATE ${PCL_SURFACE_LIBRARY} ${PCL_SEARCH_LIBRARY} ${PCL_KDTREE_LIBRARY}
+                                                   ${PCL_COMMON_LIBRARY})
 if(KF_BUILD_SIM)
   kf_add_tests(scenes kf_scenes)
   kf_add_tests(sim kf_sim)

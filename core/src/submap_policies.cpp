@@ -3,15 +3,22 @@
 #include <Eigen/Eigenvalues>
 
 // PCL is used here only (qhull-based hulls); its headers are slow to compile
+#include <pcl/console/print.h>
 #include <pcl/point_cloud.h>
 #include <pcl/point_types.h>
 #include <pcl/surface/concave_hull.h>
 #include <pcl/surface/convex_hull.h>
 
+#include <fcntl.h>
+#include <unistd.h>
+
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <limits>
+#include <mutex>
 #include <numeric>
+#include <queue>
 #include <stdexcept>
 #include <utility>
 
@@ -19,23 +26,105 @@ namespace kf {
 
 namespace {
 
-// the k candidates nearest by distance (ties: lower id first; include_ties also keeps every candidate at the
-// k-th distance, as DLIO's pushSubmapIndices does); candidates are indices into dists and ids
-void push_nearest(const std::vector<double>& dists, const std::vector<int>& ids, const std::vector<int>& candidates,
+// DLIO's pushSubmapIndices (src/dlio/odom.cc, OdomNode::pushSubmapIndices): dists[c] of each candidate c (an
+// index into dists and ids), kth = the k-th smallest of them (the largest when there are fewer than k), and
+// every candidate with dists[c] <= kth is pushed, ties and repeated candidates included. DLIO's max-heap of at most
+// k elements gives that kth; k <= 0, undefined in DLIO (top() of an empty heap), pushes nothing here.
+// include_ties = false instead pushes exactly min(k, n) candidates, nearest first, ties to the lower id.
+void push_nearest(const std::vector<float>& dists, const std::vector<int>& ids, const std::vector<int>& candidates,
                   int k, bool include_ties, std::vector<int>* out) {
   if (k <= 0 || candidates.empty()) return;
-  std::vector<int> order = candidates;
-  const auto closer = [&](int a, int b) {
-    const double da = dists[static_cast<std::size_t>(a)], db = dists[static_cast<std::size_t>(b)];
-    return da < db || (da == db && ids[static_cast<std::size_t>(a)] < ids[static_cast<std::size_t>(b)]);
-  };
-  std::sort(order.begin(), order.end(), closer);
-  std::size_t count = std::min(order.size(), static_cast<std::size_t>(k));
+  const auto dist = [&](int c) { return dists[static_cast<std::size_t>(c)]; };
   if (include_ties) {
-    const double kth = dists[static_cast<std::size_t>(order[count - 1])];
-    while (count < order.size() && dists[static_cast<std::size_t>(order[count])] <= kth) ++count;
+    std::vector<float> d(candidates.size());
+    for (std::size_t i = 0; i < candidates.size(); ++i) d[i] = dist(candidates[i]);
+    const std::size_t kth = std::min(d.size(), static_cast<std::size_t>(k)) - 1;
+    std::nth_element(d.begin(), d.begin() + static_cast<std::ptrdiff_t>(kth), d.end());
+    const float kth_dist = d[kth];
+    for (int c : candidates)
+      if (dist(c) <= kth_dist) out->push_back(ids[static_cast<std::size_t>(c)]);
+    return;
   }
+  std::vector<int> order = candidates;
+  std::sort(order.begin(), order.end(), [&](int a, int b) {
+    return dist(a) < dist(b) || (dist(a) == dist(b) && ids[static_cast<std::size_t>(a)] < ids[static_cast<std::size_t>(b)]);
+  });
+  const std::size_t count = std::min(order.size(), static_cast<std::size_t>(k));
   for (std::size_t i = 0; i < count; ++i) out->push_back(ids[static_cast<std::size_t>(order[i])]);
+}
+
+// keeps PCL's console and qhull's error stream (PCL hands qhull stderr) off the terminal while a hull is
+// computed: PCL's verbosity is lowered to L_ALWAYS and file descriptor 2 points at /dev/null, both restored on
+// exit. Process-wide state, so one lock serialises every hull computation.
+class QuietStderr {
+ public:
+  QuietStderr() : lock_(mutex()), level_(pcl::console::getVerbosityLevel()) {
+    pcl::console::setVerbosityLevel(pcl::console::L_ALWAYS);
+    std::fflush(stderr);
+    const int null_fd = dev_null();
+    saved_fd_ = null_fd >= 0 ? ::dup(STDERR_FILENO) : -1;
+    if (saved_fd_ >= 0) ::dup2(null_fd, STDERR_FILENO);
+  }
+  ~QuietStderr() {
+    std::fflush(stderr);
+    if (saved_fd_ >= 0) {
+      ::dup2(saved_fd_, STDERR_FILENO);
+      ::close(saved_fd_);
+    }
+    pcl::console::setVerbosityLevel(level_);
+  }
+  QuietStderr(const QuietStderr&) = delete;
+  QuietStderr& operator=(const QuietStderr&) = delete;
+
+ private:
+  static std::mutex& mutex() {
+    static std::mutex m;
+    return m;
+  }
+  // opened once, kept open for the process
+  static int dev_null() {
+    static const int fd = ::open("/dev/null", O_WRONLY | O_CLOEXEC);
+    return fd;
+  }
+  std::lock_guard<std::mutex> lock_;
+  pcl::console::VERBOSITY_LEVEL level_;
+  int saved_fd_ = -1;
+};
+
+// DLIO's hull input: keyframe positions as float world coordinates, in keyframe order
+pcl::PointCloud<pcl::PointXYZ>::Ptr float_cloud(const std::vector<Vec3d>& positions_world) {
+  auto cloud = pcl::make_shared<pcl::PointCloud<pcl::PointXYZ>>();
+  cloud->reserve(positions_world.size());
+  for (const Vec3d& p : positions_world)
+    cloud->push_back(pcl::PointXYZ(static_cast<float>(p.x()), static_cast<float>(p.y()), static_cast<float>(p.z())));
+  return cloud;
+}
+
+// setInputCloud, reconstruct, getHullPointIndices: the indices as PCL returns them (qhull order, not deduplicated).
+// On a qhull failure PCL leaves the hull object's indices of its previous success.
+template <class Hull>
+std::vector<int> dlio_hull_indices(Hull& hull, const pcl::PointCloud<pcl::PointXYZ>::Ptr& cloud) {
+  const QuietStderr quiet;
+  hull.setInputCloud(cloud);
+  pcl::PointCloud<pcl::PointXYZ> points;
+  hull.reconstruct(points);
+  pcl::PointIndices idx;
+  hull.getHullPointIndices(idx);
+  return std::vector<int>(idx.indices.begin(), idx.indices.end());
+}
+
+std::vector<int> sorted_unique(std::vector<int> v) {
+  std::sort(v.begin(), v.end());
+  v.erase(std::unique(v.begin(), v.end()), v.end());
+  return v;
+}
+
+void check_hull_mode(const DlioSubmapConfig& config) {
+  for (const char* name : kDlioHullModeNames)
+    if (config.hull_mode == name) return;
+  std::string allowed;
+  for (const char* name : kDlioHullModeNames) allowed += (allowed.empty() ? "\"" : ", \"") + std::string(name) + "\"";
+  throw std::invalid_argument("dlio_submap.hull_mode: '" + config.hull_mode + "' is not one of " + allowed);
 }
 
 // 2-D convex hull vertices (Andrew's monotone chain) of uv; points within a relative tolerance of an edge and
@@ -81,6 +170,7 @@ std::vector<int> convex_hull_2d(const std::vector<Vec2d>& uv) {
 // hull vertex indices reported by a PCL hull, ascending and unique
 template <class Hull>
 std::vector<int> pcl_hull_indices(Hull& hull, const pcl::PointCloud<pcl::PointXYZ>::Ptr& cloud) {
+  const QuietStderr quiet;
   hull.setInputCloud(cloud);
   pcl::PointCloud<pcl::PointXYZ> vertices;
   hull.reconstruct(vertices);
@@ -97,7 +187,10 @@ std::vector<int> pcl_hull_indices(Hull& hull, const pcl::PointCloud<pcl::PointXY
 // ---------------------------------------------------------------------------------------------------------------
 // hulls
 
-KeyframeHulls keyframe_hulls(const std::vector<Vec3d>& positions_world, const DlioSubmapConfig& config) {
+namespace {
+
+// hull_mode "layout_aware": hulls in the layout's own affine dimension
+KeyframeHulls layout_aware_hulls(const std::vector<Vec3d>& positions_world, const DlioSubmapConfig& config) {
   KeyframeHulls hulls;
   const std::size_t n = positions_world.size();
   if (n == 0) return hulls;
@@ -172,41 +265,114 @@ KeyframeHulls keyframe_hulls(const std::vector<Vec3d>& positions_world, const Dl
   return hulls;
 }
 
+}  // namespace
+
+KeyframeHulls keyframe_hulls(const std::vector<Vec3d>& positions_world, const DlioSubmapConfig& config) {
+  check_hull_mode(config);
+  if (config.hull_mode == "layout_aware") return layout_aware_hulls(positions_world, config);
+  // dlio: fresh 3-D hull objects, as DLIO's constructor sets them up
+  KeyframeHulls hulls;
+  hulls.dimension = 3;
+  const int n = static_cast<int>(positions_world.size());
+  const auto cloud = float_cloud(positions_world);
+  if (n >= config.min_keyframes_convex) {
+    pcl::ConvexHull<pcl::PointXYZ> convex;
+    convex.setDimension(3);
+    hulls.convex = sorted_unique(dlio_hull_indices(convex, cloud));
+  }
+  if (n >= config.min_keyframes_concave) {
+    pcl::ConcaveHull<pcl::PointXYZ> concave;
+    concave.setDimension(3);
+    concave.setAlpha(config.concave_alpha_m);
+    concave.setKeepInformation(true);
+    hulls.concave = sorted_unique(dlio_hull_indices(concave, cloud));
+  }
+  return hulls;
+}
+
 // ---------------------------------------------------------------------------------------------------------------
 // submap baseline
+
+// DLIO's hull members (src/dlio/odom.cc, OdomNode::OdomNode: convex_hull.setDimension(3),
+// concave_hull.setDimension(3), concave_hull.setKeepInformation(true)) and its keyframe_convex / keyframe_concave
+struct DlioSubmapPolicy::DlioHulls {
+  pcl::ConvexHull<pcl::PointXYZ> convex_hull;
+  pcl::ConcaveHull<pcl::PointXYZ> concave_hull;
+  std::vector<int> keyframe_convex;   // keyframe indices, as PCL returned them
+  std::vector<int> keyframe_concave;
+  DlioHulls() {
+    convex_hull.setDimension(3);
+    concave_hull.setDimension(3);
+    concave_hull.setKeepInformation(true);
+  }
+};
+
+DlioSubmapPolicy::DlioSubmapPolicy(const DlioSubmapConfig& config)
+    : config_(config), dlio_(std::make_unique<DlioHulls>()) {
+  check_hull_mode(config_);
+}
+DlioSubmapPolicy::~DlioSubmapPolicy() = default;
+DlioSubmapPolicy::DlioSubmapPolicy(DlioSubmapPolicy&&) noexcept = default;
+DlioSubmapPolicy& DlioSubmapPolicy::operator=(DlioSubmapPolicy&&) noexcept = default;
 
 std::vector<int> DlioSubmapPolicy::select(const Iso3d& T_world_sensor, const std::vector<KeyframeInfo>& keyframes) {
   hulls_ = KeyframeHulls{};
   std::vector<int> selected;
-  if (keyframes.empty()) return selected;
-
-  // distances from the scan position to every keyframe position
   const std::size_t n = keyframes.size();
+
+  // distances from the scan position to every keyframe position, in float as DLIO's (Eigen::Vector3f positions,
+  // std::vector<float> ds; OdomNode::buildSubmap)
+  const Eigen::Vector3f p = T_world_sensor.translation().cast<float>();
   std::vector<Vec3d> positions(n);
-  std::vector<double> dists(n);
+  std::vector<float> ds(n);
   std::vector<int> ids(n), all(n);
   for (std::size_t i = 0; i < n; ++i) {
     positions[i] = keyframes[i].T_world_sensor.translation();
-    dists[i] = (positions[i] - T_world_sensor.translation()).norm();
+    const Eigen::Vector3f kp = positions[i].cast<float>();
+    ds[i] = static_cast<float>(std::sqrt(std::pow(p[0] - kp[0], 2) + std::pow(p[1] - kp[1], 2) + std::pow(p[2] - kp[2], 2)));
     ids[i] = keyframes[i].id;
     all[i] = static_cast<int>(i);
   }
+  if (n == 0) return selected;
 
-  // k nearest, k nearest on the convex hull, k nearest on the concave hull
-  push_nearest(dists, ids, all, config_.knn, config_.include_ties, &selected);
-  hulls_ = keyframe_hulls(positions, config_);
-  push_nearest(dists, ids, hulls_.convex, config_.convex_knn, config_.include_ties, &selected);
-  push_nearest(dists, ids, hulls_.concave, config_.concave_knn, config_.include_ties, &selected);
+  // k nearest
+  push_nearest(ds, ids, all, config_.knn, config_.include_ties, &selected);
+
+  // hull vertices (indices into keyframes)
+  std::vector<int> convex, concave;
+  if (config_.hull_mode == "dlio") {
+    // DLIO's computeConvexHull / computeConcaveHull: recomputed from 4 / 5 keyframes on, else the previous lists
+    const int count = static_cast<int>(n);
+    if (count >= config_.min_keyframes_convex || count >= config_.min_keyframes_concave) {
+      const auto cloud = float_cloud(positions);
+      if (count >= config_.min_keyframes_convex)
+        dlio_->keyframe_convex = dlio_hull_indices(dlio_->convex_hull, cloud);
+      if (count >= config_.min_keyframes_concave) {
+        dlio_->concave_hull.setAlpha(config_.concave_alpha_m);
+        dlio_->keyframe_concave = dlio_hull_indices(dlio_->concave_hull, cloud);
+      }
+    }
+    // DLIO's list only grows; vertices of a longer earlier list are ignored
+    for (int c : dlio_->keyframe_convex)
+      if (c >= 0 && c < count) convex.push_back(c);
+    for (int c : dlio_->keyframe_concave)
+      if (c >= 0 && c < count) concave.push_back(c);
+    hulls_.dimension = 3;
+  } else {
+    const KeyframeHulls h = layout_aware_hulls(positions, config_);
+    convex = h.convex, concave = h.concave, hulls_.dimension = h.dimension;
+  }
+
+  // k nearest on the convex hull, k nearest on the concave hull
+  push_nearest(ds, ids, convex, config_.convex_knn, config_.include_ties, &selected);
+  push_nearest(ds, ids, concave, config_.concave_knn, config_.include_ties, &selected);
 
   // hull members as keyframe ids for last_hulls()
-  for (int& i : hulls_.convex) i = ids[static_cast<std::size_t>(i)];
-  for (int& i : hulls_.concave) i = ids[static_cast<std::size_t>(i)];
-  std::sort(hulls_.convex.begin(), hulls_.convex.end());
-  std::sort(hulls_.concave.begin(), hulls_.concave.end());
-
-  std::sort(selected.begin(), selected.end());
-  selected.erase(std::unique(selected.begin(), selected.end()), selected.end());
-  return selected;
+  for (int c : convex) hulls_.convex.push_back(ids[static_cast<std::size_t>(c)]);
+  for (int c : concave) hulls_.concave.push_back(ids[static_cast<std::size_t>(c)]);
+  hulls_.convex = sorted_unique(std::move(hulls_.convex));
+  hulls_.concave = sorted_unique(std::move(hulls_.concave));
+  return sorted_unique(std::move(selected));
 }
 
 SubmapSelection DlioSubmapPolicy::select(const SubmapQuery& query, const KeyframeStore& store) {

@@ -9,6 +9,7 @@
 #include "kf/core/keyframe_store.hpp"
 #include "kf/core/submap_generation.hpp"
 
+#include <array>
 #include <cstddef>
 #include <cstdint>
 #include <memory>
@@ -54,16 +55,22 @@ class SubmapPolicy {
 // ---------------------------------------------------------------------------------------------------------------
 // submap baseline
 
-/// DLIO submap options (DLIO cfg submap/keyframe/{knn, kcv, kcc}).
+/// Names of the DLIO hull modes (DlioSubmapConfig::hull_mode).
+inline constexpr std::array<const char*, 2> kDlioHullModeNames = {"dlio", "layout_aware"};
+
+/// DLIO submap options (DLIO cfg odom/submap/keyframe/{knn, kcv, kcc}).
 struct DlioSubmapConfig {
-  int knn = 10;                    ///< nearest keyframes by position
-  int convex_knn = 10;             ///< nearest keyframes among the convex-hull vertices
-  int concave_knn = 10;            ///< nearest keyframes among the concave-hull (alpha shape) vertices
+  int knn = 10;                    ///< nearest keyframes by position (0: none)
+  int convex_knn = 10;             ///< nearest keyframes among the convex-hull vertices (0: none)
+  int concave_knn = 10;            ///< nearest keyframes among the concave-hull (alpha shape) vertices (0: none)
   double concave_alpha_m = 1.0;    ///< alpha of pcl::ConcaveHull [m] (DLIO: the keyframe distance threshold)
-  int min_keyframes_convex = 4;    ///< fewer keyframes: no convex hull (as DLIO)
-  int min_keyframes_concave = 5;   ///< fewer keyframes: no concave hull (as DLIO)
-  double flat_ratio = 1e-3;        ///< layout eigenvalue ratio below which a dimension counts as flat (as PCL)
-  bool include_ties = false;       ///< DLIO keeps every keyframe at the k-th distance; false: exactly k, low id first
+  /// "dlio": DLIO's rule exactly (3-D pcl hulls of every layout, a failed hull keeps the previous one);
+  /// "layout_aware": hulls of the layout's own affine dimension (a plane gets a 2-D hull), see keyframe_hulls
+  std::string hull_mode = "dlio";
+  int min_keyframes_convex = 4;    ///< fewer keyframes: no convex hull computed (as DLIO)
+  int min_keyframes_concave = 5;   ///< fewer keyframes: no concave hull computed (as DLIO)
+  double flat_ratio = 1e-3;        ///< layout_aware: eigenvalue ratio below which a dimension counts as flat
+  bool include_ties = true;        ///< keep every keyframe at the k-th distance (as DLIO); false: exactly k, low id first
   bool couple_concave_alpha = true;  ///< alpha = the keyframe policy's distance threshold when it has one (as DLIO)
 
   template <class V> void fields(V& v) {
@@ -71,6 +78,7 @@ struct DlioSubmapConfig {
     v.num("convex_knn", convex_knn, 0, 100000, "");
     v.num("concave_knn", concave_knn, 0, 100000, "");
     v.num("concave_alpha", concave_alpha_m, 1e-6, 1e6, "m");
+    v.choice("hull_mode", hull_mode, kDlioHullModeNames);
     v.num("min_keyframes_convex", min_keyframes_convex, 3, 100000, "");
     v.num("min_keyframes_concave", min_keyframes_concave, 3, 100000, "");
     v.num("flat_ratio", flat_ratio, 0.0, 1.0, "");
@@ -81,40 +89,66 @@ struct DlioSubmapConfig {
 
 /// Hull vertices of a keyframe layout, as indices into the positions given.
 struct KeyframeHulls {
-  int dimension = 0;             ///< affine dimension of the layout used: 0 (one point), 1, 2 or 3
+  int dimension = 0;             ///< affine dimension the hulls were computed in: 0 (one point), 1, 2 or 3
   std::vector<int> convex;       ///< convex-hull vertices, ascending
   std::vector<int> concave;      ///< concave-hull (alpha shape boundary) vertices, ascending
 };
 
-/// Convex and concave hull vertices of @p positions_world [m]. The layout's affine dimension comes from the
-/// eigenvalues l1 >= l2 >= l3 of the position covariance: l2 < flat_ratio l1 is a line, l3 < flat_ratio l1 a
-/// plane. 3-D: pcl::ConvexHull and pcl::ConcaveHull (dimension 3). Plane: positions projected onto the best-fit
-/// plane; the convex hull by Andrew's monotone chain (PCL's 2-D hull picks its projection from three sample
-/// points and can fall back to rand()), the concave hull by pcl::ConcaveHull (dimension 2). Line: convex hull =
-/// the two extreme points, no concave hull. A point: nothing. Hulls are skipped below min_keyframes_*. qhull is
-/// never given a degenerate layout, so it prints nothing.
+/// Convex and concave hull vertices of @p positions_world [m]; hulls are skipped below min_keyframes_*.
+///
+/// hull_mode "dlio" (as DLIO, src/dlio/odom.cc, OdomNode::computeConvexHull / computeConcaveHull): the positions
+/// as float world coordinates, pcl::ConvexHull and pcl::ConcaveHull (alpha, keep information) with
+/// setDimension(3) whatever the layout; dimension is 3. Where qhull fails (a flat or collinear layout) that hull
+/// is empty. (DlioSubmapPolicy keeps its hull objects between calls as DLIO does, so there a failed hull repeats
+/// the previous call's vertices; this stateless function starts afresh each call.)
+///
+/// hull_mode "layout_aware": the layout's affine dimension comes from the eigenvalues l1 >= l2 >= l3 of the
+/// position covariance: l2 < flat_ratio l1 is a line, l3 < flat_ratio l1 a plane. 3-D: pcl::ConvexHull and
+/// pcl::ConcaveHull (dimension 3). Plane: positions projected onto the best-fit plane; the convex hull by Andrew's
+/// monotone chain (PCL's 2-D hull picks its projection from three sample points and can fall back to rand()),
+/// the concave hull by pcl::ConcaveHull (dimension 2). Line: convex hull = the two extreme points, no concave
+/// hull. A point: nothing.
+///
+/// Neither mode prints: PCL's console is silenced and qhull's error stream (it writes to stderr) is sent to
+/// /dev/null while a hull is computed (file descriptor 2 is redirected for that time, under a process-wide lock,
+/// so another thread's writes to stderr during a hull computation are lost).
+/// Throws std::invalid_argument for an unknown hull_mode.
 KeyframeHulls keyframe_hulls(const std::vector<Vec3d>& positions_world, const DlioSubmapConfig& config);
 
-/// DLIO's submap (dlio::OdomNode::buildSubmap): the union of the knn keyframes nearest to the scan position, the
-/// convex_knn nearest convex-hull vertices and the concave_knn nearest concave-hull vertices, sorted and unique.
-/// Hulls are of the keyframe positions (keyframe_hulls). Distances are Euclidean in 3-D; ties go to the lower id
-/// unless include_ties.
+/// DLIO's submap (src/dlio/odom.cc, OdomNode::buildSubmap): the union of the knn keyframes nearest to the scan
+/// position, the convex_knn nearest convex-hull vertices and the concave_knn nearest concave-hull vertices,
+/// sorted and unique. Distances are Euclidean in 3-D, in float as DLIO's; every keyframe tied at the k-th
+/// distance is kept (include_ties) and fewer than k candidates are all kept.
+///
+/// hull_mode "dlio" reproduces DLIO's state: the policy owns one pcl::ConvexHull and one pcl::ConcaveHull (as
+/// DLIO's OdomNode does) and the last hull vertex lists. Below min_keyframes_* a hull is not recomputed and the
+/// previous list stays (DLIO's early return); where qhull fails, PCL leaves the hull object's indices of its
+/// last success, so the previous hull's vertices are used again (none if there was no success yet). Vertex
+/// lists are used as PCL returns them (qhull order, duplicates kept), as DLIO does. DLIO's keyframe list only
+/// grows; if a call passes fewer keyframes than the stored vertices refer to, the out-of-range ones are ignored.
 class DlioSubmapPolicy final : public SubmapPolicy {
  public:
-  explicit DlioSubmapPolicy(const DlioSubmapConfig& config = {}) : config_(config) {}
+  /// Throws std::invalid_argument naming hull_mode when it is not one of kDlioHullModeNames.
+  explicit DlioSubmapPolicy(const DlioSubmapConfig& config = {});
+  ~DlioSubmapPolicy() override;
+  DlioSubmapPolicy(DlioSubmapPolicy&&) noexcept;
+  DlioSubmapPolicy& operator=(DlioSubmapPolicy&&) noexcept;
   /// DLIO builds the submap from the latest estimate (query.T_world_sensor_latest), before the scan is seen.
   SubmapSelection select(const SubmapQuery& query, const KeyframeStore& store) override;
-  /// The rule itself, from a position and the keyframes' poses.
+  /// The rule itself, from a position and the keyframes' poses (hull_mode "dlio": depends on earlier calls).
   std::vector<int> select(const Iso3d& T_world_sensor, const std::vector<KeyframeInfo>& keyframes);
   const char* name() const override { return "dlio"; }
   /// Sets the concave-hull alpha [m] (DLIO couples it to the adaptive keyframe threshold).
   void set_concave_alpha(double alpha_m) { config_.concave_alpha_m = alpha_m; }
-  /// Hulls computed by the last select call (keyframe ids), for reports and tests.
+  /// Hull vertices used by the last select call (keyframe ids, ascending, unique), for reports and tests;
+  /// dimension as in keyframe_hulls.
   const KeyframeHulls& last_hulls() const { return hulls_; }
 
  private:
+  struct DlioHulls;  // the pcl hull objects and DLIO's keyframe_convex / keyframe_concave
   DlioSubmapConfig config_;
   KeyframeHulls hulls_;
+  std::unique_ptr<DlioHulls> dlio_;
 };
 
 // ---------------------------------------------------------------------------------------------------------------
