@@ -9,6 +9,7 @@
 #include <cmath>
 #include <cstdint>
 #include <utility>
+#include <vector>
 
 namespace kf {
 
@@ -41,6 +42,17 @@ MinEigen min_eigen(const Mat3d& H) {
 
 double max_eigenvalue(const Mat3d& H) {
   return Eigen::SelfAdjointEigenSolver<Mat3d>(H, Eigen::EigenvaluesOnly).eigenvalues()(2);
+}
+
+GicpConfig dlio_gicp_preset() {
+  // DLIO cfg/params.yaml odom/gicp, with OdomNode::setAdaptiveParams' halving of the correspondence distance
+  GicpConfig c;
+  c.max_correspondence_distance_m = 0.25;  // 0.5 * maxCorrespondenceDistance 0.5
+  c.max_iterations = 32;                   // maxIterations
+  c.translation_tolerance_m = 0.01;        // transformationEpsilon
+  c.rotation_tolerance_rad = 0.01;         // rotationEpsilon
+  c.lm_initial_lambda = 1e-9;              // initLambdaFactor (nano_gicp's default optimiser is LM)
+  return c;
 }
 
 // ---------------------------------------------------------------------------------------------------------------
@@ -111,23 +123,41 @@ Iso3d apply_left_increment(const Vec6d& delta, const Iso3d& T) {
 
 namespace {
 
-// checks shared by align_gicp and hessian_tt; empty message means ok
-RegistrationStatus validate(const PointCloud& source, const PointCloud& target, const KdTree& target_tree,
-                            const Iso3d& T, std::string* message) {
+// checks shared by align_gicp and hessian_tt, for one target or a list of keyframe targets; empty message means ok
+RegistrationStatus validate(const PointCloud& source, std::span<const KeyframeTarget> targets, const Iso3d& T,
+                            std::string* message) {
   auto bad = [message](RegistrationStatus s, std::string text) {
     *message = std::move(text);
     return s;
   };
+  const bool many = targets.size() != 1;
+  auto name = [many](std::size_t k) { return many ? "keyframe target " + std::to_string(k) : std::string("target"); };
   if (source.empty()) return bad(RegistrationStatus::kEmptySource, "source cloud has no points");
-  if (target.empty() || target_tree.size() != target.size())
-    return bad(RegistrationStatus::kEmptyTarget, "target cloud has no points or its kd-tree does not match it (" +
-                                                     std::to_string(target.size()) + " points, tree " +
-                                                     std::to_string(target_tree.size()) + ")");
-  if (!source.has_covariances() || !target.has_covariances())
+  std::size_t total = 0;
+  for (std::size_t k = 0; k < targets.size(); ++k) {
+    const KeyframeTarget& t = targets[k];
+    if (t.cloud == nullptr || t.tree == nullptr)
+      return bad(RegistrationStatus::kEmptyTarget, name(k) + " has no cloud or no kd-tree");
+    if (t.tree->size() != t.cloud->size())
+      return bad(RegistrationStatus::kEmptyTarget, name(k) + " cloud has no points or its kd-tree does not match it (" +
+                                                       std::to_string(t.cloud->size()) + " points, tree " +
+                                                       std::to_string(t.tree->size()) + ")");
+    total += t.cloud->size();
+  }
+  if (total == 0)
+    return bad(RegistrationStatus::kEmptyTarget, many ? "no keyframe target has points"
+                                                      : "target cloud has no points or its kd-tree does not match it "
+                                                        "(0 points, tree 0)");
+  bool covariances = source.has_covariances();
+  for (const KeyframeTarget& t : targets) covariances = covariances && (t.cloud->empty() || t.cloud->has_covariances());
+  if (!covariances)
     return bad(RegistrationStatus::kMissingCovariances,
                "source and target need one covariance per point (run estimate_covariances)");
   if (!T.matrix().allFinite()) return bad(RegistrationStatus::kNonFiniteInput, "initial pose is not finite");
-  // one pass over both clouds for NaN / inf
+  for (std::size_t k = 0; k < targets.size(); ++k)
+    if (!targets[k].T_world_keyframe.matrix().allFinite())
+      return bad(RegistrationStatus::kNonFiniteInput, name(k) + " pose is not finite");
+  // one pass over every cloud for NaN / inf
   auto finite = [](const PointCloud& c) {
     for (std::size_t i = 0; i < c.size(); ++i)
       if (!c.points[i].allFinite() || !c.covariances[i].allFinite()) return false;
@@ -135,16 +165,87 @@ RegistrationStatus validate(const PointCloud& source, const PointCloud& target, 
   };
   if (!finite(source))
     return bad(RegistrationStatus::kNonFiniteInput, "source has non-finite points or covariances");
-  if (!finite(target))
-    return bad(RegistrationStatus::kNonFiniteInput, "target has non-finite points or covariances");
+  for (std::size_t k = 0; k < targets.size(); ++k)
+    if (!finite(*targets[k].cloud))
+      return bad(RegistrationStatus::kNonFiniteInput, name(k) + " has non-finite points or covariances");
   return RegistrationStatus::kOk;
 }
 
-// for every (masked) source point with a target neighbour j within range: on_factor(i, j, factor, acc)
-template <class Acc, class OnFactor>
-Acc reduce_correspondences(const PointCloud& source, const PointCloud& target, const KdTree& target_tree,
-                           const Iso3d& T_target_source, const GicpConfig& config,
-                           std::span<const std::uint8_t> mask, OnFactor&& on_factor) {
+// a target point matched to a source point: point and covariance in the target (world) frame, and an index
+// that names it across the whole target (for fixed correspondences)
+struct TargetMatch {
+  Vec3d b = Vec3d::Zero();
+  Mat3d C_b = Mat3d::Zero();
+  std::uint32_t index = 0;
+};
+
+// the correspondence drivers: nearest(q, max_sq, match) and at(index, match). One cloud with its kd-tree, in
+// the target frame (the merged submap):
+struct CloudTarget {
+  const PointCloud& cloud;
+  const KdTree& tree;
+  bool nearest(const Vec3d& q, double max_sq, TargetMatch* m) const {
+    double d2 = 0.0;
+    if (!tree.nearest(q, max_sq, &m->index, &d2)) return false;
+    at(m->index, m);
+    return true;
+  }
+  void at(std::uint32_t j, TargetMatch* m) const {
+    m->b = cloud.points[j];
+    m->C_b = cloud.covariances[j];
+    m->index = j;
+  }
+};
+
+// several keyframes, each in its own frame with its own kd-tree: every tree is searched at q_k = T_k^-1 q, the
+// nearest over all wins (strictly nearer replaces, so ties go to the earlier keyframe); the match is mapped to
+// the world frame exactly as SubmapBuilder merges a keyframe (T_k b, R_k C R_k^T)
+class KeyframeSetTarget {
+ public:
+  explicit KeyframeSetTarget(std::span<const KeyframeTarget> targets) : targets_(targets) {
+    std::uint32_t offset = 0;
+    for (const KeyframeTarget& t : targets_) {
+      T_keyframe_world_.push_back(t.T_world_keyframe.inverse(Eigen::Isometry));
+      offsets_.push_back(offset);
+      offset += static_cast<std::uint32_t>(t.cloud->size());
+    }
+  }
+  bool nearest(const Vec3d& q_world, double max_sq, TargetMatch* m) const {
+    std::size_t best = targets_.size();
+    std::uint32_t best_j = 0;
+    double best_d2 = max_sq;
+    for (std::size_t k = 0; k < targets_.size(); ++k) {
+      std::uint32_t j = 0;
+      double d2 = 0.0;
+      if (targets_[k].tree->nearest(T_keyframe_world_[k] * q_world, best_d2, &j, &d2)) best = k, best_j = j, best_d2 = d2;
+    }
+    if (best == targets_.size()) return false;
+    fill(best, best_j, m);
+    return true;
+  }
+  void at(std::uint32_t index, TargetMatch* m) const {
+    const std::size_t k =
+        static_cast<std::size_t>(std::upper_bound(offsets_.begin(), offsets_.end(), index) - offsets_.begin()) - 1;
+    fill(k, index - offsets_[k], m);
+  }
+
+ private:
+  void fill(std::size_t k, std::uint32_t j, TargetMatch* m) const {
+    const Iso3d& T = targets_[k].T_world_keyframe;
+    const Mat3d R = T.linear();
+    m->b = T * targets_[k].cloud->points[j];
+    m->C_b = R * targets_[k].cloud->covariances[j] * R.transpose();
+    m->index = offsets_[k] + j;
+  }
+  std::span<const KeyframeTarget> targets_;
+  std::vector<Iso3d> T_keyframe_world_;
+  std::vector<std::uint32_t> offsets_;  // first target-wide index of each keyframe
+};
+
+// for every (masked) source point with a target match within range: on_factor(i, index, factor, acc)
+template <class Acc, class Target, class OnFactor>
+Acc reduce_correspondences(const PointCloud& source, const Target& target, const Iso3d& T_target_source,
+                           const GicpConfig& config, std::span<const std::uint8_t> mask, OnFactor&& on_factor) {
   const Mat3d R = T_target_source.linear();
   const double max_sq = config.max_correspondence_distance_m * config.max_correspondence_distance_m;
   return detail::reduce_blocks<Acc>(
@@ -153,26 +254,25 @@ Acc reduce_correspondences(const PointCloud& source, const PointCloud& target, c
         if (!mask.empty() && mask[i] == 0) return;
         // nearest target point of the mapped source point
         const Vec3d q = T_target_source * source.points[i];
-        std::uint32_t j = 0;
-        double d2 = 0.0;
-        if (!target_tree.nearest(q, max_sq, &j, &d2)) return;
+        TargetMatch m;
+        if (!target.nearest(q, max_sq, &m)) return;
         // factor of the correspondence
         GicpFactor f;
-        if (!factor_at(q, R, source.covariances[i], target.points[j], target.covariances[j], &f)) return;
-        on_factor(i, j, f, acc);
+        if (!factor_at(q, R, source.covariances[i], m.b, m.C_b, &f)) return;
+        on_factor(i, m.index, f, acc);
       });
 }
 
 // Gauss-Newton system at T; if @p corr is given, records each source point's target index (kNoMatch if none)
 constexpr std::uint32_t kNoMatch = 0xffffffffu;
 
-GicpLinearSystem linearize(const PointCloud& source, const PointCloud& target, const KdTree& target_tree,
-                           const Iso3d& T_target_source, const GicpConfig& config,
-                           std::vector<std::uint32_t>* corr = nullptr) {
+template <class Target>
+GicpLinearSystem linearize(const PointCloud& source, const Target& target, const Iso3d& T_target_source,
+                           const GicpConfig& config, std::vector<std::uint32_t>* corr = nullptr) {
   if (corr) corr->assign(source.size(), kNoMatch);
   std::uint32_t* out = corr ? corr->data() : nullptr;
   return reduce_correspondences<GicpLinearSystem>(
-      source, target, target_tree, T_target_source, config, {},
+      source, target, T_target_source, config, {},
       [out](std::size_t i, std::uint32_t j, const GicpFactor& f, GicpLinearSystem& acc) {
         acc.add(f);
         if (out) out[i] = j;
@@ -180,7 +280,8 @@ GicpLinearSystem linearize(const PointCloud& source, const PointCloud& target, c
 }
 
 // cost sum e^T M e at T with the correspondences fixed (for the Levenberg-Marquardt acceptance test)
-double fixed_cost(const PointCloud& source, const PointCloud& target, const std::vector<std::uint32_t>& corr,
+template <class Target>
+double fixed_cost(const PointCloud& source, const Target& target, const std::vector<std::uint32_t>& corr,
                   const Iso3d& T_target_source, const GicpConfig& config) {
   struct Sum {
     double cost = 0.0;
@@ -194,9 +295,11 @@ double fixed_cost(const PointCloud& source, const PointCloud& target, const std:
                                     [&](std::size_t i, Sum& acc) {
                                       const std::uint32_t j = corr[i];
                                       if (j == kNoMatch) return;
+                                      TargetMatch m;
+                                      target.at(j, &m);
                                       GicpFactor f;
                                       if (!factor_at(T_target_source * source.points[i], R, source.covariances[i],
-                                                     target.points[j], target.covariances[j], &f))
+                                                     m.b, m.C_b, &f))
                                         return;
                                       acc.cost += f.e.dot(f.M * f.e);
                                     })
@@ -222,7 +325,8 @@ HessianTtResult hessian_tt(const PointCloud& source, const PointCloud& target, c
   if (matched) matched->assign(source.size(), 0);
   // input checks
   std::string message;
-  out.status = validate(source, target, target_tree, T_target_source, &message);
+  const KeyframeTarget one{&target, &target_tree, Iso3d::Identity()};
+  out.status = validate(source, std::span<const KeyframeTarget>(&one, 1), T_target_source, &message);
   if (out.status != RegistrationStatus::kOk) return out;
   if (!source_mask.empty() && source_mask.size() != source.size()) {
     out.status = RegistrationStatus::kMaskSizeMismatch;
@@ -231,7 +335,7 @@ HessianTtResult hessian_tt(const PointCloud& source, const PointCloud& target, c
   // sum of M over correspondences (each point writes only its own matched flag)
   std::uint8_t* flags = matched ? matched->data() : nullptr;
   const HttSum sum = reduce_correspondences<HttSum>(
-      source, target, target_tree, T_target_source, config, source_mask,
+      source, CloudTarget{target, target_tree}, T_target_source, config, source_mask,
       [flags](std::size_t i, std::uint32_t, const GicpFactor& f, HttSum& acc) {
         acc.H += f.M;
         ++acc.count;
@@ -245,7 +349,12 @@ HessianTtResult hessian_tt(const PointCloud& source, const PointCloud& target, c
 // ---------------------------------------------------------------------------------------------------------------
 // GICP
 
-GicpResult align_gicp(const PointCloud& source, const PointCloud& target, const KdTree& target_tree,
+namespace {
+
+// the iteration, for either correspondence driver; @p checked are the targets' clouds, trees and poses, checked
+// here before @p make_target builds the driver over them
+template <class MakeTarget>
+GicpResult align_with(const PointCloud& source, std::span<const KeyframeTarget> checked, MakeTarget&& make_target,
                       const Iso3d& T_target_source_guess, const GicpConfig& config) {
   GicpResult result;
   result.T_target_source = T_target_source_guess;
@@ -257,8 +366,9 @@ GicpResult align_gicp(const PointCloud& source, const PointCloud& target, const 
 
   // input checks
   std::string message;
-  const RegistrationStatus valid = validate(source, target, target_tree, T_target_source_guess, &message);
+  const RegistrationStatus valid = validate(source, checked, T_target_source_guess, &message);
   if (valid != RegistrationStatus::kOk) return fail(valid, message);
+  const auto target = make_target();
   const std::size_t min_corr = static_cast<std::size_t>(std::max(config.min_correspondences, 1));
   if (source.size() < min_corr)
     return fail(RegistrationStatus::kTooFewPoints, "source has " + std::to_string(source.size()) +
@@ -270,7 +380,7 @@ GicpResult align_gicp(const PointCloud& source, const PointCloud& target, const 
   double lambda = config.lm_initial_lambda;
   const bool use_lm = lambda > 0.0;
   std::vector<std::uint32_t> corr;  // LM only: the correspondences of the current linearisation
-  GicpLinearSystem lin = linearize(source, target, target_tree, T, config, use_lm ? &corr : nullptr);
+  GicpLinearSystem lin = linearize(source, target, T, config, use_lm ? &corr : nullptr);
   int retries = 0;
 
   for (;;) {
@@ -296,7 +406,7 @@ GicpResult align_gicp(const PointCloud& source, const PointCloud& target, const 
     // Gauss-Newton: always take the step, then relinearise with fresh correspondences
     if (!use_lm) {
       T = T_new;
-      lin = linearize(source, target, target_tree, T, config);
+      lin = linearize(source, target, T, config);
       ++result.iterations;
       result.converged = small_step;
       continue;
@@ -304,7 +414,7 @@ GicpResult align_gicp(const PointCloud& source, const PointCloud& target, const 
     // Levenberg-Marquardt: take the step only if it lowers the cost of the current correspondences
     if (fixed_cost(source, target, corr, T_new, config) <= lin.cost) {
       T = T_new;
-      lin = linearize(source, target, target_tree, T, config, &corr);
+      lin = linearize(source, target, T, config, &corr);
       ++result.iterations;
       result.converged = small_step;
       lambda = std::max(lambda * 0.1, 1e-12);
@@ -328,6 +438,22 @@ GicpResult align_gicp(const PointCloud& source, const PointCloud& target, const 
   result.num_correspondences = lin.num_correspondences;
   result.cost = lin.cost;
   return result;
+}
+
+}  // namespace
+
+GicpResult align_gicp(const PointCloud& source, const PointCloud& target, const KdTree& target_tree,
+                      const Iso3d& T_target_source_guess, const GicpConfig& config) {
+  const KeyframeTarget one{&target, &target_tree, Iso3d::Identity()};
+  return align_with(
+      source, std::span<const KeyframeTarget>(&one, 1), [&] { return CloudTarget{target, target_tree}; },
+      T_target_source_guess, config);
+}
+
+GicpResult align_gicp(const PointCloud& source, std::span<const KeyframeTarget> targets,
+                      const Iso3d& T_world_source_guess, const GicpConfig& config) {
+  return align_with(
+      source, targets, [&] { return KeyframeSetTarget(targets); }, T_world_source_guess, config);
 }
 
 }  // namespace kf

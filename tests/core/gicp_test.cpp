@@ -1,5 +1,5 @@
 // tests for core/src/gicp.cpp: recovery of known transforms, analytic vs numerical Hessians, degenerate
-// corridors, thread-count determinism, and error reporting
+// corridors, thread-count determinism, error reporting, per-keyframe targets vs the merged cloud, DLIO's preset
 #include "kf/core/gicp.hpp"
 
 #include "synthetic_clouds.hpp"
@@ -11,7 +11,10 @@
 #include <ostream>
 #include <string>
 #include <limits>
+#include <memory>
+#include <span>
 #include <utility>
+#include <vector>
 
 namespace kf {
 namespace {
@@ -320,6 +323,184 @@ TEST(GicpBadInput, ReportsStatusInsteadOfCrashing) {
   EXPECT_EQ(h_far.num_correspondences, 0u);
   EXPECT_EQ(h_far.H_tt, Mat3d::Zero());
   EXPECT_STREQ(to_string(RegistrationStatus::kTooFewCorrespondences), "too_few_correspondences");
+}
+
+// ---------------------------------------------------------------------------------------------------------------
+// per-keyframe targets
+
+// three keyframes of the room, each sampled differently and held in its own sensor frame, and the merged
+// world-frame cloud of the same keyframes built as SubmapBuilder builds it (p_w = T p, C_w = R C R^T)
+struct KeyframeRoom {
+  std::vector<PreparedCloud> keyframes;  // sensor frame
+  std::vector<Iso3d> T_world_keyframe;
+  PointCloud merged;
+  KdTree merged_tree;
+  PreparedCloud source;
+  std::vector<KeyframeTarget> targets() const {
+    std::vector<KeyframeTarget> t;
+    for (std::size_t k = 0; k < keyframes.size(); ++k)
+      t.push_back(KeyframeTarget{&keyframes[k].cloud, &keyframes[k].tree, T_world_keyframe[k]});
+    return t;
+  }
+};
+
+std::unique_ptr<KeyframeRoom> make_keyframe_room(const Iso3d& T_world_source) {
+  auto room = std::make_unique<KeyframeRoom>();
+  const PreprocessConfig pre = test_preprocess();
+  room->T_world_keyframe = {test::make_pose(0, 0, 0, Vec3d(-1.0, 0.5, 0.0)), test::make_pose(2, -1, 40, Vec3d(1.5, -1.0, 0.2)),
+                            test::make_pose(-3, 2, -70, Vec3d(0.3, 2.0, -0.1))};
+  for (std::size_t k = 0; k < room->T_world_keyframe.size(); ++k)
+    room->keyframes.push_back(
+        preprocess(test::transformed(test::room_points(10 + k, 0.2), room->T_world_keyframe[k].inverse()), pre));
+  for (std::size_t k = 0; k < room->keyframes.size(); ++k) {
+    const Iso3d& T = room->T_world_keyframe[k];
+    const Mat3d R = T.linear();
+    for (const Vec3d& p : room->keyframes[k].cloud.points) room->merged.points.push_back(T * p);
+    for (const Mat3d& C : room->keyframes[k].cloud.covariances) room->merged.covariances.push_back(R * C * R.transpose());
+  }
+  room->merged_tree = KdTree(room->merged.points);
+  room->source = preprocess(test::transformed(test::room_points(2), T_world_source.inverse()), pre);
+  return room;
+}
+
+TEST(GicpKeyframeTargets, SameCorrespondencesAndPoseAsTheMergedCloud) {
+  const Iso3d T_true = test::make_pose(2, -2, 10, Vec3d(0.5, -0.4, 0.1));
+  const auto room = make_keyframe_room(T_true);
+  const std::vector<KeyframeTarget> targets = room->targets();
+  for (bool lm : {false, true}) {
+    GicpConfig config;
+    config.max_correspondence_distance_m = 1.0;
+    if (lm) config.lm_initial_lambda = 1e-4;
+    const GicpResult merged = align_gicp(room->source.cloud, room->merged, room->merged_tree, Iso3d::Identity(), config);
+    const GicpResult split = align_gicp(room->source.cloud, targets, Iso3d::Identity(), config);
+    ASSERT_TRUE(merged.ok()) << merged.message;
+    ASSERT_TRUE(split.ok()) << split.message;
+    EXPECT_TRUE(split.converged);
+    // the same correspondences at every iterate give the same iterations, counts, pose and Hessian
+    EXPECT_EQ(split.iterations, merged.iterations) << lm;
+    EXPECT_EQ(split.num_correspondences, merged.num_correspondences) << lm;
+    EXPECT_LT((split.T_target_source.matrix() - merged.T_target_source.matrix()).cwiseAbs().maxCoeff(), 1e-6) << lm;
+    EXPECT_LT((split.H - merged.H).cwiseAbs().maxCoeff(), 1e-9 * merged.H.cwiseAbs().maxCoeff()) << lm;
+    EXPECT_NEAR(split.cost, merged.cost, 1e-9 * merged.cost) << lm;
+    // and the alignment is right
+    EXPECT_LT((split.T_target_source.translation() - T_true.translation()).norm(), 0.01);
+    EXPECT_LT(rotation_error_deg(split.T_target_source, T_true), 0.1);
+  }
+  // the premise, checked at the guess: every source point's nearest merged point within range is the nearest of
+  // the keyframe-frame searches (index offset_k + j), so the correspondence sets are identical
+  std::size_t matched = 0;
+  for (const Vec3d& a : room->source.cloud.points) {
+    std::uint32_t jm = 0;
+    double dm = 0.0;
+    const bool in_merged = room->merged_tree.nearest(a, 1.0, &jm, &dm);
+    double best = 1.0;
+    std::uint32_t jk = 0, offset = 0;
+    bool in_split = false;
+    for (std::size_t k = 0; k < targets.size(); ++k) {
+      std::uint32_t j = 0;
+      double d2 = 0.0;
+      if (targets[k].tree->nearest(room->T_world_keyframe[k].inverse() * a, best, &j, &d2))
+        best = d2, jk = offset + j, in_split = true;
+      offset += static_cast<std::uint32_t>(targets[k].cloud->size());
+    }
+    ASSERT_EQ(in_merged, in_split);
+    if (in_merged) {
+      EXPECT_EQ(jm, jk);
+      ++matched;
+    }
+  }
+  EXPECT_GT(matched, room->source.cloud.size() / 2);
+}
+
+TEST(GicpKeyframeTargets, OneKeyframeAtIdentityIsTheSingleCloudPath) {
+  const RoomPair room = make_room_pair(test::make_pose(0, 0, 8, Vec3d(0.4, 0.2, 0.0)));
+  GicpConfig config;
+  config.max_correspondence_distance_m = 2.0;
+  const KeyframeTarget one{&room.target.cloud, &room.target.tree, Iso3d::Identity()};
+  const GicpResult a = align_gicp(room.source.cloud, room.target.cloud, room.target.tree, Iso3d::Identity(), config);
+  const GicpResult b = align_gicp(room.source.cloud, std::span<const KeyframeTarget>(&one, 1), Iso3d::Identity(), config);
+  ASSERT_TRUE(a.ok() && b.ok());
+  EXPECT_EQ(0, std::memcmp(a.T_target_source.data(), b.T_target_source.data(), sizeof(double) * 16));
+  EXPECT_EQ(0, std::memcmp(a.H.data(), b.H.data(), sizeof(Mat6d)));
+}
+
+TEST(GicpKeyframeTargets, BitIdenticalForAnyThreadCount) {
+  const auto room = make_keyframe_room(test::make_pose(1, 1, -12, Vec3d(-0.3, 0.6, 0.0)));
+  const std::vector<KeyframeTarget> targets = room->targets();
+  GicpConfig one;
+  one.block_size = 64;
+  const GicpResult a = align_gicp(room->source.cloud, targets, Iso3d::Identity(), one);
+  ASSERT_TRUE(a.ok()) << a.message;
+  for (int threads : {2, 3, 0}) {
+    GicpConfig many = one;
+    many.num_threads = threads;
+    const GicpResult b = align_gicp(room->source.cloud, targets, Iso3d::Identity(), many);
+    ASSERT_TRUE(b.ok());
+    EXPECT_EQ(0, std::memcmp(a.T_target_source.data(), b.T_target_source.data(), sizeof(double) * 16)) << threads;
+    EXPECT_EQ(0, std::memcmp(a.H.data(), b.H.data(), sizeof(Mat6d))) << threads;
+    EXPECT_EQ(a.cost, b.cost);
+  }
+}
+
+TEST(GicpKeyframeTargets, BadInputIsReported) {
+  const auto room = make_keyframe_room(Iso3d::Identity());
+  std::vector<KeyframeTarget> targets = room->targets();
+  const PointCloud& src = room->source.cloud;
+  EXPECT_EQ(align_gicp(src, std::span<const KeyframeTarget>(), Iso3d::Identity()).status, RegistrationStatus::kEmptyTarget);
+  EXPECT_EQ(align_gicp(PointCloud{}, targets, Iso3d::Identity()).status, RegistrationStatus::kEmptySource);
+  // a missing tree, a tree of another cloud
+  std::vector<KeyframeTarget> bad = targets;
+  bad[1].tree = nullptr;
+  GicpResult r = align_gicp(src, bad, Iso3d::Identity());
+  EXPECT_EQ(r.status, RegistrationStatus::kEmptyTarget);
+  EXPECT_NE(r.message.find("keyframe target 1"), std::string::npos) << r.message;
+  bad = targets;
+  bad[2].tree = targets[0].tree;
+  EXPECT_EQ(align_gicp(src, bad, Iso3d::Identity()).status, RegistrationStatus::kEmptyTarget);
+  // every keyframe empty; one empty keyframe among others is fine
+  const PointCloud empty;
+  const KdTree empty_tree;
+  const KeyframeTarget nothing{&empty, &empty_tree, Iso3d::Identity()};
+  EXPECT_EQ(align_gicp(src, std::vector<KeyframeTarget>{nothing, nothing}, Iso3d::Identity()).status,
+            RegistrationStatus::kEmptyTarget);
+  bad = targets;
+  bad.insert(bad.begin() + 1, nothing);
+  EXPECT_TRUE(align_gicp(src, bad, Iso3d::Identity()).ok());
+  // a non-finite keyframe pose, a keyframe without covariances
+  bad = targets;
+  bad[0].T_world_keyframe.translation().x() = std::numeric_limits<double>::quiet_NaN();
+  EXPECT_EQ(align_gicp(src, bad, Iso3d::Identity()).status, RegistrationStatus::kNonFiniteInput);
+  PointCloud bare;
+  bare.points = room->keyframes[0].cloud.points;
+  bad = targets;
+  bad[0].cloud = &bare;
+  EXPECT_EQ(align_gicp(src, bad, Iso3d::Identity()).status, RegistrationStatus::kMissingCovariances);
+}
+
+// ---------------------------------------------------------------------------------------------------------------
+// DLIO's settings
+
+TEST(GicpPreset, DlioEffectiveSettings) {
+  const GicpConfig dlio = dlio_gicp_preset();
+  EXPECT_EQ(dlio.max_correspondence_distance_m, 0.25);  // 0.5 m configured, halved by setAdaptiveParams
+  EXPECT_EQ(dlio.max_iterations, 32);
+  EXPECT_EQ(dlio.translation_tolerance_m, 0.01);        // transformationEpsilon
+  EXPECT_EQ(dlio.rotation_tolerance_rad, 0.01);         // rotationEpsilon
+  EXPECT_EQ(dlio.lm_initial_lambda, 1e-9);              // initLambdaFactor
+  // everything else as the defaults, which the preset leaves alone
+  const GicpConfig d;
+  EXPECT_EQ(dlio.min_correspondences, d.min_correspondences);
+  EXPECT_EQ(dlio.lm_max_retries, d.lm_max_retries);
+  EXPECT_EQ(dlio.num_threads, d.num_threads);
+  EXPECT_EQ(dlio.block_size, d.block_size);
+  EXPECT_EQ(d.max_correspondence_distance_m, 1.0);
+  // and it aligns: the room from 0.1 m off (within the 0.25 m reach)
+  const Iso3d T_true = test::make_pose(0, 0, 2, Vec3d(0.1, -0.05, 0.0));
+  const RoomPair room = make_room_pair(T_true);
+  const GicpResult r = align_gicp(room.source.cloud, room.target.cloud, room.target.tree, Iso3d::Identity(), dlio);
+  ASSERT_TRUE(r.ok()) << r.message;
+  EXPECT_LE(r.iterations, 32);
+  EXPECT_LT((r.T_target_source.translation() - T_true.translation()).norm(), 0.02);
 }
 
 }  // namespace

@@ -14,7 +14,7 @@
 ///    sum of M exactly (the translation Jacobian is -I), in the target frame, units 1/m^2.
 ///  - M is treated as constant during differentiation (standard GICP).
 /// Correspondences: nearest target point of q within max_correspondence_distance, searched again at every
-/// iterate with the target's kd-tree. Levenberg-Marquardt (optional) accepts a step when it lowers the cost of
+/// iterate with the target's kd-tree (or, for a list of KeyframeTargets, with every keyframe's own kd-tree). Levenberg-Marquardt (optional) accepts a step when it lowers the cost of
 /// the current correspondences, then relinearises.
 /// Threads: source points are cut into fixed blocks of block_size; partial sums are added in block order, so
 /// every result is bit-identical for any num_threads.
@@ -58,6 +58,19 @@ struct GicpConfig {
     v.num("block_size", block_size, 1, 1 << 20, "");
   }
 };
+
+/// DLIO's effective GICP settings, for baselines (src/dlio/odom.cc at vectr-ucla/direct_lidar_inertial_odometry
+/// 1637f88c, cfg/params.yaml odom/gicp): maxCorrespondenceDistance 0.5 m, which OdomNode::setAdaptiveParams
+/// halves to 0.25 m whenever the spaciousness is under 5 m; maxIterations 32; transformationEpsilon 0.01 ->
+/// translation_tolerance_m, rotationEpsilon 0.01 -> rotation_tolerance_rad. DLIO (nano_gicp's
+/// LsqRegistration::is_converged) stops when every |t_i| < transformationEpsilon and every |(dR - I)_ij| <
+/// rotationEpsilon, i.e. max-norm tests (|(dR - I)_ij| ~ |omega_k| for small steps); ours tests the 2-norms
+/// |v| and |omega|, so it is at most sqrt(3) stricter. DLIO's Levenberg-Marquardt (initLambdaFactor 1e-9: H +
+/// 1e-9 max|diag H| I, a step kept only if it lowers the cost of the current correspondences) maps to
+/// lm_initial_lambda = 1e-9 (ours damps H + lambda diag(H); at 1e-9 both are plain Gauss-Newton steps with the
+/// same acceptance test). Not mapped: minNumPoints 64 (a scan-size gate, not a correspondence count) and
+/// kCorrespondences 16 (covariance neighbours: PreprocessConfig::num_neighbors). Everything else is default.
+GicpConfig dlio_gicp_preset();
 
 /// Outcome of a registration call. Anything but kOk means the pose and Hessian must not be used.
 enum class RegistrationStatus {
@@ -108,6 +121,24 @@ struct GicpResult {
 /// Never throws on bad data: problems are reported through GicpResult::status.
 GicpResult align_gicp(const PointCloud& source, const PointCloud& target, const KdTree& target_tree,
                       const Iso3d& T_target_source_guess, const GicpConfig& config = {});
+
+/// One keyframe as a GICP target: its cloud (points and covariances in the keyframe's sensor frame), the kd-tree
+/// built over those points, and the keyframe's pose. The pointers must stay valid for the call.
+struct KeyframeTarget {
+  const PointCloud* cloud = nullptr;
+  const KdTree* tree = nullptr;
+  Iso3d T_world_keyframe = Iso3d::Identity();  ///< maps keyframe-frame points into the world frame
+};
+
+/// Aligns @p source against several keyframes without merging them: each source point q_world = T a is looked up
+/// in every keyframe's own tree at q_k = T_world_keyframe^-1 q_world, the nearest match over all keyframes within
+/// max_correspondence_distance_m wins (ties: the earlier keyframe), and its point and covariance are used in the
+/// world frame (b = T_k b_k, C_b = R_k C_b_k R_k^T). Same factor, reduction and iteration as the merged align_gicp
+/// (so, with unique nearest distances, the same correspondences and pose as aligning against the merged cloud
+/// of the same keyframes); bit-identical for any num_threads. The result's T_target_source is T_world_source.
+/// Keyframes with empty clouds are skipped; no points in any is kEmptyTarget.
+GicpResult align_gicp(const PointCloud& source, std::span<const KeyframeTarget> targets,
+                      const Iso3d& T_world_source_guess, const GicpConfig& config = {});
 
 /// Result of hessian_tt.
 struct HessianTtResult {
