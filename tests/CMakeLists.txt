@@ -20,6 +20,10 @@ endfunction()
 
 kf_add_tests(core kf_core)
 kf_add_tests(io kf_io)
+# submap_policies_test holds a transcription of DLIO's submap rule that calls PCL's hulls itself, as DLIO does
+target_include_directories(submap_policies_test SYSTEM PRIVATE ${PCL_SURFACE_INCLUDE_DIR})
+target_link_libraries(submap_policies_test PRIVATE ${PCL_SURFACE_LIBRARY} ${PCL_SEARCH_LIBRARY} ${PCL_KDTREE_LIBRARY}
+                                                   ${PCL_COMMON_LIBRARY})
 if(KF_BUILD_SIM)
   kf_add_tests(scenes kf_scenes)
   kf_add_tests(sim kf_sim)
