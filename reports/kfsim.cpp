@@ -6,6 +6,7 @@
 //   kfsim render   RUN_OR_DATASET --out FILE.png [--view top|oblique] [--size WxH] ...   off-screen map snapshot
 //   kfsim check    RUN --baseline FILE.json [--update]                 compare metrics.json with a baseline
 //   kfsim summarize --in DIR (--keyframes K | --budget SIZE) --out OUT  summary map of a dataset or run folder
+//   kfsim report   RUN_DIR [--no-snapshots]                            (re)write RUN_DIR/report.md and its figures
 // Without a scenario file the built-in default scenario is used.
 
 #include <CLI/CLI.hpp>
@@ -20,6 +21,7 @@
 #include "kf/reports/check.hpp"
 #include "kf/reports/map_source.hpp"
 #include "kf/reports/render.hpp"
+#include "kf/reports/report.hpp"
 #include "kf/reports/run.hpp"
 #include "kf/reports/summarize.hpp"
 #include "kf/sim/dataset.hpp"
@@ -257,7 +259,8 @@ int cmd_summarize(const reports::SummarizeOptions& options) {
 
 /// The subcommands, for the check that runs before CLI11 (which would show the main help for "kfsim simulat
 /// --help" and exit 0).
-constexpr const char* kSubcommands[] = {"simulate", "run", "scene", "config", "render", "check", "summarize"};
+constexpr const char* kSubcommands[] = {"simulate", "run",       "scene", "config",
+                                        "render",   "check",     "summarize", "report"};
 
 }  // namespace
 
@@ -353,6 +356,18 @@ int main(int argc, char** argv) {
   summarize->add_flag("--compare-greedy", summary.compare_greedy, "also run greedy on the same loss");
   summarize->add_flag("--force", summary.force, "replace an existing summary folder written by kfsim");
 
+  // kfsim report: report.md and its figures for a finished run folder (reports/include/kf/reports/report.hpp)
+  std::string report_run;
+  reports::ReportOptions report_options;
+  bool report_no_snapshots = false;
+  auto* report = app.add_subcommand("report", "(re)write report.md and its figures for a finished run folder");
+  report->add_option("run", report_run, "run folder written by kfsim run (holds metrics.json)")->required();
+  report->add_option("--threads,-j", report_options.threads, "LiDAR threads the run used, for the manifest")
+      ->check(CLI::Range(0, 256));
+  report->add_option("--commit", report_options.git_commit, "git commit to name in the manifest (default: the "
+                     "commit the build was configured at)");
+  report->add_flag("--no-snapshots", report_no_snapshots, "skip the OSMesa snapshots");
+
   // usage errors exit 2 with CLI11's message; help exits 0; the first word that is not an option must name a
   // subcommand, also when --help follows it
   for (int i = 1; i < argc; ++i) {
@@ -360,8 +375,8 @@ int main(int argc, char** argv) {
     if (word.empty() || word[0] == '-') continue;
     if (std::find(std::begin(kSubcommands), std::end(kSubcommands), word) == std::end(kSubcommands)) {
       std::fprintf(stderr,
-                   "kfsim: error: unknown subcommand '%s' (expected simulate, run, scene, config, render, check or "
-                   "summarize)\n%s",
+                   "kfsim: error: unknown subcommand '%s' (expected simulate, run, scene, config, render, check, "
+                   "summarize or report)\n%s",
                    word.c_str(), app.help().c_str());
       return 2;
     }
@@ -384,6 +399,12 @@ int main(int argc, char** argv) {
     if (scene->parsed()) return cmd_scene(scenario_path, out, force);
     if (render->parsed()) return cmd_render(ra);
     if (check->parsed()) return cmd_check(check_run, check_baseline, check_update);
+    if (report->parsed()) {
+      report_options.snapshots = !report_no_snapshots;
+      reports::write_report(report_run, report_options);
+      std::printf("%s/report.md: the report\n", report_run.c_str());
+      return 0;
+    }
     if (summarize->parsed()) {
       if (keyframes->count() > 0 && summary.keyframes < 1)
         throw std::invalid_argument("--keyframes: need K >= 1, got " + std::to_string(summary.keyframes));

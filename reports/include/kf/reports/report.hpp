@@ -1,0 +1,49 @@
+#pragma once
+/// @file report.hpp
+/// report.md for a finished `kfsim run` folder (layout in run.hpp), with its figures beside it:
+///   DIR/report.md                 failures first, the paper's end-to-end table per strategy, the time split, the
+///                                 figures with their numbers in the text, the run's manifest
+///   DIR/report_submap.png         three panels over the run: keyframes per submap, lambda_min per correspondence,
+///                                 time per scan; one line per strategy (from DIR/NAME/scans.csv)
+///   DIR/report_trajectory.png     top view: ground truth and each estimate, aligned by position + yaw (as the
+///                                 4-DoF ATE)
+///   DIR/report_error.png          4-DoF position error along the run, one row per strategy, its degenerate
+///                                 scans shaded
+///   DIR/NAME/snapshot.png         off-screen top view (OSMesa): the map, ground truth (black), strategy NAME's
+///                                 aligned estimate (orange) and its keyframes (axes)
+/// The map of a snapshot is the strategy's keyframe clouds when DIR/NAME/keyframes/*.pcd exist (placed by their
+/// PCD viewpoint, then aligned), else the scene itself, rebuilt from metrics.json's "scenario" and sampled on its
+/// surfaces (canopy and ceilings left out so the top view shows the ground plan); the report says which.
+///
+/// Inputs: DIR/metrics.json ("strategies": [{name, metrics}], "failures", "scenario", "vehicle", ...),
+/// DIR/groundtruth_tum.txt, DIR/NAME/{estimate_tum.txt, scans.csv}. Every figure and the report are written
+/// under DIR/.report.partial-PID first and moved into place when all are done (report.md last), so a failure
+/// leaves the folder as it was. Works on a staging folder of its own name (the runner calls it before the swap).
+/// The same run folder gives the same report.md and PNG bytes on one machine (no time stamps).
+
+#include <filesystem>
+#include <string>
+
+namespace kf::reports {
+
+/// What write_report needs beyond the run folder.
+struct ReportOptions {
+  /// git commit of the code that made the run; empty = the commit the build was configured at (KF_GIT_COMMIT,
+  /// read by CMake with `git rev-parse HEAD` at configure time)
+  std::string git_commit;
+  int threads = 0;                  ///< LiDAR threads the run used (--threads); 0 = the scenario's value
+  int plot_width = 900;             ///< figure width [px]
+  int plot_height = 600;            ///< figure height [px] (the error figure grows with the strategy count)
+  int snapshot_width = 700;         ///< snapshot width [px]
+  int snapshot_height = 500;        ///< snapshot height [px]
+  bool snapshots = true;            ///< render DIR/NAME/snapshot.png (OSMesa)
+  bool scene_map = true;            ///< without keyframe clouds, draw the rebuilt scene as the snapshot's map
+  std::string gnuplot = "gnuplot";  ///< plotting program (looked up on PATH)
+};
+
+/// Reads the finished run folder @p run_dir and writes report.md and its figures into it (see above).
+/// Throws std::runtime_error naming the file that is missing or unreadable (nothing is written then), or the
+/// figure that could not be drawn (gnuplot, OSMesa), leaving the folder as it was.
+void write_report(const std::filesystem::path& run_dir, const ReportOptions& options = {});
+
+}  // namespace kf::reports
