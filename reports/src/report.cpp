@@ -228,6 +228,19 @@ std::vector<Interval> degenerate_stretches(const ScanTable& t) {
   return out;
 }
 
+// the union of @p intervals as sorted, disjoint intervals
+std::vector<Interval> merged(std::vector<Interval> intervals) {
+  std::sort(intervals.begin(), intervals.end(), [](const Interval& a, const Interval& b) { return a.begin < b.begin; });
+  std::vector<Interval> out;
+  for (const Interval& iv : intervals) {
+    if (!out.empty() && iv.begin <= out.back().end)
+      out.back().end = std::max(out.back().end, iv.end);
+    else
+      out.push_back(iv);
+  }
+  return out;
+}
+
 // ---------------------------------------------------------------------------------------------------------------
 // snapshots
 
@@ -453,23 +466,19 @@ void write_report(const fs::path& run_dir, const ReportOptions& options) {
     plot_xy(staged.path("report_trajectory.png"), p, plot);
   }
 
-  // figure 3: the position error along the run, one row per strategy with its degenerate scans shaded
+  // figure 3: the position error along the run, every strategy on one axis; shaded where any strategy flagged
+  // its scan degenerate (the flag depends mostly on the scene; the text gives each strategy's own count)
   {
-    std::vector<Panel> rows;
+    Panel p{"4-DoF position error (shaded: scans a strategy flagged degenerate)", "time since the first scan [s]",
+            "error [m]", {}, {}, false};
     for (const StrategyData& d : strategies) {
-      Panel p{d.name + ": 4-DoF position error (degenerate scans shaded)", "", "error [m]", {}, {}, false};
       p.series.push_back({d.name, d.scans.t_s, d.scans.position_error_m, d.color});
-      p.shaded = degenerate_stretches(d.scans);
-      rows.push_back(p);
+      for (const Interval& iv : degenerate_stretches(d.scans)) p.shaded.push_back(iv);
     }
-    rows.back().xlabel = "time since the first scan [s]";
+    p.shaded = merged(p.shaded);
     PlotOptions o = plot;
-    o.height = std::max(plot.height, 160 * static_cast<int>(rows.size()) + 60);
     o.title = "position error along the run";
-    if (rows.size() == 1)
-      plot_lines(staged.path("report_error.png"), rows[0], o);
-    else
-      plot_panels(staged.path("report_error.png"), rows, o);
+    plot_lines(staged.path("report_error.png"), p, o);
   }
 
   // snapshots: the map (keyframe clouds, else the scene), ground truth, the estimate and its keyframes
@@ -512,7 +521,8 @@ void write_report(const fs::path& run_dir, const ReportOptions& options) {
       r.width = options.snapshot_width;
       r.height = options.snapshot_height;
       r.view = "top";
-      r.point_size_m = 1.6 * spacing;  // samples are about a spacing apart, not on a grid: no gaps
+      r.point_size_m = 1.6 * spacing;
+      r.axis_length_m = 0.025 * box.sizes().norm();  // keyframe axes visible at this scale  // samples are about a spacing apart, not on a grid: no gaps
       double z_lo = std::numeric_limits<double>::infinity(), z_hi = -z_lo;
       for (const Vec3d& p : input.points_world) z_lo = std::min(z_lo, p.z()), z_hi = std::max(z_hi, p.z());
       for (const Vec3d& p : input.ground_truth) z_lo = std::min(z_lo, p.z()), z_hi = std::max(z_hi, p.z());

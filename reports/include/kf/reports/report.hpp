@@ -7,8 +7,8 @@
 ///                                 time per scan; one line per strategy (from DIR/NAME/scans.csv)
 ///   DIR/report_trajectory.png     top view: ground truth and each estimate, aligned by position + yaw (as the
 ///                                 4-DoF ATE)
-///   DIR/report_error.png          4-DoF position error along the run, one row per strategy, its degenerate
-///                                 scans shaded
+///   DIR/report_error.png          4-DoF position error along the run, every strategy on one axis, shaded
+///                                 where a strategy flagged its scan degenerate
 ///   DIR/NAME/snapshot.png         off-screen top view (OSMesa): the map, ground truth (black), strategy NAME's
 ///                                 aligned estimate (orange) and its keyframes (axes)
 /// The map of a snapshot is the strategy's keyframe clouds when DIR/NAME/keyframes/*.pcd exist (placed by their
