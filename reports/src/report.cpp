@@ -155,7 +155,8 @@ ScanTable read_scans(const fs::path& file) {
     t.lambda_min_tt.push_back(number(c_lambda));
     t.position_error_m.push_back(number(c_error));
     t.degenerate.push_back(number(c_degenerate) == 1.0 ? 1 : 0);
-    t.correspondences.push_back(static_cast<int>(number(c_corr)));
+    const double correspondences = number(c_corr);
+    t.correspondences.push_back(std::isfinite(correspondences) ? static_cast<int>(correspondences) : 0);
     t.keyframe_added.push_back(number(c_keyframe) == 1.0 ? 1 : 0);
   }
   return t;
