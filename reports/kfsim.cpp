@@ -131,7 +131,7 @@ int cmd_run(const std::string& scenario_path, const std::string& out, bool force
                 sm["degenerate"]["scans_aligned"].get<int>(), sm["time_ms"]["total"]["mean"].get<double>(),
                 sm["estimate_frozen"].get<bool>() ? ", ESTIMATE FROZEN" : "");
   }
-  std::printf("%s/comparison.md: the comparison table\n", out.c_str());
+  std::printf("%s/report.md: the report (comparison.md: the table)\n", out.c_str());
   // failures are reported, and fail the command: 3 the vehicle, 4 the odometry
   for (const auto& f : m["failures"]) std::fprintf(stderr, "kfsim: %s\n", f.get<std::string>().c_str());
   if (vehicle["off_route"].get<bool>() || vehicle["stuck"].get<bool>()) return 3;

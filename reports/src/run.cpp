@@ -11,6 +11,7 @@
 #include "kf/core/metrics.hpp"
 #include "kf/core/odometry.hpp"
 #include "kf/io/descriptor_file.hpp"
+#include "kf/reports/report.hpp"
 #include "kf/sim/dataset.hpp"
 #include "kf/sim/output.hpp"
 #include "kf/sim/simulation.hpp"
@@ -386,6 +387,10 @@ nlohmann::json run_experiment(const sim::Scenario& scenario, const fs::path& out
   }
   sim::write_file(tmp / "comparison.md", comparison_table(per_strategy));
   sim::write_file(tmp / "metrics.json", m.dump(2) + "\n");
+  // report.md with its figures and snapshots, from the files just written
+  ReportOptions report;
+  report.threads = threads;
+  write_report(tmp, report);
   staged.commit();  // an older run is replaced only when forced, and never lost
   return m;
 }
