@@ -317,6 +317,38 @@ lidar: {model: os0-32, columns: 512, rate_hz: 10}
   EXPECT_NE(m["failures"][0].get<std::string>().find("vehicle stuck"), std::string::npos);
 }
 
+// timing fields vary run to run; everything else in a run's metrics must not
+nlohmann::json without_timing(nlohmann::json j) {
+  if (j.is_object()) {
+    for (const char* key : {"time_ms", "wall_seconds", "peak_rss_bytes"}) j.erase(key);
+    for (auto& [key, value] : j.items()) value = without_timing(value);
+  } else if (j.is_array()) {
+    for (auto& value : j) value = without_timing(value);
+  }
+  return j;
+}
+
+// the same scenario with 1 and 2 LiDAR threads: identical estimates and metrics apart from timing
+TEST_F(KfsimTest, RunIsReproducibleAcrossThreadCounts) {
+  write("rep.yaml", R"(duration: 3.5
+scene: {type: forest}
+lidar: {model: os0-32, columns: 512, rate_hz: 10}
+strategies:
+  - {name: dlio, odometry: {keyframe_policy: dlio_adaptive, submap_policy: dlio}}
+  - {name: paper, odometry: {keyframe_policy: descriptor, submap_policy: submodular}}
+)");
+  const Result one = kfsim("run " + path("rep.yaml") + " --out " + path("rep1") + " --threads 1");
+  const Result two = kfsim("run " + path("rep.yaml") + " --out " + path("rep2") + " --threads 2");
+  ASSERT_EQ(one.code, 0) << one.output;
+  ASSERT_EQ(two.code, 0) << two.output;
+  for (const char* f : {"dlio/estimate_tum.txt", "paper/estimate_tum.txt", "groundtruth_tum.txt", "paper/descriptors.bin"})
+    EXPECT_EQ(read(dir_ / "rep1" / f), read(dir_ / "rep2" / f)) << f;
+  nlohmann::json a = without_timing(read_json(dir_ / "rep1/metrics.json"));
+  nlohmann::json b = without_timing(read_json(dir_ / "rep2/metrics.json"));
+  a["scenario"].erase("threads"), b["scenario"].erase("threads");
+  EXPECT_EQ(a, b) << nlohmann::json::diff(a, b).dump(1);
+}
+
 TEST_F(KfsimTest, RunScoresTheOdometryAgainstGroundTruth) {
   write("run.yaml", R"(seed: 2
 duration: 4.0
