@@ -7,6 +7,8 @@
 // reports/baselines/regression_X.json --update (reports/README.md).
 #include <gtest/gtest.h>
 
+#include "../kfsim_runner.hpp"
+
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -27,24 +29,10 @@ namespace fs = std::filesystem;
 
 namespace {
 
-struct Result {
-  int code = 0;
-  std::string output;  // stdout and stderr together
-};
-
-Result kfsim(const std::string& args, const fs::path& log) {
-  const std::string cmd = std::string(KF_KFSIM) + " " + args + " > " + log.string() + " 2>&1";
-  const int status = std::system(cmd.c_str());
-  std::ifstream in(log);
-  std::stringstream text;
-  text << in.rdbuf();
-  return {WEXITSTATUS(status), text.str()};
-}
-
-nlohmann::json read_json(const fs::path& file) {
-  std::ifstream in(file);
-  return nlohmann::json::parse(in);
-}
+using kf::test::read_json;
+using kf::test::read_text;
+using Result = kf::test::KfsimResult;
+Result kfsim(const std::string& args, const fs::path& log) { return kf::test::kfsim(args, {}, log); }
 
 /// One scenario of the suite and what its run must show.
 struct Case {

@@ -3,6 +3,8 @@
 // to a reference of the same run; bad input exits 2; --update rewrites only on purpose and says what changed.
 #include <gtest/gtest.h>
 
+#include "../kfsim_runner.hpp"
+
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -19,28 +21,10 @@ using nlohmann::json;
 
 namespace {
 
-struct Result {
-  int code = 0;
-  std::string output;
-};
-
-Result kfsim(const std::string& args) {
-  const fs::path log = fs::temp_directory_path() / ("check_test_" + std::to_string(::getpid()) + ".log");
-  const std::string cmd = std::string(KF_KFSIM) + " " + args + " > " + log.string() + " 2>&1";
-  const int status = std::system(cmd.c_str());
-  std::ifstream in(log);
-  std::stringstream text;
-  text << in.rdbuf();
-  fs::remove(log);
-  return {WEXITSTATUS(status), text.str()};
-}
-
-std::string read_text(const fs::path& file) {
-  std::ifstream in(file);
-  std::stringstream s;
-  s << in.rdbuf();
-  return s.str();
-}
+using kf::test::read_json;
+using kf::test::read_text;
+using Result = kf::test::KfsimResult;
+using kf::test::kfsim;
 
 // a metrics.json the way kfsim run lays it out (only what the baseline below reads)
 json run_metrics() {

@@ -1,6 +1,8 @@
 // The kfsim program end to end: datasets are complete, deterministic for any thread count, readable by PCL, and
 // bad input gives a clear message, a non-zero exit and no dataset-looking output.
 #include <gtest/gtest.h>
+
+#include "../kfsim_runner.hpp"
 #include <pcl/PCLPointCloud2.h>
 #include <pcl/io/pcd_io.h>
 
@@ -22,35 +24,10 @@ namespace fs = std::filesystem;
 
 namespace {
 
-struct Result {
-  int code = 0;
-  std::string output;  // stdout and stderr together
-};
-
-/// Runs kfsim with @p args, capturing its output.
-Result kfsim(const std::string& args, const fs::path& cwd = {}) {
-  const fs::path log = fs::temp_directory_path() / ("kfsim_test_" + std::to_string(::getpid()) + ".log");
-  const std::string cmd = (cwd.empty() ? "" : "cd " + cwd.string() + " && ") + std::string(KF_KFSIM) + " " + args +
-                          " > " + log.string() + " 2>&1";
-  const int status = std::system(cmd.c_str());
-  std::ifstream in(log);
-  std::stringstream text;
-  text << in.rdbuf();
-  fs::remove(log);
-  return {WEXITSTATUS(status), text.str()};
-}
-
-nlohmann::json read_json(const fs::path& file) {
-  std::ifstream in(file);
-  return nlohmann::json::parse(in);
-}
-
-std::string read(const fs::path& file) {
-  std::ifstream in(file);
-  std::stringstream text;
-  text << in.rdbuf();
-  return text.str();
-}
+using kf::test::read_json;
+using kf::test::read_text;
+using Result = kf::test::KfsimResult;
+using kf::test::kfsim;
 
 /// A per-test scratch folder holding a small, fast scenario.
 class KfsimTest : public ::testing::Test {
@@ -274,7 +251,7 @@ strategies:
   EXPECT_EQ(top["strategies"][1]["metrics"]["submap"]["policy"], "submodular");
   EXPECT_TRUE(top["strategies"][1]["metrics"]["keyframes"]["policy_figures"].contains("optimum_upper_bound"));
   EXPECT_EQ(top["strategies"][0]["metrics"]["scans"], top["strategies"][1]["metrics"]["scans"]);
-  const std::string table = read(dir_ / "cmp/comparison.md");
+  const std::string table = read_text(dir_ / "cmp/comparison.md");
   EXPECT_NE(table.find("| dlio | dlio_adaptive | dlio |"), std::string::npos) << table;
   EXPECT_NE(table.find("| paper | descriptor | submodular |"), std::string::npos) << table;
 
@@ -342,7 +319,7 @@ strategies:
   ASSERT_EQ(one.code, 0) << one.output;
   ASSERT_EQ(two.code, 0) << two.output;
   for (const char* f : {"dlio/estimate_tum.txt", "paper/estimate_tum.txt", "groundtruth_tum.txt", "paper/descriptors.bin"})
-    EXPECT_EQ(read(dir_ / "rep1" / f), read(dir_ / "rep2" / f)) << f;
+    EXPECT_EQ(read_text(dir_ / "rep1" / f), read_text(dir_ / "rep2" / f)) << f;
   nlohmann::json a = without_timing(read_json(dir_ / "rep1/metrics.json"));
   nlohmann::json b = without_timing(read_json(dir_ / "rep2/metrics.json"));
   a["scenario"].erase("threads"), b["scenario"].erase("threads");

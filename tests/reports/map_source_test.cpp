@@ -2,6 +2,8 @@
 // dropped), a run's estimate aligned to ground truth as the 4-DoF ATE does, keyframes from scans.csv, a keyframe
 // map from PCD viewpoints; and bad folders fail naming the file, leaving no image behind.
 #include <gtest/gtest.h>
+
+#include "../kfsim_runner.hpp"
 #include <pcl/io/pcd_io.h>
 #include <pcl/point_types.h>
 
@@ -24,20 +26,10 @@ using namespace kf::reports;
 
 namespace {
 
-struct Result {
-  int code = 0;
-  std::string output;
-};
-
-Result kfsim(const std::string& args) {
-  const fs::path log = fs::temp_directory_path() / ("map_source_test_" + std::to_string(::getpid()) + ".log");
-  const int status = std::system((std::string(KF_KFSIM) + " " + args + " > " + log.string() + " 2>&1").c_str());
-  std::ifstream in(log);
-  std::stringstream text;
-  text << in.rdbuf();
-  fs::remove(log);
-  return {WEXITSTATUS(status), text.str()};
-}
+using kf::test::read_json;
+using kf::test::read_text;
+using Result = kf::test::KfsimResult;
+using kf::test::kfsim;
 
 Iso3d pose(double x, double y, double z, double yaw_deg) {
   Iso3d T = Iso3d::Identity();

@@ -4,6 +4,8 @@
 // nothing written.
 #include <gtest/gtest.h>
 
+#include "../kfsim_runner.hpp"
+
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -23,27 +25,10 @@ namespace fs = std::filesystem;
 
 namespace {
 
-struct Result {
-  int code = 0;
-  std::string output;  // stdout and stderr together
-};
-
-Result kfsim(const std::string& args, const fs::path& log) {
-  const std::string cmd = std::string(KF_KFSIM) + " " + args + " > " + log.string() + " 2>&1";
-  const int status = std::system(cmd.c_str());
-  std::ifstream in(log);
-  std::stringstream text;
-  text << in.rdbuf();
-  fs::remove(log);
-  return {WEXITSTATUS(status), text.str()};
-}
-
-std::string read(const fs::path& file) {
-  std::ifstream in(file, std::ios::binary);
-  std::stringstream text;
-  text << in.rdbuf();
-  return text.str();
-}
+using kf::test::read_json;
+using kf::test::read_text;
+using Result = kf::test::KfsimResult;
+Result kfsim(const std::string& args, const fs::path& log) { return kf::test::kfsim(args, {}, log); }
 
 /// Every file under @p dir (relative paths), for "nothing written" checks.
 std::set<std::string> listing(const fs::path& dir) {
@@ -112,7 +97,7 @@ strategies:
 TEST_F(ReportTest, NamesEveryStrategyAndEveryFigureIsAPngWithContent) {
   const Result r = report(dir_);
   ASSERT_EQ(r.code, 0) << r.output;
-  const std::string md = read(dir_ / "report.md");
+  const std::string md = read_text(dir_ / "report.md");
   ASSERT_FALSE(md.empty());
   for (const char* name : {"dlio", "alg1_alg2"}) {
     EXPECT_NE(md.find("| " + std::string(name) + " |"), std::string::npos) << name;  // the table row
@@ -142,7 +127,7 @@ TEST_F(ReportTest, NamesEveryStrategyAndEveryFigureIsAPngWithContent) {
 
 TEST_F(ReportTest, NumbersInTheTextAreTheMetricsAndTheManifestIsComplete) {
   ASSERT_EQ(report(dir_).code, 0);
-  const std::string md = read(dir_ / "report.md");
+  const std::string md = read_text(dir_ / "report.md");
   std::ifstream in(dir_ / "metrics.json");
   const nlohmann::json m = nlohmann::json::parse(in);
   for (const auto& s : m["strategies"]) {
@@ -165,7 +150,7 @@ TEST_F(ReportTest, FailuresAreShownAtTheTop) {
   m["failures"] = {"alg1_alg2: 3 scans not ok", "dlio: estimate frozen: it moved less than half the true path"};
   std::ofstream(dir_ / "metrics.json") << m.dump(2);
   ASSERT_EQ(report(dir_).code, 0);
-  const std::string md = read(dir_ / "report.md");
+  const std::string md = read_text(dir_ / "report.md");
   const std::size_t banner = md.find("FAILURES (2)"), table = md.find("## End-to-end comparison");
   ASSERT_NE(banner, std::string::npos) << md;
   EXPECT_LT(banner, table);
@@ -179,10 +164,10 @@ TEST_F(ReportTest, SameRunSameBytes) {
   const std::set<std::string> files = listing(dir_);
   std::map<std::string, std::string> first;
   for (const std::string& f : files)
-    if (fs::is_regular_file(dir_ / f)) first[f] = read(dir_ / f);
+    if (fs::is_regular_file(dir_ / f)) first[f] = read_text(dir_ / f);
   ASSERT_EQ(report(dir_).code, 0);  // rewrites in place
   EXPECT_EQ(listing(dir_), files);
-  for (const auto& [f, bytes] : first) EXPECT_EQ(read(dir_ / f), bytes) << f;
+  for (const auto& [f, bytes] : first) EXPECT_EQ(read_text(dir_ / f), bytes) << f;
 }
 
 TEST_F(ReportTest, AFolderThatIsNotAFinishedRunIsExitTwoNamingTheFileAndNothingIsWritten) {
@@ -228,7 +213,7 @@ TEST_F(ReportTest, WriteReportWorksOnAFolderOfAnyNameAndThrowsNamingTheFile) {
   options.git_commit = "0123abcd (test)";
   options.snapshots = false;
   kf::reports::write_report(staged, options);
-  const std::string md = read(staged / "report.md");
+  const std::string md = read_text(staged / "report.md");
   EXPECT_NE(md.find("| git commit | 0123abcd (test) |"), std::string::npos);
   EXPECT_EQ(md.find("snapshot.png"), std::string::npos);
   EXPECT_FALSE(fs::exists(staged / "dlio/snapshot.png"));

@@ -2,6 +2,8 @@
 // with each other; a run folder with descriptors.bin and no scans gives the same choice without a map; bad
 // budgets and inputs exit 2 with a message naming the input and leave nothing behind.
 #include <gtest/gtest.h>
+
+#include "../kfsim_runner.hpp"
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -21,26 +23,10 @@ using namespace kf;
 
 namespace {
 
-struct Result {
-  int code = 0;
-  std::string output;
-};
-
-Result kfsim(const std::string& args) {
-  const fs::path log = fs::temp_directory_path() / ("summarize_test_" + std::to_string(::getpid()) + ".log");
-  const std::string cmd = std::string(KF_KFSIM) + " " + args + " > " + log.string() + " 2>&1";
-  const int status = std::system(cmd.c_str());
-  std::ifstream in(log);
-  std::stringstream text;
-  text << in.rdbuf();
-  fs::remove(log);
-  return {WEXITSTATUS(status), text.str()};
-}
-
-nlohmann::json read_json(const fs::path& file) {
-  std::ifstream in(file);
-  return nlohmann::json::parse(in);
-}
+using kf::test::read_json;
+using kf::test::read_text;
+using Result = kf::test::KfsimResult;
+using kf::test::kfsim;
 
 std::vector<std::string> lines(const fs::path& file) {
   std::ifstream in(file);
