@@ -44,6 +44,7 @@
 #include "kf/core/gicp.hpp"
 #include "kf/core/point_cloud.hpp"
 #include "kf/sim/simulation.hpp"
+#include "forest_drive.hpp"
 
 namespace {
 
@@ -131,13 +132,7 @@ struct ScanPair {
   double motion_m = 0.0, motion_deg = 0.0;    ///< size of the true relative motion
 };
 
-std::vector<Vec3d> returns_of(const sim::Scan& scan) {
-  std::vector<Vec3d> out;
-  out.reserve(scan.valid_count());
-  for (const sim::LidarPoint& p : scan.points)
-    if (p.range != 0) out.emplace_back(p.x, p.y, p.z);
-  return out;
-}
+using bench::returns_of;
 
 const RawPair& raw_pair(int scene_index) {
   static std::map<int, std::unique_ptr<RawPair>> cache;

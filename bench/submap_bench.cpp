@@ -1,11 +1,7 @@
 // Submap generation (paper Alg. 2, kf::generate_submap) on simulated forest scans, per pruning mode, next to the
 // GICP alignment it serves.
 //
-// Data: the forest scene (make_scene defaults, seed 1), OS1-128 1024x10, vehicle at 5 m/s, motion distortion off
-// so SimulationStep::T_world_sensor is the exact pose of every point. Every scan is preprocessed with the
-// scenario's odometry preprocessing (what the odometry aligns). During the first kKeyframeSeconds a scan becomes
-// a keyframe when it is more than 5 m from the previous one (the paper's fixed spacing); every second scan of
-// the remaining time is a query scan, so every keyframe lies in the query's past.
+// Data: bench/forest_drive.hpp (keyframes from the first kKeyframeSeconds, then query scans).
 //
 // Benchmarks (times are wall time per query scan, one thread unless the argument says otherwise):
 //   BM_Generate/<mode>/<threads>/<sample %>  generate_submap at the true pose, N = 3 (counters per call:
@@ -29,6 +25,7 @@
 #include "kf/core/submap_policies.hpp"
 #include "kf/core/submap_generation.hpp"
 #include "kf/sim/simulation.hpp"
+#include "forest_drive.hpp"
 
 namespace {
 
@@ -36,59 +33,10 @@ using namespace kf;
 
 constexpr double kDuration = 16.0;         // simulated drive [s]
 constexpr double kKeyframeSeconds = 13.0;  // keyframes come from this first part [s]
-constexpr double kKeyframeSpacing = 5.0;   // [m]
 constexpr int kMaxKeyframes = 3;           // N
 
-/// Keyframes and query scans of one simulated drive.
-struct Drive {
-  KeyframeStore store;
-  std::vector<PointCloud> scans;          // query scans: preprocessed, sensor frame, with covariances
-  std::vector<Iso3d> T_world_scan;        // their true poses
-  PreprocessConfig preprocess;
-  GicpConfig gicp;
-};
-
-std::vector<Vec3d> returns_of(const sim::Scan& scan) {
-  std::vector<Vec3d> out;
-  out.reserve(scan.valid_count());
-  for (const sim::LidarPoint& p : scan.points)
-    if (p.range != 0) out.emplace_back(p.x, p.y, p.z);
-  return out;
-}
-
-const Drive& drive() {
-  static std::unique_ptr<Drive> cached;
-  if (cached) return *cached;
-  cached = std::make_unique<Drive>();
-  Drive& d = *cached;
-  sim::Scenario scenario;
-  scenario.seed = 1;
-  scenario.duration = kDuration;
-  scenario.scene.type = "forest";
-  scenario.vehicle.speed = 5.0;
-  scenario.lidar.model = "os1-128";
-  scenario.lidar.columns = 1024;
-  scenario.lidar.rate_hz = 10;
-  scenario.lidar.motion_distortion = false;
-  d.preprocess = scenario.odometry.preprocess;
-  d.gicp = scenario.odometry.gicp;
-  d.gicp.num_threads = 1;
-  const scenes::Scene scene = scenes::make_scene(scenario.scene, scenario.seed);
-  Vec3d last_keyframe(1e9, 1e9, 1e9);
-  sim::run_simulation(scenario, scene, 0, [&](const sim::SimulationStep& step) {
-    const double t = to_sec(step.scan.stamp);
-    const Vec3d p = step.T_world_sensor.translation();
-    if (t < kKeyframeSeconds) {
-      if ((p - last_keyframe).norm() <= kKeyframeSpacing) return;
-      d.store.add(step.scan.stamp, step.T_world_sensor, preprocess(returns_of(step.scan), d.preprocess));
-      last_keyframe = p;
-    } else if (step.scan.index % 2 == 0) {
-      d.scans.push_back(preprocess(returns_of(step.scan), d.preprocess).cloud);
-      d.T_world_scan.push_back(step.T_world_sensor);
-    }
-  });
-  return d;
-}
+using Drive = bench::ForestDrive;
+const Drive& drive() { return bench::forest_drive(kDuration, kKeyframeSeconds); }
 
 SubmodularSubmapConfig submap_config(const std::string& pruning) {
   SubmodularSubmapConfig c;

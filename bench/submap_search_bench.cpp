@@ -4,10 +4,8 @@
 // merge + kd-tree build per scan; the per-keyframe path (align_gicp over KeyframeTargets) searches every
 // keyframe's own tree instead, at the cost of one query per keyframe per source point and iteration.
 //
-// Data: as bench/submap_bench.cpp: the forest scene (make_scene defaults, seed 1), OS1-128 1024x10, vehicle at
-// 5 m/s, motion distortion off, the scenario's odometry preprocessing. A scan becomes a keyframe when it is more
-// than 5 m from the previous one during the first kKeyframeSeconds; every second later scan is a query. The
-// submap of a query is its n nearest keyframes (true poses), n = 2, 3, 5, 10.
+// Data: bench/forest_drive.hpp (kKeyframeSeconds of keyframes, then queries). The submap of a query is its n
+// nearest keyframes (true poses), n = 2, 3, 5, 10.
 //
 // Benchmarks (wall time per query scan, one thread; GICP starts 0.3 m and 1 deg off the truth):
 //   BM_MergedRebuild/<n>/<dlio>   SubmapBuilder merge + kd-tree build + align_gicp (the submap changed)
@@ -27,6 +25,7 @@
 #include "kf/core/gicp.hpp"
 #include "kf/core/keyframe_store.hpp"
 #include "kf/sim/simulation.hpp"
+#include "forest_drive.hpp"
 
 namespace {
 
@@ -34,58 +33,10 @@ using namespace kf;
 
 constexpr double kDuration = 21.0;         // simulated drive [s]
 constexpr double kKeyframeSeconds = 18.0;  // keyframes come from this first part [s] (10 or more)
-constexpr double kKeyframeSpacing = 5.0;   // [m]
 constexpr int kSizes[] = {2, 3, 5, 10};
 
-/// Keyframes and query scans of one simulated drive.
-struct Drive {
-  KeyframeStore store;
-  std::vector<PointCloud> scans;    // query scans: preprocessed, sensor frame, with covariances
-  std::vector<Iso3d> T_world_scan;  // their true poses
-  GicpConfig gicp;
-};
-
-std::vector<Vec3d> returns_of(const sim::Scan& scan) {
-  std::vector<Vec3d> out;
-  out.reserve(scan.valid_count());
-  for (const sim::LidarPoint& p : scan.points)
-    if (p.range != 0) out.emplace_back(p.x, p.y, p.z);
-  return out;
-}
-
-const Drive& drive() {
-  static std::unique_ptr<Drive> cached;
-  if (cached) return *cached;
-  cached = std::make_unique<Drive>();
-  Drive& d = *cached;
-  sim::Scenario scenario;
-  scenario.seed = 1;
-  scenario.duration = kDuration;
-  scenario.scene.type = "forest";
-  scenario.vehicle.speed = 5.0;
-  scenario.lidar.model = "os1-128";
-  scenario.lidar.columns = 1024;
-  scenario.lidar.rate_hz = 10;
-  scenario.lidar.motion_distortion = false;
-  const PreprocessConfig pre = scenario.odometry.preprocess;
-  d.gicp = scenario.odometry.gicp;
-  d.gicp.num_threads = 1;
-  const scenes::Scene scene = scenes::make_scene(scenario.scene, scenario.seed);
-  Vec3d last_keyframe(1e9, 1e9, 1e9);
-  sim::run_simulation(scenario, scene, 0, [&](const sim::SimulationStep& step) {
-    const double t = to_sec(step.scan.stamp);
-    const Vec3d p = step.T_world_sensor.translation();
-    if (t < kKeyframeSeconds) {
-      if ((p - last_keyframe).norm() <= kKeyframeSpacing) return;
-      d.store.add(step.scan.stamp, step.T_world_sensor, preprocess(returns_of(step.scan), pre));
-      last_keyframe = p;
-    } else if (step.scan.index % 2 == 0) {
-      d.scans.push_back(preprocess(returns_of(step.scan), pre).cloud);
-      d.T_world_scan.push_back(step.T_world_sensor);
-    }
-  });
-  return d;
-}
+using Drive = bench::ForestDrive;
+const Drive& drive() { return bench::forest_drive(kDuration, kKeyframeSeconds); }
 
 /// The n keyframes nearest to a pose, ascending ids.
 std::vector<int> nearest_ids(const KeyframeStore& store, const Iso3d& T_world_scan, int n) {
