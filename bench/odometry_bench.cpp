@@ -5,7 +5,10 @@
 // Only processed scans count: the first imu_calibration_s (1 s) of scans wait for the static IMU calibration and
 // cost nothing, so they are excluded from every per-scan figure. Counters (per processed scan, from ScanRecord):
 //   ms_per_scan       mean wall time of register_scan [ms]
+//   cpu_ms_per_scan   process CPU time over the scans / processed scans [ms] (with one thread: the wall time on
+//                     a quiet core, and robust when other jobs share the core)
 //   goal_ratio        ms_per_scan / the goal (25 ms for OS1-128, 6 ms for OS0-32): <= 1 meets it
+//   cpu_goal_ratio    cpu_ms_per_scan / the same goal
 //   realtime_ratio    ms_per_scan / the scan period (50 ms at 20 Hz, 100 ms at 10 Hz)
 //   deskew, preprocess, descriptor, submap, align, keyframe   stage means [ms]
 //   ate_mm            ATE (SE(3)-aligned RMSE) against the simulator's ground truth [mm]
@@ -13,6 +16,7 @@
 
 #include <benchmark/benchmark.h>
 
+#include <ctime>
 #include <map>
 #include <memory>
 #include <string>
@@ -56,6 +60,13 @@ const Sequence& sequence(const std::string& scene, const std::string& model, int
   return s;
 }
 
+/// CPU time of the process (all its threads) [s]: on a shared machine the time the odometry itself used.
+double process_cpu_s() {
+  timespec ts{};
+  clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &ts);
+  return static_cast<double>(ts.tv_sec) + 1e-9 * static_cast<double>(ts.tv_nsec);
+}
+
 /// Per-scan means over the processed scans of one run.
 struct RunTimes {
   std::size_t scans = 0, failed = 0;
@@ -84,19 +95,23 @@ void BM_Odometry(benchmark::State& state, const std::string& scene, const std::s
   config.preprocess.num_threads = static_cast<int>(state.range(0));
   config.gicp.num_threads = static_cast<int>(state.range(0));
   RunTimes times;
-  double ate_m = 0.0;
+  double ate_m = 0.0, cpu_s = 0.0;
   for (auto _ : state) {
+    const double cpu0 = process_cpu_s();
     Odometry odometry(config);
     for (std::size_t k = 0; k < seq.scans.size(); ++k) times.add(odometry.register_scan(seq.scans[k], seq.imu[k]));
     benchmark::DoNotOptimize(odometry.trajectory().back());
+    cpu_s += process_cpu_s() - cpu0;
     state.PauseTiming();
     ate_m = absolute_trajectory_error(odometry.trajectory(), seq.ground_truth).rmse_m;
     state.ResumeTiming();
   }
   const double n = static_cast<double>(std::max<std::size_t>(times.scans, 1));
-  const double ms = times.sum.total_ms / n;
+  const double ms = times.sum.total_ms / n, cpu_ms = 1e3 * cpu_s / n;
   state.counters["ms_per_scan"] = ms;
+  state.counters["cpu_ms_per_scan"] = cpu_ms;
   state.counters["goal_ratio"] = ms / goal_ms;
+  state.counters["cpu_goal_ratio"] = cpu_ms / goal_ms;
   state.counters["realtime_ratio"] = ms / (1000.0 / rate_hz);
   state.counters["deskew"] = times.sum.deskew_ms / n;
   state.counters["preprocess"] = times.sum.preprocess_ms / n;

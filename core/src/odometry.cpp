@@ -24,6 +24,8 @@ Vec3d clamp_norm(const Vec3d& v, double max_norm) {
   return n > max_norm && n > 0.0 ? Vec3d(v * (max_norm / n)) : v;
 }
 
+constexpr std::uint32_t kNoPose = 0xffffffffu;  // empty slot of the deskew pose table
+
 bool is_valid_point(const Vec3d& p) { return p.allFinite() && !(p.x() == 0.0 && p.y() == 0.0 && p.z() == 0.0); }
 
 }  // namespace
@@ -54,18 +56,50 @@ std::vector<Vec3d> deskew_points(std::span<const Vec3d> points_sensor, std::span
   std::vector<Vec3d> out(points_sensor.begin(), points_sensor.end());
   if (t_offset_ns.size() != points_sensor.size() || points_sensor.empty()) return out;
 
-  // one relative pose per distinct time offset (a spinning lidar has one per column)
-  std::vector<std::uint32_t> times(t_offset_ns.begin(), t_offset_ns.end());
-  std::sort(times.begin(), times.end());
-  times.erase(std::unique(times.begin(), times.end()), times.end());
-  std::vector<Iso3d> poses(times.size());
-  for (std::size_t k = 0; k < times.size(); ++k) poses[k] = T_stamp_sensor_at(static_cast<TimeNs>(times[k]));
-
-  // move every point with the pose of its own time
+  // one relative pose per distinct time offset (a spinning lidar has one per column): an open-addressing table
+  // from offset to pose, grown at half load; the pose of an offset does not depend on the order it is first met
+  std::size_t bits = 10;
+  std::vector<std::uint32_t> keys(std::size_t{1} << bits), slot(std::size_t{1} << bits, kNoPose);
+  std::vector<Iso3d> poses;
+  const auto home = [&bits](std::uint32_t t) {
+    return static_cast<std::size_t>((static_cast<std::uint64_t>(t) * 0x9E3779B97F4A7C15ULL) >> (64 - bits));
+  };
+  const auto find = [&](std::uint32_t t) {
+    const std::size_t mask = keys.size() - 1;
+    std::size_t h = home(t);
+    while (slot[h] != kNoPose && keys[h] != t) h = (h + 1) & mask;
+    return h;
+  };
+  std::uint32_t last_t = 0;
+  std::size_t last_pose = kNoPose;
   for (std::size_t i = 0; i < out.size(); ++i) {
-    const auto k = static_cast<std::size_t>(std::lower_bound(times.begin(), times.end(), t_offset_ns[i]) -
-                                            times.begin());
-    out[i] = poses[k] * out[i];
+    const std::uint32_t t = t_offset_ns[i];
+    if (t != last_t || last_pose == kNoPose) {
+      std::size_t h = find(t);
+      if (slot[h] == kNoPose) {
+        // a new offset: its pose, then the table regrown if it is half full
+        slot[h] = static_cast<std::uint32_t>(poses.size());
+        keys[h] = t;
+        poses.push_back(T_stamp_sensor_at(static_cast<TimeNs>(t)));
+        if (2 * poses.size() > keys.size()) {
+          const std::vector<std::uint32_t> old_keys = std::move(keys), old_slot = std::move(slot);
+          ++bits;
+          keys.assign(std::size_t{1} << bits, 0);
+          slot.assign(std::size_t{1} << bits, kNoPose);
+          for (std::size_t j = 0; j < old_keys.size(); ++j)
+            if (old_slot[j] != kNoPose) {
+              const std::size_t g = find(old_keys[j]);
+              keys[g] = old_keys[j];
+              slot[g] = old_slot[j];
+            }
+          h = find(t);
+        }
+      }
+      last_t = t;
+      last_pose = slot[h];
+    }
+    // move the point with the pose of its own time
+    out[i] = poses[last_pose] * out[i];
   }
   return out;
 }

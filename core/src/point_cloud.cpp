@@ -139,17 +139,50 @@ std::vector<Vec3d> voxel_downsample(const std::vector<Vec3d>& points, double vox
     }
     keyed.emplace_back((k[0] << 42) | (k[1] << 21) | k[2], static_cast<std::uint32_t>(i));
   }
-  // sort by (key, input index): ties keep input order, so centroids are summed in input order
-  std::sort(keyed.begin(), keyed.end());
-  // one centroid per run of equal keys
-  std::vector<Vec3d> out;
-  for (std::size_t begin = 0; begin < keyed.size();) {
-    std::size_t end = begin;
-    Vec3d sum = Vec3d::Zero();
-    while (end < keyed.size() && keyed[end].first == keyed[begin].first) sum += points[keyed[end++].second];
-    out.push_back(sum / static_cast<double>(end - begin));
-    begin = end;
+  // one sum per voxel, added in input order (an open-addressing table from key to voxel, grown at half load)
+  std::size_t bits = 12;
+  constexpr std::uint32_t kEmpty = 0xffffffffu;
+  std::vector<std::uint64_t> table_key(std::size_t{1} << bits);
+  std::vector<std::uint32_t> table_voxel(std::size_t{1} << bits, kEmpty);
+  std::vector<std::pair<std::uint64_t, std::uint32_t>> voxels;  // (key, voxel) in order of first point
+  std::vector<Vec3d> sums;
+  std::vector<std::uint32_t> counts;
+  const auto find = [&](std::uint64_t key) {
+    const std::size_t mask = table_key.size() - 1;
+    std::size_t h = static_cast<std::size_t>((key * 0x9E3779B97F4A7C15ULL) >> (64 - bits));
+    while (table_voxel[h] != kEmpty && table_key[h] != key) h = (h + 1) & mask;
+    return h;
+  };
+  for (const auto& [key, i] : keyed) {
+    std::size_t h = find(key);
+    if (table_voxel[h] == kEmpty) {
+      table_key[h] = key;
+      table_voxel[h] = static_cast<std::uint32_t>(sums.size());
+      voxels.emplace_back(key, static_cast<std::uint32_t>(sums.size()));
+      sums.push_back(Vec3d::Zero());
+      counts.push_back(0);
+      if (2 * sums.size() > table_key.size()) {
+        // regrow: reinsert every voxel
+        ++bits;
+        table_key.assign(std::size_t{1} << bits, 0);
+        table_voxel.assign(std::size_t{1} << bits, kEmpty);
+        for (const auto& [k, v] : voxels) {
+          const std::size_t g = find(k);
+          table_key[g] = k;
+          table_voxel[g] = v;
+        }
+        h = find(key);
+      }
+    }
+    const std::uint32_t v = table_voxel[h];
+    sums[v] += points[i];
+    ++counts[v];
   }
+  // centroids in key order (keys are unique, so the order is total)
+  std::sort(voxels.begin(), voxels.end());
+  std::vector<Vec3d> out;
+  out.reserve(voxels.size());
+  for (const auto& [key, v] : voxels) out.push_back(sums[v] / static_cast<double>(counts[v]));
   if (stats) stats->out_of_voxel_grid += dropped;
   return out;
 }
@@ -216,8 +249,11 @@ void estimate_covariances(PointCloud& cloud, const KdTree& tree, const Preproces
           C += d * d.transpose();
         }
         C /= static_cast<double>(found);
-        // plane regularisation: keep the eigenvectors, eigenvalues (eps, 1, 1) with eps along the normal
-        const Eigen::SelfAdjointEigenSolver<Mat3d> eig(C);
+        // plane regularisation: keep the eigenvectors, eigenvalues (eps, 1, 1) with eps along the normal; the
+        // closed-form 3x3 solver (a third of the iterative one's time; the regularised covariance differs by
+        // rounding only, as only the normal's direction is kept)
+        Eigen::SelfAdjointEigenSolver<Mat3d> eig;
+        eig.computeDirect(C);
         if (eig.info() != Eigen::Success) {
           ++acc.degenerate;
           return;

@@ -260,6 +260,33 @@ TEST(Deskew, ConstantVelocityModel) {
   EXPECT_EQ(deskew_points(pts, {}, [](TimeNs) { return Iso3d(Eigen::Translation3d(1, 1, 1)); })[0], pts[0]);
 }
 
+// the pose table: every point moved with exactly T(t_i) (bits equal to the per-point product), T evaluated once
+// per distinct offset, for offsets in any order and more distinct offsets than the table starts with (it regrows)
+TEST(Deskew, PoseTableEqualsPerPointPosesAndEvaluatesEachOffsetOnce) {
+  std::vector<Vec3d> points;
+  std::vector<std::uint32_t> offsets;
+  for (int row = 0; row < 8; ++row)
+    for (int column = 0; column < 3000; ++column) {
+      // 3000 column times (a 100 ms sweep) met row by row, a few rows right to left, one shared offset 0
+      const int c = row % 3 == 1 ? 2999 - column : column;
+      offsets.push_back(static_cast<std::uint32_t>(c) * 33'333u);
+      points.emplace_back(0.01 * column - 10.0, 0.3 * row + 0.001 * column, 1.0 + 0.0001 * c);
+    }
+  int calls = 0;
+  const RelativePoseAt T_at = [&calls](TimeNs dt) {
+    ++calls;
+    return test::make_pose(1e-7 * static_cast<double>(dt), -2e-7 * static_cast<double>(dt), 3e-7 * static_cast<double>(dt),
+                           Vec3d(1e-9, 2e-9, -1e-9) * static_cast<double>(dt));
+  };
+  const std::vector<Vec3d> out = deskew_points(points, offsets, T_at);
+  EXPECT_EQ(calls, 3000);
+  ASSERT_EQ(out.size(), points.size());
+  int not_equal = 0;
+  for (std::size_t i = 0; i < points.size(); ++i)
+    if (out[i] != T_at(static_cast<TimeNs>(offsets[i])) * points[i]) ++not_equal;
+  EXPECT_EQ(not_equal, 0);
+}
+
 // ---------------------------------------------------------------------------------------------------------------
 // odometry on the synthetic sequence
 

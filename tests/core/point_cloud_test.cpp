@@ -7,9 +7,11 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <cstring>
 #include <limits>
+#include <map>
 
 namespace kf {
 namespace {
@@ -48,6 +50,34 @@ TEST(VoxelDownsample, RegularGridCountsAndOrderIndependence) {
   EXPECT_EQ(voxel_downsample(reversed, 0.5), out);
   // voxel size 0 is a no-op
   EXPECT_EQ(voxel_downsample(grid, 0.0).size(), grid.size());
+}
+
+// against a brute-force grid (std::map from voxel index to the points' sum in input order): same centroids, bit
+// for bit, in key order, for a cloud with more voxels than the hash table starts with (it regrows)
+TEST(VoxelDownsample, EqualsBruteForceGridBitForBit) {
+  std::vector<Vec3d> points;
+  std::uint64_t state = 12345;
+  const auto uniform = [&state] {
+    state = state * 6364136223846793005ULL + 1442695040888963407ULL;
+    return static_cast<double>(state >> 11) * 0x1.0p-53;
+  };
+  for (int i = 0; i < 40000; ++i) points.emplace_back(40.0 * uniform() - 20.0, 30.0 * uniform() - 10.0, 4.0 * uniform() - 2.0);
+  const double voxel = 0.4;
+  std::map<std::array<std::int64_t, 3>, std::pair<Vec3d, int>> grid;
+  for (const Vec3d& p : points) {
+    auto& [sum, count] = grid[{static_cast<std::int64_t>(std::floor(p.x() / voxel)),
+                               static_cast<std::int64_t>(std::floor(p.y() / voxel)),
+                               static_cast<std::int64_t>(std::floor(p.z() / voxel))}];
+    if (count == 0) sum = Vec3d::Zero();
+    sum += p;
+    ++count;
+  }
+  const std::vector<Vec3d> out = voxel_downsample(points, voxel);
+  ASSERT_GT(grid.size(), 10000u);
+  ASSERT_EQ(out.size(), grid.size());
+  std::size_t i = 0, not_equal = 0;
+  for (const auto& [key, sum_count] : grid) not_equal += out[i++] == sum_count.first / static_cast<double>(sum_count.second) ? 0 : 1;
+  EXPECT_EQ(not_equal, 0u);
 }
 
 TEST(FilterPoints, DropsNaNRangeAndFootprint) {
