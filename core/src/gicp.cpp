@@ -87,14 +87,19 @@ bool gicp_factor(const Vec3d& a_source, const Mat3d& C_a, const Vec3d& b_target,
 }
 
 void GicpLinearSystem::add(const GicpFactor& f) {
-  // J = [ [q]x , -I ] for the left increment q' = Exp(omega) q + v
-  Eigen::Matrix<double, 3, 6> J;
-  J.leftCols<3>() = skew(f.q);
-  J.rightCols<3>() = -Mat3d::Identity();
-  const Eigen::Matrix<double, 3, 6> MJ = f.M * J;
-  H.noalias() += J.transpose() * MJ;
-  g.noalias() += MJ.transpose() * f.e;
-  cost += f.e.dot(f.M * f.e);
+  // J = [ [q]x , -I ] for the left increment q' = Exp(omega) q + v, by blocks with S = [q]x (S^T = -S):
+  // J^T M J = [ -S M S , S M ; -M S , M ],  J^T M e = [ -S M e ; -M e ]
+  const Mat3d S = skew(f.q);
+  const Mat3d MS = f.M * S;
+  const Mat3d SM = S * f.M;
+  const Vec3d Me = f.M * f.e;
+  H.topLeftCorner<3, 3>().noalias() -= S * MS;
+  H.topRightCorner<3, 3>() += SM;
+  H.bottomLeftCorner<3, 3>() -= MS;
+  H.bottomRightCorner<3, 3>() += f.M;
+  g.head<3>().noalias() -= S * Me;
+  g.tail<3>() -= Me;
+  cost += f.e.dot(Me);
   ++num_correspondences;
 }
 

@@ -153,6 +153,27 @@ TEST(GicpHessian, FullHessianMatchesFiniteDifferencesAtZeroResidual) {
   EXPECT_LT((H_num.topLeftCorner<3, 3>() - H_rr).norm() / H_rr.norm(), 1e-3);
 }
 
+// the block formulas of GicpLinearSystem::add against the plain products J^T M J, J^T M e, e^T M e
+TEST(GicpHessian, AddEqualsTheJacobianProducts) {
+  GicpFactor f;
+  f.q = Vec3d(1.5, -2.0, 0.7);
+  f.e = Vec3d(0.01, 0.03, -0.02);
+  const Mat3d A = (Mat3d() << 2.0, 0.3, -0.1, 0.3, 1.0, 0.2, -0.1, 0.2, 0.5).finished();
+  f.M = A * A.transpose();
+  GicpLinearSystem sys;
+  sys.add(f);
+  sys.add(f);
+  Eigen::Matrix<double, 3, 6> J;
+  J.leftCols<3>() << 0.0, -f.q.z(), f.q.y(), f.q.z(), 0.0, -f.q.x(), -f.q.y(), f.q.x(), 0.0;
+  J.rightCols<3>() = -Mat3d::Identity();
+  const Mat6d H = 2.0 * J.transpose() * f.M * J;
+  const Vec6d g = 2.0 * J.transpose() * f.M * f.e;
+  EXPECT_LT((sys.H - H).cwiseAbs().maxCoeff(), 1e-12 * H.cwiseAbs().maxCoeff());
+  EXPECT_LT((sys.g - g).cwiseAbs().maxCoeff(), 1e-12 * g.cwiseAbs().maxCoeff());
+  EXPECT_NEAR(sys.cost, 2.0 * f.e.dot(f.M * f.e), 1e-15);
+  EXPECT_EQ(sys.num_correspondences, 2u);
+}
+
 TEST(GicpHessian, TranslationalBlockMatchesFiniteDifferencesWithNonZeroResiduals) {
   // differently sampled source: residuals do not vanish, but the cost is exactly quadratic in the translation
   const Iso3d T_true = test::make_pose(0, 0, 8, Vec3d(0.3, 0.2, 0));
