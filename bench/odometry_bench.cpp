@@ -131,8 +131,9 @@ BENCHMARK_CAPTURE(BM_Odometry, campus_os0_32_1024x10, std::string("campus"), std
     ->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime()->Iterations(3);
 
 
-// One scan's preprocessing split into its steps (a processed scan from the middle of the sequence, deskewed with
-// zero motion; one thread). Counter "points": points after the step.
+// One scan's preprocessing split into its steps (a processed scan three quarters into the sequence; one thread):
+// 0 filter_points, 1 spaciousness, 2 voxel_downsample, 3 kd-tree, 4 estimate_covariances, 5 deskew_points (its
+// own column times, constant velocity), 6 descriptor. Counter "points": points after the step.
 enum Stage { kFilter, kSpaciousness, kVoxel, kTree, kCovariances, kDeskew, kDescriptor };
 
 void BM_Stage(benchmark::State& state, const std::string& scene, const std::string& model, int rate_hz) {
@@ -167,8 +168,11 @@ void BM_Stage(benchmark::State& state, const std::string& scene, const std::stri
         break;
       }
       case kDeskew:
-        out = deskew_points(input, std::span(scan.t_offset_ns).first(0), [](TimeNs) { return Iso3d::Identity(); })
-                  .size();
+        // the scan's own column times, a constant-velocity pose per offset
+        out = deskew_points(scan.points_sensor, scan.t_offset_ns, [](TimeNs dt) {
+                return ConstantVelocity{Vec3d(2.0, 0.0, 0.0), Vec3d(0.0, 0.0, 0.5)}.extrapolate(Iso3d::Identity(),
+                                                                                                to_sec(dt));
+              }).size();
         break;
       case kDescriptor: out = descriptor->compute(input).size(); break;
     }
