@@ -7,6 +7,8 @@
 //   kfsim check    RUN --baseline FILE.json [--update]                 compare metrics.json with a baseline
 //   kfsim summarize --in DIR (--keyframes K | --budget SIZE) --out OUT  summary map of a dataset or run folder
 //   kfsim report   RUN_DIR [--no-snapshots]                            (re)write RUN_DIR/report.md and its figures
+//   kfsim sweep    SWEEP.yaml --out DIR [--local -j N | --slurm [--wait]] [--yes] [--max-runs N]   a grid of runs
+//   kfsim sweep collect DIR                                             statistics over seeds: sweep.json, report.md
 // Without a scenario file the built-in default scenario is used.
 
 #include <CLI/CLI.hpp>
@@ -24,6 +26,7 @@
 #include "kf/reports/report.hpp"
 #include "kf/reports/run.hpp"
 #include "kf/reports/summarize.hpp"
+#include "kf/reports/sweep.hpp"
 #include "kf/sim/dataset.hpp"
 #include "kf/sim/output.hpp"
 #include "kf/sim/scenario.hpp"
@@ -261,8 +264,8 @@ int cmd_summarize(const reports::SummarizeOptions& options) {
 
 /// The subcommands, for the check that runs before CLI11 (which would show the main help for "kfsim simulat
 /// --help" and exit 0).
-constexpr const char* kSubcommands[] = {"simulate", "run",       "scene", "config",
-                                        "render",   "check",     "summarize", "report"};
+constexpr const char* kSubcommands[] = {"simulate", "run",   "scene",     "config", "render",
+                                        "check",    "summarize", "report", "sweep"};
 
 }  // namespace
 
@@ -372,6 +375,32 @@ int main(int argc, char** argv) {
                      "commit the build was configured at)");
   report->add_flag("--no-snapshots", report_no_snapshots, "skip the OSMesa snapshots");
 
+  // kfsim sweep: a grid of runs, locally or as a Slurm job array (reports/include/kf/reports/sweep.hpp)
+  std::string sweep_file, sweep_dir;
+  int sweep_index = -1;
+  bool sweep_local = false;
+  reports::SweepOptions sweep_options;
+  auto* sweep = app.add_subcommand("sweep", "run a grid of scenarios (seeds x fields x strategies) locally or on Slurm");
+  sweep->add_option("sweep_file", sweep_file, "sweep YAML file")->check(CLI::ExistingFile);
+  sweep->add_option("--out,-o", sweep_options.out, "sweep folder (new, empty, or the same sweep to continue)");
+  auto* sweep_local_flag = sweep->add_flag("--local", sweep_local, "run here, -j runs at once (the default)");
+  auto* sweep_slurm_flag = sweep->add_flag("--slurm", sweep_options.slurm, "submit one Slurm job array via sbatch");
+  sweep_local_flag->excludes(sweep_slurm_flag);
+  sweep->add_option("--jobs,-j", sweep_options.jobs, "local: runs at once; slurm: most array tasks at once (0 = no limit)")
+      ->check(CLI::Range(0, 1024));
+  sweep->add_flag("--wait", sweep_options.wait, "slurm: follow the job to its end, then collect")->needs(sweep_slurm_flag);
+  sweep->add_flag("--yes", sweep_options.yes, "allow more runs than --max-runs");
+  sweep->add_option("--max-runs", sweep_options.max_runs, "refuse bigger sweeps without --yes")
+      ->check(CLI::Range(1, 10000000))
+      ->capture_default_str();
+  sweep->add_option("--sbatch", sweep_options.sbatch, "the submit program")->capture_default_str();
+  auto* sweep_collect = sweep->add_subcommand("collect", "statistics of a sweep folder: sweep.json, report.md, plots");
+  sweep_collect->add_option("dir", sweep_dir, "sweep folder")->required();
+  auto* sweep_task = sweep->add_subcommand("task", "execute one run of a sweep folder (what each Slurm task runs)");
+  sweep_task->group("");  // hidden
+  sweep_task->add_option("dir", sweep_dir, "sweep folder")->required();
+  sweep_task->add_option("index", sweep_index, "run index")->required()->check(CLI::Range(0, 100000000));
+
   // usage errors exit 2 with CLI11's message; help exits 0; the first word that is not an option must name a
   // subcommand, also when --help follows it
   for (int i = 1; i < argc; ++i) {
@@ -380,7 +409,7 @@ int main(int argc, char** argv) {
     if (std::find(std::begin(kSubcommands), std::end(kSubcommands), word) == std::end(kSubcommands)) {
       std::fprintf(stderr,
                    "kfsim: error: unknown subcommand '%s' (expected simulate, run, scene, config, render, check, "
-                   "summarize or report)\n%s",
+                   "summarize, report or sweep)\n%s",
                    word.c_str(), app.help().c_str());
       return 2;
     }
@@ -409,6 +438,19 @@ int main(int argc, char** argv) {
       std::printf("%s/report.md: the report\n", report_run.c_str());
       return 0;
     }
+    if (sweep_collect->parsed()) {
+      const nlohmann::json j = reports::collect_sweep(sweep_dir);
+      const auto& c = j["counts"];
+      std::printf("%s/report.md: %d runs, %d ok, %d failed, %d not done\n", sweep_dir.c_str(), c["runs"].get<int>(),
+                  c["ok"].get<int>(), c["failed"].get<int>(), c["not_done"].get<int>());
+      return 0;
+    }
+    if (sweep_task->parsed()) return reports::run_sweep_task(sweep_dir, sweep_index);
+    if (sweep->parsed()) {
+      if (sweep_file.empty() || sweep_options.out.empty())
+        throw std::invalid_argument("sweep: give SWEEP.yaml and --out DIR (or: kfsim sweep collect DIR)");
+      return reports::run_sweep(sweep_file, sweep_options);
+    }
     if (summarize->parsed()) {
       if (keyframes->count() > 0 && summary.keyframes < 1)
         throw std::invalid_argument("--keyframes: need K >= 1, got " + std::to_string(summary.keyframes));
@@ -433,7 +475,8 @@ int main(int argc, char** argv) {
   } catch (const std::exception& e) {
     // config and output errors already name the file; others get the scenario file for context
     const bool named = dynamic_cast<const sim::ConfigError*>(&e) != nullptr ||
-                       dynamic_cast<const sim::OutputError*>(&e) != nullptr;
+                       dynamic_cast<const sim::OutputError*>(&e) != nullptr ||
+                       dynamic_cast<const reports::SweepError*>(&e) != nullptr;
     std::fprintf(stderr, "kfsim: error: %s%s\n", named || scenario_path.empty() ? "" : (scenario_path + ": ").c_str(),
                  e.what());
     return 2;

@@ -68,6 +68,9 @@ void check_panel(const Panel& p, const char* what) {
     if (s.x.size() != s.y.size())
       throw PlotError(std::string(what) + ": series '" + s.name + "' has " + std::to_string(s.x.size()) +
                       " x values and " + std::to_string(s.y.size()) + " y values");
+    const bool bars = !s.y_low.empty() || !s.y_high.empty();
+    if (bars && (s.y_low.size() != s.y.size() || s.y_high.size() != s.y.size()))
+      throw PlotError(std::string(what) + ": series '" + s.name + "' needs as many error bar bounds as y values");
     if (!s.color.empty() && !is_color(s.color))
       throw PlotError(std::string(what) + ": series '" + s.name + "' colour '" + s.color + "' is not #rrggbb");
   }
@@ -89,7 +92,14 @@ std::string panel_data(const Panel& p, bool* any_point, double* x_min, double* x
         continue;
       }
       broken = false;
-      std::snprintf(line, sizeof(line), "%.10g %.10g\n", s.x[i], s.y[i]);
+      if (s.y_low.empty()) {
+        std::snprintf(line, sizeof(line), "%.10g %.10g\n", s.x[i], s.y[i]);
+      } else {
+        // a bar without finite bounds collapses onto the point
+        const double lo = std::isfinite(s.y_low[i]) ? s.y_low[i] : s.y[i];
+        const double hi = std::isfinite(s.y_high[i]) ? s.y_high[i] : s.y[i];
+        std::snprintf(line, sizeof(line), "%.10g %.10g %.10g %.10g\n", s.x[i], s.y[i], lo, hi);
+      }
       out += line;
       *any_point = true;
       *x_min = std::min(*x_min, s.x[i]);
@@ -112,8 +122,21 @@ std::string panel_script(const Panel& p, const std::string& data_file, bool any_
   if (xy) s += "set size ratio -1\n";
   if (p.log_y) s += "set logscale y\n";
   char buf[256];
+  if (p.xtics.empty()) {
+    s += "set xtics autofreq\n";
+  } else {
+    s += "set xtics (";
+    for (std::size_t i = 0; i < p.xtics.size(); ++i) {
+      std::snprintf(buf, sizeof(buf), "%s%s %.10g", i ? ", " : "", quoted(p.xtics[i].second).c_str(), p.xtics[i].first);
+      s += buf;
+    }
+    s += ")\n";
+  }
+  // error bars at the ends of the range get a margin, so they are not cut in half
+  const bool bars = std::any_of(p.series.begin(), p.series.end(), [](const Series& ser) { return !ser.y_low.empty(); });
   if (x_min < x_max && !xy) {
-    std::snprintf(buf, sizeof(buf), "set xrange [%.10g:%.10g]\n", x_min, x_max);
+    const double margin = bars ? 0.05 * (x_max - x_min) : 0.0;
+    std::snprintf(buf, sizeof(buf), "set xrange [%.10g:%.10g]\n", x_min - margin, x_max + margin);
     s += buf;
   }
   // shaded stretches behind the lines
@@ -136,8 +159,9 @@ std::string panel_script(const Panel& p, const std::string& data_file, bool any_
     const Series& ser = p.series[i];
     const std::string color = ser.color.empty() ? palette_color(i) : ser.color;
     if (i > 0) s += ", \\\n     ";
-    s += quoted(data_file) + " index " + std::to_string(i) + " using 1:2 with lines lw 2 lc rgb " + quoted(color) +
-         " title " + quoted(ser.name);
+    const std::string style = ser.y_low.empty() ? " using 1:2 with lines lw 2" : " using 1:2:3:4 with yerrorlines lw 2 pt 7 ps 0.6";
+    s += quoted(data_file) + " index " + std::to_string(i) + style + " lc rgb " + quoted(color) + " title " +
+         quoted(ser.name);
   }
   return s + "\n";
 }

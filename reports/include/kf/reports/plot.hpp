@@ -10,6 +10,7 @@
 #include <filesystem>
 #include <stdexcept>
 #include <string>
+#include <utility>
 #include <vector>
 
 namespace kf::reports {
@@ -26,6 +27,8 @@ struct Series {
   std::vector<double> x;  ///< same length as y
   std::vector<double> y;  ///< non-finite values break the line
   std::string color;      ///< "#rrggbb"; empty = the palette's colour for the series' position
+  /// error bars from y_low to y_high (both empty = none; else the length of y; a non-finite bound: no bar)
+  std::vector<double> y_low, y_high;
 };
 
 /// An x-interval drawn as a light band behind the lines.
@@ -42,6 +45,8 @@ struct Panel {
   std::vector<Series> series;
   std::vector<Interval> shaded;  ///< e.g. degenerate stretches of the run
   bool log_y = false;
+  /// x tic labels at given positions (empty = numeric tics), e.g. category names
+  std::vector<std::pair<double, std::string>> xtics;
 };
 
 /// The figure as a whole.
