@@ -386,8 +386,10 @@ int main(int argc, char** argv) {
   auto* sweep_local_flag = sweep->add_flag("--local", sweep_local, "run here, -j runs at once (the default)");
   auto* sweep_slurm_flag = sweep->add_flag("--slurm", sweep_options.slurm, "submit one Slurm job array via sbatch");
   sweep_local_flag->excludes(sweep_slurm_flag);
-  sweep->add_option("--jobs,-j", sweep_options.jobs, "local: runs at once; slurm: most array tasks at once (0 = no limit)")
-      ->check(CLI::Range(0, 1024));
+  auto* sweep_jobs = sweep->add_option("--jobs,-j", sweep_options.jobs,
+                                       "local: runs at once (default 1); slurm: most array tasks at once (default: "
+                                       "no limit)")
+                        ->check(CLI::Range(0, 1024));
   sweep->add_flag("--wait", sweep_options.wait, "slurm: follow the job to its end, then collect")->needs(sweep_slurm_flag);
   sweep->add_flag("--yes", sweep_options.yes, "allow more runs than --max-runs");
   sweep->add_option("--max-runs", sweep_options.max_runs, "refuse bigger sweeps without --yes")
@@ -449,6 +451,7 @@ int main(int argc, char** argv) {
     if (sweep->parsed()) {
       if (sweep_file.empty() || sweep_options.out.empty())
         throw std::invalid_argument("sweep: give SWEEP.yaml and --out DIR (or: kfsim sweep collect DIR)");
+      if (sweep_options.slurm && sweep_jobs->count() == 0) sweep_options.jobs = 0;  // no throttle
       return reports::run_sweep(sweep_file, sweep_options);
     }
     if (summarize->parsed()) {

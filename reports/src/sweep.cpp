@@ -962,6 +962,9 @@ nlohmann::json collect_sweep(const fs::path& dir_in) {
         stats[m.key] = summary_json(x, boot);
       }
       per_strategy.push_back({{"name", s}, {"runs_used", used}, {"runs_failed", s_failed}, {"runs_not_done", missing},
+                              {"failed_share", used + s_failed > 0 ? nlohmann::json(static_cast<double>(s_failed) /
+                                                                                    (used + s_failed))
+                                                                   : nlohmann::json(nullptr)},
                               {"metrics", stats}});
     }
     // paired: each strategy against the reference, on the runs (same seed, same scene) where both did not fail
@@ -1010,15 +1013,20 @@ nlohmann::json collect_sweep(const fs::path& dir_in) {
   const std::size_t n_axes = plan["axes"].size();
   auto draw = [&](const std::string& stem, const std::string& title, const std::string& xlabel,
                   const std::vector<double>& xs, const std::vector<std::string>& tics,
-                  const std::function<std::optional<nlohmann::json>(std::size_t point, std::size_t si, const SweepMetric&)>& at) {
-    const std::vector<std::vector<const char*>> groups = {{"ate_4dof_m", "degenerate_share", "lambda_min"},
-                                                          {"keyframes", "keyframe_mb", "keyframes_per_submap", "time_per_scan_ms"}};
+                  const std::function<nlohmann::json(std::size_t point, std::size_t si)>& at) {
+    // the failed share first in each figure: where a strategy failed, its other panels have no point
+    const std::vector<std::vector<const char*>> groups = {{"failed_share", "ate_4dof_m", "degenerate_share", "lambda_min"},
+                                                          {"failed_share", "keyframes", "keyframe_mb", "keyframes_per_submap", "time_per_scan_ms"}};
     const char* names[] = {"accuracy", "map"};
     const double span = xs.size() > 1 ? (xs.back() - xs.front()) : 1.0;
     for (std::size_t g = 0; g < groups.size(); ++g) {
       std::vector<Panel> panels;
       for (const char* key : groups[g]) {
-        const SweepMetric& m = *std::find_if(metrics.begin(), metrics.end(), [&](const SweepMetric& x) { return std::string(x.key) == key; });
+        static const SweepMetric kFailed = {"failed_share", "", 1.0, "failed share", false};
+        const bool failed_panel = std::string(key) == "failed_share";
+        const SweepMetric& m = failed_panel ? kFailed : *std::find_if(metrics.begin(), metrics.end(), [&](const SweepMetric& x) {
+          return std::string(x.key) == key;
+        });
         Panel p;
         p.ylabel = m.title;
         p.xlabel = xlabel;
@@ -1029,14 +1037,17 @@ nlohmann::json collect_sweep(const fs::path& dir_in) {
           // a small offset per strategy, so the bars do not hide each other
           const double dodge = 0.012 * span * (static_cast<double>(si) - 0.5 * (strategies.size() - 1.0));
           for (std::size_t k = 0; k < xs.size(); ++k) {
-            const auto v = at(k, si, m);
+            const nlohmann::json o = at(k, si);
+            const nlohmann::json v = !o.is_object() ? nlohmann::json(nullptr)
+                                     : failed_panel ? nlohmann::json{{"mean", o["failed_share"]}, {"ci95", nullptr}}
+                                                    : o["metrics"][m.key];
             const double nan = std::numeric_limits<double>::quiet_NaN();
-            const bool has = v && (*v)["mean"].is_number();
+            const bool has = v.is_object() && v["mean"].is_number();
             ser.x.push_back(xs[k] + dodge);
-            ser.y.push_back(has ? (*v)["mean"].get<double>() : nan);
-            const bool ci = has && (*v)["ci95"].is_array();
-            ser.y_low.push_back(ci ? (*v)["ci95"][0].get<double>() : nan);
-            ser.y_high.push_back(ci ? (*v)["ci95"][1].get<double>() : nan);
+            ser.y.push_back(has ? v["mean"].get<double>() : nan);
+            const bool ci = has && v["ci95"].is_array();
+            ser.y_low.push_back(ci ? v["ci95"][0].get<double>() : nan);
+            ser.y_high.push_back(ci ? v["ci95"][1].get<double>() : nan);
           }
           p.series.push_back(std::move(ser));
         }
@@ -1060,12 +1071,16 @@ nlohmann::json collect_sweep(const fs::path& dir_in) {
       tics.push_back(std::to_string(s.get<std::uint64_t>()));
     }
     draw("seed", plan["name"].get<std::string>(), "seed", xs, tics,
-         [&](std::size_t point, std::size_t si, const SweepMetric& m) -> std::optional<nlohmann::json> {
+         [&](std::size_t point, std::size_t si) -> nlohmann::json {
            const RunData& r = runs[point];
-           if (r.state == "not_done" || r.strategy_failed.at(strategies[si])) return std::nullopt;
-           const auto v = metric_of(r.metrics["strategies"][si]["metrics"], m);
-           if (!v) return std::nullopt;
-           return nlohmann::json{{"mean", *v}, {"ci95", nullptr}};
+           if (r.state == "not_done") return nullptr;
+           const bool bad = r.strategy_failed.at(strategies[si]);
+           nlohmann::json o = {{"failed_share", bad ? 1.0 : 0.0}, {"metrics", nlohmann::json::object()}};
+           for (const SweepMetric& m : metrics) {
+             const auto v = bad ? std::nullopt : metric_of(r.metrics["strategies"][si]["metrics"], m);
+             o["metrics"][m.key] = {{"mean", v ? nlohmann::json(*v) : nlohmann::json(nullptr)}, {"ci95", nullptr}};
+           }
+           return o;
          });
   }
   for (std::size_t a = 0; a < n_axes; ++a) {
@@ -1091,12 +1106,12 @@ nlohmann::json collect_sweep(const fs::path& dir_in) {
         }
       const std::string field = axis["field"];
       draw(file_slug(field) + rest_slug, plan["name"].get<std::string>() + (rest.empty() ? "" : " (" + rest + ")"),
-           field, xs, tics, [&](std::size_t point, std::size_t si, const SweepMetric& m) -> std::optional<nlohmann::json> {
+           field, xs, tics, [&](std::size_t point, std::size_t si) -> nlohmann::json {
              std::vector<int> cell = base;
              cell[a] = static_cast<int>(point);
              const auto it = std::find(cell_order.begin(), cell_order.end(), cell);
-             if (it == cell_order.end()) return std::nullopt;
-             return cells[static_cast<std::size_t>(it - cell_order.begin())]["strategies"][si]["metrics"][m.key];
+             if (it == cell_order.end()) return nullptr;
+             return cells[static_cast<std::size_t>(it - cell_order.begin())]["strategies"][si];
            });
     }
   }
@@ -1150,6 +1165,7 @@ nlohmann::json collect_sweep(const fs::path& dir_in) {
     md += "\n";
   }
   md += "## Paired differences (strategy - " + reference + ", same seed and scene)\n\n";
+  md += "Rows without a pair (no seed where both strategies did not fail) are left out.\n\n";
   md += "| cell | metric | difference | n | mean | median | 95% CI | W+ | W- | p (two-sided) |\n"
         "|---|---|---|---|---|---|---|---|---|---|\n";
   for (std::size_t c = 0; c < cells.size(); ++c)
@@ -1158,6 +1174,7 @@ nlohmann::json collect_sweep(const fs::path& dir_in) {
       for (const auto& p : cells[c]["paired"]) {
         const auto& v = p["metrics"][m.key];
         const auto& w = v["wilcoxon"];
+        if (v["n"].get<int>() == 0) continue;  // no seed where both did not fail
         md += "| " + cell_label(plan, cell_order[c]) + " | " + m.title + " | " + p["difference"].get<std::string>() +
               " | " + std::to_string(v["n"].get<int>()) + " | " + fmt(v["mean"]) + " | " + fmt(v["median"]) + " | " +
               (v["ci95"].is_array() ? "[" + fmt(v["ci95"][0]) + ", " + fmt(v["ci95"][1]) + "]" : "n/a") + " | " +

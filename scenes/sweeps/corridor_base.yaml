@@ -1,0 +1,17 @@
+# The corridor of the stress sweep (scenes/sweeps/corridor_stress.yaml): a 100 m hallway open at both ends, whose
+# feature density the sweep varies; OS0-32 at 1024 x 10 Hz and 15 s of driving keep one run (five strategies) short.
+name: corridor_stress
+seed: 1
+duration: 15
+scene:
+  type: hallway
+  hallway: {length: 100, width: 3.0, height: 3.0, feature_density: 0.0, t_junction: false, closed_end: false,
+            wall_reflectivity: 60}
+vehicle: {speed: 2.0, route_mode: scene}
+lidar: {model: os0-32, columns: 1024, rate_hz: 10}
+strategies:
+  - {name: dlio, odometry: {keyframe_policy: dlio_adaptive, submap_policy: dlio}}
+  - {name: alg1, odometry: {keyframe_policy: descriptor, submap_policy: dlio}}
+  - {name: alg1_alg2, odometry: {keyframe_policy: descriptor, submap_policy: submodular}}
+  - {name: fixed5_dlio, odometry: {keyframe_policy: fixed, fixed_keyframes: {distance: 5}, submap_policy: dlio}}
+  - {name: fixed5_alg2, odometry: {keyframe_policy: fixed, fixed_keyframes: {distance: 5}, submap_policy: submodular}}
