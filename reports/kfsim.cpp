@@ -137,9 +137,7 @@ int cmd_run(const std::string& scenario_path, const std::string& out, bool force
   std::printf("%s/report.md: the report (comparison.md: the table)\n", out.c_str());
   // failures are reported, and fail the command: 3 the vehicle, 4 the odometry
   for (const auto& f : m["failures"]) std::fprintf(stderr, "kfsim: %s\n", f.get<std::string>().c_str());
-  if (vehicle["off_route"].get<bool>() || vehicle["stuck"].get<bool>()) return 3;
-  if (!m["failures"].empty()) return 4;
-  return 0;
+  return reports::run_exit_code(m);
 }
 
 int cmd_scene(const std::string& scenario_path, const std::string& out, bool force) {

@@ -395,4 +395,10 @@ nlohmann::json run_experiment(const sim::Scenario& scenario, const fs::path& out
   return m;
 }
 
+int run_exit_code(const nlohmann::json& metrics) {
+  const nlohmann::json& vehicle = metrics["vehicle"];
+  if (vehicle["off_route"].get<bool>() || vehicle["stuck"].get<bool>()) return 3;
+  return metrics["failures"].empty() ? 0 : 4;
+}
+
 }  // namespace kf::reports

@@ -26,6 +26,7 @@
 #include <thread>
 
 #include "kf/reports/plot.hpp"
+#include "kf/reports/run.hpp"
 #include "kf/reports/stats.hpp"
 #include "kf/sim/output.hpp"
 #include "kf/sim/scenario.hpp"
@@ -568,6 +569,19 @@ TaskResult execute_run(const fs::path& dir, int index, int threads, const fs::pa
   result.wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   result.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
   result.signal = WIFSIGNALED(status) ? WTERMSIG(status) : 0;
+  // a signal that reached kfsim run after its folder was complete (metrics.json is renamed in last) did not cut
+  // the run short: it counts as finished, with the status its metrics give
+  std::string after_signal;
+  if (result.exit_code != 0 && run_done(dir, index)) {
+    try {
+      const int code = run_exit_code(read_json_file(folder / "run" / "metrics.json"));
+      if (code != result.exit_code) after_signal = " (completed; exit " + std::to_string(result.exit_code) + " came after)";
+      result.exit_code = code;
+      result.signal = 0;
+    } catch (const std::exception&) {
+      // unreadable metrics: keep the exit status the run gave
+    }
+  }
   result.log = "runs/" + run_folder(index) + "/" + log;
   write_atomic(folder / "status.json", nlohmann::json{{"index", index},
                                                       {"attempt", attempt},
@@ -576,7 +590,7 @@ TaskResult execute_run(const fs::path& dir, int index, int threads, const fs::pa
                                                       {"log", result.log},
                                                       {"wall_s", result.wall_s}}
                                                .dump(2) + "\n");
-  note("end " + std::to_string(attempt) + " exit " + std::to_string(result.exit_code));
+  note("end " + std::to_string(attempt) + " exit " + std::to_string(result.exit_code) + after_signal);
   ::close(lock);
   return result;
 }

@@ -56,6 +56,10 @@ std::string scans_csv(const Odometry& odometry, const std::vector<PoseErrorSampl
 nlohmann::json run_experiment(const sim::Scenario& scenario, const std::filesystem::path& out, bool force,
                               int threads);
 
+/// The exit status `kfsim run` gives for a finished run's @p metrics (DIR/metrics.json): 3 when the vehicle went off
+/// its route or got stuck, 4 when a strategy failed (metrics["failures"] not empty), else 0.
+int run_exit_code(const nlohmann::json& metrics);
+
 /// Peak resident set size of this process so far [bytes].
 std::size_t peak_rss_bytes();
 
