@@ -1,6 +1,7 @@
 // kfsim: one program, one subcommand per stage.
-//   kfsim simulate [SCENARIO.yaml] --out DIR [--force] [--threads N]   write a dataset
+//   kfsim simulate [SCENARIO.yaml] [--out DIR] [--bag FILE.bag] [--force] [--threads N]   write a dataset, a bag
 //   kfsim run      [SCENARIO.yaml] --out DIR [--force] [--threads N]   simulate, run the odometry, score it
+//   kfsim run      [SCENARIO.yaml] --bag FILE.bag --out DIR [--topics ..] [--extrinsic ..]   the same on a bag
 //   kfsim scene    [SCENARIO.yaml] --out FILE.ply [--force]            export the scene's triangles and route
 //   kfsim config   [SCENARIO.yaml]                                     print the resolved scenario as JSON
 //   kfsim render   RUN_OR_DATASET --out FILE.png [--view top|oblique] [--size WxH] ...   off-screen map snapshot
@@ -17,13 +18,16 @@
 #include <cstdio>
 #include <filesystem>
 #include <iostream>
+#include <optional>
 
+#include "kf/reports/bag_run.hpp"
 #include "kf/reports/check.hpp"
 #include "kf/reports/map_source.hpp"
 #include "kf/reports/render.hpp"
 #include "kf/reports/report.hpp"
 #include "kf/reports/run.hpp"
 #include "kf/reports/summarize.hpp"
+#include "kf/sim/bag_writer.hpp"
 #include "kf/sim/dataset.hpp"
 #include "kf/sim/output.hpp"
 #include "kf/sim/scenario.hpp"
@@ -65,28 +69,38 @@ scenes::Scene checked_scene(const sim::Scenario& scenario, const std::string& pa
   return scene;
 }
 
-int cmd_simulate(const std::string& scenario_path, const std::string& out, bool force, int threads) {
+int cmd_simulate(const std::string& scenario_path, const std::string& out, const std::string& bag, bool force,
+                 int threads) {
   const sim::Scenario scenario = scenario_from(scenario_path);
-  sim::check_output_dir(out, force);  // fail before any work is done
+  if (out.empty() && bag.empty()) throw std::invalid_argument("simulate: give --out DIR, --bag FILE.bag or both");
+  if (!out.empty()) sim::check_output_dir(out, force);  // fail before any work is done
+  if (!bag.empty()) sim::check_output_bag(bag, force);
 
-  // build the world, then stream scans into the dataset
+  // build the world, then stream scans into the dataset and the bag (one simulation feeds both)
   const scenes::Scene scene = checked_scene(scenario, scenario_path);
   const sim::SensorIntrinsics intrinsics = sim::make_intrinsics(scenario.lidar);
-  sim::DatasetWriter writer(out, force, scenario, intrinsics, scene);
+  std::optional<sim::DatasetWriter> writer;
+  std::optional<sim::BagDatasetWriter> bag_writer;
+  if (!out.empty()) writer.emplace(out, force, scenario, intrinsics, scene);
+  if (!bag.empty()) bag_writer.emplace(bag, force, scenario, intrinsics);
   ProgressBar bar;
   const auto start = std::chrono::steady_clock::now();
   const sim::SimulationSummary summary =
       sim::run_simulation(scenario, scene, threads, [&](const sim::SimulationStep& step) {
-        writer.write(step);  // throws Interrupted once SIGINT or SIGTERM arrived
+        if (writer) writer->write(step);  // throws Interrupted once SIGINT or SIGTERM arrived
+        if (bag_writer) bag_writer->write(step);
         const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
         bar.update(step.scan.index + 1, step.scan_count,
                    to_sec(step.scan.stamp) + 1.0 / scenario.lidar.rate_hz, wall);
       });
-  const std::string hash = writer.commit(summary);
+  const std::string hash = writer ? writer->commit(summary) : "";
+  if (bag_writer) bag_writer->commit();
 
-  std::printf("%s: %d scans, %zu points, %.2f s simulated in %.2f s (%.1fx real time), content hash %s\n",
-              out.c_str(), summary.scans, summary.points, summary.sim_seconds, summary.wall_seconds,
-              summary.sim_seconds / std::max(summary.wall_seconds, 1e-9), hash.c_str());
+  std::printf("%s: %d scans, %zu points, %.2f s simulated in %.2f s (%.1fx real time)%s%s\n",
+              out.empty() ? bag.c_str() : out.c_str(), summary.scans, summary.points, summary.sim_seconds,
+              summary.wall_seconds, summary.sim_seconds / std::max(summary.wall_seconds, 1e-9),
+              hash.empty() ? "" : (", content hash " + hash).c_str(),
+              out.empty() || bag.empty() ? "" : (", bag " + bag).c_str());
   // a drive that left the route or got stuck is reported, and fails the command
   if (summary.vehicle.off_route || summary.vehicle.stuck) {
     std::fprintf(stderr, "kfsim: vehicle %s: %s\n", summary.vehicle.stuck ? "stuck" : "left the route",
@@ -137,6 +151,36 @@ int cmd_run(const std::string& scenario_path, const std::string& out, bool force
   if (vehicle["off_route"].get<bool>() || vehicle["stuck"].get<bool>()) return 3;
   if (!m["failures"].empty()) return 4;
   return 0;
+}
+
+/// kfsim run --bag: the strategies of the scenario file (else the built-in comparison) on a bag.
+int cmd_run_bag(const std::string& scenario_path, reports::BagRunOptions options, const std::string& topics,
+                const std::string& extrinsic) {
+  const sim::Scenario scenario =
+      scenario_path.empty() ? sim::default_comparison_scenario() : scenario_from(scenario_path);
+  options.topics = reports::parse_bag_topics(topics);
+  if (!extrinsic.empty()) options.T_imu_sensor = reports::parse_extrinsic(extrinsic);
+  options.strategies_from = scenario_path;
+  const nlohmann::json m = reports::run_bag(scenario, options);
+  const auto& in = m["input"];
+  std::printf("%s: %s: %zu scans, %zu IMU samples, %s; extrinsic from %s\n", options.out.c_str(),
+              options.bag.c_str(), in["scans"].get<std::size_t>(), in["imu_samples"].get<std::size_t>(),
+              in["ground_truth_poses"].get<std::size_t>() > 0 ? "scored against its ground truth" : "no ground truth",
+              in["extrinsic_source"].get<std::string>().c_str());
+  for (const auto& s : m["strategies"]) {
+    const auto& sm = s["metrics"];
+    const nlohmann::json& ate = sm["ate"].is_null() ? nlohmann::json(nullptr) : sm["ate"]["position_yaw_aligned"];
+    std::printf("  %s: %d scans (%d not ok), ATE %s m 4-DoF, %d keyframes (%.1f MB), lambda_min %s, degenerate %d of "
+                "%d, %.1f ms/scan mean\n",
+                s["name"].get<std::string>().c_str(), sm["scans"].get<int>(), sm["scans_not_ok"].get<int>(),
+                fixed_or_na(ate.is_null() ? ate : ate["rmse_m"], "%.3f").c_str(), sm["keyframes"]["count"].get<int>(),
+                sm["keyframes"]["bytes"].get<double>() / 1e6,
+                fixed_or_na(sm["lambda_min_tt_per_correspondence"]["mean"], "%.1f").c_str(),
+                sm["degenerate"]["scans"].get<int>(), sm["degenerate"]["scans_aligned"].get<int>(),
+                sm["time_ms"]["total"]["mean"].get<double>());
+  }
+  for (const auto& f : m["failures"]) std::fprintf(stderr, "kfsim: %s\n", f.get<std::string>().c_str());
+  return m["failures"].empty() ? 0 : 4;
 }
 
 int cmd_scene(const std::string& scenario_path, const std::string& out, bool force) {
@@ -277,8 +321,10 @@ int main(int argc, char** argv) {
   auto* simulate = app.add_subcommand("simulate", "simulate a scenario and write a dataset folder");
   simulate->add_option("scenario", scenario_path, "scenario YAML file (default: built-in default scenario)")
       ->check(CLI::ExistingFile);
-  simulate->add_option("--out,-o", out, "output dataset folder")->required();
-  simulate->add_flag("--force", force, "replace an existing dataset folder");
+  std::string bag;
+  simulate->add_option("--out,-o", out, "output dataset folder");
+  simulate->add_option("--bag", bag, "output ROS 1 bag (Ouster driver topics and frames; beside or instead of --out)");
+  simulate->add_flag("--force", force, "replace an existing dataset folder or bag written by kfsim");
   simulate->add_option("--threads,-j", threads, "LiDAR threads (0 = scenario's value or all cores)")
       ->check(CLI::Range(0, 256));
 
@@ -289,6 +335,14 @@ int main(int argc, char** argv) {
       ->check(CLI::ExistingFile);
   run->add_option("--out,-o", out, "output folder")->required();
   run->add_flag("--force", force, "replace an existing run folder");
+  reports::BagRunOptions bag_run;
+  std::string bag_topics, bag_extrinsic;
+  auto* run_bag = run->add_option("--bag", bag_run.bag, "run on this ROS 1 bag instead of simulating (the scenario "
+                                  "file, if given, supplies the strategies)");
+  run->add_option("--topics", bag_topics, "with --bag: points=TOPIC,imu=TOPIC,truth=TOPIC (truth= : no scoring), "
+                  "metadata=TOPIC,tf_static=TOPIC")->needs(run_bag);
+  run->add_option("--extrinsic", bag_extrinsic, "with --bag: T_imu_sensor as x,y,z,qx,qy,qz,qw (default: from "
+                  "/tf_static)")->needs(run_bag);
   run->add_option("--threads,-j", threads, "LiDAR threads (0 = scenario's value or all cores)")
       ->check(CLI::Range(0, 256));
 
@@ -398,7 +452,12 @@ int main(int argc, char** argv) {
   }
 
   try {
-    if (simulate->parsed()) return cmd_simulate(scenario_path, out, force, threads);
+    if (simulate->parsed()) return cmd_simulate(scenario_path, out, bag, force, threads);
+    if (run->parsed() && run_bag->count() > 0) {
+      bag_run.out = out;
+      bag_run.force = force;
+      return cmd_run_bag(scenario_path, bag_run, bag_topics, bag_extrinsic);
+    }
     if (run->parsed()) return cmd_run(scenario_path, out, force, threads);
     if (scene->parsed()) return cmd_scene(scenario_path, out, force);
     if (render->parsed()) return cmd_render(ra);
@@ -433,7 +492,8 @@ int main(int argc, char** argv) {
   } catch (const std::exception& e) {
     // config and output errors already name the file; others get the scenario file for context
     const bool named = dynamic_cast<const sim::ConfigError*>(&e) != nullptr ||
-                       dynamic_cast<const sim::OutputError*>(&e) != nullptr;
+                       dynamic_cast<const sim::OutputError*>(&e) != nullptr ||
+                       dynamic_cast<const io::BagError*>(&e) != nullptr;
     std::fprintf(stderr, "kfsim: error: %s%s\n", named || scenario_path.empty() ? "" : (scenario_path + ": ").c_str(),
                  e.what());
     return 2;

@@ -10,6 +10,7 @@
 
 #include "kf/core/metrics.hpp"
 #include "kf/core/odometry.hpp"
+#include "kf/io/bag.hpp"
 #include "kf/io/descriptor_file.hpp"
 #include "kf/reports/report.hpp"
 #include "kf/sim/dataset.hpp"
@@ -100,23 +101,29 @@ RunScore score_run(const Odometry& odometry, const std::vector<StampedPose>& gro
   const std::vector<StampedPose>& estimate = odometry.trajectory();
   const std::vector<ScanRecord>& records = odometry.records();
 
-  // ate three ways: SE(3)-aligned, position + yaw aligned (4-DoF), and with only the first poses coinciding
+  // ate three ways: SE(3)-aligned, position + yaw aligned (4-DoF), and with only the first poses coinciding;
+  // rpe over the KITTI lengths and short segments; none of them without ground truth
+  const bool has_truth = !ground_truth.empty();
   AteConfig se3, four_dof, none;
   four_dof.alignment = AteAlignment::kPositionYaw;
   none.alignment = AteAlignment::kNone;
-  const AteResult ate = absolute_trajectory_error(estimate, ground_truth, se3);
-  const AteResult ate_4dof = absolute_trajectory_error(estimate, ground_truth, four_dof, &score.pose_errors);
-  std::vector<StampedPose> ground_truth_at_origin = ground_truth;
-  if (!estimate.empty()) {
-    const std::vector<StampedPose> gt_matched = at_stamps(ground_truth, estimate);
-    if (!gt_matched.empty()) {
-      const Iso3d T_est_gt = estimate.front().T * gt_matched.front().T.inverse();
-      for (StampedPose& p : ground_truth_at_origin) p.T = T_est_gt * p.T;
+  AteResult ate, ate_4dof, ate_origin;
+  RpeResult rpe_kitti, rpe_short;
+  if (has_truth) {
+    ate = absolute_trajectory_error(estimate, ground_truth, se3);
+    ate_4dof = absolute_trajectory_error(estimate, ground_truth, four_dof, &score.pose_errors);
+    std::vector<StampedPose> ground_truth_at_origin = ground_truth;
+    if (!estimate.empty()) {
+      const std::vector<StampedPose> gt_matched = at_stamps(ground_truth, estimate);
+      if (!gt_matched.empty()) {
+        const Iso3d T_est_gt = estimate.front().T * gt_matched.front().T.inverse();
+        for (StampedPose& p : ground_truth_at_origin) p.T = T_est_gt * p.T;
+      }
     }
+    ate_origin = absolute_trajectory_error(estimate, ground_truth_at_origin, none);
+    rpe_kitti = relative_pose_error(estimate, ground_truth, RpeConfig{});
+    rpe_short = relative_pose_error(estimate, ground_truth, RpeConfig::short_segments());
   }
-  const AteResult ate_origin = absolute_trajectory_error(estimate, ground_truth_at_origin, none);
-  const RpeResult rpe_kitti = relative_pose_error(estimate, ground_truth, RpeConfig{});
-  const RpeResult rpe_short = relative_pose_error(estimate, ground_truth, RpeConfig::short_segments());
 
   // per-scan statistics; means are over aligned scans (not the first keyframe), with the others counted
   std::vector<double> total, deskew, preprocess, descriptor, submap, submap_select, alignment, keyframe;
@@ -158,21 +165,25 @@ RunScore score_run(const Odometry& odometry, const std::vector<StampedPose>& gro
   score.scans_aligned = aligned;
 
   // a frozen estimate: it barely moved while the vehicle drove
-  const double gt_path = path_length(at_stamps(ground_truth, estimate));
+  const double gt_path = has_truth ? path_length(at_stamps(ground_truth, estimate)) : 0.0;
   const double est_path = path_length(estimate);
-  score.frozen = gt_path > kFrozenMinPathM && est_path < kFrozenPathRatio * gt_path;
+  score.frozen = has_truth && gt_path > kFrozenMinPathM && est_path < kFrozenPathRatio * gt_path;
 
   nlohmann::json& m = score.metrics;
   m["scans"] = records.size();
   m["status_counts"] = statuses;
   m["scans_not_ok"] = not_ok;
   m["scans_imu_calibrating"] = calibrating;
-  m["path_length_m"] = path_length(ground_truth);
+  m["path_length_m"] = has_truth ? nlohmann::json(path_length(ground_truth)) : nlohmann::json(nullptr);
   m["estimate_path_length_m"] = est_path;
   m["estimate_frozen"] = score.frozen;
-  m["ate"] = {{"se3_aligned", to_json(ate)}, {"position_yaw_aligned", to_json(ate_4dof)},
-              {"origin_aligned", to_json(ate_origin)}};
-  m["rpe"] = {{"kitti", to_json(rpe_kitti)}, {"short", to_json(rpe_short)}};
+  m["ate"] = nullptr;
+  m["rpe"] = nullptr;
+  if (has_truth) {
+    m["ate"] = {{"se3_aligned", to_json(ate)}, {"position_yaw_aligned", to_json(ate_4dof)},
+                {"origin_aligned", to_json(ate_origin)}};
+    m["rpe"] = {{"kitti", to_json(rpe_kitti)}, {"short", to_json(rpe_short)}};
+  }
   nlohmann::json policy_figures = nlohmann::json::object();
   for (const auto& [name, value] : odometry.keyframe_policy().figures()) policy_figures[name] = value;
   m["odometry_map_bytes"] = odometry.map_bytes();  // the odometry's own map, apart from the simulator's memory
@@ -319,49 +330,79 @@ std::string comparison_table(const nlohmann::json& strategies) {
   return md;
 }
 
+StrategyRun::StrategyRun(std::vector<sim::Strategy> strategies) : strategies_(std::move(strategies)) {
+  for (const sim::Strategy& s : strategies_) odometries_.push_back(std::make_unique<Odometry>(s.odometry));
+}
+
+void StrategyRun::add_scan(const OdometryScan& scan, std::span<const ImuSample> imu) {
+  for (auto& odometry : odometries_) odometry->register_scan(scan, imu);
+}
+
+nlohmann::json StrategyRun::write(const fs::path& out, bool force, nlohmann::json m,
+                                  const ReportOptions* report) const {
+  // score each strategy against ground truth; what went wrong, in words (empty: nothing)
+  if (!m.contains("failures")) m["failures"] = nlohmann::json::array();
+  nlohmann::json& failures = m["failures"];
+  std::vector<RunScore> scores;
+  nlohmann::json per_strategy = nlohmann::json::array();
+  for (std::size_t i = 0; i < strategies_.size(); ++i) {
+    scores.push_back(score_run(*odometries_[i], ground_truth_));
+    const RunScore& score = scores.back();
+    const std::string& name = strategies_[i].name;
+    if (score.scans_not_ok > 0) failures.push_back(name + ": " + std::to_string(score.scans_not_ok) + " scans not ok");
+    if (score.frozen) failures.push_back(name + ": estimate frozen: it moved less than half the true path");
+    if (odometries_[i]->trajectory().empty()) failures.push_back(name + ": no estimate: every scan was dropped");
+    per_strategy.push_back({{"name", name}, {"metrics", score.metrics}});
+  }
+  m["strategies"] = per_strategy;
+  m["path_length_m"] = ground_truth_.empty() ? nlohmann::json(nullptr) : nlohmann::json(path_length(ground_truth_));
+  // one process runs every strategy: its peak RSS covers all of them (keyframe bytes are per strategy, exact)
+  m["peak_rss_bytes"] = peak_rss_bytes();
+
+  // write everything under DIR.partial-PID (metrics.json last), then swap it into place:
+  //   DIR/groundtruth_{tum,kitti}.txt, DIR/comparison.md, DIR/<strategy>/{estimate_*, scans.csv, metrics.json}
+  sim::StagedOutput staged(out, force, sim::OutputKind::Folder, "metrics.json");
+  const fs::path& tmp = staged.staging();
+  if (!ground_truth_.empty()) write_trajectory(tmp, "groundtruth", ground_truth_);
+  for (std::size_t i = 0; i < strategies_.size(); ++i) {
+    const fs::path dir = tmp / strategies_[i].name;
+    fs::create_directories(dir);
+    write_trajectory(dir, "estimate", odometries_[i]->trajectory());
+    sim::write_file(dir / "scans.csv", scans_csv(*odometries_[i], scores[i].pose_errors));
+    io::write_descriptors(dir / io::kDescriptorFileName, run_descriptors(*odometries_[i]));
+    sim::write_file(dir / "metrics.json", scores[i].metrics.dump(2) + "\n");
+  }
+  sim::write_file(tmp / "comparison.md", comparison_table(per_strategy));
+  sim::write_file(tmp / "metrics.json", m.dump(2) + "\n");
+  // report.md with its figures and snapshots, from the files just written (it needs ground truth)
+  if (report != nullptr && !ground_truth_.empty()) write_report(tmp, *report);
+  staged.commit();  // an older run is replaced only when forced, and never lost
+  return m;
+}
+
 nlohmann::json run_experiment(const sim::Scenario& scenario, const fs::path& out, bool force, int threads) {
   sim::check_output_dir(out, force, "metrics.json");
 
   // every strategy's odometry sees what the robot would: scans, the imu and the extrinsic calibration
-  const std::vector<sim::Strategy> strategies = sim::run_strategies(scenario);
-  std::vector<std::unique_ptr<Odometry>> odometries;
-  for (const sim::Strategy& s : strategies)
-    odometries.push_back(std::make_unique<Odometry>(sim::odometry_config(scenario, s.odometry)));
+  std::vector<sim::Strategy> strategies = sim::run_strategies(scenario);
+  for (sim::Strategy& s : strategies) s.odometry = sim::odometry_config(scenario, s.odometry);
+  StrategyRun run(std::move(strategies));
 
   // simulate once; every strategy estimates scan by scan on the same scans; keep the ground truth at the stamps
+  // as a bag or pose file carries it (rotation through its quaternion: a run on the simulation's bag is scored
+  // against bit-identical poses)
   const scenes::Scene scene = scenes::make_scene(scenario.scene, scenario.seed);
-  std::vector<StampedPose> ground_truth;
   const sim::SimulationSummary sim_summary =
       sim::run_simulation(scenario, scene, threads, [&](const sim::SimulationStep& step) {
-        const OdometryScan scan = sim::to_odometry_scan(step.scan);
-        for (auto& odometry : odometries) odometry->register_scan(scan, step.imu);
-        ground_truth.push_back(StampedPose{step.scan.stamp, step.T_world_sensor});
+        run.add_scan(sim::to_odometry_scan(step.scan), step.imu);
+        run.add_truth(StampedPose{step.scan.stamp, io::as_written_to_bag(step.T_world_sensor)});
       });
 
-  // score each strategy against ground truth; what went wrong, in words (empty: nothing)
+  // what the simulation adds to metrics.json: the scenario, the vehicle, its failure
   const sim::VehicleStatus& v = sim_summary.vehicle;
-  nlohmann::json failures = nlohmann::json::array();
-  if (v.off_route || v.stuck)
-    failures.push_back(std::string("vehicle ") + (v.stuck ? "stuck" : "off route") + ": " + v.message);
-  std::vector<RunScore> scores;
-  nlohmann::json per_strategy = nlohmann::json::array();
-  for (std::size_t i = 0; i < strategies.size(); ++i) {
-    scores.push_back(score_run(*odometries[i], ground_truth));
-    const RunScore& score = scores.back();
-    const std::string& name = strategies[i].name;
-    if (score.scans_not_ok > 0) failures.push_back(name + ": " + std::to_string(score.scans_not_ok) + " scans not ok");
-    if (score.frozen) failures.push_back(name + ": estimate frozen: it moved less than half the true path");
-    if (odometries[i]->trajectory().empty()) failures.push_back(name + ": no estimate: every scan was dropped");
-    per_strategy.push_back({{"name", name}, {"metrics", score.metrics}});
-  }
-
   nlohmann::json m;
   m["format"] = "kfsim-run-3";
   m["scenario"] = sim::to_json(scenario);
-  m["strategies"] = per_strategy;
-  m["path_length_m"] = path_length(ground_truth);
-  // one process runs every strategy: its peak RSS covers all of them (keyframe bytes are per strategy, exact)
-  m["peak_rss_bytes"] = peak_rss_bytes();
   m["vehicle"] = {{"finished", v.finished},
                   {"route_fraction", v.route_fraction},
                   {"off_route", v.off_route},
@@ -369,30 +410,13 @@ nlohmann::json run_experiment(const sim::Scenario& scenario, const fs::path& out
                   {"max_cross_track_m", v.max_cross_track},
                   {"distance_m", v.distance},
                   {"message", v.message}};
-  m["failures"] = failures;
+  m["failures"] = nlohmann::json::array();
+  if (v.off_route || v.stuck)
+    m["failures"].push_back(std::string("vehicle ") + (v.stuck ? "stuck" : "off route") + ": " + v.message);
   m["wall_seconds"] = sim_summary.wall_seconds;
-
-  // write everything under DIR.partial-PID (metrics.json last), then swap it into place:
-  //   DIR/groundtruth_{tum,kitti}.txt, DIR/comparison.md, DIR/<strategy>/{estimate_*, scans.csv, metrics.json}
-  sim::StagedOutput staged(out, force, sim::OutputKind::Folder, "metrics.json");
-  const fs::path& tmp = staged.staging();
-  write_trajectory(tmp, "groundtruth", ground_truth);
-  for (std::size_t i = 0; i < strategies.size(); ++i) {
-    const fs::path dir = tmp / strategies[i].name;
-    fs::create_directories(dir);
-    write_trajectory(dir, "estimate", odometries[i]->trajectory());
-    sim::write_file(dir / "scans.csv", scans_csv(*odometries[i], scores[i].pose_errors));
-    io::write_descriptors(dir / io::kDescriptorFileName, run_descriptors(*odometries[i]));
-    sim::write_file(dir / "metrics.json", scores[i].metrics.dump(2) + "\n");
-  }
-  sim::write_file(tmp / "comparison.md", comparison_table(per_strategy));
-  sim::write_file(tmp / "metrics.json", m.dump(2) + "\n");
-  // report.md with its figures and snapshots, from the files just written
   ReportOptions report;
   report.threads = threads;
-  write_report(tmp, report);
-  staged.commit();  // an older run is replaced only when forced, and never lost
-  return m;
+  return run.write(out, force, m, &report);
 }
 
 }  // namespace kf::reports

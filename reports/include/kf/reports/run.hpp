@@ -14,12 +14,15 @@
 #include <nlohmann/json.hpp>
 
 #include <filesystem>
+#include <memory>
+#include <span>
 #include <string>
 #include <vector>
 
 #include "kf/core/metrics.hpp"
 #include "kf/core/odometry.hpp"
 #include "kf/io/descriptor_file.hpp"
+#include "kf/reports/report.hpp"
 #include "kf/sim/scenario.hpp"
 
 namespace kf::reports {
@@ -37,7 +40,8 @@ struct RunScore {
 
 /// Scores @p odometry's trajectory and records against @p ground_truth (T_world_sensor at the scan stamps).
 /// Means over scans are over the aligned ones and carry the count of scans that were not ok; a figure without
-/// data (no RPE segment, no aligned scan) is null.
+/// data (no RPE segment, no aligned scan) is null. Without ground truth (empty) ATE, RPE and the path lengths are
+/// null and the estimate is not judged frozen; everything else is reported.
 RunScore score_run(const Odometry& odometry, const std::vector<StampedPose>& ground_truth);
 
 /// Per estimated pose its descriptor, stamp and scan bytes (DIR/NAME/descriptors.bin, read by kfsim summarize).
@@ -49,6 +53,33 @@ std::string comparison_table(const nlohmann::json& strategies);
 /// scans.csv: one row per register_scan call (status, time split, lambda_min per correspondence, degenerate
 /// flag, weakest direction in the world frame, 4-DoF position and tilt error ...).
 std::string scans_csv(const Odometry& odometry, const std::vector<PoseErrorSample>& pose_errors);
+
+/// Every strategy's odometry over one stream of scans (with the IMU samples since the previous scan) and the
+/// ground truth when there is one: the one runner `kfsim run` uses for a simulation in memory and for a bag
+/// (bag_run.hpp), so both are scored and written by the same code.
+class StrategyRun {
+ public:
+  /// @p strategies with their odometry configuration as run (extrinsic set).
+  explicit StrategyRun(std::vector<sim::Strategy> strategies);
+  /// Every strategy registers @p scan with @p imu (samples since the previous scan, time order).
+  void add_scan(const OdometryScan& scan, std::span<const ImuSample> imu);
+  /// Ground-truth T_world_sensor at a scan stamp (none at all: the run is reported without ATE and RPE).
+  void add_truth(const StampedPose& T_world_sensor) { ground_truth_.push_back(T_world_sensor); }
+  const std::vector<StampedPose>& ground_truth() const { return ground_truth_; }
+
+  /// Scores every strategy and writes the folder @p out (layout above; replaced only with @p force, and only if
+  /// it is a kfsim output) under DIR.partial-PID, then swaps it into place. @p header holds what the input adds
+  /// to metrics.json ("format", "scenario", "vehicle", "failures" so far, "wall_seconds", ...); this adds
+  /// "strategies", "path_length_m", "peak_rss_bytes" and each strategy's failures. report.md is written when
+  /// @p report is given and there is ground truth. Returns the metrics written.
+  nlohmann::json write(const std::filesystem::path& out, bool force, nlohmann::json header,
+                       const ReportOptions* report) const;
+
+ private:
+  std::vector<sim::Strategy> strategies_;
+  std::vector<std::unique_ptr<Odometry>> odometries_;
+  std::vector<StampedPose> ground_truth_;
+};
 
 /// Runs @p scenario and writes the folder @p out (replaced only with @p force, and only if it is a kfsim
 /// output). @p threads overrides scenario.threads for the LiDAR when > 0. Returns the metrics that were written.

@@ -1,0 +1,524 @@
+// bag.hpp with ROS 1's rosbag_storage and message headers. Compiled as C++17 (see bag.hpp); links
+// rosbag_storage, roscpp_serialization, rostime, cpp_common, console_bridge (io/CMakeLists.txt).
+// Facts about the driver's messages cite ouster-lidar/ouster-ros (ROS 1 branch, files at the commits the
+// search tool holds): src/os_ros.cpp 00c47b1, src/lidar_packet_handler.h and src/point_cloud_processor.h 059cfb0,
+// include/ouster_ros/os_point.h 177f40c, launch/sensor.launch 0421b1a.
+#include <geometry_msgs/PoseStamped.h>
+#include <geometry_msgs/TransformStamped.h>
+#include <nav_msgs/Odometry.h>
+#include <rosbag/bag.h>
+#include <rosbag/view.h>
+#include <sensor_msgs/Imu.h>
+#include <sensor_msgs/PointCloud2.h>
+#include <std_msgs/String.h>
+#include <tf2_msgs/TFMessage.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstring>
+#include <limits>
+#include <numeric>
+#include <map>
+#include <optional>
+
+#include "kf/io/bag.hpp"
+
+namespace kf::io {
+namespace fs = std::filesystem;
+namespace {
+
+constexpr const char* kCallerId = "/kfsim";
+
+std::string seconds_text(TimeNs t) {
+  char buf[48];
+  std::snprintf(buf, sizeof(buf), "%lld.%09lld s", static_cast<long long>(t / kNsPerSec),
+                static_cast<long long>(t % kNsPerSec));
+  return buf;
+}
+
+ros::Time to_ros(TimeNs t, const fs::path& file) {
+  constexpr TimeNs kMax = static_cast<TimeNs>(std::numeric_limits<std::uint32_t>::max()) * kNsPerSec;
+  if (t < 0 || t >= kMax)
+    throw BagError(file.string() + ": time " + std::to_string(t) + " ns cannot be a ROS time (0 .. 2^32 s)");
+  return ros::Time(static_cast<std::uint32_t>(t / kNsPerSec), static_cast<std::uint32_t>(t % kNsPerSec));
+}
+
+TimeNs from_ros(const ros::Time& t) { return static_cast<TimeNs>(t.sec) * kNsPerSec + static_cast<TimeNs>(t.nsec); }
+
+/// The connection header rosbag records for a topic: what a publisher would send, with our callerid.
+template <class M>
+boost::shared_ptr<ros::M_string> connection_header(const std::string& topic, bool latched) {
+  auto h = boost::make_shared<ros::M_string>();
+  (*h)["topic"] = topic;
+  (*h)["type"] = ros::message_traits::datatype<M>();
+  (*h)["md5sum"] = ros::message_traits::md5sum<M>();
+  (*h)["message_definition"] = ros::message_traits::definition<M>();
+  (*h)["callerid"] = kCallerId;
+  if (latched) (*h)["latching"] = "1";
+  return h;
+}
+
+geometry_msgs::Quaternion to_msg(const Eigen::Vector4d& q) {
+  geometry_msgs::Quaternion m;
+  m.x = q[0], m.y = q[1], m.z = q[2], m.w = q[3];
+  return m;
+}
+
+Iso3d from_msg(const geometry_msgs::Point& p, const geometry_msgs::Quaternion& q) {
+  return pose_from_quaternion(Vec3d(p.x, p.y, p.z), Eigen::Vector4d(q.x, q.y, q.z, q.w));
+}
+
+sensor_msgs::PointField point_field(const char* name, std::uint32_t offset, std::uint8_t datatype) {
+  sensor_msgs::PointField f;
+  f.name = name;
+  f.offset = offset;
+  f.datatype = datatype;
+  f.count = 1;
+  return f;
+}
+
+// ouster_ros::Point's layout (include/ouster_ros/os_point.h:20-41): PCL_ADD_POINT4D puts x y z and a pad float
+// in the first 16 bytes; EIGEN_ALIGN16 rounds the 36 bytes of fields up to 48
+constexpr std::uint32_t kPointStep = 48;
+constexpr std::uint32_t kOffX = 0, kOffY = 4, kOffZ = 8, kOffIntensity = 16, kOffT = 20, kOffReflectivity = 24,
+                        kOffRing = 26, kOffAmbient = 28, kOffRange = 32;
+
+rosbag::Bag open_for_reading(const fs::path& file) {
+  std::error_code ec;
+  if (!fs::is_regular_file(file, ec)) throw BagError(file.string() + ": no such bag file");
+  rosbag::Bag bag;
+  try {
+    bag.open(file.string(), rosbag::bagmode::Read);
+  } catch (const rosbag::BagException& e) {
+    throw BagError(file.string() + ": not a ROS 1 bag (rosbag: " + e.what() + ")");
+  }
+  return bag;
+}
+
+std::vector<BagTopicInfo> list_topics(const rosbag::Bag& bag) {
+  std::vector<BagTopicInfo> topics;
+  rosbag::View all(bag);
+  for (const rosbag::ConnectionInfo* c : all.getConnections()) {
+    auto it = std::find_if(topics.begin(), topics.end(), [&](const BagTopicInfo& t) { return t.topic == c->topic; });
+    if (it == topics.end()) topics.push_back({c->topic, c->datatype, 0});
+  }
+  for (BagTopicInfo& t : topics) t.messages = rosbag::View(bag, rosbag::TopicQuery(t.topic)).size();
+  std::sort(topics.begin(), topics.end(), [](const auto& a, const auto& b) { return a.topic < b.topic; });
+  return topics;
+}
+
+std::string topics_text(const std::vector<BagTopicInfo>& topics) {
+  if (topics.empty()) return "the bag has no topics";
+  std::string s = "the bag has";
+  for (const BagTopicInfo& t : topics)
+    s.append(" ").append(t.topic).append(" (").append(t.type).append(", ").append(std::to_string(t.messages))
+        .append(")");
+  return s;
+}
+
+const BagTopicInfo* find_topic(const std::vector<BagTopicInfo>& topics, const std::string& name) {
+  for (const BagTopicInfo& t : topics)
+    if (t.topic == name) return &t;
+  return nullptr;
+}
+
+/// Checks that @p name has messages of one of @p types; false if it is absent and @p optional.
+bool check_topic(const fs::path& file, const std::vector<BagTopicInfo>& topics, const std::string& role,
+                 const std::string& name, const std::vector<std::string>& types, bool optional) {
+  const BagTopicInfo* t = find_topic(topics, name);
+  std::string expected;
+  for (const std::string& type : types) expected.append(expected.empty() ? "" : " or ").append(type);
+  if (t == nullptr || t->messages == 0) {
+    if (optional) return false;
+    throw BagError(file.string() + ": topic " + name + " (" + role + ", " + expected + "): no messages; " +
+                   topics_text(topics) + "; choose the topic with --topics " + role + "=TOPIC");
+  }
+  if (std::find(types.begin(), types.end(), t->type) == types.end())
+    throw BagError(file.string() + ": topic " + name + " (" + role + "): type " + t->type + ", expected " + expected);
+  return true;
+}
+
+// ---------------------------------------------------------------------------------------------------------------
+// clouds
+
+/// Reads one value of PointField datatype @p type at @p p as double.
+double field_value(const std::uint8_t* p, std::uint8_t type) {
+  switch (type) {
+    case sensor_msgs::PointField::INT8: return *reinterpret_cast<const std::int8_t*>(p);
+    case sensor_msgs::PointField::UINT8: return *p;
+    case sensor_msgs::PointField::INT16: { std::int16_t v; std::memcpy(&v, p, 2); return v; }
+    case sensor_msgs::PointField::UINT16: { std::uint16_t v; std::memcpy(&v, p, 2); return v; }
+    case sensor_msgs::PointField::INT32: { std::int32_t v; std::memcpy(&v, p, 4); return v; }
+    case sensor_msgs::PointField::UINT32: { std::uint32_t v; std::memcpy(&v, p, 4); return v; }
+    case sensor_msgs::PointField::FLOAT32: { float v; std::memcpy(&v, p, 4); return v; }
+    case sensor_msgs::PointField::FLOAT64: { double v; std::memcpy(&v, p, 8); return v; }
+  }
+  return std::numeric_limits<double>::quiet_NaN();
+}
+
+std::size_t field_size(std::uint8_t type) {
+  switch (type) {
+    case sensor_msgs::PointField::INT8: case sensor_msgs::PointField::UINT8: return 1;
+    case sensor_msgs::PointField::INT16: case sensor_msgs::PointField::UINT16: return 2;
+    case sensor_msgs::PointField::INT32: case sensor_msgs::PointField::UINT32:
+    case sensor_msgs::PointField::FLOAT32: return 4;
+    case sensor_msgs::PointField::FLOAT64: return 8;
+  }
+  return 0;
+}
+
+/// The returns of @p cloud (see read_bag). @p where names file and topic for errors.
+BagScan to_scan(const sensor_msgs::PointCloud2& cloud, const std::string& where) {
+  // the fields: x y z and one per-point time
+  const sensor_msgs::PointField *fx = nullptr, *fy = nullptr, *fz = nullptr, *ft = nullptr;
+  std::string names;
+  for (const sensor_msgs::PointField& f : cloud.fields) {
+    names.append(names.empty() ? "" : " ").append(f.name);
+    if (f.name == "x") fx = &f;
+    if (f.name == "y") fy = &f;
+    if (f.name == "z") fz = &f;
+    if ((f.name == "t" && f.datatype == sensor_msgs::PointField::UINT32) ||
+        (f.name == "time" && (f.datatype == sensor_msgs::PointField::FLOAT32 ||
+                              f.datatype == sensor_msgs::PointField::FLOAT64)) ||
+        (f.name == "timestamp" && f.datatype == sensor_msgs::PointField::FLOAT64))
+      ft = &f;
+  }
+  if (fx == nullptr || fy == nullptr || fz == nullptr)
+    throw BagError(where + ": cloud without x y z (fields: " + names + ")");
+  if (ft == nullptr)
+    throw BagError(where + ": cloud without a per-point time field (fields: " + names +
+                   "); expected t (uint32, ns since the stamp: Ouster), time (float32, s since the stamp: Velodyne) "
+                   "or timestamp (float64, s since the epoch: Hesai)");
+  if (cloud.is_bigendian) throw BagError(where + ": big-endian clouds are not supported");
+  for (const sensor_msgs::PointField* f : {fx, fy, fz, ft})
+    if (f->offset + field_size(f->datatype) > cloud.point_step)
+      throw BagError(where + ": field " + f->name + " lies outside point_step " + std::to_string(cloud.point_step));
+  if (static_cast<std::size_t>(cloud.point_step) * cloud.width > cloud.row_step ||
+      static_cast<std::size_t>(cloud.row_step) * cloud.height > cloud.data.size())
+    throw BagError(where + ": cloud data (" + std::to_string(cloud.data.size()) + " bytes) shorter than height " +
+                   std::to_string(cloud.height) + " x row_step " + std::to_string(cloud.row_step));
+
+  // per point its time relative to the stamp [ns]
+  const TimeNs stamp = from_ros(cloud.header.stamp);
+  const auto time_ns = [&](const std::uint8_t* p) -> TimeNs {
+    const double v = field_value(p + ft->offset, ft->datatype);
+    if (ft->name == "t") return static_cast<TimeNs>(v);
+    if (ft->name == "time") return static_cast<TimeNs>(std::llround(v * 1e9));
+    return static_cast<TimeNs>(std::llround((v - to_sec(stamp)) * 1e9));  // absolute seconds
+  };
+
+  // returns row by row; an organised cloud's rows in time order (stable, so a staggered row keeps its order)
+  struct Return {
+    TimeNs t;
+    Vec3f p;
+  };
+  std::vector<Return> all, row;
+  all.reserve(static_cast<std::size_t>(cloud.width) * cloud.height);
+  for (std::uint32_t r = 0; r < cloud.height; ++r) {
+    row.clear();
+    for (std::uint32_t c = 0; c < cloud.width; ++c) {
+      const std::uint8_t* p = cloud.data.data() + static_cast<std::size_t>(r) * cloud.row_step +
+                              static_cast<std::size_t>(c) * cloud.point_step;
+      const Vec3f xyz(static_cast<float>(field_value(p + fx->offset, fx->datatype)),
+                      static_cast<float>(field_value(p + fy->offset, fy->datatype)),
+                      static_cast<float>(field_value(p + fz->offset, fz->datatype)));
+      if (!xyz.allFinite() || (xyz.array() == 0.0f).all()) continue;  // no return
+      row.push_back({time_ns(p), xyz});
+    }
+    if (cloud.height > 1)
+      std::stable_sort(row.begin(), row.end(), [](const Return& a, const Return& b) { return a.t < b.t; });
+    all.insert(all.end(), row.begin(), row.end());
+  }
+
+  // points before the stamp move the stamp back to the earliest one
+  TimeNs first = 0;
+  for (const Return& q : all) first = std::min(first, q.t);
+  BagScan scan;
+  scan.stamp = stamp + first;
+  scan.frame_id = cloud.header.frame_id;
+  scan.points.reserve(all.size());
+  scan.t_offset_ns.reserve(all.size());
+  for (const Return& q : all) {
+    const TimeNs dt = q.t - first;
+    if (dt > static_cast<TimeNs>(std::numeric_limits<std::uint32_t>::max()))
+      throw BagError(where + ": a point " + seconds_text(dt) + " after the stamp (at most 4.29 s)");
+    scan.points.push_back(q.p);
+    scan.t_offset_ns.push_back(static_cast<std::uint32_t>(dt));
+  }
+  return scan;
+}
+
+/// Fails unless stamps on one topic increase (strictly when @p strict).
+class StampOrder {
+ public:
+  StampOrder(std::string where, bool strict) : where_(std::move(where)), strict_(strict) {}
+  void check(TimeNs t) {
+    if (count_ > 0 && (t < last_ || (strict_ && t == last_)))
+      throw BagError(where_ + ": message " + std::to_string(count_) + " is stamped " + seconds_text(t) +
+                     ", not after the previous one (" + seconds_text(last_) + "): stamps must increase");
+    last_ = t;
+    ++count_;
+  }
+
+ private:
+  std::string where_;
+  bool strict_;
+  TimeNs last_ = 0;
+  std::size_t count_ = 0;
+};
+
+}  // namespace
+
+bool bag_support() { return true; }
+void require_bag_support(const fs::path&) {}
+
+// ---------------------------------------------------------------------------------------------------------------
+// writing
+
+struct BagWriter::Impl {
+  rosbag::Bag bag;
+  sensor_msgs::PointCloud2 cloud;  // reused: its data buffer keeps its size from scan to scan
+  std::map<std::string, boost::shared_ptr<ros::M_string>> headers;
+
+  template <class M>
+  void write(const fs::path& file, const std::string& topic, TimeNs record_time, const M& message, bool latched) {
+    auto& h = headers[topic];
+    if (!h) h = connection_header<M>(topic, latched);
+    try {
+      bag.write(topic, to_ros(record_time, file), message, h);
+    } catch (const rosbag::BagException& e) {
+      throw BagError(file.string() + ": topic " + topic + ": cannot write: " + e.what());
+    }
+  }
+};
+
+BagWriter::BagWriter(const fs::path& file) : impl_(std::make_unique<Impl>()), file_(file) {
+  try {
+    impl_->bag.open(file.string(), rosbag::bagmode::Write);
+  } catch (const rosbag::BagException& e) {
+    throw BagError(file.string() + ": cannot create bag: " + e.what());
+  }
+}
+
+BagWriter::~BagWriter() {
+  try {
+    if (impl_ && impl_->bag.isOpen()) impl_->bag.close();
+  } catch (...) {
+    // the unfinished file is removed by its StagedOutput
+  }
+}
+
+void BagWriter::write_cloud(const std::string& topic, const OusterCloud& in, TimeNs record_time) {
+  // header and layout as the driver sets them: the stamp is the first column's time (lidar_packet_handler.h
+  // compute_scan_ts_0/_n), t is each column's time minus that stamp (point_cloud_compose.h, scan_to_cloud_f),
+  // the frame is the cloud's (point_cloud_processor.h process(): header.stamp = msg_ts, header.frame_id = frame)
+  sensor_msgs::PointCloud2& m = impl_->cloud;
+  m.header.stamp = to_ros(in.stamp, file_);
+  m.header.frame_id = in.frame_id;
+  m.height = static_cast<std::uint32_t>(in.rows);
+  m.width = static_cast<std::uint32_t>(in.columns);
+  if (m.fields.empty()) {
+    using F = sensor_msgs::PointField;
+    m.fields = {point_field("x", kOffX, F::FLOAT32),        point_field("y", kOffY, F::FLOAT32),
+                point_field("z", kOffZ, F::FLOAT32),        point_field("intensity", kOffIntensity, F::FLOAT32),
+                point_field("t", kOffT, F::UINT32),         point_field("reflectivity", kOffReflectivity, F::UINT16),
+                point_field("ring", kOffRing, F::UINT16),   point_field("ambient", kOffAmbient, F::UINT16),
+                point_field("range", kOffRange, F::UINT32)};
+  }
+  m.is_bigendian = false;
+  m.point_step = kPointStep;
+  m.row_step = kPointStep * m.width;
+  m.is_dense = false;  // no-return pixels are kept (NaN or zero)
+  if (in.points.size() != static_cast<std::size_t>(in.rows) * static_cast<std::size_t>(in.columns))
+    throw BagError(file_.string() + ": topic " + topic + ": cloud of " + std::to_string(in.points.size()) +
+                   " points is not rows x columns");
+  m.data.assign(in.points.size() * kPointStep, 0);
+  std::uint8_t* base = m.data.data();
+  for (const OusterPoint& p : in.points) {
+    std::memcpy(base + kOffX, &p.x, 4), std::memcpy(base + kOffY, &p.y, 4), std::memcpy(base + kOffZ, &p.z, 4);
+    std::memcpy(base + kOffIntensity, &p.intensity, 4), std::memcpy(base + kOffT, &p.t, 4);
+    std::memcpy(base + kOffReflectivity, &p.reflectivity, 2), std::memcpy(base + kOffRing, &p.ring, 2);
+    std::memcpy(base + kOffAmbient, &p.ambient, 2), std::memcpy(base + kOffRange, &p.range, 4);
+    base += kPointStep;
+  }
+  impl_->write(file_, topic, record_time, m, false);
+}
+
+void BagWriter::write_imu(const std::string& topic, const BagImu& in) {
+  // the driver's message (src/os_ros.cpp packet_to_imu_msgs, lines 77-84): no orientation (covariance all -1,
+  // identity quaternion); it fills fixed covariances, linear_acceleration diag 0.01 and angular_velocity diag
+  // 6e-4, where we put our IMU model's per-sample white-noise variances (the caller's acc/gyro_variance)
+  sensor_msgs::Imu m;
+  m.header.stamp = to_ros(in.stamp, file_);
+  m.header.frame_id = in.frame_id;
+  m.orientation.w = 1.0;
+  m.orientation_covariance.fill(-1.0);
+  m.linear_acceleration.x = in.acc.x(), m.linear_acceleration.y = in.acc.y(), m.linear_acceleration.z = in.acc.z();
+  m.angular_velocity.x = in.gyro.x(), m.angular_velocity.y = in.gyro.y(), m.angular_velocity.z = in.gyro.z();
+  m.linear_acceleration_covariance.fill(0.0);
+  m.angular_velocity_covariance.fill(0.0);
+  for (int i = 0; i < 3; ++i) {
+    m.linear_acceleration_covariance[static_cast<std::size_t>(4 * i)] = in.acc_variance;
+    m.angular_velocity_covariance[static_cast<std::size_t>(4 * i)] = in.gyro_variance;
+  }
+  impl_->write(file_, topic, in.stamp, m, false);
+}
+
+void BagWriter::write_odometry(const std::string& topic, TimeNs stamp, const std::string& frame,
+                               const std::string& child, const Iso3d& T_frame_child) {
+  nav_msgs::Odometry m;
+  m.header.stamp = to_ros(stamp, file_);
+  m.header.frame_id = frame;
+  m.child_frame_id = child;
+  const Vec3d t = T_frame_child.translation();
+  m.pose.pose.position.x = t.x(), m.pose.pose.position.y = t.y(), m.pose.pose.position.z = t.z();
+  m.pose.pose.orientation = to_msg(quaternion_of(T_frame_child));
+  impl_->write(file_, topic, stamp, m, false);
+}
+
+void BagWriter::write_static_tf(TimeNs stamp, const std::vector<BagTransform>& transforms) {
+  // as the driver's static broadcaster sends them (src/os_transforms_broadcaster.h; transform_to_tf_msg in
+  // src/os_ros.cpp turns the metadata's 4x4 matrices, translation in mm, into metres)
+  tf2_msgs::TFMessage m;
+  for (const BagTransform& x : transforms) {
+    geometry_msgs::TransformStamped s;
+    s.header.stamp = to_ros(stamp, file_);
+    s.header.frame_id = x.parent;
+    s.child_frame_id = x.child;
+    const Vec3d t = x.T_parent_child.translation();
+    s.transform.translation.x = t.x(), s.transform.translation.y = t.y(), s.transform.translation.z = t.z();
+    s.transform.rotation = to_msg(quaternion_of(x.T_parent_child));
+    m.transforms.push_back(s);
+  }
+  impl_->write(file_, "/tf_static", stamp, m, true);
+}
+
+void BagWriter::write_string(const std::string& topic, TimeNs record_time, const std::string& text, bool latched) {
+  std_msgs::String m;
+  m.data = text;
+  impl_->write(file_, topic, record_time, m, latched);
+}
+
+void BagWriter::close() {
+  try {
+    impl_->bag.close();
+  } catch (const rosbag::BagException& e) {
+    throw BagError(file_.string() + ": cannot finish bag: " + e.what());
+  }
+}
+
+// ---------------------------------------------------------------------------------------------------------------
+// reading
+
+BagInfo inspect_bag(const fs::path& file, const BagTopics& topics) {
+  rosbag::Bag bag = open_for_reading(file);
+  BagInfo info;
+  info.topics = list_topics(bag);
+
+  // the two topics the odometry needs, and the optional ones checked for type
+  check_topic(file, info.topics, "points", topics.points, {"sensor_msgs/PointCloud2"}, false);
+  check_topic(file, info.topics, "imu", topics.imu, {"sensor_msgs/Imu"}, false);
+  info.has_truth = !topics.truth.empty() &&
+                   check_topic(file, info.topics, "truth", topics.truth,
+                               {"nav_msgs/Odometry", "geometry_msgs/PoseStamped"}, true);
+  const bool has_tf = !topics.tf_static.empty() &&
+                      check_topic(file, info.topics, "tf_static", topics.tf_static, {"tf2_msgs/TFMessage"}, true);
+  const bool has_metadata = !topics.metadata.empty() &&
+                            check_topic(file, info.topics, "metadata", topics.metadata, {"std_msgs/String"}, true);
+
+  // static transforms and metadata (small, latched), the frames of the first cloud and imu message
+  if (has_tf)
+    for (const rosbag::MessageInstance& mi : rosbag::View(bag, rosbag::TopicQuery(topics.tf_static)))
+      for (const auto& s : mi.instantiate<tf2_msgs::TFMessage>()->transforms) {
+        const auto& t = s.transform.translation;
+        const auto& q = s.transform.rotation;
+        info.static_transforms.push_back(
+            {s.header.frame_id, s.child_frame_id,
+             pose_from_quaternion(Vec3d(t.x, t.y, t.z), Eigen::Vector4d(q.x, q.y, q.z, q.w))});
+      }
+  if (has_metadata)
+    for (const rosbag::MessageInstance& mi : rosbag::View(bag, rosbag::TopicQuery(topics.metadata)))
+      info.metadata = mi.instantiate<std_msgs::String>()->data;
+  for (const rosbag::MessageInstance& mi : rosbag::View(bag, rosbag::TopicQuery(topics.points))) {
+    const auto cloud = mi.instantiate<sensor_msgs::PointCloud2>();
+    info.points_frame = cloud->header.frame_id;
+    info.first_points_stamp = from_ros(cloud->header.stamp);
+    break;
+  }
+  for (const rosbag::MessageInstance& mi : rosbag::View(bag, rosbag::TopicQuery(topics.imu))) {
+    info.imu_frame = mi.instantiate<sensor_msgs::Imu>()->header.frame_id;
+    break;
+  }
+  return info;
+}
+
+void read_bag(const fs::path& file, const BagTopics& topics, const BagCallbacks& callbacks) {
+  rosbag::Bag bag = open_for_reading(file);
+  std::vector<std::string> wanted{topics.points, topics.imu};
+  if (!topics.truth.empty()) wanted.push_back(topics.truth);
+  const std::string at = file.string() + ": topic ";
+  StampOrder points_order(at + topics.points, true), imu_order(at + topics.imu, false),
+      truth_order(at + topics.truth, false);
+
+  // one pass in record-time order; each message checked for its stamp, converted and handed out
+  try {
+    for (const rosbag::MessageInstance& mi : rosbag::View(bag, rosbag::TopicQuery(wanted))) {
+      const std::string& topic = mi.getTopic();
+      if (topic == topics.points) {
+        const auto cloud = mi.instantiate<sensor_msgs::PointCloud2>();
+        if (!cloud) throw BagError(at + topic + ": not a sensor_msgs/PointCloud2");
+        points_order.check(from_ros(cloud->header.stamp));
+        if (callbacks.on_scan) callbacks.on_scan(to_scan(*cloud, at + topic));
+      } else if (topic == topics.imu) {
+        const auto m = mi.instantiate<sensor_msgs::Imu>();
+        if (!m) throw BagError(at + topic + ": not a sensor_msgs/Imu");
+        BagImu s;
+        s.stamp = from_ros(m->header.stamp);
+        imu_order.check(s.stamp);
+        s.frame_id = m->header.frame_id;
+        s.acc = Vec3d(m->linear_acceleration.x, m->linear_acceleration.y, m->linear_acceleration.z);
+        s.gyro = Vec3d(m->angular_velocity.x, m->angular_velocity.y, m->angular_velocity.z);
+        s.acc_variance = m->linear_acceleration_covariance[0];
+        s.gyro_variance = m->angular_velocity_covariance[0];
+        if (callbacks.on_imu) callbacks.on_imu(s);
+      } else if (topic == topics.truth) {
+        StampedPose p;
+        if (const auto o = mi.instantiate<nav_msgs::Odometry>()) {
+          p.t = from_ros(o->header.stamp);
+          p.T = from_msg(o->pose.pose.position, o->pose.pose.orientation);
+        } else if (const auto s = mi.instantiate<geometry_msgs::PoseStamped>()) {
+          p.t = from_ros(s->header.stamp);
+          p.T = from_msg(s->pose.position, s->pose.orientation);
+        } else {
+          throw BagError(at + topic + ": not a nav_msgs/Odometry or geometry_msgs/PoseStamped");
+        }
+        truth_order.check(p.t);
+        if (callbacks.on_truth) callbacks.on_truth(p);
+      }
+    }
+  } catch (const rosbag::BagException& e) {
+    throw BagError(file.string() + ": cannot read the bag (rosbag: " + e.what() + ")");
+  } catch (const ros::Exception& e) {
+    throw BagError(file.string() + ": cannot decode a message (" + e.what() + ")");
+  }
+}
+
+bool is_kfsim_bag(const fs::path& file) {
+  try {
+    rosbag::Bag bag;
+    bag.open(file.string(), rosbag::bagmode::Read);
+    rosbag::View all(bag);
+    const auto connections = all.getConnections();
+    if (connections.empty()) return false;
+    for (const rosbag::ConnectionInfo* c : connections) {
+      if (!c->header) return false;
+      const auto it = c->header->find("callerid");
+      if (it == c->header->end() || it->second != kCallerId) return false;
+    }
+    return true;
+  } catch (...) {
+    return false;
+  }
+}
+
+}  // namespace kf::io

@@ -1,0 +1,104 @@
+#include "kf/sim/bag_writer.hpp"
+
+#include <limits>
+
+#include "kf/sim/dataset.hpp"
+
+namespace kf::sim {
+namespace fs = std::filesystem;
+namespace {
+
+// the bag format's magic line: what a bag file starts with (the marker check_output looks for)
+constexpr const char* kBagMagic = "#ROSBAG V2.0";
+
+}  // namespace
+
+void check_output_bag(const fs::path& file, bool force) {
+  io::require_bag_support(file);
+  const fs::path target = normalise_output_path(file);
+  std::error_code ec;
+  if (force && fs::is_regular_file(target, ec) && fs::file_size(target, ec) > 0 && !io::is_kfsim_bag(target))
+    throw OutputError(target.string() + ": exists and was not written by kfsim; not replaced, even with --force");
+  check_output(target, force, OutputKind::File, kBagMagic);
+}
+
+BagDatasetWriter::BagDatasetWriter(const fs::path& file, bool force, const Scenario& scenario,
+                                   const SensorIntrinsics& intrinsics)
+    // check_output_bag first (the comma operator): StagedOutput's own check sees only the bag magic
+    : staged_((check_output_bag(file, force), file), force, OutputKind::File, kBagMagic),
+      bag_(std::make_unique<io::BagWriter>(staged_.staging())),
+      intrinsics_(intrinsics),
+      shift_(pixel_shift_by_row(intrinsics)),
+      destaggered_nan_(scenario.lidar.cloud_layout == "destaggered_nan") {
+  // per-sample white-noise variance of a Kalibr noise density: sigma_d^2 = sigma_c^2 * rate (biases and their
+  // random walk are not in a message's covariance)
+  if (scenario.imu.noise) {
+    acc_variance_ = scenario.imu.accel_noise_density * scenario.imu.accel_noise_density * scenario.imu.rate_hz;
+    gyro_variance_ = scenario.imu.gyro_noise_density * scenario.imu.gyro_noise_density * scenario.imu.rate_hz;
+  }
+
+  // the metadata as the driver publishes it (latched), with the time offset a reader subtracts
+  const Iso3d T_base_sensor = scenario.vehicle.T_base_sensor();
+  nlohmann::json metadata = ouster_metadata(intrinsics, T_base_sensor, scenario.lidar.cloud_layout);
+  metadata["kfsim"]["bag_time_offset_ns"] = kBagTimeOffsetNs;
+  bag_->write_string(kBagMetadataTopic, kBagTimeOffsetNs, metadata.dump(2), true);
+
+  // static transforms: os_sensor -> os_lidar (lidar_to_sensor_transform), os_sensor -> os_imu (the IMU is the
+  // base frame: T_sensor_base)
+  bag_->write_static_tf(kBagTimeOffsetNs, {{"os_sensor", "os_lidar", intrinsics.T_sensor_lidar},
+                                           {"os_sensor", "os_imu", T_base_sensor.inverse()}});
+
+  cloud_.frame_id = "os_sensor";
+  cloud_.rows = intrinsics.rows();
+  cloud_.columns = intrinsics.columns;
+}
+
+BagDatasetWriter::~BagDatasetWriter() = default;  // the bag closes, then the staging is removed unless committed
+
+void BagDatasetWriter::write(const SimulationStep& step) {
+  throw_if_interrupted();
+  const Scan& scan = step.scan;
+  const TimeNs offset = kBagTimeOffsetNs;
+
+  // imu samples and physics-rate base poses since the previous step, each recorded at its stamp
+  for (const ImuSample& s : step.imu) {
+    io::BagImu m;
+    m.stamp = s.t + offset;
+    m.acc = s.acc;
+    m.gyro = s.gyro;
+    m.acc_variance = acc_variance_;
+    m.gyro_variance = gyro_variance_;
+    bag_->write_imu(kBagImuTopic, m);
+  }
+  for (const StampedPose& b : step.base_poses)
+    bag_->write_odometry(kBagTruthBaseTopic, b.t + offset, "world", "base_link", b.T);
+  bag_->write_odometry(kBagTruthSensorTopic, scan.stamp + offset, "world", "os_sensor", step.T_world_sensor);
+
+  // the cloud, laid out as the dataset's PCDs: pixel (row i, column c) shows measurement column c - shift_i
+  // (mod W) when destaggered (the driver's point_cloud_compose.h does the same), column c otherwise; no return is
+  // NaN x y z (destaggered_nan) or zeros (staggered_zero)
+  const int W = scan.columns;
+  const float none = destaggered_nan_ ? std::numeric_limits<float>::quiet_NaN() : 0.0f;
+  cloud_.stamp = scan.stamp + offset;
+  cloud_.points.resize(static_cast<std::size_t>(scan.rows) * static_cast<std::size_t>(W));
+  std::size_t k = 0;
+  for (int i = 0; i < scan.rows; ++i)
+    for (int c = 0; c < W; ++c, ++k) {
+      const int m = destaggered_nan_ ? ((c - shift_[static_cast<std::size_t>(i)]) % W + W) % W : c;
+      const LidarPoint& q =
+          scan.points[static_cast<std::size_t>(i) * static_cast<std::size_t>(W) + static_cast<std::size_t>(m)];
+      const bool ok = q.range != 0;
+      cloud_.points[k] = io::OusterPoint{ok ? q.x : none, ok ? q.y : none, ok ? q.z : none, q.intensity, q.t,
+                                         q.reflectivity, q.ring, q.ambient, q.range};
+    }
+  // recorded when the sweep ends, as a driver publishes it
+  bag_->write_cloud(kBagPointsTopic, cloud_, cloud_.stamp + intrinsics_.scan_period_ns());
+}
+
+void BagDatasetWriter::commit() {
+  throw_if_interrupted();
+  bag_->close();
+  staged_.commit();
+}
+
+}  // namespace kf::sim
