@@ -344,6 +344,21 @@ void BagWriter::write_cloud(const std::string& topic, const OusterCloud& in, Tim
   impl_->write(file_, topic, record_time, m, false);
 }
 
+void BagWriter::write_raw_cloud(const std::string& topic, const RawCloud& in, TimeNs record_time) {
+  sensor_msgs::PointCloud2 m;
+  m.header.stamp = to_ros(in.stamp, file_);
+  m.header.frame_id = in.frame_id;
+  m.height = in.height;
+  m.width = in.width;
+  for (const RawCloud::Field& f : in.fields) m.fields.push_back(point_field(f.name.c_str(), f.offset, f.datatype));
+  m.is_bigendian = false;
+  m.point_step = in.point_step;
+  m.row_step = in.point_step * in.width;
+  m.is_dense = false;
+  m.data = in.data;
+  impl_->write(file_, topic, record_time, m, false);
+}
+
 void BagWriter::write_imu(const std::string& topic, const BagImu& in) {
   // the driver's message (src/os_ros.cpp packet_to_imu_msgs, lines 77-84): no orientation (covariance all -1,
   // identity quaternion); it fills fixed covariances, linear_acceleration diag 0.01 and angular_velocity diag
@@ -468,7 +483,8 @@ void read_bag(const fs::path& file, const BagTopics& topics, const BagCallbacks&
         const auto cloud = mi.instantiate<sensor_msgs::PointCloud2>();
         if (!cloud) throw BagError(at + topic + ": not a sensor_msgs/PointCloud2");
         points_order.check(from_ros(cloud->header.stamp));
-        if (callbacks.on_scan) callbacks.on_scan(to_scan(*cloud, at + topic));
+        const BagScan scan = to_scan(*cloud, at + topic);  // checked also when nobody listens
+        if (callbacks.on_scan) callbacks.on_scan(scan);
       } else if (topic == topics.imu) {
         const auto m = mi.instantiate<sensor_msgs::Imu>();
         if (!m) throw BagError(at + topic + ": not a sensor_msgs/Imu");

@@ -20,6 +20,7 @@ struct BagWriter::Impl {};
 BagWriter::BagWriter(const std::filesystem::path& file) : file_(file) { unavailable(file); }
 BagWriter::~BagWriter() = default;
 void BagWriter::write_cloud(const std::string&, const OusterCloud&, TimeNs) { unavailable(file_); }
+void BagWriter::write_raw_cloud(const std::string&, const RawCloud&, TimeNs) { unavailable(file_); }
 void BagWriter::write_imu(const std::string&, const BagImu&) { unavailable(file_); }
 void BagWriter::write_odometry(const std::string&, TimeNs, const std::string&, const std::string&, const Iso3d&) {
   unavailable(file_);

@@ -74,6 +74,21 @@ struct OusterCloud {
   std::vector<OusterPoint> points;   ///< rows * columns
 };
 
+/// Any sensor_msgs/PointCloud2, field by field (for clouds that are not Ouster's: other sensors, tests).
+struct RawCloud {
+  struct Field {
+    std::string name;
+    std::uint32_t offset = 0;
+    std::uint8_t datatype = 7;  ///< sensor_msgs/PointField: 1 int8, 2 uint8, 3 int16, 4 uint16, 5 int32, 6 uint32,
+                                ///< 7 float32, 8 float64
+  };
+  TimeNs stamp = 0;             ///< [ns since the Unix epoch]
+  std::string frame_id;
+  std::uint32_t height = 1, width = 0, point_step = 0;
+  std::vector<Field> fields;
+  std::vector<std::uint8_t> data;  ///< height * width * point_step bytes, little endian
+};
+
 /// One IMU sample as a message.
 struct BagImu {
   TimeNs stamp = 0;                  ///< [ns since the Unix epoch]
@@ -102,6 +117,8 @@ class BagWriter {
 
   /// sensor_msgs/PointCloud2 on @p topic, recorded at @p record_time (a driver publishes after the sweep).
   void write_cloud(const std::string& topic, const OusterCloud& cloud, TimeNs record_time);
+  /// sensor_msgs/PointCloud2 as given, on @p topic, recorded at @p record_time.
+  void write_raw_cloud(const std::string& topic, const RawCloud& cloud, TimeNs record_time);
   /// sensor_msgs/Imu on @p topic, recorded at its stamp.
   void write_imu(const std::string& topic, const BagImu& imu);
   /// nav_msgs/Odometry on @p topic: pose T_frame_child at @p stamp, recorded then; twist and covariances zero.

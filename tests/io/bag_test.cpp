@@ -1,0 +1,233 @@
+// ROS 1 bags through kf_io alone: what BagWriter writes, read_bag reads back exactly (clouds in measurement
+// order, IMU values, poses through their quaternion), and bad input fails with a message naming file and topic.
+#include <gtest/gtest.h>
+
+#include <unistd.h>
+
+#include <cmath>
+#include <cstring>
+#include <fstream>
+#include <limits>
+
+#include "kf/io/bag.hpp"
+
+namespace fs = std::filesystem;
+using namespace kf;
+
+namespace {
+
+constexpr TimeNs kT0 = 1'700'000'000LL * kNsPerSec;  // a Unix time, as recorded bags carry
+
+class BagTest : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    if (!io::bag_support()) GTEST_SKIP() << "built without ROS bag support (librosbag-dev not found)";
+    dir_ = fs::temp_directory_path() /
+           ("kf_bag_" + std::string(::testing::UnitTest::GetInstance()->current_test_info()->name()) + "_" +
+            std::to_string(::getpid()));
+    fs::remove_all(dir_);
+    fs::create_directories(dir_);
+  }
+  void TearDown() override { fs::remove_all(dir_); }
+
+  /// The message of the BagError @p f throws ("" if it throws none).
+  template <class F>
+  static std::string error_of(F&& f) {
+    try {
+      f();
+    } catch (const io::BagError& e) {
+      return e.what();
+    }
+    return "";
+  }
+
+  /// A 2 x 4 destaggered Ouster cloud: row 0 shifted by 1 column, row 1 by 0; pixel (row, c) holds measurement
+  /// column m = c - shift (mod 4), t = 1000 m ns, x = 10 row + m; pixel (1, 2) has no return (NaN).
+  static io::OusterCloud destaggered_cloud(TimeNs stamp) {
+    io::OusterCloud cloud;
+    cloud.stamp = stamp;
+    cloud.rows = 2;
+    cloud.columns = 4;
+    const int shift[2] = {1, 0};
+    for (int r = 0; r < 2; ++r)
+      for (int c = 0; c < 4; ++c) {
+        const int m = ((c - shift[r]) % 4 + 4) % 4;
+        io::OusterPoint p;
+        p.x = static_cast<float>(10 * r + m) + 0.25f;
+        p.y = -1.5f;
+        p.z = 0.125f;
+        p.t = static_cast<std::uint32_t>(1000 * m);
+        p.ring = static_cast<std::uint16_t>(r);
+        p.range = 1000;
+        if (r == 1 && c == 2) p.x = p.y = p.z = std::numeric_limits<float>::quiet_NaN(), p.range = 0;
+        cloud.points.push_back(p);
+      }
+    return cloud;
+  }
+
+  /// A minimal valid bag: two clouds, three IMU samples, truth and static transforms; @p second_stamp is the
+  /// second cloud's stamp (before the first one makes the bag unsorted).
+  fs::path write_bag(const std::string& name, TimeNs second_stamp = kT0 + 100'000'000) {
+    const fs::path file = dir_ / name;
+    io::BagWriter bag(file);
+    bag.write_static_tf(kT0, {{"os_sensor", "os_imu", pose_from_xyz_rpy_deg(Vec3d(-0.3, 0.0, -0.6), Vec3d(0, 0, 0))},
+                              {"os_sensor", "os_lidar", Iso3d::Identity()}});
+    for (int i = 0; i < 3; ++i) {
+      io::BagImu imu;
+      imu.stamp = kT0 + i * 50'000'000;
+      imu.acc = Vec3d(0.1 * i, 0.2, 9.80665 + 1e-9 * i);
+      imu.gyro = Vec3d(1e-3, -2e-3 * i, 3e-3);
+      bag.write_imu("/ouster/imu", imu);
+    }
+    bag.write_cloud("/ouster/points", destaggered_cloud(kT0), kT0 + 100'000'000);
+    bag.write_cloud("/ouster/points", destaggered_cloud(second_stamp), kT0 + 200'000'000);
+    bag.write_odometry("/ground_truth/sensor", kT0, "world", "os_sensor",
+                       pose_from_xyz_rpy_deg(Vec3d(1.0, 2.0, 3.0), Vec3d(1.0, -2.0, 30.0)));
+    bag.close();
+    return file;
+  }
+
+  fs::path dir_;
+};
+
+}  // namespace
+
+TEST_F(BagTest, WhatIsWrittenReadsBackExactly) {
+  const fs::path file = write_bag("ok.bag");
+  const io::BagInfo info = io::inspect_bag(file, {});
+  EXPECT_EQ(info.points_frame, "os_sensor");
+  EXPECT_EQ(info.imu_frame, "os_imu");
+  EXPECT_EQ(info.first_points_stamp, kT0);
+  EXPECT_TRUE(info.has_truth);
+  ASSERT_EQ(info.static_transforms.size(), 2u);
+  EXPECT_TRUE(io::is_kfsim_bag(file));
+
+  // the extrinsic through the tf tree: T_imu_sensor is the inverse of os_sensor -> os_imu
+  Iso3d T_imu_sensor;
+  ASSERT_TRUE(io::find_transform(info.static_transforms, "os_imu", "os_sensor", T_imu_sensor));
+  EXPECT_TRUE(T_imu_sensor.translation().isApprox(Vec3d(0.3, 0.0, 0.6)));
+  Iso3d T_lidar_imu;
+  EXPECT_TRUE(io::find_transform(info.static_transforms, "os_lidar", "os_imu", T_lidar_imu));  // via os_sensor
+  EXPECT_FALSE(io::find_transform(info.static_transforms, "os_imu", "base_link", T_lidar_imu));
+
+  std::vector<io::BagScan> scans;
+  std::vector<io::BagImu> imu;
+  std::vector<StampedPose> truth;
+  io::read_bag(file, {}, {[&](const io::BagScan& s) { scans.push_back(s); },
+                          [&](const io::BagImu& m) { imu.push_back(m); },
+                          [&](const StampedPose& p) { truth.push_back(p); }});
+  ASSERT_EQ(scans.size(), 2u);
+  ASSERT_EQ(imu.size(), 3u);
+  ASSERT_EQ(truth.size(), 1u);
+
+  // the returns in measurement order, row by row, without the no-return pixel
+  const io::BagScan& s = scans[0];
+  EXPECT_EQ(s.stamp, kT0);
+  EXPECT_EQ(s.frame_id, "os_sensor");
+  ASSERT_EQ(s.points.size(), 7u);
+  const float expected_x[7] = {0.25f, 1.25f, 2.25f, 3.25f, 10.25f, 11.25f, 13.25f};
+  const std::uint32_t expected_t[7] = {0, 1000, 2000, 3000, 0, 1000, 3000};
+  for (int i = 0; i < 7; ++i) {
+    EXPECT_EQ(s.points[static_cast<std::size_t>(i)].x(), expected_x[i]) << i;
+    EXPECT_EQ(s.t_offset_ns[static_cast<std::size_t>(i)], expected_t[i]) << i;
+  }
+
+  // imu values and stamps bit for bit; the pose as its quaternion carries it
+  EXPECT_EQ(imu[2].stamp, kT0 + 100'000'000);
+  EXPECT_EQ(imu[2].acc, Vec3d(0.1 * 2, 0.2, 9.80665 + 1e-9 * 2));
+  EXPECT_EQ(imu[2].gyro, Vec3d(1e-3, -2e-3 * 2, 3e-3));
+  EXPECT_EQ(imu[0].frame_id, "os_imu");
+  const Iso3d T = pose_from_xyz_rpy_deg(Vec3d(1.0, 2.0, 3.0), Vec3d(1.0, -2.0, 30.0));
+  EXPECT_EQ(truth[0].t, kT0);
+  EXPECT_TRUE(truth[0].T.matrix() == io::as_written_to_bag(T).matrix());
+  EXPECT_TRUE(truth[0].T.isApprox(T, 1e-12));
+}
+
+TEST_F(BagTest, VelodyneStyleTimeFieldIsRead) {
+  // an unorganised cloud with float32 "time" in seconds since the stamp, one point before it
+  io::RawCloud cloud;
+  cloud.stamp = kT0 + kNsPerSec;
+  cloud.frame_id = "velodyne";
+  cloud.width = 3;
+  cloud.point_step = 16;
+  cloud.fields = {{"x", 0, 7}, {"y", 4, 7}, {"z", 8, 7}, {"time", 12, 7}};
+  const float values[3][4] = {{1, 2, 3, 0.05f}, {4, 5, 6, -0.01f}, {7, 8, 9, 0.0f}};
+  cloud.data.resize(48);
+  std::memcpy(cloud.data.data(), values, 48);
+  const fs::path file = dir_ / "velodyne.bag";
+  {
+    io::BagWriter bag(file);
+    bag.write_raw_cloud("/points_raw", cloud, cloud.stamp);
+    bag.write_imu("/imu", io::BagImu{kT0, "imu", Vec3d::Zero(), Vec3d::Zero(), 0, 0});
+    bag.close();
+  }
+  io::BagTopics topics;
+  topics.points = "/points_raw";
+  topics.imu = "/imu";
+  std::vector<io::BagScan> scans;
+  io::read_bag(file, topics, {[&](const io::BagScan& s) { scans.push_back(s); }, {}, {}});
+  ASSERT_EQ(scans.size(), 1u);
+  // the earliest point becomes the stamp; unorganised clouds keep their order
+  EXPECT_EQ(scans[0].stamp, kT0 + kNsPerSec - 10'000'000);  // -0.01 s
+  ASSERT_EQ(scans[0].t_offset_ns.size(), 3u);
+  EXPECT_EQ(scans[0].t_offset_ns[0], 60'000'001u);  // 0.05f s is 50000000.745 ns
+  EXPECT_EQ(scans[0].t_offset_ns[1], 0u);
+  EXPECT_EQ(scans[0].t_offset_ns[2], 10'000'000u);
+  EXPECT_EQ(scans[0].points[0], Vec3f(1, 2, 3));
+}
+
+TEST_F(BagTest, BadInputNamesTheFileAndTopic) {
+  // not a bag, and no file at all
+  const fs::path text = dir_ / "notes.bag";
+  std::ofstream(text) << "these are not the bytes of a bag\n";
+  std::string e = error_of([&] { io::inspect_bag(text, {}); });
+  EXPECT_NE(e.find(text.string()), std::string::npos) << e;
+  EXPECT_NE(e.find("not a ROS 1 bag"), std::string::npos) << e;
+  EXPECT_FALSE(io::is_kfsim_bag(text));
+  e = error_of([&] { io::inspect_bag(dir_ / "missing.bag", {}); });
+  EXPECT_NE(e.find("missing.bag: no such bag file"), std::string::npos) << e;
+
+  // a topic that is not there: named, with what the bag has and how to choose
+  const fs::path ok = write_bag("ok.bag");
+  io::BagTopics topics;
+  topics.points = "/os_cloud_node/points";
+  e = error_of([&] { io::inspect_bag(ok, topics); });
+  EXPECT_NE(e.find(ok.string() + ": topic /os_cloud_node/points"), std::string::npos) << e;
+  EXPECT_NE(e.find("/ouster/points (sensor_msgs/PointCloud2, 2)"), std::string::npos) << e;
+  EXPECT_NE(e.find("--topics points="), std::string::npos) << e;
+
+  // a topic of the wrong type
+  topics = {};
+  topics.imu = "/ground_truth/sensor";
+  e = error_of([&] { io::inspect_bag(ok, topics); });
+  EXPECT_NE(e.find("topic /ground_truth/sensor (imu): type nav_msgs/Odometry, expected sensor_msgs/Imu"),
+            std::string::npos)
+      << e;
+
+  // unsorted cloud stamps: the second cloud is stamped before the first
+  const fs::path unsorted = write_bag("unsorted.bag", kT0 - 1);
+  e = error_of([&] { io::read_bag(unsorted, {}, {}); });
+  EXPECT_NE(e.find(unsorted.string() + ": topic /ouster/points: message 1 is stamped"), std::string::npos) << e;
+  EXPECT_NE(e.find("stamps must increase"), std::string::npos) << e;
+
+  // a cloud without a per-point time field
+  io::RawCloud cloud;
+  cloud.stamp = kT0;
+  cloud.frame_id = "os_sensor";
+  cloud.width = 1;
+  cloud.point_step = 16;
+  cloud.fields = {{"x", 0, 7}, {"y", 4, 7}, {"z", 8, 7}, {"intensity", 12, 7}};
+  cloud.data.assign(16, 0);
+  const fs::path no_time = dir_ / "no_time.bag";
+  {
+    io::BagWriter bag(no_time);
+    bag.write_raw_cloud("/ouster/points", cloud, kT0);
+    bag.write_imu("/ouster/imu", io::BagImu{kT0, "os_imu", Vec3d::Zero(), Vec3d::Zero(), 0, 0});
+    bag.close();
+  }
+  e = error_of([&] { io::read_bag(no_time, {}, {}); });
+  EXPECT_NE(e.find(no_time.string() + ": topic /ouster/points: cloud without a per-point time field (fields: x y z "
+                                      "intensity)"),
+            std::string::npos)
+      << e;
+}
