@@ -6,6 +6,7 @@
 
 #include <algorithm>
 #include <array>
+#include <atomic>
 #include <cmath>
 #include <cstring>
 #include <mutex>
@@ -62,6 +63,9 @@ constexpr std::uint64_t kStreamPixel = stream_id("lidar_pixel");
 
 // 8-wide packets: the native width of the AVX2 kernels pinned below
 constexpr int kPacket = 8;
+// columns per unit of work handed to a thread (a multiple of kPacket)
+constexpr int kChunkColumns = 64;
+static_assert(kChunkColumns % kPacket == 0);
 
 // ---- the range model, shared by the public functions and the per-pixel loop ----
 
@@ -759,21 +763,23 @@ void LidarSimulator::simulate(int index, TimeNs stamp, const PoseAt& T_world_sen
     }
   }
 
-  // fixed contiguous column blocks, multiples of the packet width; the last thread is the caller
-  const int chunks = (W + kPacket - 1) / kPacket;
+  // columns in fixed chunks of kChunkColumns (a multiple of the packet width, so every packet holds the same
+  // columns for any thread count), handed out one at a time to whichever thread is free: the cost of a column
+  // varies several-fold around the scene (sky against a stand of trees), so fixed halves left one thread idle
+  // for a third of the scan. Each pixel depends only on its own column and row, so the order does not matter.
+  const int chunks = (W + kChunkColumns - 1) / kChunkColumns;
   const int n_threads = std::clamp(threads, 1, chunks);
-  const int chunks_per_thread = (chunks + n_threads - 1) / n_threads;
+  std::atomic<int> next_chunk{0};
+  auto work = [this, &next_chunk, chunks, W, index, &frames, &out] {
+    for (int c = next_chunk.fetch_add(1, std::memory_order_relaxed); c < chunks;
+         c = next_chunk.fetch_add(1, std::memory_order_relaxed))
+      trace_columns(c * kChunkColumns, std::min(W, (c + 1) * kChunkColumns), index, frames, out);
+  };
+  // the caller is the last thread
   std::vector<std::thread> workers;
   workers.reserve(static_cast<size_t>(n_threads - 1));
-  for (int t = 0; t < n_threads; ++t) {
-    const int begin = std::min(W, t * chunks_per_thread * kPacket);
-    const int end = std::min(W, (t + 1) * chunks_per_thread * kPacket);
-    if (begin >= end) break;
-    if (t + 1 == n_threads || end == W)
-      trace_columns(begin, end, index, frames, out);
-    else
-      workers.emplace_back([this, begin, end, index, &frames, &out] { trace_columns(begin, end, index, frames, out); });
-  }
+  for (int t = 0; t + 1 < n_threads; ++t) workers.emplace_back(work);
+  work();
   for (std::thread& w : workers) w.join();
 }
 

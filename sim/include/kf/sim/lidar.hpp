@@ -184,9 +184,9 @@ class LidarSimulator {
   LidarSimulator(const RayCaster& caster, const SensorIntrinsics& intrinsics, const LidarConfig& config,
                  std::uint64_t seed);
 
-  /// Simulates scan @p index starting at @p stamp; columns are split across @p threads in fixed contiguous
-  /// blocks, and every random draw is keyed by (seed, stream, scan, column, row), so the output is identical
-  /// for any thread count.
+  /// Simulates scan @p index starting at @p stamp; fixed chunks of 64 columns are handed to @p threads as each
+  /// becomes free, and every random draw is keyed by (seed, stream, scan, column, row), so the output is
+  /// identical for any thread count.
   void simulate(int index, TimeNs stamp, const PoseAt& T_world_sensor_at, int threads, Scan& out) const;
 
   const SensorIntrinsics& intrinsics() const { return intrinsics_; }
