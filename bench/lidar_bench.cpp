@@ -1,12 +1,25 @@
-// LiDAR simulator benchmarks:
-//  (1) rays per second of the full sensor path (per-column poses, ray generation, tracing, noise, point output)
-//      against raw Embree packet tracing of the very same rays in the same scene, one thread;
-//  (2) simulated seconds per wall second (counter "x_realtime") for OS1-128 1024x20 and OS0-32 1024x10 in the
-//      forest, hallway and campus scenes (make_scene defaults), on one and two threads.
-// ISA variants (sse4.2 / avx2 / avx512) of (1) show what pinning the Embree ISA costs.
+// LiDAR simulator benchmarks. Every goal is a ratio against a reference measured in the same benchmark, timed on
+// the thread's own CPU clock (CLOCK_THREAD_CPUTIME_ID), so other load on a shared machine moves both alike:
+//  (1) BM_FullVsRaw: the full sensor path (per-column poses, ray generation, tracing, noise, point output, one
+//      thread) against raw Embree packet tracing of the very same rays in the same packets; counter
+//      full_vs_raw = raw time / full time (1 = the sensor model is free), x_rt_full / x_rt_raw = scans
+//      simulated per second / the scan rate (OS1-128 1024x20: 20 Hz). ISA variants show what pinning costs.
+//  (2) BM_PacketShape: raw Embree with another packet shape against today's (one beam over 8 columns,
+//      rtcIntersect8) on the same rays: speed_vs_cols8 = cols8 time / shape time.
+//  (3) BM_BuildVariant: raw Embree on a scene built another way (build quality, scene flags, leaf type,
+//      instancing of repeated objects) against today's build: speed_vs_default = default time / variant time.
+//  (4) BM_Threads: one scan on 1 and on 2 threads (wall clock); speedup = wall(1) / wall(2), cores_used = CPU
+//      time of all threads / wall time during the 2-thread scan (what the machine gave us), and
+//      halves_imbalance = the slower / the mean of raw Embree over columns 0-511 and 512-1023 (the old split into
+//      fixed halves capped the speedup at 2 / halves_imbalance; columns now go in 64-column chunks to whichever
+//      thread is free).
+//  (5) BM_RealTime: simulated seconds per wall second for OS1-128 1024x20 and OS0-32 1024x10, 1 and 2 threads.
 
 #include <benchmark/benchmark.h>
 
+#include <time.h>
+
+#include <chrono>
 #include <cmath>
 #include <map>
 #include <memory>
@@ -62,9 +75,266 @@ LidarConfig config_of(const char* model, int columns, int rate_hz) {
 
 std::string isa_name(int isa) { return isa == 0 ? "sse4.2" : isa == 1 ? "avx2" : "avx512"; }
 
-// ---- (1) full path vs raw packet tracing, OS1-128 1024x20, one thread ----
+// this thread's CPU time [s]
+double thread_cpu_s() {
+  timespec ts{};
+  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
+  return static_cast<double>(ts.tv_sec) + 1e-9 * static_cast<double>(ts.tv_nsec);
+}
+// the process's CPU time, all threads [s]
+double process_cpu_s() {
+  timespec ts{};
+  clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &ts);
+  return static_cast<double>(ts.tv_sec) + 1e-9 * static_cast<double>(ts.tv_nsec);
+}
+double wall_s() { return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count(); }
 
-void BM_FullPath(benchmark::State& state) {
+// ---- the rays of one OS1-128 1024x20 scan, world frame, as LidarSimulator casts them ----
+
+struct Rays {
+  int rows = 0, columns = 0;
+  float t_far = 0.0f;
+  std::vector<float> origin[3], direction[3];  // index row * columns + column
+};
+
+Rays scan_rays(const scenes::Scene& s, const SensorIntrinsics& in) {
+  const PoseAt pose = route_pose(s);
+  Rays r;
+  r.rows = in.rows();
+  r.columns = in.columns;
+  r.t_far = static_cast<float>(in.max_range - in.beam_origin_offset);
+  for (int a = 0; a < 3; ++a) {
+    r.origin[a].resize(static_cast<size_t>(r.rows * r.columns));
+    r.direction[a].resize(r.origin[a].size());
+  }
+  for (int m = 0; m < r.columns; ++m) {
+    const Iso3d T_world_lidar = pose(column_time_ns(in, m)) * in.T_sensor_lidar;
+    for (int i = 0; i < r.rows; ++i) {
+      const BeamRay ray = beam_ray(in, m, i);
+      const Vec3d o = T_world_lidar * ray.origin, d = T_world_lidar.linear() * ray.direction;
+      for (int a = 0; a < 3; ++a) {
+        r.origin[a][static_cast<size_t>(i * r.columns + m)] = static_cast<float>(o[a]);
+        r.direction[a][static_cast<size_t>(i * r.columns + m)] = static_cast<float>(d[a]);
+      }
+    }
+  }
+  return r;
+}
+
+// packet shapes: one beam over N consecutive columns (beams outside), N consecutive beams of one column (columns
+// outside), single rays (beam-major), or one beam's whole row as a stream (rtcIntersect1M)
+enum Shape { kSingle, kCols8, kBeams8, kCols16, kBeams16, kCols4, kStreamRow, kShapes };
+const char* kShapeNames[] = {"single rays", "1 beam x 8 columns", "8 beams x 1 column", "1 beam x 16 columns",
+                             "16 beams x 1 column", "1 beam x 4 columns", "row stream (rtcIntersect1M)"};
+
+template <int N, class Packet>
+double trace_packets(RTCScene scene, const Rays& r, bool by_column, int m_begin, int m_end) {
+  Packet p;
+  alignas(64) int valid[N];
+  for (int k = 0; k < N; ++k) valid[k] = -1;
+  RTCIntersectContext context;
+  rtcInitIntersectContext(&context);
+  context.flags = RTC_INTERSECT_CONTEXT_FLAG_COHERENT;
+  double sum = 0;
+  auto run = [&](const int* idx) {
+    for (int k = 0; k < N; ++k) {
+      const auto j = static_cast<size_t>(idx[k]);
+      p.ray.org_x[k] = r.origin[0][j];
+      p.ray.org_y[k] = r.origin[1][j];
+      p.ray.org_z[k] = r.origin[2][j];
+      p.ray.dir_x[k] = r.direction[0][j];
+      p.ray.dir_y[k] = r.direction[1][j];
+      p.ray.dir_z[k] = r.direction[2][j];
+      p.ray.tnear[k] = 0.0f;
+      p.ray.tfar[k] = r.t_far;
+      p.ray.time[k] = 0.0f;
+      p.ray.mask[k] = 0xffffffffu;
+      p.ray.flags[k] = 0;
+      p.hit.geomID[k] = RTC_INVALID_GEOMETRY_ID;
+      p.hit.instID[0][k] = RTC_INVALID_GEOMETRY_ID;
+    }
+    if constexpr (N == 4) rtcIntersect4(valid, scene, &context, &p);
+    if constexpr (N == 8) rtcIntersect8(valid, scene, &context, &p);
+    if constexpr (N == 16) rtcIntersect16(valid, scene, &context, &p);
+    for (int k = 0; k < N; ++k) sum += p.hit.geomID[k] != RTC_INVALID_GEOMETRY_ID ? p.ray.tfar[k] : 0.0f;
+  };
+  int idx[N];
+  if (by_column) {
+    for (int i = 0; i < r.rows; ++i)
+      for (int m0 = m_begin; m0 < m_end; m0 += N) {
+        for (int k = 0; k < N; ++k) idx[k] = i * r.columns + m0 + k;
+        run(idx);
+      }
+  } else {
+    for (int m = m_begin; m < m_end; ++m)
+      for (int i0 = 0; i0 < r.rows; i0 += N) {
+        for (int k = 0; k < N; ++k) idx[k] = (i0 + k) * r.columns + m;
+        run(idx);
+      }
+  }
+  return sum;
+}
+
+// traces every ray of the scan (columns m_begin .. m_end - 1) in the given shape; returns a checksum of the hits
+double trace(RTCScene scene, const Rays& r, Shape shape, int m_begin = 0, int m_end = -1) {
+  if (m_end < 0) m_end = r.columns;
+  switch (shape) {
+    case kCols4: return trace_packets<4, RTCRayHit4>(scene, r, true, m_begin, m_end);
+    case kCols8: return trace_packets<8, RTCRayHit8>(scene, r, true, m_begin, m_end);
+    case kBeams8: return trace_packets<8, RTCRayHit8>(scene, r, false, m_begin, m_end);
+    case kCols16: return trace_packets<16, RTCRayHit16>(scene, r, true, m_begin, m_end);
+    case kBeams16: return trace_packets<16, RTCRayHit16>(scene, r, false, m_begin, m_end);
+    default: break;
+  }
+  RTCIntersectContext context;
+  rtcInitIntersectContext(&context);
+  context.flags = RTC_INTERSECT_CONTEXT_FLAG_COHERENT;
+  double sum = 0;
+  std::vector<RTCRayHit> row(static_cast<size_t>(m_end - m_begin));
+  for (int i = 0; i < r.rows; ++i) {
+    for (int m = m_begin; m < m_end; ++m) {
+      const auto j = static_cast<size_t>(i * r.columns + m);
+      RTCRayHit& h = row[static_cast<size_t>(m - m_begin)];
+      h.ray.org_x = r.origin[0][j];
+      h.ray.org_y = r.origin[1][j];
+      h.ray.org_z = r.origin[2][j];
+      h.ray.dir_x = r.direction[0][j];
+      h.ray.dir_y = r.direction[1][j];
+      h.ray.dir_z = r.direction[2][j];
+      h.ray.tnear = 0.0f;
+      h.ray.tfar = r.t_far;
+      h.ray.time = 0.0f;
+      h.ray.mask = 0xffffffffu;
+      h.ray.flags = 0;
+      h.hit.geomID = RTC_INVALID_GEOMETRY_ID;
+      h.hit.instID[0] = RTC_INVALID_GEOMETRY_ID;
+      if (shape == kSingle) rtcIntersect1(scene, &context, &h);
+    }
+    if (shape == kStreamRow)
+      rtcIntersect1M(scene, &context, row.data(), static_cast<unsigned>(row.size()), sizeof(RTCRayHit));
+    for (const RTCRayHit& h : row) sum += h.hit.geomID != RTC_INVALID_GEOMETRY_ID ? h.ray.tfar : 0.0f;
+  }
+  return sum;
+}
+
+// ---- scenes built other ways (raw Embree only; RayCaster builds the default) ----
+
+enum Build { kDefault, kMedium, kLow, kCompact, kRobust, kTriangle4v, kInstanced, kBuilds };
+const char* kBuildNames[] = {"default: high quality, bvh8.triangle4",
+                             "medium quality",
+                             "low quality",
+                             "RTC_SCENE_FLAG_COMPACT",
+                             "RTC_SCENE_FLAG_ROBUST",
+                             "tri_accel=bvh8.triangle4v",
+                             "instancing (repeated meshes as scaled instances)"};
+
+void attach_mesh(RTCDevice device, RTCScene scene, const TriangleMesh& mesh, unsigned id, RTCBuildQuality quality) {
+  RTCGeometry g = rtcNewGeometry(device, RTC_GEOMETRY_TYPE_TRIANGLE);
+  auto* v = static_cast<float*>(rtcSetNewGeometryBuffer(g, RTC_BUFFER_TYPE_VERTEX, 0, RTC_FORMAT_FLOAT3,
+                                                        3 * sizeof(float), mesh.vertices.size()));
+  auto* t = static_cast<unsigned*>(rtcSetNewGeometryBuffer(g, RTC_BUFFER_TYPE_INDEX, 0, RTC_FORMAT_UINT3,
+                                                           3 * sizeof(unsigned), mesh.triangles.size()));
+  for (size_t k = 0; k < mesh.vertices.size(); ++k)
+    for (int a = 0; a < 3; ++a) v[3 * k + static_cast<size_t>(a)] = mesh.vertices[k][a];
+  for (size_t k = 0; k < mesh.triangles.size(); ++k)
+    for (int a = 0; a < 3; ++a) t[3 * k + static_cast<size_t>(a)] = static_cast<unsigned>(mesh.triangles[k][a]);
+  rtcSetGeometryBuildQuality(g, quality);
+  rtcCommitGeometry(g);
+  rtcAttachGeometryByID(scene, g, id);
+  rtcReleaseGeometry(g);
+}
+
+// objects with the same topology (vertex and triangle lists, at least 4 of them: trunks, cones, icospheres) share
+// one prototype mesh, each placed by the affine map that fits its vertices (least squares; kept only where it
+// reproduces them within 0.1 mm, so jittered rocks stay flat); the rest are attached as they are
+RTCScene build_instanced(RTCDevice device, const scenes::Scene& s, int& instances) {
+  RTCScene top = rtcNewScene(device);
+  rtcSetSceneBuildQuality(top, RTC_BUILD_QUALITY_HIGH);
+  std::map<std::pair<size_t, size_t>, std::vector<size_t>> groups;
+  for (size_t i = 0; i < s.objects.size(); ++i)
+    if (!s.objects[i].mesh.empty())
+      groups[{s.objects[i].mesh.vertices.size(), s.objects[i].mesh.triangles.size()}].push_back(i);
+  instances = 0;
+  for (const auto& [key, members] : groups) {
+    const TriangleMesh& first = s.objects[members[0]].mesh;
+    if (members.size() < 4) {
+      for (size_t i : members) attach_mesh(device, top, s.objects[i].mesh, static_cast<unsigned>(i), RTC_BUILD_QUALITY_HIGH);
+      continue;
+    }
+    // the prototype: the first member, centred on its vertex mean
+    Vec3d centre = Vec3d::Zero();
+    for (const auto& v : first.vertices) centre += v.cast<double>();
+    centre /= static_cast<double>(first.vertices.size());
+    TriangleMesh prototype = first;
+    for (auto& v : prototype.vertices) v = (v.cast<double>() - centre).cast<float>();
+    RTCScene proto = rtcNewScene(device);
+    rtcSetSceneBuildQuality(proto, RTC_BUILD_QUALITY_HIGH);
+    attach_mesh(device, proto, prototype, 0, RTC_BUILD_QUALITY_HIGH);
+    rtcCommitScene(proto);
+    const auto n = static_cast<Eigen::Index>(prototype.vertices.size());
+    Eigen::MatrixXd X(n, 4);
+    for (Eigen::Index k = 0; k < n; ++k) {
+      X.block<1, 3>(k, 0) = prototype.vertices[static_cast<size_t>(k)].cast<double>().transpose();
+      X(k, 3) = 1.0;
+    }
+    const auto qr = X.colPivHouseholderQr();
+    for (size_t i : members) {
+      const TriangleMesh& mesh = s.objects[i].mesh;
+      Eigen::MatrixXd Y(n, 3);
+      for (Eigen::Index k = 0; k < n; ++k) Y.row(k) = mesh.vertices[static_cast<size_t>(k)].cast<double>().transpose();
+      const Eigen::MatrixXd B = qr.solve(Y);  // 4 x 3: rows 0-2 the linear map (transposed), row 3 the offset
+      if (mesh.triangles != first.triangles || (X * B - Y).cwiseAbs().maxCoeff() > 1e-4) {
+        attach_mesh(device, top, mesh, static_cast<unsigned>(i), RTC_BUILD_QUALITY_HIGH);
+        continue;
+      }
+      RTCGeometry g = rtcNewGeometry(device, RTC_GEOMETRY_TYPE_INSTANCE);
+      rtcSetGeometryInstancedScene(g, proto);
+      float xfm[12];  // column-major 3 x 4
+      for (int col = 0; col < 4; ++col)
+        for (int row = 0; row < 3; ++row) xfm[3 * col + row] = static_cast<float>(B(col, row));
+      rtcSetGeometryTransform(g, 0, RTC_FORMAT_FLOAT3X4_COLUMN_MAJOR, xfm);
+      rtcCommitGeometry(g);
+      rtcAttachGeometryByID(top, g, static_cast<unsigned>(i));
+      rtcReleaseGeometry(g);
+      ++instances;
+    }
+    rtcReleaseScene(proto);
+  }
+  rtcCommitScene(top);
+  return top;
+}
+
+struct BuiltScene {
+  RTCDevice device = nullptr;
+  RTCScene scene = nullptr;
+  int instances = 0;
+  BuiltScene(const scenes::Scene& s, Build build) {
+    device = rtcNewDevice(build == kTriangle4v ? "isa=avx2,tri_accel=bvh8.triangle4v" : "isa=avx2");
+    if (build == kInstanced) {
+      scene = build_instanced(device, s, instances);
+      return;
+    }
+    const RTCBuildQuality quality = build == kMedium ? RTC_BUILD_QUALITY_MEDIUM
+                                    : build == kLow  ? RTC_BUILD_QUALITY_LOW
+                                                     : RTC_BUILD_QUALITY_HIGH;
+    scene = rtcNewScene(device);
+    rtcSetSceneFlags(scene, build == kCompact  ? RTC_SCENE_FLAG_COMPACT
+                            : build == kRobust ? RTC_SCENE_FLAG_ROBUST
+                                               : RTC_SCENE_FLAG_NONE);
+    rtcSetSceneBuildQuality(scene, quality);
+    for (size_t i = 0; i < s.objects.size(); ++i)
+      if (!s.objects[i].mesh.empty()) attach_mesh(device, scene, s.objects[i].mesh, static_cast<unsigned>(i), quality);
+    rtcCommitScene(scene);
+  }
+  ~BuiltScene() {
+    rtcReleaseScene(scene);
+    rtcReleaseDevice(device);
+  }
+};
+
+// ---- (1) full path vs raw Embree, OS1-128 1024x20, one thread ----
+
+void BM_FullVsRaw(benchmark::State& state) {
   const scenes::Scene& s = scene(static_cast<int>(state.range(0)));
   const RayCaster caster(s, isa_name(static_cast<int>(state.range(1))));
   LidarConfig config = config_of("os1-128", 1024, 20);
@@ -72,67 +342,122 @@ void BM_FullPath(benchmark::State& state) {
   const SensorIntrinsics in = make_intrinsics(config);
   const LidarSimulator sim(caster, in, config, 1);
   const PoseAt pose = route_pose(s);
+  const Rays rays = scan_rays(s, in);
   Scan scan;
+  double raw = 0, full = 0, sink = 0;
   int index = 0;
   for (auto _ : state) {
-    sim.simulate(index, 0, pose, 1, scan);  // same rays as BM_RawTrace every time
+    const double t0 = thread_cpu_s();
+    sink += trace(caster.scene(), rays, kCols8);  // the simulator's packets: one beam over 8 columns
+    const double t1 = thread_cpu_s();
+    sim.simulate(index++, 0, pose, 1, scan);  // the same rays every time
+    const double t2 = thread_cpu_s();
     benchmark::DoNotOptimize(scan.points.data());
-    ++index;
+    raw += t1 - t0;
+    full += t2 - t1;
   }
-  state.SetItemsProcessed(state.iterations() * in.rows() * in.columns);
+  benchmark::DoNotOptimize(sink);
+  const double n = static_cast<double>(state.iterations()), period = to_sec(in.scan_period_ns());
+  state.counters["raw_ms"] = 1e3 * raw / n;
+  state.counters["full_ms"] = 1e3 * full / n;
+  state.counters["full_vs_raw"] = raw / full;
+  state.counters["x_rt_raw"] = period * n / raw;
+  state.counters["x_rt_full"] = period * n / full;
   state.SetLabel(std::string(kSceneNames[state.range(0)]) + " " + caster.device_config() +
                  (config.noise ? "" : " noise/dropouts off"));
 }
 
-void BM_RawTrace(benchmark::State& state) {
+// ---- (2) packet shapes, raw Embree, against one beam over 8 columns ----
+
+void BM_PacketShape(benchmark::State& state) {
   const scenes::Scene& s = scene(static_cast<int>(state.range(0)));
-  const RayCaster caster(s, isa_name(static_cast<int>(state.range(1))));
-  const LidarConfig config = config_of("os1-128", 1024, 20);
-  const SensorIntrinsics in = make_intrinsics(config);
-  const PoseAt pose = route_pose(s);
-  // the same rays in the same packet order as LidarSimulator: 8 columns of one beam, beams outside
-  const int W = in.columns, rows = in.rows();
-  std::vector<RTCRayHit8> packets;
-  for (int i = 0; i < rows; ++i)
-    for (int m0 = 0; m0 < W; m0 += 8) {
-      RTCRayHit8 p{};
-      for (int k = 0; k < 8; ++k) {
-        const int m = m0 + k;
-        const Iso3d T_world_lidar = pose(column_time_ns(in, m)) * in.T_sensor_lidar;
-        const BeamRay ray = beam_ray(in, m, i);
-        const Vec3d o = T_world_lidar * ray.origin, d = T_world_lidar.linear() * ray.direction;
-        p.ray.org_x[k] = static_cast<float>(o.x());
-        p.ray.org_y[k] = static_cast<float>(o.y());
-        p.ray.org_z[k] = static_cast<float>(o.z());
-        p.ray.dir_x[k] = static_cast<float>(d.x());
-        p.ray.dir_y[k] = static_cast<float>(d.y());
-        p.ray.dir_z[k] = static_cast<float>(d.z());
-        p.ray.tnear[k] = 0.0f;
-        p.ray.tfar[k] = static_cast<float>(in.max_range - in.beam_origin_offset);
-        p.ray.mask[k] = 0xffffffffu;
-        p.hit.geomID[k] = RTC_INVALID_GEOMETRY_ID;
-      }
-      packets.push_back(p);
-    }
-  alignas(32) const int valid[8] = {-1, -1, -1, -1, -1, -1, -1, -1};
-  RTCIntersectContext context;
-  rtcInitIntersectContext(&context);
-  context.flags = RTC_INTERSECT_CONTEXT_FLAG_COHERENT;
-  RTCRayHit8 work;
-  unsigned sink = 0;
+  const auto shape = static_cast<Shape>(state.range(1));
+  const RayCaster caster(s, isa_name(static_cast<int>(state.range(2))));
+  const SensorIntrinsics in = make_intrinsics(config_of("os1-128", 1024, 20));
+  const Rays rays = scan_rays(s, in);
+  double reference = 0, variant = 0, sum_reference = 0, sum_variant = 0;
   for (auto _ : state) {
-    for (const RTCRayHit8& p : packets) {
-      work = p;
-      rtcIntersect8(valid, caster.scene(), &context, &work);
-      sink += work.hit.geomID[0];
-    }
-    benchmark::DoNotOptimize(sink);
+    const double t0 = thread_cpu_s();
+    sum_reference = trace(caster.scene(), rays, kCols8);
+    const double t1 = thread_cpu_s();
+    sum_variant = trace(caster.scene(), rays, shape);
+    const double t2 = thread_cpu_s();
+    reference += t1 - t0;
+    variant += t2 - t1;
   }
-  state.SetItemsProcessed(state.iterations() * rows * W);
-  state.SetLabel(std::string(kSceneNames[state.range(0)]) + " " + caster.device_config());
+  const double n = static_cast<double>(state.iterations());
+  state.counters["ms"] = 1e3 * variant / n;
+  state.counters["cols8_ms"] = 1e3 * reference / n;
+  state.counters["speed_vs_cols8"] = reference / variant;
+  state.counters["x_rt"] = to_sec(in.scan_period_ns()) * n / variant;
+  state.counters["same_hits"] = std::abs(sum_variant - sum_reference) <= 1e-6 * std::abs(sum_reference);
+  state.SetLabel(std::string(kSceneNames[state.range(0)]) + " " + kShapeNames[shape] + " " + caster.device_config());
 }
 
-// ---- (2) simulated seconds per wall second ----
+// ---- (3) scene builds, raw Embree (one beam over 8 columns), against the default build ----
+
+void BM_BuildVariant(benchmark::State& state) {
+  const scenes::Scene& s = scene(static_cast<int>(state.range(0)));
+  const auto build = static_cast<Build>(state.range(1));
+  const BuiltScene reference(s, kDefault), variant(s, build);
+  const SensorIntrinsics in = make_intrinsics(config_of("os1-128", 1024, 20));
+  const Rays rays = scan_rays(s, in);
+  double t_reference = 0, t_variant = 0, sum_reference = 0, sum_variant = 0;
+  for (auto _ : state) {
+    const double t0 = thread_cpu_s();
+    sum_reference = trace(reference.scene, rays, kCols8);
+    const double t1 = thread_cpu_s();
+    sum_variant = trace(variant.scene, rays, kCols8);
+    const double t2 = thread_cpu_s();
+    t_reference += t1 - t0;
+    t_variant += t2 - t1;
+  }
+  const double n = static_cast<double>(state.iterations());
+  state.counters["ms"] = 1e3 * t_variant / n;
+  state.counters["default_ms"] = 1e3 * t_reference / n;
+  state.counters["speed_vs_default"] = t_reference / t_variant;
+  state.counters["x_rt"] = to_sec(in.scan_period_ns()) * n / t_variant;
+  state.counters["hit_sum_rel_diff"] = std::abs(sum_variant - sum_reference) / std::abs(sum_reference);
+  state.counters["instances"] = variant.instances;
+  state.SetLabel(std::string(kSceneNames[state.range(0)]) + " " + kBuildNames[build]);
+}
+
+// ---- (4) two threads against one ----
+
+void BM_Threads(benchmark::State& state) {
+  const scenes::Scene& s = scene(static_cast<int>(state.range(0)));
+  const RayCaster caster(s);
+  const LidarConfig config = config_of("os1-128", 1024, 20);
+  const SensorIntrinsics in = make_intrinsics(config);
+  const LidarSimulator sim(caster, in, config, 1);
+  const PoseAt pose = route_pose(s);
+  const Rays rays = scan_rays(s, in);
+  Scan scan;
+  double wall1 = 0, wall2 = 0, cpu2 = 0, half[2] = {0, 0}, sink = 0;
+  int index = 0;
+  for (auto _ : state) {
+    double t = wall_s();
+    sim.simulate(index, 0, pose, 1, scan);
+    wall1 += wall_s() - t;
+    const double c = process_cpu_s();
+    t = wall_s();
+    sim.simulate(index++, 0, pose, 2, scan);
+    wall2 += wall_s() - t;
+    cpu2 += process_cpu_s() - c;
+    for (int h = 0; h < 2; ++h) {
+      const double t0 = thread_cpu_s();
+      sink += trace(caster.scene(), rays, kCols8, h * in.columns / 2, (h + 1) * in.columns / 2);
+      half[h] += thread_cpu_s() - t0;
+    }
+  }
+  benchmark::DoNotOptimize(sink);
+  state.counters["speedup"] = wall1 / wall2;
+  state.counters["cores_used"] = cpu2 / wall2;
+  state.counters["halves_imbalance"] = std::max(half[0], half[1]) / (0.5 * (half[0] + half[1]));
+  state.SetLabel(std::string(kSceneNames[state.range(0)]) + " os1-128 1024x20");
+}
+
+// ---- (5) simulated seconds per wall second ----
 
 void BM_RealTime(benchmark::State& state) {
   const int which = static_cast<int>(state.range(0));
@@ -163,21 +488,28 @@ void BM_RealTime(benchmark::State& state) {
 
 }  // namespace
 
-BENCHMARK(BM_FullPath)
+BENCHMARK(BM_FullVsRaw)
     ->ArgsProduct({{0, 1, 2}, {1}, {0}})
     ->Args({0, 1, 1})
+    ->Args({1, 1, 1})
     ->Args({0, 0, 0})
     ->Args({0, 2, 0})
     ->ArgNames({"scene", "isa", "noiseless"})
     ->MinWarmUpTime(0.2)
     ->Unit(benchmark::kMillisecond);
-BENCHMARK(BM_RawTrace)
-    ->ArgsProduct({{0, 1, 2}, {1}})
-    ->Args({0, 0})
-    ->Args({0, 2})
-    ->ArgNames({"scene", "isa"})
-    ->MinWarmUpTime(0.2)
+BENCHMARK(BM_PacketShape)
+    ->ArgsProduct({{0, 1, 2}, {kSingle, kBeams8, kCols16, kBeams16, kCols4, kStreamRow}, {1}})
+    ->Args({0, kCols8, 2})
+    ->Args({0, kCols16, 2})
+    ->ArgNames({"scene", "shape", "isa"})
+    ->MinWarmUpTime(0.1)
     ->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_BuildVariant)
+    ->ArgsProduct({{0, 2}, {kMedium, kLow, kCompact, kRobust, kTriangle4v, kInstanced}})
+    ->ArgNames({"scene", "build"})
+    ->MinWarmUpTime(0.1)
+    ->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_Threads)->DenseRange(0, 2)->ArgName("scene")->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_RealTime)
     ->ArgsProduct({{0, 1, 2}, {1, 0}, {1, 2}})
     ->ArgNames({"scene", "os1", "threads"})

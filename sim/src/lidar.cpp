@@ -140,6 +140,30 @@ constexpr int kRowsPerBlock = 4;
 // extra draws of a pixel (ziggurat rejections) come from its own key, above every block key
 constexpr std::uint64_t kExtraKey = std::uint64_t{1} << 32;
 
+/// The pixel words of rows 4 block .. 4 block + 3 for columns begin .. end - 1: the Philox4x64-10 block
+/// CounterRng(seed, kStreamPixel, scan, column, block) draws first, written to words[(column - begin) * 4 + w].
+/// Four columns at a time with their rounds interleaved: one block alone is a chain of dependent multiplies
+/// (measured 1.5x faster than one CounterRng per column; identical words).
+void pixel_words(std::uint64_t seed, std::uint64_t scan, std::uint64_t block, int begin, int end,
+                 std::uint64_t* words) {
+  constexpr int kWays = 4;
+  for (int m0 = begin; m0 < end; m0 += kWays) {
+    r123array4x64 ctr[kWays];
+    for (int l = 0; l < kWays; ++l) ctr[l] = {{scan, static_cast<std::uint64_t>(m0 + l), block, 0}};
+    r123array2x64 key = {{seed, kStreamPixel}};
+    for (int l = 0; l < kWays; ++l) ctr[l] = _philox4x64round(ctr[l], key);
+    for (int round = 1; round < 10; ++round) {
+      key = _philox4x64bumpkey(key);
+      for (int l = 0; l < kWays; ++l) ctr[l] = _philox4x64round(ctr[l], key);
+    }
+    const int count = std::min(kWays, end - m0);
+    for (int l = 0; l < count; ++l)
+      for (int w = 0; w < kRowsPerBlock; ++w)
+        words[static_cast<size_t>((m0 - begin + l) * kRowsPerBlock + w)] = ctr[l].v[w];
+  }
+}
+static_assert(r123::Philox4x64::rounds == 10, "pixel_words interleaves CounterRng's Philox4x64-10");
+
 // P(u) tabulated on [0, 4) and interpolated linearly (error < 2e-5; saves an exp per hit); 0 from u = 4 on, where
 // P < 3e-11 (branch-free, so the per-pixel model has no rare slow path here)
 struct DetectionTable {
@@ -686,10 +710,7 @@ void LidarSimulator::trace_columns(int begin, int end, int index, const ColumnFr
     // random words for the next four rows of every column, one Philox block per column
     if (draws_needed && i % kRowsPerBlock == 0) {
       const auto block = static_cast<std::uint64_t>(i / kRowsPerBlock);
-      for (int m = begin; m < end; ++m) {
-        CounterRng rng(seed_, kStreamPixel, ctx.scan, static_cast<std::uint64_t>(m), block);
-        for (int w = 0; w < kRowsPerBlock; ++w) words[static_cast<size_t>((m - begin) * kRowsPerBlock + w)] = rng.bits();
-      }
+      pixel_words(seed_, ctx.scan, block, begin, end, words.data());
     }
     const double beam[3] = {beam_direction_[0][static_cast<size_t>(i)], beam_direction_[1][static_cast<size_t>(i)],
                             beam_direction_[2][static_cast<size_t>(i)]};
