@@ -1,6 +1,9 @@
-// Descriptor benchmarks: time per scan of the default descriptor (polar_histogram) on simulated scans of the
-// forest, hallway and campus scenes (make_scene defaults), OS0-32 1024x10 (32k pixels) and OS1-128 1024x20 (131k
-// pixels), one thread. Items are points (valid returns) per second.
+// Descriptor benchmarks: time per scan of the default descriptor (polar_histogram) and of the learned one (the
+// shipped weights, libtorch on one thread; learned=1) on simulated scans of the forest, hallway and campus scenes
+// (make_scene defaults), OS0-32 1024x10 (32k pixels) and OS1-128 1024x20 (131k pixels), one thread. Items are
+// points (valid returns) per second. BM_LearnedTrainStep: one optimiser step of the learned descriptor's training
+// on a batch of 16 range images (the shipped config); an epoch of kfsim train-descriptor is steps_per_epoch such
+// steps (train.json says how many).
 
 #include <benchmark/benchmark.h>
 
@@ -11,6 +14,7 @@
 #include <vector>
 
 #include "kf/core/descriptor.hpp"
+#include "kf/core/learned_descriptor.hpp"
 #include "kf/sim/lidar.hpp"
 
 namespace {
@@ -51,22 +55,62 @@ void BM_Descriptor(benchmark::State& state) {
   const int which = static_cast<int>(state.range(0));
   const bool os1 = state.range(1) == 1;
   const std::vector<Vec3d>& points = scan_points(which, os1);
-  const auto descriptor = make_descriptor();
+  DescriptorConfig config;
+  if (state.range(2) == 1) {
+    if (!learned_descriptor_available()) {
+      state.SkipWithError("built without libtorch");
+      return;
+    }
+    config.type = "learned";
+  }
+  const auto descriptor = make_descriptor(config);
   for (auto _ : state) {
     std::vector<float> d = descriptor->compute(points);
     benchmark::DoNotOptimize(d.data());
   }
   state.SetItemsProcessed(state.iterations() * static_cast<std::int64_t>(points.size()));
   state.SetLabel(std::string(kSceneNames[which]) + (os1 ? " os1-128 1024x20 " : " os0-32 1024x10 ") +
-                 std::to_string(points.size()) + " points, " + descriptor->name());
+                 std::to_string(points.size()) + " points, " + descriptor->name() +
+                 (state.range(2) == 1 ? ", " + learned_blas_info() : std::string()));
+}
+
+void BM_LearnedTrainStep(benchmark::State& state) {
+  if (!learned_descriptor_available()) {
+    state.SkipWithError("built without libtorch");
+    return;
+  }
+  // 16 range images: the six bench scans, each at a few yaws; overlap 1 within a scan, 0.2 within a scene
+  const RangeImageGeometry g;
+  std::vector<std::vector<float>> images;
+  std::vector<int> scene_of, scan_of;
+  for (int k = 0; images.size() < 16; ++k) {
+    const int which = k % 3, os1 = (k / 3) % 2;
+    std::vector<Vec3d> p = scan_points(which, os1 == 1);
+    const Eigen::AngleAxisd R(0.37 * k, Vec3d::UnitZ());
+    for (Vec3d& x : p) x = R * x;
+    images.push_back(range_image(p, g));
+    scene_of.push_back(which);
+    scan_of.push_back(which * 2 + os1);
+  }
+  std::vector<float> overlap(16 * 16);
+  for (int i = 0; i < 16; ++i)
+    for (int j = 0; j < 16; ++j)
+      overlap[i * 16 + j] = scan_of[i] == scan_of[j] ? 1.0f : scene_of[i] == scene_of[j] ? 0.2f : 0.0f;
+  LearnedTrainer trainer(LearnedNetConfig{}, g, LearnedTrainerOptions{});
+  for (auto _ : state) benchmark::DoNotOptimize(trainer.step(images, overlap).total);
+  state.SetItemsProcessed(state.iterations() * 16);
+  state.SetLabel("batch 16, 32x256 range images, " + std::to_string(trainer.parameter_count()) + " parameters, " +
+                 learned_blas_info());
 }
 
 }  // namespace
 
 BENCHMARK(BM_Descriptor)
-    ->ArgsProduct({{0, 1, 2}, {0, 1}})
-    ->ArgNames({"scene", "os1"})
+    ->ArgsProduct({{0, 1, 2}, {0, 1}, {0, 1}})
+    ->ArgNames({"scene", "os1", "learned"})
     ->MinWarmUpTime(0.1)
     ->Unit(benchmark::kMicrosecond);
+
+BENCHMARK(BM_LearnedTrainStep)->MinWarmUpTime(0.5)->Unit(benchmark::kMillisecond);
 
 BENCHMARK_MAIN();

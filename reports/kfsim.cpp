@@ -7,6 +7,7 @@
 //   kfsim check    RUN --baseline FILE.json [--update]                 compare metrics.json with a baseline
 //   kfsim summarize --in DIR (--keyframes K | --budget SIZE) --out OUT  summary map of a dataset or run folder
 //   kfsim report   RUN_DIR [--no-snapshots]                            (re)write RUN_DIR/report.md and its figures
+//   kfsim train-descriptor CONFIG.yaml --out DIR [--force]             train the learned descriptor on simulated scans
 // Without a scenario file the built-in default scenario is used.
 
 #include <CLI/CLI.hpp>
@@ -24,6 +25,7 @@
 #include "kf/reports/report.hpp"
 #include "kf/reports/run.hpp"
 #include "kf/reports/summarize.hpp"
+#include "kf/reports/train_descriptor.hpp"
 #include "kf/sim/dataset.hpp"
 #include "kf/sim/output.hpp"
 #include "kf/sim/scenario.hpp"
@@ -262,7 +264,7 @@ int cmd_summarize(const reports::SummarizeOptions& options) {
 /// The subcommands, for the check that runs before CLI11 (which would show the main help for "kfsim simulat
 /// --help" and exit 0).
 constexpr const char* kSubcommands[] = {"simulate", "run",       "scene", "config",
-                                        "render",   "check",     "summarize", "report"};
+                                        "render",   "check",     "summarize", "report", "train-descriptor"};
 
 }  // namespace
 
@@ -372,6 +374,14 @@ int main(int argc, char** argv) {
                      "commit the build was configured at)");
   report->add_flag("--no-snapshots", report_no_snapshots, "skip the OSMesa snapshots");
 
+  // kfsim train-descriptor: the learned descriptor (reports/include/kf/reports/train_descriptor.hpp)
+  std::string train_config, train_out;
+  bool train_force = false;
+  auto* train = app.add_subcommand("train-descriptor", "train the learned descriptor on simulated scans (libtorch)");
+  train->add_option("config", train_config, "training config YAML")->required()->check(CLI::ExistingFile);
+  train->add_option("--out,-o", train_out, "output folder (weights, training log, loss plot)")->required();
+  train->add_flag("--force", train_force, "replace an existing training folder written by kfsim");
+
   // usage errors exit 2 with CLI11's message; help exits 0; the first word that is not an option must name a
   // subcommand, also when --help follows it
   for (int i = 1; i < argc; ++i) {
@@ -380,7 +390,7 @@ int main(int argc, char** argv) {
     if (std::find(std::begin(kSubcommands), std::end(kSubcommands), word) == std::end(kSubcommands)) {
       std::fprintf(stderr,
                    "kfsim: error: unknown subcommand '%s' (expected simulate, run, scene, config, render, check, "
-                   "summarize or report)\n%s",
+                   "summarize, report or train-descriptor)\n%s",
                    word.c_str(), app.help().c_str());
       return 2;
     }
@@ -416,6 +426,13 @@ int main(int argc, char** argv) {
       summary.out = summary_out;
       summary.poses = summary_poses;
       return cmd_summarize(summary);
+    }
+    if (train->parsed()) {
+      const nlohmann::json t = reports::train_descriptor(reports::load_train_config(train_config), train_out, train_force);
+      std::printf("%s: weights, training_log.csv, loss.png (%d epochs, %.1f s per epoch, final validation Spearman "
+                  "%.3f)\n", train_out.c_str(), t["epochs"].get<int>(), t["epoch_seconds_mean"].get<double>(),
+                  t["final"]["validation_spearman"].get<double>());
+      return 0;
     }
     if (config->parsed()) {
       // the checks simulate and run make before any work: scene, route, sensor mode, vehicle

@@ -2,6 +2,7 @@
 // slightly moved copy and a resampled scan, large distance for another scene, the documented empty-scan vector,
 // and the name table's errors.
 #include "kf/core/descriptor.hpp"
+#include "kf/core/learned_descriptor.hpp"
 
 #include <gtest/gtest.h>
 
@@ -43,6 +44,7 @@ struct ChoiceLister {
       for (const auto& c : choices) options.emplace_back(c);
   }
   template <class T> void num(const char*, T&, double, double, const char*) {}
+  void text(const char*, std::string&) {}
 };
 
 }  // namespace
@@ -142,6 +144,10 @@ TEST(DescriptorTable, NamesBuildAndUnknownNamesAreErrorsNamingTheKey) {
   for (const std::string& name : descriptor_names()) {
     DescriptorConfig config;
     config.type = name;
+    if (name == "learned" && !learned_descriptor_available()) {
+      EXPECT_THROW(make_descriptor(config), std::invalid_argument);  // "built without libtorch"
+      continue;
+    }
     EXPECT_EQ(make_descriptor(config)->name(), name);
   }
   // the config's choice list and the table agree

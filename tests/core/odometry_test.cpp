@@ -471,6 +471,7 @@ struct CountingVisitor {
   int count = 0;
   template <class T> void num(const char*, T&, double, double, const char*) { ++count; }
   void flag(const char*, bool&) { ++count; }
+  void text(const char*, std::string&) { ++count; }
   template <class Choices = std::initializer_list<const char*>> void choice(const char*, std::string&, const Choices&) { ++count; }
   void vec3(const char*, Vec3d&, const char*) { ++count; }
   template <class S> void sub(const char*, S& s) { s.fields(*this); }

@@ -69,13 +69,20 @@ struct DescriptorConfig {
   double max_range_m = 80.0;    ///< polar_histogram: outer edge of the rings [m]; also the weight scale
   double z_min_m = -3.0;        ///< polar_histogram: lower edge of the height bands, sensor frame [m]
   double z_max_m = 5.0;         ///< polar_histogram: upper edge of the height bands, sensor frame [m]
+  std::string weights;          ///< learned: weights file (relative to the working directory); empty = the
+                                ///< shipped core/models/learned_descriptor.pt (learned_descriptor.hpp)
+  int rows = 32;                ///< learned: range image rows (elevation bins over [-45, 45] deg)
+  int columns = 256;            ///< learned: range image columns (azimuth bins); the weights must match both
 
   template <class V> void fields(V& v) {
-    v.choice("type", type, {"polar_histogram"});  // keep in step with descriptor_names() (a test checks)
+    v.choice("type", type, {"polar_histogram", "learned"});  // keep in step with descriptor_names() (a test checks)
     v.num("min_range", min_range_m, 0.1, 100.0, "m");
     v.num("max_range", max_range_m, 1.0, 1000.0, "m");
     v.num("z_min", z_min_m, -100.0, 100.0, "m");
     v.num("z_max", z_max_m, -100.0, 100.0, "m");
+    v.text("weights", weights);
+    v.num("rows", rows, 16, 256, "");
+    v.num("columns", columns, 8, 4096, "");
   }
 };
 
