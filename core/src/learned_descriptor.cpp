@@ -43,8 +43,8 @@ std::vector<float> range_image(std::span<const Vec3d> points_sensor, const Range
     float& pixel = image[static_cast<std::size_t>(row) * static_cast<std::size_t>(W) + static_cast<std::size_t>(col)];
     pixel = std::min(pixel, value);
   }
-  for (float& v : image)
-    if (v == kEmpty) v = 0.0f;
+  // near returns bright, far ones and no return dark: 1 - range / max_range, 0 where none
+  for (float& v : image) v = v == kEmpty ? 0.0f : 1.0f - v;
   return image;
 }
 

@@ -22,7 +22,7 @@ namespace kf {
 
 namespace {
 
-constexpr std::int64_t kFormatVersion = 1;
+constexpr std::int64_t kFormatVersion = 2;  // 1: pixels held range / max_range (not loadable now)
 namespace F = torch::nn::functional;
 
 // the network: see the file comment of learned_descriptor.hpp

@@ -93,12 +93,12 @@ TEST(RangeImage, PointsLandInTheirPixelWithTheNearestRange) {
                                      Vec3d(1.0, 0.0, 5.0)};              // 79 deg: outside the band
   const std::vector<float> image = range_image(points, g);
   ASSERT_EQ(image.size(), 32u * 256u);
-  EXPECT_NEAR(image[15 * 256 + 128], 5.0 / 80.0, 1e-6);
+  EXPECT_NEAR(image[15 * 256 + 128], 1.0 - 5.0 / 80.0, 1e-6);
   int filled = 0;
   for (float v : image) filled += v != 0.0f;
   EXPECT_EQ(filled, 1);
-  // far points clamp to 1
-  EXPECT_FLOAT_EQ(range_image(std::vector<Vec3d>{Vec3d(500, 1, 0)}, g)[16 * 256 + 128], 1.0f);
+  // far points clamp to max_range: 0, as no return
+  EXPECT_FLOAT_EQ(range_image(std::vector<Vec3d>{Vec3d(500, 1, 0)}, g)[16 * 256 + 128], 0.0f);
 }
 
 TEST(RangeImage, WholeColumnYawShiftsTheImageByColumns) {

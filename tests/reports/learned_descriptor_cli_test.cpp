@@ -62,3 +62,21 @@ TEST(LearnedDescriptorCli, BadTrainingConfigExit2NamingTheKey) {
   EXPECT_FALSE(fs::exists(dir / "out"));
   fs::remove_all(dir);
 }
+
+TEST(LearnedDescriptorCli, RunWithTheLearnedDescriptorIsTheSameForOneAndTwoThreads) {
+  if (!kf::learned_descriptor_available()) GTEST_SKIP() << "built without libtorch";
+  const fs::path dir = temp_dir("threads");
+  const fs::path scenario = dir / "s.yaml";
+  std::ofstream(scenario) << "duration: 1.5\nlidar: {model: os0-32, columns: 512, rate_hz: 10}\n"
+                             "odometry: {keyframe_policy: descriptor, descriptor: {type: learned}}\n";
+  const auto one = kfsim("run " + scenario.string() + " --out " + (dir / "one").string() + " --threads 1");
+  const auto two = kfsim("run " + scenario.string() + " --out " + (dir / "two").string() + " --threads 2");
+  ASSERT_EQ(one.code, 0) << one.output;
+  ASSERT_EQ(two.code, 0) << two.output;
+  for (const char* f : {"default/descriptors.bin", "default/estimate_tum.txt"}) {
+    const std::string a = kf::test::read_text(dir / "one" / f);
+    EXPECT_FALSE(a.empty()) << f;
+    EXPECT_EQ(a, kf::test::read_text(dir / "two" / f)) << f;
+  }
+  fs::remove_all(dir);
+}

@@ -8,7 +8,7 @@
 ///
 /// The network, per scan:
 ///   range image  1 x R x W (R rows uniform in elevation over [elevation_min, elevation_max], W columns uniform
-///                in azimuth; each pixel the nearest range / max_range in (0, 1], 0 for no return)
+///                in azimuth; each pixel 1 - nearest range / max_range in [0, 1), 0 for no return)
 ///   -> 5 convolutions with k x 1 kernels (5x1, 3x1 /2, 3x1 /2, 3x1 /2, then one that spans the rest), ReLU:
 ///      the height collapses to 1, every column is processed alone -> W tokens of d_model
 ///   -> one transformer encoder layer (multi-head self-attention + feed-forward), no positional encoding
@@ -20,7 +20,8 @@
 /// the columns, so the descriptor changes only by floating-point summation order (about 1e-7). A rotation by a
 /// fraction of a column moves points between pixels and changes it slightly.
 ///
-/// Weights file (libtorch's serialize archive, torch::save format): "format" (int64 version), "input" (int64
+/// Weights file (libtorch's serialize archive, torch::save format): "format" (int64 version, 2: the pixel
+/// encoding above), "input" (int64
 /// [rows, columns]), "geometry" (float64 [elevation_min_deg, elevation_max_deg, max_range_m]), "net" (int64
 /// LearnedNetConfig fields) and the module's parameters under "module". Loading checks each against the
 /// DescriptorConfig; a mismatch names the file, the entry and both values.
@@ -59,7 +60,8 @@ struct RangeImageGeometry {
 };
 
 /// The range image of a scan: rows * columns floats, row-major, row 0 the highest elevation. Each pixel holds
-/// the smallest range / max_range of the points falling into it (clamped to (0, 1]), 0 where none does.
+/// 1 - r / max_range for the nearest range r of the points falling into it (r clamped to max_range), 0 where
+/// none does: near structure is bright, open space (far or no return) dark.
 /// Points outside the elevation band, non-finite ones and all-zero ones (no return) are skipped.
 std::vector<float> range_image(std::span<const Vec3d> points_sensor, const RangeImageGeometry& geometry);
 
