@@ -186,15 +186,26 @@ struct TargetMatch {
 
 // the correspondence drivers: nearest(q, max_sq, match) and at(index, match). One cloud with its kd-tree, in
 // the target frame (the merged submap):
+// with @p memo (one per source point, kept across the iterations of one alignment) a search is skipped while
+// the point has provably the same nearest target point (nearest_memo); the matches are those of a fresh search
 struct CloudTarget {
   const PointCloud& cloud;
   const KdTree& tree;
-  bool nearest(const Vec3d& q, double max_sq, TargetMatch* m) const {
+  std::vector<NearestMemo>* memo = nullptr;
+  bool nearest(std::size_t i, const Vec3d& q, double max_sq, TargetMatch* m) const {
     double d2 = 0.0;
-    if (!tree.nearest(q, max_sq, &m->index, &d2)) return false;
+    if (memo == nullptr) {
+      if (!tree.nearest(q, max_sq, &m->index, &d2)) return false;
+    } else if (!nearest_memo(tree, cloud.points, q, max_sq, kMemoRadiusFactor * std::sqrt(max_sq), (*memo)[i],
+                             &m->index, &d2)) {
+      return false;
+    }
     at(m->index, m);
     return true;
   }
+  // the memo's search radius over the correspondence distance: points without a match within it need no search
+  // until they moved by the difference
+  static constexpr double kMemoRadiusFactor = 1.5;
   void at(std::uint32_t j, TargetMatch* m) const {
     m->b = cloud.points[j];
     m->C_b = cloud.covariances[j];
@@ -215,7 +226,7 @@ class KeyframeSetTarget {
       offset += static_cast<std::uint32_t>(t.cloud->size());
     }
   }
-  bool nearest(const Vec3d& q_world, double max_sq, TargetMatch* m) const {
+  bool nearest(std::size_t, const Vec3d& q_world, double max_sq, TargetMatch* m) const {
     std::size_t best = targets_.size();
     std::uint32_t best_j = 0;
     double best_d2 = max_sq;
@@ -260,7 +271,7 @@ Acc reduce_correspondences(const PointCloud& source, const Target& target, const
         // nearest target point of the mapped source point
         const Vec3d q = T_target_source * source.points[i];
         TargetMatch m;
-        if (!target.nearest(q, max_sq, &m)) return;
+        if (!target.nearest(i, q, max_sq, &m)) return;
         // factor of the correspondence
         GicpFactor f;
         if (!factor_at(q, R, source.covariances[i], m.b, m.C_b, &f)) return;
@@ -373,7 +384,8 @@ GicpResult align_with(const PointCloud& source, std::span<const KeyframeTarget> 
   std::string message;
   const RegistrationStatus valid = validate(source, checked, T_target_source_guess, &message);
   if (valid != RegistrationStatus::kOk) return fail(valid, message);
-  const auto target = make_target();
+  std::vector<NearestMemo> memo(source.size());  // per source point, for a target that keeps search memos
+  const auto target = make_target(&memo);
   const std::size_t min_corr = static_cast<std::size_t>(std::max(config.min_correspondences, 1));
   if (source.size() < min_corr)
     return fail(RegistrationStatus::kTooFewPoints, "source has " + std::to_string(source.size()) +
@@ -451,14 +463,15 @@ GicpResult align_gicp(const PointCloud& source, const PointCloud& target, const 
                       const Iso3d& T_target_source_guess, const GicpConfig& config) {
   const KeyframeTarget one{&target, &target_tree, Iso3d::Identity()};
   return align_with(
-      source, std::span<const KeyframeTarget>(&one, 1), [&] { return CloudTarget{target, target_tree}; },
+      source, std::span<const KeyframeTarget>(&one, 1),
+      [&](std::vector<NearestMemo>* memo) { return CloudTarget{target, target_tree, memo}; },
       T_target_source_guess, config);
 }
 
 GicpResult align_gicp(const PointCloud& source, std::span<const KeyframeTarget> targets,
                       const Iso3d& T_world_source_guess, const GicpConfig& config) {
   return align_with(
-      source, targets, [&] { return KeyframeSetTarget(targets); }, T_world_source_guess, config);
+      source, targets, [&](std::vector<NearestMemo>*) { return KeyframeSetTarget(targets); }, T_world_source_guess, config);
 }
 
 }  // namespace kf

@@ -76,6 +76,67 @@ bool KdTree::nearest(const Vec3d& query, double max_sq_dist, std::uint32_t* inde
   return true;
 }
 
+std::size_t KdTree::knn_within(const Vec3d& query, std::size_t k, double max_sq_dist, std::uint32_t* indices,
+                               double* sq_dists) const {
+  if (!impl_ || impl_->buffer.n == 0 || k == 0) return 0;
+  // as nearest(): the initial worst distance is the radius
+  nanoflann::KNNResultSet<double, std::uint32_t> result(k);
+  result.init(indices, sq_dists);
+  sq_dists[k - 1] = max_sq_dist;
+  impl_->index.findNeighbors(result, query.data(), nanoflann::SearchParams());
+  return result.size();
+}
+
+namespace {
+
+// squared distance summed as nanoflann's L2_Simple_Adaptor does (x, y, z in order), so range tests agree bitwise
+double sq_dist_as_tree(const Vec3d& a, const Vec3d& b) {
+  double r = 0.0;
+  for (int i = 0; i < 3; ++i) {
+    const double d = a[i] - b[i];
+    r += d * d;
+  }
+  return r;
+}
+
+}  // namespace
+
+bool nearest_memo(const KdTree& tree, const std::vector<Vec3d>& points, const Vec3d& query, double max_sq_dist,
+                  double search_radius_m, NearestMemo& memo, std::uint32_t* index, double* sq_dist,
+                  bool* searched) {
+  constexpr double kSlack = 1e-9;  // [m] margin for the rounding of the distances
+  if (searched) *searched = false;
+  if (memo.valid) {
+    const double delta = (query - memo.query).norm();
+    if (memo.index == NearestMemo::kNone) {
+      // nothing was within the radius: nothing is within radius - delta now
+      if (memo.d1_m - delta > std::sqrt(max_sq_dist) + kSlack) return false;
+    } else if (memo.d1_m + 2.0 * delta + kSlack < memo.d2_m) {
+      // the nearest moved by at most delta closer or farther, every other point stays farther: same unique nearest
+      const double d2 = sq_dist_as_tree(query, points[memo.index]);
+      if (!(d2 < max_sq_dist)) return false;
+      *index = memo.index;
+      *sq_dist = d2;
+      return true;
+    }
+  }
+  // a fresh search for the two nearest within the radius
+  if (searched) *searched = true;
+  std::array<std::uint32_t, 2> idx{};
+  std::array<double, 2> d2{};
+  const double radius = std::max(search_radius_m, std::sqrt(max_sq_dist));
+  const std::size_t found = tree.knn_within(query, 2, radius * radius, idx.data(), d2.data());
+  memo.valid = true;
+  memo.query = query;
+  memo.index = found > 0 ? idx[0] : NearestMemo::kNone;
+  memo.d1_m = found > 0 ? std::sqrt(d2[0]) : radius;
+  memo.d2_m = found > 1 ? std::sqrt(d2[1]) : radius;
+  if (found == 0 || !(d2[0] < max_sq_dist)) return false;
+  *index = idx[0];
+  *sq_dist = d2[0];
+  return true;
+}
+
 // ---------------------------------------------------------------------------------------------------------------
 // filtering and downsampling
 

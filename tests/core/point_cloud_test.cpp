@@ -134,6 +134,55 @@ TEST(KdTree, MatchesBruteForce) {
   EXPECT_EQ(empty.knn(Vec3d::Zero(), 3, &j, &dj), 0u);
 }
 
+TEST(NearestMemo, SameAnswerAsAFreshSearchAlongRandomWalks) {
+  // queries that random-walk with shrinking steps (as GICP iterations converge) through a room
+  const std::vector<Vec3d> pts = test::room_points(3, 0.5);
+  const KdTree tree(pts);
+  const double max_sq = 0.3 * 0.3;
+  std::size_t searches = 0, steps = 0, matches = 0;
+  for (int w = 0; w < 40; ++w) {
+    CounterRng rng(1, stream_id("memo_walk"), static_cast<std::uint64_t>(w));
+    Vec3d q(16 * rng.uniform() - 8, 10 * rng.uniform() - 5, 3.5 * rng.uniform() - 1.5);
+    NearestMemo memo;
+    double step = 0.2;
+    for (int s = 0; s < 30; ++s, step *= 0.7) {
+      q += step * Vec3d(rng.uniform() - 0.5, rng.uniform() - 0.5, rng.uniform() - 0.5);
+      std::uint32_t j_fresh = 0, j_memo = 0;
+      double d_fresh = 0.0, d_memo = 0.0;
+      bool searched = false;
+      const bool fresh = tree.nearest(q, max_sq, &j_fresh, &d_fresh);
+      const bool memoed = nearest_memo(tree, pts, q, max_sq, 0.45, memo, &j_memo, &d_memo, &searched);
+      ASSERT_EQ(fresh, memoed) << "walk " << w << " step " << s;
+      if (fresh) {
+        EXPECT_EQ(j_fresh, j_memo);
+        EXPECT_EQ(d_fresh, d_memo);  // bitwise: the same summation as the tree
+        ++matches;
+      }
+      searches += searched ? 1 : 0;
+      ++steps;
+    }
+  }
+  // the memo saves most searches once the steps are small, and some queries had a match
+  EXPECT_LT(searches, steps / 2);
+  EXPECT_GT(matches, steps / 10);
+}
+
+TEST(NearestMemo, TwoEquidistantPointsAlwaysSearch) {
+  // a tie cannot be certified: every call searches and returns what nearest() returns
+  const std::vector<Vec3d> pts{Vec3d(-1.0, 0.0, 0.0), Vec3d(1.0, 0.0, 0.0)};
+  const KdTree tree(pts);
+  NearestMemo memo;
+  for (int s = 0; s < 3; ++s) {
+    std::uint32_t j_fresh = 9, j_memo = 7;
+    double d_fresh = 0.0, d_memo = 0.0;
+    bool searched = false;
+    ASSERT_TRUE(tree.nearest(Vec3d::Zero(), 4.0, &j_fresh, &d_fresh));
+    ASSERT_TRUE(nearest_memo(tree, pts, Vec3d::Zero(), 4.0, 3.0, memo, &j_memo, &d_memo, &searched));
+    EXPECT_TRUE(searched);
+    EXPECT_EQ(j_fresh, j_memo);
+  }
+}
+
 TEST(Covariances, PlaneNormalIsSmallestEigenvector) {
   // a 2 m x 2 m tilted plane through (1, 2, 3) with normal n, sampled on a jittered grid
   const Vec3d n = Vec3d(1, 2, 3).normalized();

@@ -50,11 +50,36 @@ class KdTree {
   std::size_t knn(const Vec3d& query, std::size_t k, std::uint32_t* indices, double* sq_dists) const;
   /// The nearest point within sqrt(@p max_sq_dist) [m^2]; false when there is none.
   bool nearest(const Vec3d& query, double max_sq_dist, std::uint32_t* index, double* sq_dist) const;
+  /// The k nearest points closer than sqrt(@p max_sq_dist) [m^2], closest first (equal distances in the order
+  /// nearest() meets them, so indices[0] is what nearest() returns); returns how many were found.
+  std::size_t knn_within(const Vec3d& query, std::size_t k, double max_sq_dist, std::uint32_t* indices,
+                         double* sq_dists) const;
 
  private:
   struct Impl;
   std::unique_ptr<Impl> impl_;
 };
+
+/// What one nearest-neighbour search at a query position proved: the nearest point, its distance d1 and the
+/// distance d2 to the second nearest (or to the search radius when there is none). While the query moves by
+/// delta with d1 + 2 delta < d2 the same point stays the unique nearest, so no new search is needed.
+struct NearestMemo {
+  static constexpr std::uint32_t kNone = 0xffffffffu;
+  Vec3d query = Vec3d::Zero();     ///< where the search was made [m]
+  std::uint32_t index = kNone;     ///< nearest point; kNone when nothing lay within the search radius
+  double d1_m = 0.0;               ///< distance to it (the search radius when kNone) [m]
+  double d2_m = 0.0;               ///< distance to the second nearest, or the search radius [m]
+  bool valid = false;              ///< false: no search made yet
+};
+
+/// The nearest point to @p query closer than sqrt(@p max_sq_dist), exactly as KdTree::nearest returns it, but
+/// reusing @p memo when the query has moved so little since its last search that the answer provably stays
+/// the same (the correspondence caching of DLIO's nano_gicp / small_gicp, made exact by the second-nearest
+/// distance); otherwise searches the 2 nearest within @p search_radius_m (>= sqrt(max_sq_dist)) and refreshes
+/// the memo. Writes index and squared distance [m^2]; @p searched (optional) tells whether the tree was used.
+bool nearest_memo(const KdTree& tree, const std::vector<Vec3d>& points, const Vec3d& query, double max_sq_dist,
+                  double search_radius_m, NearestMemo& memo, std::uint32_t* index, double* sq_dist,
+                  bool* searched = nullptr);
 
 /// Preprocessing options (one struct for the whole chain).
 struct PreprocessConfig {
