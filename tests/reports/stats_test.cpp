@@ -174,3 +174,15 @@ TEST(StatsTest, SignedRankZerosSymmetryAndLargeSamples) {
 
 }  // namespace
 }  // namespace kf::reports
+
+// Spearman's rho against hand-computed values: without ties 1 - 6 sum d^2 / (n (n^2 - 1)); with ties the Pearson
+// correlation of the mid-ranks
+TEST(StatsTest, SpearmanMatchesHandComputedValues) {
+  EXPECT_DOUBLE_EQ(kf::reports::spearman({1, 2, 3, 4, 5}, {10, 20, 30, 40, 50}), 1.0);
+  EXPECT_DOUBLE_EQ(kf::reports::spearman({1, 2, 3, 4, 5}, {9, 7, 5, 3, 1}), -1.0);
+  EXPECT_NEAR(kf::reports::spearman({1, 2, 3, 4, 5}, {2, 1, 4, 3, 5}), 0.8, 1e-12);  // sum d^2 = 4
+  // ranks (1, 2.5, 2.5, 4) and (1, 2, 3, 4): 4.5 / sqrt(4.5 * 5)
+  EXPECT_NEAR(kf::reports::spearman({1, 2, 2, 3}, {1, 2, 3, 4}), 4.5 / std::sqrt(22.5), 1e-12);
+  EXPECT_EQ(kf::reports::spearman({1, 1, 1}, {1, 2, 3}), 0.0);  // a constant sample
+  EXPECT_THROW(kf::reports::spearman({1, 2}, {1, 2, 3}), std::invalid_argument);
+}

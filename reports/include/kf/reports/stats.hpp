@@ -34,6 +34,10 @@ struct BootstrapConfig {
 /// CounterRng(seed, "bootstrap", b, i). std::nullopt for an empty sample; [x, x] for one value.
 std::optional<ConfidenceInterval> bootstrap_mean_ci(const std::vector<double>& x, const BootstrapConfig& config = {});
 
+/// Spearman's rank correlation of @p a and @p b (Pearson correlation of their ranks; ties get their mean rank);
+/// 0 when either is constant. Throws std::invalid_argument when the lengths differ.
+double spearman(const std::vector<double>& a, const std::vector<double>& b);
+
 /// The Wilcoxon signed-rank test of paired differences d_i = a_i - b_i against a median of zero.
 struct SignedRankResult {
   int n = 0;               ///< differences that are not zero (zeros are dropped, Wilcoxon's rule)

@@ -68,9 +68,6 @@ nlohmann::json train_descriptor(const TrainDescriptorConfig& config, const std::
 sim::Scenario descriptor_drive(const std::string& scene, const std::string& lidar, std::uint64_t seed,
                                double duration_s);
 
-/// Spearman's rank correlation (Pearson correlation of the ranks, ties get their mean rank).
-double spearman(const std::vector<double>& a, const std::vector<double>& b);
-
 /// Grades descriptors side by side on one seed: per (scene, lidar), the Spearman correlation between descriptor
 /// distance and true Jaccard over all pairs of every 5th scan of a 10 s drive (the descriptor_sim_test
 /// protocol), and for forest and campus recall@1 on the second lap (1.5 laps, every 2nd scan; a query after one
