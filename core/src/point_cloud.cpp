@@ -279,7 +279,6 @@ void estimate_covariances(PointCloud& cloud, const KdTree& tree, const Preproces
   cloud.covariances.assign(n, Mat3d::Identity());
   const std::size_t k = std::clamp<std::size_t>(static_cast<std::size_t>(std::max(config.num_neighbors, 1)), 1,
                                                 kMaxNeighbors);
-  const Eigen::Vector3d plane_eigenvalues(config.plane_epsilon, 1.0, 1.0);
 
   const DensitySum total = detail::reduce_blocks<DensitySum>(
       n, kCovarianceBlock, config.num_threads, [&](std::size_t i, DensitySum& acc) {
@@ -300,27 +299,34 @@ void estimate_covariances(PointCloud& cloud, const KdTree& tree, const Preproces
           ++acc.degenerate;
           return;
         }
-        // sample mean and covariance of the neighbourhood
+        // sample mean and covariance of the neighbourhood (the lower triangle: all the solver reads)
         Vec3d mean = Vec3d::Zero();
         for (std::size_t j = 0; j < found; ++j) mean += cloud.points[idx[j]];
         mean /= static_cast<double>(found);
-        Mat3d C = Mat3d::Zero();
+        double c00 = 0, c10 = 0, c20 = 0, c11 = 0, c21 = 0, c22 = 0;
         for (std::size_t j = 0; j < found; ++j) {
           const Vec3d d = cloud.points[idx[j]] - mean;
-          C += d * d.transpose();
+          c00 += d.x() * d.x();
+          c10 += d.y() * d.x();
+          c20 += d.z() * d.x();
+          c11 += d.y() * d.y();
+          c21 += d.z() * d.y();
+          c22 += d.z() * d.z();
         }
-        C /= static_cast<double>(found);
-        // plane regularisation: keep the eigenvectors, eigenvalues (eps, 1, 1) with eps along the normal; the
-        // closed-form 3x3 solver (a third of the iterative one's time; the regularised covariance differs by
-        // rounding only, as only the normal's direction is kept)
+        const double inv_found = 1.0 / static_cast<double>(found);
+        Mat3d C;
+        C << c00, c10, c20, c10, c11, c21, c20, c21, c22;
+        C *= inv_found;
+        // plane regularisation: eigenvalues (eps, 1, 1) with eps along the normal n, i.e. I - (1 - eps) n n^T;
+        // the closed-form 3x3 solver (a third of the iterative one's time; only the normal's direction is kept)
         Eigen::SelfAdjointEigenSolver<Mat3d> eig;
         eig.computeDirect(C);
         if (eig.info() != Eigen::Success) {
           ++acc.degenerate;
           return;
         }
-        const Mat3d& V = eig.eigenvectors();  // columns sorted by increasing eigenvalue: col(0) is the normal
-        cloud.covariances[i] = V * plane_eigenvalues.asDiagonal() * V.transpose();
+        const Vec3d normal = eig.eigenvectors().col(0);  // columns sorted by increasing eigenvalue
+        cloud.covariances[i] = Mat3d::Identity() - (1.0 - config.plane_epsilon) * normal * normal.transpose();
       });
 
   if (stats) {
