@@ -131,7 +131,8 @@ BENCHMARK_CAPTURE(BM_Odometry, campus_os0_32_1024x10, std::string("campus"), std
     ->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime()->Iterations(3);
 
 
-// One scan's preprocessing split into its steps (a processed scan three quarters into the sequence; one thread):
+// One scan's preprocessing split into its steps (a processed scan three quarters into the sequence; one thread;
+// both sequences):
 // 0 filter_points, 1 spaciousness, 2 voxel_downsample, 3 kd-tree, 4 estimate_covariances, 5 deskew_points (its
 // own column times, constant velocity), 6 descriptor. Counter "points": points after the step.
 enum Stage { kFilter, kSpaciousness, kVoxel, kTree, kCovariances, kDeskew, kDescriptor };
@@ -181,6 +182,8 @@ void BM_Stage(benchmark::State& state, const std::string& scene, const std::stri
 }
 
 BENCHMARK_CAPTURE(BM_Stage, forest_os1_128_1024x20, std::string("forest"), std::string("os1-128"), 20)
+    ->DenseRange(0, 6)->Unit(benchmark::kMillisecond);
+BENCHMARK_CAPTURE(BM_Stage, campus_os0_32_1024x10, std::string("campus"), std::string("os0-32"), 10)
     ->DenseRange(0, 6)->Unit(benchmark::kMillisecond);
 
 }  // namespace

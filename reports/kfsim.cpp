@@ -115,7 +115,7 @@ int cmd_simulate(const std::string& scenario_path, const std::string& out, const
   return 0;
 }
 
-// a number, or n/a when the metric has no data (null)
+// a number with its unit (in the format), or n/a without one when the metric has no data (null)
 std::string fixed_or_na(const nlohmann::json& value, const char* format) {
   if (value.is_null()) return "n/a";
   char buf[64];
@@ -139,12 +139,12 @@ int cmd_run(const std::string& scenario_path, const std::string& out, bool force
     const auto& sm = s["metrics"];
     const auto& ate = sm["ate"];
     std::printf("  %s: %d scans (%d not ok, %d calibrating), ATE %.3f m 4-DoF (%.3f m SE(3), tilt %.2f deg rms), "
-                "drift %s %% (short segments), %d keyframes (%.1f MB), %s keyframes/submap, degenerate %d of %d, "
+                "drift %s (short segments), %d keyframes (%.1f MB), %s keyframes/submap, degenerate %d of %d, "
                 "%.1f ms/scan mean%s\n",
                 s["name"].get<std::string>().c_str(), sm["scans"].get<int>(), sm["scans_not_ok"].get<int>(),
                 sm["scans_imu_calibrating"].get<int>(), ate["position_yaw_aligned"]["rmse_m"].get<double>(),
                 ate["se3_aligned"]["rmse_m"].get<double>(), ate["position_yaw_aligned"]["tilt_rmse_deg"].get<double>(),
-                fixed_or_na(sm["rpe"]["short"]["translation_percent"], "%.2f").c_str(),
+                fixed_or_na(sm["rpe"]["short"]["translation_percent"], "%.2f %%").c_str(),
                 sm["keyframes"]["count"].get<int>(), sm["keyframes"]["bytes"].get<double>() / 1e6,
                 fixed_or_na(sm["submap_keyframes"]["mean"], "%.1f").c_str(), sm["degenerate"]["scans"].get<int>(),
                 sm["degenerate"]["scans_aligned"].get<int>(), sm["time_ms"]["total"]["mean"].get<double>(),
@@ -173,10 +173,10 @@ int cmd_run_bag(const std::string& scenario_path, reports::BagRunOptions options
   for (const auto& s : m["strategies"]) {
     const auto& sm = s["metrics"];
     const nlohmann::json& ate = sm["ate"].is_null() ? nlohmann::json(nullptr) : sm["ate"]["position_yaw_aligned"];
-    std::printf("  %s: %d scans (%d not ok), ATE %s m 4-DoF, %d keyframes (%.1f MB), lambda_min %s, degenerate %d of "
+    std::printf("  %s: %d scans (%d not ok), ATE %s 4-DoF, %d keyframes (%.1f MB), lambda_min %s, degenerate %d of "
                 "%d, %.1f ms/scan mean\n",
                 s["name"].get<std::string>().c_str(), sm["scans"].get<int>(), sm["scans_not_ok"].get<int>(),
-                fixed_or_na(ate.is_null() ? ate : ate["rmse_m"], "%.3f").c_str(), sm["keyframes"]["count"].get<int>(),
+                fixed_or_na(ate.is_null() ? ate : ate["rmse_m"], "%.3f m").c_str(), sm["keyframes"]["count"].get<int>(),
                 sm["keyframes"]["bytes"].get<double>() / 1e6,
                 fixed_or_na(sm["lambda_min_tt_per_correspondence"]["mean"], "%.1f").c_str(),
                 sm["degenerate"]["scans"].get<int>(), sm["degenerate"]["scans_aligned"].get<int>(),

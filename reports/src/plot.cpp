@@ -118,10 +118,31 @@ std::string panel_script(const Panel& p, const std::string& data_file, bool any_
   s += "set title " + quoted(p.title) + "\n";
   s += "set xlabel " + quoted(p.xlabel) + "\n";
   s += "set ylabel " + quoted(p.ylabel) + "\n";
-  s += key ? "set key top right opaque box\n" : "unset key\n";
-  if (xy) s += "set size ratio -1\n";
+  // a top view keeps its legend beside it, off the tracks (the square plot leaves room on a wide figure)
+  s += !key ? "unset key\n" : xy ? "set key outside right top box\n" : "set key top right opaque box\n";
   if (p.log_y) s += "set logscale y\n";
   char buf[256];
+  if (xy) {
+    // equal scale in a square window around the tracks (at least 2 m wide), so a short or straight drive is
+    // not drawn as a sliver
+    double lo[2] = {INFINITY, INFINITY}, hi[2] = {-INFINITY, -INFINITY};
+    for (const Series& ser : p.series)
+      for (std::size_t i = 0; i < std::min(ser.x.size(), ser.y.size()); ++i) {
+        if (!(std::isfinite(ser.x[i]) && std::isfinite(ser.y[i]))) continue;
+        lo[0] = std::min(lo[0], ser.x[i]);
+        hi[0] = std::max(hi[0], ser.x[i]);
+        lo[1] = std::min(lo[1], ser.y[i]);
+        hi[1] = std::max(hi[1], ser.y[i]);
+      }
+    s += "set size ratio -1\n";
+    if (lo[0] <= hi[0]) {
+      const double half = 0.55 * std::max({hi[0] - lo[0], hi[1] - lo[1], 2.0});
+      const double cx = 0.5 * (lo[0] + hi[0]), cy = 0.5 * (lo[1] + hi[1]);
+      std::snprintf(buf, sizeof(buf), "set xrange [%.10g:%.10g]\nset yrange [%.10g:%.10g]\n", cx - half, cx + half,
+                    cy - half, cy + half);
+      s += buf;
+    }
+  }
   if (p.xtics.empty()) {
     s += "set xtics autofreq\n";
   } else {

@@ -87,6 +87,19 @@ std::string text_at(const nlohmann::json& j, const char* pointer, const std::str
   return j[ptr].is_string() ? j[ptr].get<std::string>() : j[ptr].dump();
 }
 
+// a run of `kfsim run --bag` (metrics.json's input block says so)
+bool is_bag_run(const nlohmann::json& m) { return text_at(m, "/input/kind") == "bag"; }
+
+// what a bag run read: scans, IMU samples, ground truth, extrinsic
+std::string bag_input_summary(const nlohmann::json& m) {
+  const std::string truth = text_at(m, "/input/ground_truth_poses", "0");
+  return text_at(m, "/input/scans") + " scans on " + text_at(m, "/input/topics/points") + ", " +
+         text_at(m, "/input/imu_samples") + " IMU samples on " + text_at(m, "/input/topics/imu") + ", " +
+         (truth == "0" ? std::string("no ground truth") : truth + " ground-truth poses on " +
+                                                             text_at(m, "/input/topics/truth")) +
+         ", extrinsic from " + text_at(m, "/input/extrinsic_source");
+}
+
 // ---------------------------------------------------------------------------------------------------------------
 // inputs: one strategy's scans.csv and trajectory
 
@@ -548,16 +561,21 @@ void write_report(const fs::path& run_dir, const ReportOptions& options) {
     md += "No failures: the vehicle stayed on its route, every strategy processed every scan and moved with it.\n\n";
   }
   const nlohmann::json& vehicle = m.contains("vehicle") ? m["vehicle"] : empty;
-  md += "Scenario **" + name + "**: " + text_at(scenario, "/scene/type") + " scene, " +
-        text_at(scenario, "/lidar/model") + " " + text_at(scenario, "/lidar/columns") + "x" +
-        text_at(scenario, "/lidar/rate_hz") + " Hz, " + cell(scenario, "/duration", "%.1f") + " s simulated, seed " +
-        text_at(scenario, "/seed") + ". Vehicle: " + cell(vehicle, "/distance_m", "%.1f") + " m driven, " +
-        cell(vehicle, "/route_fraction", "%.0f", 100.0) + " % of the route" +
-        (text_at(vehicle, "/finished") == "true" ? ", route finished" : "") +
-        (text_at(vehicle, "/stuck") == "true" ? ", **stuck**" : "") +
-        (text_at(vehicle, "/off_route") == "true" ? ", **off route**" : "") + "; " +
-        std::to_string(strategies.size()) + " strategies on the same scans; " + cell(m, "/wall_seconds", "%.1f") +
-        " s wall time.\n\n";
+  const std::string runs = std::to_string(strategies.size()) + " strategies on the same scans; " +
+                           cell(m, "/wall_seconds", "%.1f") + " s wall time.\n\n";
+  if (is_bag_run(m)) {
+    // a recorded bag: no scenario or vehicle, what was read instead
+    md += "Input: bag **" + escape_cell(text_at(m, "/input/bag")) + "**: " + bag_input_summary(m) + "; " + runs;
+  } else {
+    md += "Scenario **" + name + "**: " + text_at(scenario, "/scene/type") + " scene, " +
+          text_at(scenario, "/lidar/model") + " " + text_at(scenario, "/lidar/columns") + "x" +
+          text_at(scenario, "/lidar/rate_hz") + " Hz, " + cell(scenario, "/duration", "%.1f") +
+          " s simulated, seed " + text_at(scenario, "/seed") + ". Vehicle: " + cell(vehicle, "/distance_m", "%.1f") +
+          " m driven, " + cell(vehicle, "/route_fraction", "%.0f", 100.0) + " % of the route" +
+          (text_at(vehicle, "/finished") == "true" ? ", route finished" : "") +
+          (text_at(vehicle, "/stuck") == "true" ? ", **stuck**" : "") +
+          (text_at(vehicle, "/off_route") == "true" ? ", **off route**" : "") + "; " + runs;
+  }
 
   md += "## End-to-end comparison\n\n" + comparison_table(m["strategies"]) + "\n";
   md += "Peak RSS " + cell(m, "/peak_rss_bytes", "%.0f", 1e-6) +
@@ -645,11 +663,16 @@ void write_report(const fs::path& run_dir, const ReportOptions& options) {
                                        KF_GIT_DIRTY + ")"
                                  : options.git_commit;
   md += "## Manifest\n\n| | |\n|---|---|\n";
-  md += "| scenario | " + escape_cell(name) + ": " + text_at(scenario, "/scene/type") + ", " +
-        text_at(scenario, "/lidar/model") + " " + text_at(scenario, "/lidar/columns") + "x" +
-        text_at(scenario, "/lidar/rate_hz") + ", " + cell(scenario, "/duration", "%.1f") + " s (full scenario in "
-        "metrics.json) |\n";
-  md += "| seed | " + text_at(scenario, "/seed") + " |\n";
+  if (is_bag_run(m)) {
+    md += "| input | bag " + escape_cell(text_at(m, "/input/bag")) + ": " + escape_cell(bag_input_summary(m)) + " |\n";
+    md += "| strategies from | " + escape_cell(text_at(m, "/input/strategies_from")) + " |\n";
+  } else {
+    md += "| scenario | " + escape_cell(name) + ": " + text_at(scenario, "/scene/type") + ", " +
+          text_at(scenario, "/lidar/model") + " " + text_at(scenario, "/lidar/columns") + "x" +
+          text_at(scenario, "/lidar/rate_hz") + ", " + cell(scenario, "/duration", "%.1f") +
+          " s (full scenario in metrics.json) |\n";
+    md += "| seed | " + text_at(scenario, "/seed") + " |\n";
+  }
   md += "| run format | " + text_at(m, "/format") + " |\n";
   md += "| git commit | " + escape_cell(commit) + " |\n";
   md += "| build | " + std::string(KF_BUILD_TYPE) + ", " + KF_CXX_COMPILER + ", flags `" + KF_CXX_FLAGS + "` |\n";

@@ -136,7 +136,14 @@ TEST_F(BagRunTest, RunOnTheSimulatedBagEqualsTheInMemoryRun) {
   EXPECT_EQ(in["imu_samples"], 701);
   EXPECT_EQ(in["ground_truth_poses"], 35);
   EXPECT_EQ(in["time_origin_ns"], 1'700'000'000LL * 1'000'000'000LL);
-  EXPECT_TRUE(fs::exists(dir_ / "bag/report.md"));
+  // the report says what was read, not a scenario's fields it does not have
+  const std::string report = read_text(dir_ / "bag/report.md");
+  EXPECT_NE(report.find("Input: bag **" + path("sim.bag") + "**: 35 scans on /ouster/points, 701 IMU samples on "
+                        "/ouster/imu, 35 ground-truth poses on /ground_truth/sensor, extrinsic from /tf_static"),
+            std::string::npos)
+      << report;
+  EXPECT_NE(report.find("| input | bag "), std::string::npos) << report;
+  EXPECT_EQ(report.find("n/a scene"), std::string::npos) << report;
 
   // the extrinsic given on the command line instead of /tf_static: the same run
   const Result given = kfsim("run " + path("scenario.yaml") + " --bag " + path("sim.bag") + " --out " +
@@ -150,7 +157,7 @@ TEST_F(BagRunTest, WithoutGroundTruthTheRunReportsWhatItCan) {
                          " --topics truth=");
   ASSERT_EQ(r.code, 0) << r.output;
   EXPECT_NE(r.output.find("no ground truth"), std::string::npos) << r.output;
-  EXPECT_NE(r.output.find("ATE n/a"), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("ATE n/a 4-DoF"), std::string::npos) << r.output;
   const nlohmann::json m = read_json(dir_ / "blind/paper/metrics.json");
   EXPECT_TRUE(m["ate"].is_null());
   EXPECT_TRUE(m["rpe"].is_null());

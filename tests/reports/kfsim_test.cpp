@@ -358,7 +358,7 @@ odometry: {keyframe_policy: fixed, preprocess: {voxel_size: 0.4}}
   EXPECT_EQ(m["lambda_min_tt_per_correspondence"]["scans_not_ok"], 0);
   // a 4 s drive (2 s of it standing still) has no 10 m segment: no drift figure, and the summary says so
   EXPECT_TRUE(m["rpe"]["short"]["translation_percent"].is_null());
-  EXPECT_NE(r.output.find("drift n/a"), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("drift n/a (short segments)"), std::string::npos) << r.output;
   EXPECT_NE(r.output.find("0 not ok"), std::string::npos) << r.output;
   EXPECT_EQ(partial_count(), 0);
 
