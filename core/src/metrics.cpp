@@ -50,21 +50,6 @@ bool voxel_key(const Vec3d& p, double inv_size, std::array<std::int64_t, 3>* key
   return true;
 }
 
-// sorted unique voxel keys of a cloud mapped by T_world_cloud
-std::vector<std::array<std::int64_t, 3>> voxel_set(const std::vector<Vec3d>& points, const Iso3d& T_world_cloud,
-                                                   double voxel_size_m) {
-  std::vector<std::array<std::int64_t, 3>> keys;
-  keys.reserve(points.size());
-  const double inv_size = 1.0 / voxel_size_m;
-  std::array<std::int64_t, 3> key{};
-  for (const Vec3d& p : points) {
-    if (voxel_key(T_world_cloud * p, inv_size, &key)) keys.push_back(key);
-  }
-  std::sort(keys.begin(), keys.end());
-  keys.erase(std::unique(keys.begin(), keys.end()), keys.end());
-  return keys;
-}
-
 // writes to a temporary name and renames it when complete
 template <class Writer>
 bool write_file(const std::string& path, const std::vector<StampedPose>& poses, Writer writer,
@@ -301,8 +286,23 @@ double jaccard_overlap(const std::vector<Vec3d>& points_world_a, const std::vect
 double jaccard_overlap(const std::vector<Vec3d>& points_a, const Iso3d& T_world_a,
                        const std::vector<Vec3d>& points_b, const Iso3d& T_world_b, double voxel_size_m) {
   if (!(voxel_size_m > 0.0)) return 0.0;
-  const auto a = voxel_set(points_a, T_world_a, voxel_size_m);
-  const auto b = voxel_set(points_b, T_world_b, voxel_size_m);
+  return jaccard_index(voxel_keys(points_a, T_world_a, voxel_size_m), voxel_keys(points_b, T_world_b, voxel_size_m));
+}
+
+std::vector<VoxelKey> voxel_keys(const std::vector<Vec3d>& points, const Iso3d& T_world_cloud, double voxel_size_m) {
+  std::vector<VoxelKey> keys;
+  keys.reserve(points.size());
+  const double inv_size = 1.0 / voxel_size_m;
+  VoxelKey key{};
+  for (const Vec3d& p : points) {
+    if (voxel_key(T_world_cloud * p, inv_size, &key)) keys.push_back(key);
+  }
+  std::sort(keys.begin(), keys.end());
+  keys.erase(std::unique(keys.begin(), keys.end()), keys.end());
+  return keys;
+}
+
+double jaccard_index(const std::vector<VoxelKey>& a, const std::vector<VoxelKey>& b) {
   // count the intersection by merging the two sorted key lists
   std::size_t common = 0;
   for (std::size_t i = 0, j = 0; i < a.size() && j < b.size();) {

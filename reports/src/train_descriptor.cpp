@@ -13,6 +13,7 @@
 #include <set>
 #include <sstream>
 
+#include "kf/core/metrics.hpp"
 #include "kf/core/random.hpp"
 #include "kf/reports/plot.hpp"
 #include "kf/reports/stats.hpp"
@@ -159,33 +160,6 @@ struct JsonWriter {
 // ---------------------------------------------------------------------------------------------------------------
 // data: simulated drives, kept scans, overlap labels
 
-using VoxelKey = std::array<std::int64_t, 3>;
-
-// sorted unique voxel keys of world points (kf::jaccard_overlap's voxels: floor(p / voxel))
-std::vector<VoxelKey> voxel_keys(const std::vector<Vec3d>& points_world, double voxel_m) {
-  std::vector<VoxelKey> keys;
-  keys.reserve(points_world.size());
-  const double inv = 1.0 / voxel_m;
-  for (const Vec3d& p : points_world)
-    keys.push_back({static_cast<std::int64_t>(std::floor(p.x() * inv)),
-                    static_cast<std::int64_t>(std::floor(p.y() * inv)),
-                    static_cast<std::int64_t>(std::floor(p.z() * inv))});
-  std::sort(keys.begin(), keys.end());
-  keys.erase(std::unique(keys.begin(), keys.end()), keys.end());
-  return keys;
-}
-
-double keys_jaccard(const std::vector<VoxelKey>& a, const std::vector<VoxelKey>& b) {
-  std::size_t common = 0;
-  for (std::size_t i = 0, j = 0; i < a.size() && j < b.size();) {
-    if (a[i] < b[j]) ++i;
-    else if (b[j] < a[i]) ++j;
-    else ++common, ++i, ++j;
-  }
-  const std::size_t united = a.size() + b.size() - common;
-  return united == 0 ? 0.0 : static_cast<double>(common) / static_cast<double>(united);
-}
-
 /// One kept scan of a drive: ground-truth pose, deskewed sensor-frame points, and (optionally) world voxels.
 struct Sample {
   Iso3d T_world_sensor = Iso3d::Identity();
@@ -212,7 +186,7 @@ std::vector<Sample> simulate_samples(const sim::Scenario& scenario, int keep_eve
       world.push_back(T_world_column * Vec3d(p.x, p.y, p.z));
       s.points_sensor.push_back(T_sensor_world * world.back());
     }
-    if (voxel_m > 0.0) s.voxels = voxel_keys(world, voxel_m);
+    if (voxel_m > 0.0) s.voxels = voxel_keys(world, Iso3d::Identity(), voxel_m);
     out.push_back(std::move(s));
   });
   return out;
@@ -251,7 +225,7 @@ Drive make_drive(const TrainDescriptorConfig& c, const std::string& scene, const
     d.rotated.push_back(range_image(turned, geometry));
     d.overlap[i * n + i] = 1.0f;
     for (std::size_t j = 0; j < i; ++j)
-      d.overlap[i * n + j] = d.overlap[j * n + i] = static_cast<float>(keys_jaccard(samples[i].voxels, samples[j].voxels));
+      d.overlap[i * n + j] = d.overlap[j * n + i] = static_cast<float>(jaccard_index(samples[i].voxels, samples[j].voxels));
   }
   return d;
 }
@@ -369,7 +343,7 @@ nlohmann::json grade_descriptors(const std::vector<const ScanDescriptor*>& descr
         std::vector<double> overlap;
         for (std::size_t i = 0; i < samples.size(); ++i)
           for (std::size_t j = i + 1; j < samples.size(); ++j)
-            overlap.push_back(keys_jaccard(samples[i].voxels, samples[j].voxels));
+            overlap.push_back(jaccard_index(samples[i].voxels, samples[j].voxels));
         row["pairs"] = overlap.size();
         for (const ScanDescriptor* phi : descriptors) {
           std::vector<std::vector<float>> v;

@@ -12,6 +12,7 @@
 
 #include "kf/core/geometry.hpp"
 
+#include <array>
 #include <cstddef>
 #include <iosfwd>
 #include <string>
@@ -165,6 +166,16 @@ double jaccard_overlap(const std::vector<Vec3d>& points_world_a, const std::vect
 /// Same, for clouds given in their own sensor frames with poses T_world_a and T_world_b.
 double jaccard_overlap(const std::vector<Vec3d>& points_a, const Iso3d& T_world_a,
                        const std::vector<Vec3d>& points_b, const Iso3d& T_world_b, double voxel_size_m = 0.5);
+
+/// A voxel of the world grid: floor(p / voxel_size) per axis.
+using VoxelKey = std::array<std::int64_t, 3>;
+
+/// The sorted unique voxels (edge @p voxel_size_m > 0) of a cloud mapped by @p T_world_cloud; non-finite points
+/// are ignored. Precompute these when one cloud is compared with many.
+std::vector<VoxelKey> voxel_keys(const std::vector<Vec3d>& points, const Iso3d& T_world_cloud, double voxel_size_m);
+
+/// Jaccard index |A n B| / |A u B| of two sorted unique voxel lists (0 when both are empty).
+double jaccard_index(const std::vector<VoxelKey>& a, const std::vector<VoxelKey>& b);
 
 // ---------------------------------------------------------------------------------------------------------------
 // trajectory files
