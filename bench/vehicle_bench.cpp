@@ -35,8 +35,9 @@ scenes::Scene loop_scene(bool rough) {
   return s;
 }
 
-// one item = one physics step; counters: steps per second and simulated seconds per wall second
-void run_steps(benchmark::State& state, const scenes::Scene& scene, double physics_dt = 0.0) {
+// one item = one physics step; counters: steps per second, simulated seconds per second of CPU time
+// (realtime_x) and, given a goal, realtime_x / goal (goal_ratio: >= 1 meets it)
+void run_steps(benchmark::State& state, const scenes::Scene& scene, double physics_dt = 0.0, double goal_x = 0.0) {
   sim::VehicleConfig cfg;  // physics_dt 0: the default step for the default 200 Hz IMU (2.5 ms)
   cfg.physics_dt = physics_dt;
   sim::ImuConfig imu;
@@ -60,14 +61,16 @@ void run_steps(benchmark::State& state, const scenes::Scene& scene, double physi
   state.SetItemsProcessed(static_cast<std::int64_t>(steps));
   state.counters["steps/s"] = benchmark::Counter(steps, benchmark::Counter::kIsRate);
   state.counters["realtime_x"] = benchmark::Counter(steps * to_sec(dt), benchmark::Counter::kIsRate);
+  if (goal_x > 0.0)
+    state.counters["goal_ratio"] = benchmark::Counter(steps * to_sec(dt) / goal_x, benchmark::Counter::kIsRate);
   if (vehicle.status().off_route || vehicle.status().stuck) state.SkipWithError(vehicle.status().message.c_str());
 }
 
 void BM_VehicleStep(benchmark::State& state, bool rough) { run_steps(state, loop_scene(rough)); }
 
-// the default forest scene: noise terrain, trees along the trail
+// the default forest scene: noise terrain, trees along the trail; issue 12's goal: 150x real time
 void BM_VehicleForest(benchmark::State& state, double physics_dt) {
-  run_steps(state, scenes::make_forest(scenes::ForestConfig{}, 1), physics_dt);
+  run_steps(state, scenes::make_forest(scenes::ForestConfig{}, 1), physics_dt, 150.0);
 }
 
 }  // namespace
