@@ -217,6 +217,26 @@ double trace(RTCScene scene, const Rays& r, Shape shape, int m_begin = 0, int m_
   return sum;
 }
 
+// a reference and a variant way of tracing the same rays, timed alternately on this thread's CPU clock: their
+// total seconds over the benchmark's iterations, and the hit sums (checksums) of the last iteration
+struct Timed {
+  double reference_s = 0, variant_s = 0, reference_sum = 0, variant_sum = 0;
+};
+template <class Reference, class Variant>
+Timed time_alternately(benchmark::State& state, Reference reference, Variant variant) {
+  Timed t;
+  for (auto _ : state) {
+    const double t0 = thread_cpu_s();
+    t.reference_sum = reference();
+    const double t1 = thread_cpu_s();
+    t.variant_sum = variant();
+    const double t2 = thread_cpu_s();
+    t.reference_s += t1 - t0;
+    t.variant_s += t2 - t1;
+  }
+  return t;
+}
+
 // ---- scenes built other ways (raw Embree only; RayCaster builds the default) ----
 
 enum Build { kDefault, kMedium, kLow, kCompact, kRobust, kTriangle4v, kInstanced, kBuilds };
@@ -375,22 +395,14 @@ void BM_PacketShape(benchmark::State& state) {
   const RayCaster caster(s, isa_name(static_cast<int>(state.range(2))));
   const SensorIntrinsics in = make_intrinsics(config_of("os1-128", 1024, 20));
   const Rays rays = scan_rays(s, in);
-  double reference = 0, variant = 0, sum_reference = 0, sum_variant = 0;
-  for (auto _ : state) {
-    const double t0 = thread_cpu_s();
-    sum_reference = trace(caster.scene(), rays, kCols8);
-    const double t1 = thread_cpu_s();
-    sum_variant = trace(caster.scene(), rays, shape);
-    const double t2 = thread_cpu_s();
-    reference += t1 - t0;
-    variant += t2 - t1;
-  }
+  const Timed t = time_alternately(state, [&] { return trace(caster.scene(), rays, kCols8); },
+                                   [&] { return trace(caster.scene(), rays, shape); });
   const double n = static_cast<double>(state.iterations());
-  state.counters["ms"] = 1e3 * variant / n;
-  state.counters["cols8_ms"] = 1e3 * reference / n;
-  state.counters["speed_vs_cols8"] = reference / variant;
-  state.counters["x_rt"] = to_sec(in.scan_period_ns()) * n / variant;
-  state.counters["same_hits"] = std::abs(sum_variant - sum_reference) <= 1e-6 * std::abs(sum_reference);
+  state.counters["ms"] = 1e3 * t.variant_s / n;
+  state.counters["cols8_ms"] = 1e3 * t.reference_s / n;
+  state.counters["speed_vs_cols8"] = t.reference_s / t.variant_s;
+  state.counters["x_rt"] = to_sec(in.scan_period_ns()) * n / t.variant_s;
+  state.counters["same_hits"] = std::abs(t.variant_sum - t.reference_sum) <= 1e-6 * std::abs(t.reference_sum);
   state.SetLabel(std::string(kSceneNames[state.range(0)]) + " " + kShapeNames[shape] + " " + caster.device_config());
 }
 
@@ -402,22 +414,14 @@ void BM_BuildVariant(benchmark::State& state) {
   const BuiltScene reference(s, kDefault), variant(s, build);
   const SensorIntrinsics in = make_intrinsics(config_of("os1-128", 1024, 20));
   const Rays rays = scan_rays(s, in);
-  double t_reference = 0, t_variant = 0, sum_reference = 0, sum_variant = 0;
-  for (auto _ : state) {
-    const double t0 = thread_cpu_s();
-    sum_reference = trace(reference.scene, rays, kCols8);
-    const double t1 = thread_cpu_s();
-    sum_variant = trace(variant.scene, rays, kCols8);
-    const double t2 = thread_cpu_s();
-    t_reference += t1 - t0;
-    t_variant += t2 - t1;
-  }
+  const Timed t = time_alternately(state, [&] { return trace(reference.scene, rays, kCols8); },
+                                   [&] { return trace(variant.scene, rays, kCols8); });
   const double n = static_cast<double>(state.iterations());
-  state.counters["ms"] = 1e3 * t_variant / n;
-  state.counters["default_ms"] = 1e3 * t_reference / n;
-  state.counters["speed_vs_default"] = t_reference / t_variant;
-  state.counters["x_rt"] = to_sec(in.scan_period_ns()) * n / t_variant;
-  state.counters["hit_sum_rel_diff"] = std::abs(sum_variant - sum_reference) / std::abs(sum_reference);
+  state.counters["ms"] = 1e3 * t.variant_s / n;
+  state.counters["default_ms"] = 1e3 * t.reference_s / n;
+  state.counters["speed_vs_default"] = t.reference_s / t.variant_s;
+  state.counters["x_rt"] = to_sec(in.scan_period_ns()) * n / t.variant_s;
+  state.counters["hit_sum_rel_diff"] = std::abs(t.variant_sum - t.reference_sum) / std::abs(t.reference_sum);
   state.counters["instances"] = variant.instances;
   state.SetLabel(std::string(kSceneNames[state.range(0)]) + " " + kBuildNames[build]);
 }

@@ -8,6 +8,7 @@
 #include <array>
 #include <atomic>
 #include <cmath>
+#include <cstddef>
 #include <cstring>
 #include <mutex>
 #include <numbers>
@@ -434,15 +435,19 @@ struct LidarSimulator::ColumnFrames {
 };
 
 LidarSimulator::LidarSimulator(const RayCaster& caster, const SensorIntrinsics& intrinsics,
-                               const LidarConfig& config, std::uint64_t seed)
-    : caster_(caster), intrinsics_(intrinsics), config_(config), seed_(seed) {
+                               const LidarConfig& config, std::uint64_t seed, Kernel kernel)
+    : caster_(caster),
+      intrinsics_(intrinsics),
+      config_(config),
+      seed_(seed),
+      wide_kernel_(kernel == Kernel::kWidest && __builtin_cpu_supports("avx2")) {
   // per column: R_sensor_lidar Rz(theta_e), the beam origin n [cos theta_e, sin theta_e, 0] in the sensor frame,
   // and the column time
   const int W = intrinsics_.columns;
   const auto w = static_cast<size_t>(W);
   for (auto& v : column_rotation_) v.resize(w);
   for (auto& v : column_origin_) v.resize(w);
-  column_t_ns_.resize(w);
+  column_t_ns_.assign(w + kPacket, 0);
   for (auto& v : column_rotation_f_) v.assign(w + kPacket, 0.0f);
   for (auto& v : column_origin_f_) v.assign(w + kPacket, 0.0f);
   const Eigen::Matrix3d R_sensor_lidar = intrinsics_.T_sensor_lidar.linear();
@@ -479,10 +484,10 @@ LidarSimulator::LidarSimulator(const RayCaster& caster, const SensorIntrinsics& 
   const double photons = 100.0 * intrinsics_.range_10pct * intrinsics_.range_10pct / 10.0;
   for (size_t id = 0; id < caster_.object_count(); ++id) {
     const double rho = caster_.reflectivity(static_cast<std::uint32_t>(id));
-    range90_.push_back(static_cast<float>(range90_of(intrinsics_.range_10pct, gamma, rho)));
-    reflectivity_u16_.push_back(static_cast<std::uint16_t>(std::clamp(std::round(rho), 0.0, 255.0)));
-    ambient_scale_.push_back(static_cast<float>(kAmbientSurface * std::min(rho, 100.0) / 100.0));
-    signal_scale_.push_back(static_cast<float>(photons * rho));
+    object_shade_.push_back(static_cast<float>(range90_of(intrinsics_.range_10pct, gamma, rho)));
+    object_shade_.push_back(static_cast<float>(photons * rho));
+    object_shade_.push_back(static_cast<float>(kAmbientSurface * std::min(rho, 100.0) / 100.0));
+    object_shade_.push_back(static_cast<float>(std::clamp(std::round(rho), 0.0, 255.0)));  // an integer, exact
   }
 }
 
@@ -493,175 +498,187 @@ struct ShadeContext {
   const SensorIntrinsics* in;
   bool noise, dropouts;
   std::uint64_t seed, scan;
-  const float* range90;                       // by object id
-  const std::uint16_t* reflectivity;          // by object id
-  const float* ambient_scale;                 // by object id
-  const float* signal_scale;                  // by object id
+  const float* object;                        // by object id, 4 floats: range90, signal, ambient, reflectivity
   const std::vector<float>* column_rotation;  // [9], by column, padded by kPacket
   const std::vector<float>* column_origin;    // [3], by column, padded by kPacket
-  const std::uint32_t* column_t_ns;
+  const std::uint32_t* column_t_ns;           // by column, padded by kPacket
   const double* beam_direction;               // this row's [3]
 };
 
-// four lanes as GCC vectors, one SSE register each at the baseline x86-64 target (8-lane vectors would be split
-// element by element there); comparisons give all-ones (true) or zero lanes
+// ---- the per-pixel model over lanes of GCC vectors: lidar_shade.inc is written once and compiled twice, for 4
+// lanes (one SSE register, the baseline x86-64 target) and for 8 lanes (one AVX register, AVX2 without FMA);
+// simulate() picks the 8-lane kernel where the CPU has AVX2. Both do the same IEEE operations in the same order
+// (no contraction: -std=c++20 is ISO mode, and the avx2 target has no FMA), so they write the same bits.
+
+// the output structs as the 32-bit words the kernels write whole (x86-64 is little endian)
+static_assert(sizeof(LidarPoint) == 32 && offsetof(LidarPoint, t) == 16 && offsetof(LidarPoint, reflectivity) == 20 &&
+              offsetof(LidarPoint, ring) == 22 && offsetof(LidarPoint, ambient) == 24 &&
+              offsetof(LidarPoint, range) == 28);
+static_assert(sizeof(PointTruth) == 24 && sizeof(Vec3f) == 12, "PointTruth: range, normal xyz, object, primitive");
+
+/// The kernels' entry: the sensor model for the pixels of one traced packet (row i, columns m0 .. m0 + count - 1).
+using ShadePacket = void (*)(const ShadeContext& ctx, const RTCRayHit8& packet, int i, int m0, int count,
+                             const std::uint64_t* words, LidarPoint* points, PointTruth* truth);
+
+namespace sse {
+
 constexpr int kLanes = 4;
-using v4f = float __attribute__((vector_size(16)));
-using v4i = std::int32_t __attribute__((vector_size(16)));
-using v4u = std::uint32_t __attribute__((vector_size(16)));
+using vf = float __attribute__((vector_size(16)));
+using vi = std::int32_t __attribute__((vector_size(16)));
+using vu = std::uint32_t __attribute__((vector_size(16)));
 
-template <class V, class T>
-[[gnu::always_inline]] inline V load4(const T* p) {
-  static_assert(sizeof(V) == kLanes * sizeof(T));
-  V v;
-  std::memcpy(&v, p, sizeof v);
-  return v;
-}
-
-template <class F>
-[[gnu::always_inline]] inline v4f gather4(F at) {
-  return v4f{at(0), at(1), at(2), at(3)};
-}
-[[gnu::always_inline]] inline v4f splat(float x) { return v4f{} + x; }
-[[gnu::always_inline]] inline v4f to_float(v4i x) { return __builtin_convertvector(x, v4f); }
-[[gnu::always_inline]] inline v4i to_int(v4f x) { return __builtin_convertvector(x, v4i); }  // truncates
-[[gnu::always_inline]] inline v4f vmax(v4f a, v4f b) { return a > b ? a : b; }
-[[gnu::always_inline]] inline v4f vmin(v4f a, v4f b) { return a < b ? a : b; }
-
+[[gnu::always_inline]] inline __m128 bits(vf x) { return reinterpret_cast<__m128>(x); }
+[[gnu::always_inline]] inline __m128 bits(vi x) { return reinterpret_cast<__m128>(x); }
 // correctly rounded, so identical whatever the instruction set
-[[gnu::always_inline]] inline v4f vsqrt(v4f x) {
-  __m128 r;
-  std::memcpy(&r, &x, sizeof x);
-  r = _mm_sqrt_ps(r);
-  std::memcpy(&x, &r, sizeof x);
-  return x;
+[[gnu::always_inline]] inline vf vsqrt(vf x) { return reinterpret_cast<vf>(_mm_sqrt_ps(bits(x))); }
+[[gnu::always_inline]] inline bool any(vi mask) { return _mm_movemask_ps(bits(mask)) != 0; }
+
+/// table[index[k]] and table[index[k] + 1] of the lanes: one 8-byte load per lane, unpacked into two vectors
+[[gnu::always_inline]] inline void gather_pairs(const float* table, const std::int32_t* index, vf& lo, vf& hi) {
+  __m128 a[kLanes];
+  for (int k = 0; k < kLanes; ++k)
+    a[k] = _mm_castsi128_ps(_mm_loadl_epi64(reinterpret_cast<const __m128i*>(table + index[k])));
+  const __m128 t01 = _mm_unpacklo_ps(a[0], a[1]), t23 = _mm_unpacklo_ps(a[2], a[3]);  // lo0 lo1 hi0 hi1, ...
+  lo = reinterpret_cast<vf>(_mm_movelh_ps(t01, t23));
+  hi = reinterpret_cast<vf>(_mm_movehl_ps(t23, t01));
 }
 
-/// The sensor model for four lanes of one traced packet (row i, lanes l0 .. l0 + 3 = columns m0 + l0 ...; the
-/// first count of them are pixels): the points Ouster's driver would report and their truth. Written once over
-/// the lanes as vectors, in float (the output is float and 1 mm quantised); only the table lookups (gathers) and
-/// the rare ziggurat rejection run lane by lane.
-void shade_lanes(const ShadeContext& ctx, const RTCRayHit8& packet, int i, int m0, int l0, int count,
-                 const std::uint64_t* words, LidarPoint* points, PointTruth* truth) {
-  const SensorIntrinsics& in = *ctx.in;
-  const float n = static_cast<float>(in.beam_origin_offset);
-  const v4f zero = splat(0.0f), one = splat(1.0f);
+/// The 4-float rows table[4 id[k] ...] of the lanes, transposed: field f of every lane in out[f]
+[[gnu::always_inline]] inline void gather_rows(const float* table, const std::uint32_t* id, vf out[4]) {
+  __m128 r0 = _mm_loadu_ps(table + 4 * size_t{id[0]}), r1 = _mm_loadu_ps(table + 4 * size_t{id[1]}),
+         r2 = _mm_loadu_ps(table + 4 * size_t{id[2]}), r3 = _mm_loadu_ps(table + 4 * size_t{id[3]});
+  _MM_TRANSPOSE4_PS(r0, r1, r2, r3);
+  out[0] = reinterpret_cast<vf>(r0), out[1] = reinterpret_cast<vf>(r1);
+  out[2] = reinterpret_cast<vf>(r2), out[3] = reinterpret_cast<vf>(r3);
+}
 
-  // hits
-  const v4i geom = load4<v4i>(packet.hit.geomID + l0);
-  const v4i hit = geom != static_cast<std::int32_t>(RTC_INVALID_GEOMETRY_ID);
+/// The low and high 32-bit halves of the 64-bit words words[k stride] of the lanes
+[[gnu::always_inline]] inline void split_words(const std::uint64_t* words, int stride, vu& low, vu& high) {
+  const __m128i w01 = _mm_unpacklo_epi64(_mm_loadl_epi64(reinterpret_cast<const __m128i*>(words)),
+                                         _mm_loadl_epi64(reinterpret_cast<const __m128i*>(words + stride)));
+  const __m128i w23 = _mm_unpacklo_epi64(_mm_loadl_epi64(reinterpret_cast<const __m128i*>(words + 2 * stride)),
+                                         _mm_loadl_epi64(reinterpret_cast<const __m128i*>(words + 3 * stride)));
+  low = reinterpret_cast<vu>(_mm_shuffle_ps(_mm_castsi128_ps(w01), _mm_castsi128_ps(w23), 0x88));
+  high = reinterpret_cast<vu>(_mm_shuffle_ps(_mm_castsi128_ps(w01), _mm_castsi128_ps(w23), 0xdd));
+}
 
-  // per-object lookups and the pixel's random word (low 32 bits: dropout, high 32 bits: range noise); lanes are
-  // read from memory and packed in registers (filling a vector lane by lane through memory stalls the loads after)
-  std::uint32_t id[kLanes], low_half[kLanes], high_half[kLanes];
-  for (int k = 0; k < kLanes; ++k) {
-    id[k] = packet.hit.geomID[l0 + k] + 1;  // the invalid id + 1 wraps to 0, the miss entry
-    low_half[k] = static_cast<std::uint32_t>(words[k * kRowsPerBlock]);
-    high_half[k] = static_cast<std::uint32_t>(words[k * kRowsPerBlock] >> 32);
-  }
-  const v4f range90 = gather4([&](int k) { return ctx.range90[id[k]]; });
-  const v4f signal_scale = gather4([&](int k) { return ctx.signal_scale[id[k]]; });
-  const v4f ambient_scale = gather4([&](int k) { return ctx.ambient_scale[id[k]]; });
-  const v4u low = load4<v4u>(low_half), high = load4<v4u>(high_half);
-
-  // Embree's geometric normal, normalised and facing the ray (a miss keeps the stand-in set before tracing)
-  const v4f gx = load4<v4f>(packet.hit.Ng_x + l0), gy = load4<v4f>(packet.hit.Ng_y + l0), gz = load4<v4f>(packet.hit.Ng_z + l0);
-  const v4f dx = load4<v4f>(packet.ray.dir_x + l0), dy = load4<v4f>(packet.ray.dir_y + l0), dz = load4<v4f>(packet.ray.dir_z + l0);
-  const v4f inv_norm = one / vsqrt(gx * gx + gy * gy + gz * gz);
-  const v4f dot = (gx * dx + gy * dy + gz * dz) * inv_norm;
-  const v4f facing = dot > 0.0f ? -inv_norm : inv_norm;
-  const v4f nx = gx * facing, ny = gy * facing, nz = gz * facing;
-  const v4f cos_incidence = vmax(dot < 0.0f ? -dot : dot, splat(static_cast<float>(kMinCos)));
-
-  // noiseless range from the lidar origin (a miss keeps tfar = max range, harmless: misses report nothing)
-  const v4f t_hit = load4<v4f>(packet.ray.tfar + l0);
-  const v4f true_range = t_hit + n;
-
-  // detection: logistic in the normalised range u = R / (R90(rho) sqrt(cos a)), tabulated on [0, 4) and
-  // interpolated, 0 beyond; against a uniform from the top 24 bits of the word's low half
-  const v4f u = true_range / (range90 * vsqrt(cos_incidence));
-  constexpr float kBinsPerUnit = DetectionTable::kBins / DetectionTable::kEnd;
-  const v4f g = vmin(vmax(u, zero), splat(static_cast<float>(DetectionTable::kEnd))) * kBinsPerUnit;
-  const v4i bin = to_int(g);
-  const v4i j = bin < DetectionTable::kBins - 1 ? bin : v4i{} + (DetectionTable::kBins - 1);
-  alignas(16) std::int32_t bins[kLanes];
-  std::memcpy(bins, &j, sizeof bins);
-  const v4f p_lo = gather4([&](int k) { return kDetectionTable.pf[bins[k]]; });
-  const v4f p_hi = gather4([&](int k) { return kDetectionTable.pf[bins[k] + 1]; });
-  const v4f w = g - to_float(j);
-  const v4f p = u < static_cast<float>(DetectionTable::kEnd) ? (one - w) * p_lo + w * p_hi : zero;
-  const v4f uniform = to_float(reinterpret_cast<v4i>(low >> 8)) * 0x1.0p-24f;
-  const v4i detected = (uniform < p) | (ctx.dropouts ? v4i{} : v4i{} - 1);
-  const v4i returned = hit & (true_range >= static_cast<float>(in.min_range)) & detected;
-
-  // range noise: the ziggurat's fast path on the word's high half (layer bits 0-7, sign bit 8, position 9-31)
-  const v4f edge = gather4([&](int k) { return kZiggurat.xf[high_half[k] & 0xff]; });
-  const v4f next_edge = gather4([&](int k) { return kZiggurat.xf[(high_half[k] & 0xff) + 1]; });
-  const v4f x = to_float(reinterpret_cast<v4i>(high >> 9)) * 0x1.0p-23f * edge;
-  v4f noise = (high & 0x100) != 0 ? -x : x;
-  const v4i accepted = x < next_edge;
-
-  // the ziggurat's slow path, for the ~1% of draws outside their layer's rectangle
-  if (ctx.noise)
-    for (int k = 0; k < count; ++k)
-      if (returned[k] && !accepted[k]) {
-        CounterRng more(ctx.seed, kStreamPixel, ctx.scan, static_cast<std::uint64_t>(m0 + l0 + k),
-                        kExtraKey + static_cast<std::uint64_t>(i));
-        noise[k] = static_cast<float>(gaussian(high_half[k], more));
-      }
-
-  // measured range, 1 mm quantisation of round(1000 t + n) [mm] (truncating x + 0.5 rounds half up; negative
-  // values end up at the 1 mm floor either way); sigma grows with u^2 up to sigma_max
-  const float sigma_min = static_cast<float>(in.sigma_min), sigma_span = static_cast<float>(in.sigma_max - in.sigma_min);
-  const v4f sigma = sigma_min + sigma_span * vmin(u * u, one);
-  const v4f t_measured = ctx.noise ? t_hit + sigma * noise : t_hit;
-  const v4i mm = to_int(1000.0f * t_measured + (1000.0f * n + 0.5f));
-  const v4i range_mm = mm > 1 ? mm : v4i{} + 1;
-
-  // xyz as Ouster computes it from the range: (r - n) d + n [cos theta_e, sin theta_e, 0], in the sensor frame
-  const v4f r = 1e-3f * to_float(range_mm) - n;
-  const float b0 = static_cast<float>(ctx.beam_direction[0]), b1 = static_cast<float>(ctx.beam_direction[1]),
-              b2 = static_cast<float>(ctx.beam_direction[2]);
-  v4f xyz[3];
-  for (int a = 0; a < 3; ++a) {
-    const auto row = static_cast<size_t>(3 * a);
-    const v4f d = load4<v4f>(ctx.column_rotation[row].data() + m0 + l0) * b0 +
-                  load4<v4f>(ctx.column_rotation[row + 1].data() + m0 + l0) * b1 +
-                  load4<v4f>(ctx.column_rotation[row + 2].data() + m0 + l0) * b2;
-    xyz[a] = returned ? r * d + load4<v4f>(ctx.column_origin[a].data() + m0 + l0) : zero;
-  }
-
-  // signal photons ~ rho cos a / R^2; near-IR ambient: sunlight on the surface, or the sky's
-  const v4f range_m = vmax(true_range, splat(0.1f));
-  const v4f intensity = returned ? signal_scale * cos_incidence / (range_m * range_m) : zero;
-  const v4f ambient = hit ? ambient_scale * (0.2f + 0.8f * vmax(zero, nz))
-                          : static_cast<float>(kAmbientSky) * vmax(zero, dz);
-  const v4i ambient_u16 = to_int(vmin(vmax(ambient, zero), splat(65535.0f)) + 0.5f);
-
-  // the outputs, one whole struct per pixel
-  const auto ring = static_cast<std::uint16_t>(i);
+/// Writes the first count lanes' points (8 words each) and truths (6 words each), whole structs by 4 x 4 transposes
+[[gnu::always_inline]] inline void store_pixels(const vf (&point)[8], const vf (&truth_front)[4], vi object_id,
+                                                vi primitive_id, int count, LidarPoint* points, PointTruth* truth) {
+  __m128 p0 = bits(point[0]), p1 = bits(point[1]), p2 = bits(point[2]), p3 = bits(point[3]);
+  __m128 p4 = bits(point[4]), p5 = bits(point[5]), p6 = bits(point[6]), p7 = bits(point[7]);
+  __m128 q0 = bits(truth_front[0]), q1 = bits(truth_front[1]), q2 = bits(truth_front[2]), q3 = bits(truth_front[3]);
+  _MM_TRANSPOSE4_PS(p0, p1, p2, p3);
+  _MM_TRANSPOSE4_PS(p4, p5, p6, p7);
+  _MM_TRANSPOSE4_PS(q0, q1, q2, q3);
+  const __m128 front[kLanes] = {p0, p1, p2, p3}, back[kLanes] = {p4, p5, p6, p7}, head[kLanes] = {q0, q1, q2, q3};
+  alignas(16) std::uint32_t ids[2 * kLanes];  // object id, primitive id of each lane
+  const auto o = reinterpret_cast<__m128i>(object_id), q = reinterpret_cast<__m128i>(primitive_id);
+  _mm_store_si128(reinterpret_cast<__m128i*>(ids), _mm_unpacklo_epi32(o, q));
+  _mm_store_si128(reinterpret_cast<__m128i*>(ids + 4), _mm_unpackhi_epi32(o, q));
   for (int k = 0; k < count; ++k) {
-    const bool ok = returned[k] != 0, is_hit = hit[k] != 0;
-    points[k] = LidarPoint{xyz[0][k],
-                           xyz[1][k],
-                           xyz[2][k],
-                           intensity[k],
-                           ctx.column_t_ns[m0 + l0 + k],
-                           ok ? ctx.reflectivity[id[k]] : std::uint16_t{0},
-                           ring,
-                           static_cast<std::uint16_t>(ambient_u16[k]),
-                           ok ? static_cast<std::uint32_t>(range_mm[k]) : 0u};
-    truth[k] = PointTruth{is_hit ? true_range[k] : 0.0f, is_hit ? Vec3f(nx[k], ny[k], nz[k]) : Vec3f::Zero(), id[k],
-                          is_hit ? packet.hit.primID[l0 + k] : 0u};
+    auto* p = reinterpret_cast<float*>(points + k);
+    _mm_storeu_ps(p, front[k]);
+    _mm_storeu_ps(p + 4, back[k]);
+    auto* t = reinterpret_cast<float*>(truth + k);
+    _mm_storeu_ps(t, head[k]);
+    std::memcpy(t + 4, ids + 2 * k, 8);
   }
 }
 
-/// The sensor model for the pixels of one traced packet (row i, columns m0 .. m0 + count - 1), four lanes at a time.
-void shade_packet(const ShadeContext& ctx, const RTCRayHit8& packet, int i, int m0, int count,
-                  const std::uint64_t* words, LidarPoint* points, PointTruth* truth) {
-  for (int l0 = 0; l0 < count; l0 += kLanes)
-    shade_lanes(ctx, packet, i, m0, l0, std::min(kLanes, count - l0), words + l0 * kRowsPerBlock, points + l0,
-                truth + l0);
+#include "lidar_shade.inc"
+
+}  // namespace sse
+
+#pragma GCC push_options
+#pragma GCC target("avx2")
+namespace avx2 {
+
+constexpr int kLanes = 8;
+using vf = float __attribute__((vector_size(32)));
+using vi = std::int32_t __attribute__((vector_size(32)));
+using vu = std::uint32_t __attribute__((vector_size(32)));
+
+[[gnu::always_inline]] inline __m256 bits(vf x) { return reinterpret_cast<__m256>(x); }
+[[gnu::always_inline]] inline __m256 bits(vi x) { return reinterpret_cast<__m256>(x); }
+[[gnu::always_inline]] inline vf vsqrt(vf x) { return reinterpret_cast<vf>(_mm256_sqrt_ps(bits(x))); }
+[[gnu::always_inline]] inline bool any(vi mask) { return _mm256_movemask_ps(bits(mask)) != 0; }
+
+// the 4 x 4 transpose within each 128-bit half: rows a[k] = [row k | row k + 4] -> a[f] = [field f of rows 0-3 |
+// of rows 4-7]
+[[gnu::always_inline]] inline void transpose_halves(__m256& a0, __m256& a1, __m256& a2, __m256& a3) {
+  const __m256 t0 = _mm256_unpacklo_ps(a0, a1), t1 = _mm256_unpackhi_ps(a0, a1);
+  const __m256 t2 = _mm256_unpacklo_ps(a2, a3), t3 = _mm256_unpackhi_ps(a2, a3);
+  a0 = _mm256_shuffle_ps(t0, t2, 0x44);
+  a1 = _mm256_shuffle_ps(t0, t2, 0xee);
+  a2 = _mm256_shuffle_ps(t1, t3, 0x44);
+  a3 = _mm256_shuffle_ps(t1, t3, 0xee);
+}
+
+[[gnu::always_inline]] inline void gather_pairs(const float* table, const std::int32_t* index, vf& lo, vf& hi) {
+  __m256 a[4];
+  for (int k = 0; k < 4; ++k)
+    a[k] = _mm256_set_m128(_mm_castsi128_ps(_mm_loadl_epi64(reinterpret_cast<const __m128i*>(table + index[k + 4]))),
+                           _mm_castsi128_ps(_mm_loadl_epi64(reinterpret_cast<const __m128i*>(table + index[k]))));
+  const __m256 t01 = _mm256_unpacklo_ps(a[0], a[1]), t23 = _mm256_unpacklo_ps(a[2], a[3]);
+  lo = reinterpret_cast<vf>(_mm256_shuffle_ps(t01, t23, 0x44));
+  hi = reinterpret_cast<vf>(_mm256_shuffle_ps(t01, t23, 0xee));
+}
+
+[[gnu::always_inline]] inline void gather_rows(const float* table, const std::uint32_t* id, vf out[4]) {
+  __m256 a[4];
+  for (int k = 0; k < 4; ++k)
+    a[k] = _mm256_set_m128(_mm_loadu_ps(table + 4 * size_t{id[k + 4]}), _mm_loadu_ps(table + 4 * size_t{id[k]}));
+  transpose_halves(a[0], a[1], a[2], a[3]);
+  for (int f = 0; f < 4; ++f) out[f] = reinterpret_cast<vf>(a[f]);
+}
+
+[[gnu::always_inline]] inline void split_words(const std::uint64_t* words, int stride, vu& low, vu& high) {
+  sse::vu low0, high0, low1, high1;
+  sse::split_words(words, stride, low0, high0);
+  sse::split_words(words + 4 * stride, stride, low1, high1);
+  low = reinterpret_cast<vu>(_mm256_set_m128(reinterpret_cast<__m128>(low1), reinterpret_cast<__m128>(low0)));
+  high = reinterpret_cast<vu>(_mm256_set_m128(reinterpret_cast<__m128>(high1), reinterpret_cast<__m128>(high0)));
+}
+
+[[gnu::always_inline]] inline void store_pixels(const vf (&point)[8], const vf (&truth_front)[4], vi object_id,
+                                                vi primitive_id, int count, LidarPoint* points, PointTruth* truth) {
+  __m256 p[8], q[4];
+  for (int w = 0; w < 8; ++w) p[w] = bits(point[w]);
+  for (int w = 0; w < 4; ++w) q[w] = bits(truth_front[w]);
+  transpose_halves(p[0], p[1], p[2], p[3]);  // p[k]: words 0-3 of lanes k | k + 4
+  transpose_halves(p[4], p[5], p[6], p[7]);  // p[4 + k]: words 4-7 of lanes k | k + 4
+  transpose_halves(q[0], q[1], q[2], q[3]);
+  alignas(32) std::uint64_t ids[kLanes];  // object id | primitive id << 32 of each lane
+  const auto o = reinterpret_cast<__m256i>(object_id), r = reinterpret_cast<__m256i>(primitive_id);
+  const __m256i lo = _mm256_unpacklo_epi32(o, r), hi = _mm256_unpackhi_epi32(o, r);  // lanes 0 1 4 5, 2 3 6 7
+  _mm256_store_si256(reinterpret_cast<__m256i*>(ids), _mm256_permute2x128_si256(lo, hi, 0x20));
+  _mm256_store_si256(reinterpret_cast<__m256i*>(ids + 4), _mm256_permute2x128_si256(lo, hi, 0x31));
+  for (int k = 0; k < count; ++k) {
+    const int h = k & 3;
+    const __m256 whole = k < 4 ? _mm256_permute2f128_ps(p[h], p[4 + h], 0x20) : _mm256_permute2f128_ps(p[h], p[4 + h], 0x31);
+    _mm256_storeu_ps(reinterpret_cast<float*>(points + k), whole);
+    auto* t = reinterpret_cast<float*>(truth + k);
+    _mm_storeu_ps(t, k < 4 ? _mm256_castps256_ps128(q[h]) : _mm256_extractf128_ps(q[h], 1));
+    std::memcpy(t + 4, ids + k, 8);
+  }
+}
+
+#include "lidar_shade.inc"
+
+}  // namespace avx2
+#pragma GCC pop_options
+
+/// One packet's ray directions: float(r0 b0 + r1 b1 + r2 b2) over kPacket lanes, in double as the tables are (two
+/// lanes per SSE2 operation, the same products and sums in the same order as one lane at a time)
+[[gnu::always_inline]] inline void turn_packet(const double* r0, const double* r1, const double* r2,
+                                               const double* beam, float* out) {
+  const __m128d b0 = _mm_set1_pd(beam[0]), b1 = _mm_set1_pd(beam[1]), b2 = _mm_set1_pd(beam[2]);
+  for (int k = 0; k < kPacket; k += 2) {
+    const __m128d sum = _mm_add_pd(_mm_add_pd(_mm_mul_pd(_mm_loadu_pd(r0 + k), b0), _mm_mul_pd(_mm_loadu_pd(r1 + k), b1)),
+                                   _mm_mul_pd(_mm_loadu_pd(r2 + k), b2));
+    _mm_storel_pi(reinterpret_cast<__m64*>(out + k), _mm_cvtpd_ps(sum));
+  }
 }
 
 }  // namespace
@@ -674,10 +691,7 @@ void LidarSimulator::trace_columns(int begin, int end, int index, const ColumnFr
   ctx.dropouts = config_.dropouts;
   ctx.seed = seed_;
   ctx.scan = static_cast<std::uint64_t>(index);
-  ctx.range90 = range90_.data();
-  ctx.reflectivity = reflectivity_u16_.data();
-  ctx.ambient_scale = ambient_scale_.data();
-  ctx.signal_scale = signal_scale_.data();
+  ctx.object = object_shade_.data();
   ctx.column_rotation = column_rotation_f_.data();
   ctx.column_origin = column_origin_f_.data();
   ctx.column_t_ns = column_t_ns_.data();
@@ -689,6 +703,7 @@ void LidarSimulator::trace_columns(int begin, int end, int index, const ColumnFr
   rtcInitIntersectContext(&context);
   context.flags = RTC_INTERSECT_CONTEXT_FLAG_COHERENT;
   const RTCScene scene = caster_.scene();
+  const ShadePacket shade = wide_kernel_ ? avx2::shade_packet : sse::shade_packet;
 
   // packets: one beam across kPacket consecutive columns; beams outside, so each beam's output row is written
   // sequentially (column chunks outside measured the same)
@@ -702,9 +717,8 @@ void LidarSimulator::trace_columns(int begin, int end, int index, const ColumnFr
     packet.ray.id[k] = static_cast<unsigned>(k);
     packet.ray.flags[k] = 0;
   }
-  const int n_columns = end - begin;
   // (a full packet's worth beyond the last column, so shade_packet may read all its lanes)
-  std::vector<std::uint64_t> words(static_cast<size_t>(n_columns + kPacket) * kRowsPerBlock);
+  std::array<std::uint64_t, static_cast<size_t>(kChunkColumns + kPacket) * kRowsPerBlock> words{};
   const bool draws_needed = config_.noise || config_.dropouts;
   for (int i = 0; i < rows; ++i) {
     // random words for the next four rows of every column, one Philox block per column
@@ -717,19 +731,20 @@ void LidarSimulator::trace_columns(int begin, int end, int index, const ColumnFr
     ctx.beam_direction = beam;
     for (int m0 = begin; m0 < end; m0 += kPacket) {
       const int count = std::min(kPacket, end - m0);
-      // ray generation: the beam's direction turned by the column's encoder angle and pose
+      // ray generation: the beam's direction turned by the column's encoder angle and pose (the frames are
+      // padded by a packet, so lanes past the last column read well-formed rays that are not traced)
+      const auto m = static_cast<size_t>(m0);
+      std::memcpy(packet.ray.org_x, frames.origin[0].data() + m, sizeof packet.ray.org_x);
+      std::memcpy(packet.ray.org_y, frames.origin[1].data() + m, sizeof packet.ray.org_y);
+      std::memcpy(packet.ray.org_z, frames.origin[2].data() + m, sizeof packet.ray.org_z);
+      turn_packet(frames.rotation[0].data() + m, frames.rotation[1].data() + m, frames.rotation[2].data() + m, beam,
+                  packet.ray.dir_x);
+      turn_packet(frames.rotation[3].data() + m, frames.rotation[4].data() + m, frames.rotation[5].data() + m, beam,
+                  packet.ray.dir_y);
+      turn_packet(frames.rotation[6].data() + m, frames.rotation[7].data() + m, frames.rotation[8].data() + m, beam,
+                  packet.ray.dir_z);
       for (int k = 0; k < kPacket; ++k) {
-        const auto m = static_cast<size_t>(std::min(m0 + k, end - 1));
         valid[k] = k < count ? -1 : 0;
-        packet.ray.org_x[k] = frames.origin[0][m];
-        packet.ray.org_y[k] = frames.origin[1][m];
-        packet.ray.org_z[k] = frames.origin[2][m];
-        packet.ray.dir_x[k] = static_cast<float>(frames.rotation[0][m] * beam[0] + frames.rotation[1][m] * beam[1] +
-                                                 frames.rotation[2][m] * beam[2]);
-        packet.ray.dir_y[k] = static_cast<float>(frames.rotation[3][m] * beam[0] + frames.rotation[4][m] * beam[1] +
-                                                 frames.rotation[5][m] * beam[2]);
-        packet.ray.dir_z[k] = static_cast<float>(frames.rotation[6][m] * beam[0] + frames.rotation[7][m] * beam[1] +
-                                                 frames.rotation[8][m] * beam[2]);
         packet.ray.tfar[k] = t_far;
         packet.hit.geomID[k] = RTC_INVALID_GEOMETRY_ID;
         packet.hit.instID[0][k] = RTC_INVALID_GEOMETRY_ID;
@@ -745,7 +760,7 @@ void LidarSimulator::trace_columns(int begin, int end, int index, const ColumnFr
       // per-pixel sensor model, written by pixel index (no shared accumulation)
       const size_t first = static_cast<size_t>(i) * static_cast<size_t>(W) + static_cast<size_t>(m0);
       const size_t slot = static_cast<size_t>((m0 - begin) * kRowsPerBlock + i % kRowsPerBlock);
-      shade_packet(ctx, packet, i, m0, count, words.data() + slot, out.points.data() + first, out.truth.data() + first);
+      shade(ctx, packet, i, m0, count, words.data() + slot, out.points.data() + first, out.truth.data() + first);
     }
   }
 }
@@ -764,8 +779,8 @@ void LidarSimulator::simulate(int index, TimeNs stamp, const PoseAt& T_world_sen
 
   // column poses, on this thread (pose_fn need not be thread-safe): each column's own time, or the scan stamp
   ColumnFrames frames;
-  for (auto& v : frames.rotation) v.resize(static_cast<size_t>(W));
-  for (auto& v : frames.origin) v.resize(static_cast<size_t>(W));
+  for (auto& v : frames.rotation) v.resize(static_cast<size_t>(W + kPacket));
+  for (auto& v : frames.origin) v.resize(static_cast<size_t>(W + kPacket));
   const Iso3d T_world_sensor_stamp = config_.motion_distortion ? Iso3d::Identity() : T_world_sensor_at(stamp);
   for (int m = 0; m < W; ++m) {
     const auto mi = static_cast<size_t>(m);
@@ -783,6 +798,9 @@ void LidarSimulator::simulate(int index, TimeNs stamp, const PoseAt& T_world_sen
           T_world_sensor.translation()[r]);
     }
   }
+  // the padding repeats the last column
+  for (auto& v : frames.rotation) std::fill(v.begin() + W, v.end(), v[static_cast<size_t>(W - 1)]);
+  for (auto& v : frames.origin) std::fill(v.begin() + W, v.end(), v[static_cast<size_t>(W - 1)]);
 
   // columns in fixed chunks of kChunkColumns (a multiple of the packet width, so every packet holds the same
   // columns for any thread count), handed out one at a time to whichever thread is free: the cost of a column

@@ -5,6 +5,7 @@
 
 #include <gtest/gtest.h>
 
+#include <bit>
 #include <cmath>
 #include <numbers>
 #include <optional>
@@ -645,6 +646,65 @@ TEST(LidarDeterminism, ThreadCountDoesNotMatterSeedDoes) {
   size_t next_differs = 0;
   for (size_t px = 0; px < next.points.size(); ++px) next_differs += next.points[px].range != reference.points[px].range;
   EXPECT_GT(next_differs, reference.valid_count() / 2);
+}
+
+// every field of every pixel, bit for bit (NaN == NaN, -0 != +0)
+std::uint64_t scan_hash(const Scan& scan) {
+  std::uint64_t h = 1469598103934665603ull;  // FNV-1a over 32-bit words
+  auto mix = [&h](std::uint32_t word) {
+    for (int b = 0; b < 4; ++b) h = (h ^ ((word >> (8 * b)) & 0xffu)) * 1099511628211ull;
+  };
+  auto mixf = [&mix](float x) { mix(std::bit_cast<std::uint32_t>(x)); };
+  for (size_t px = 0; px < scan.points.size(); ++px) {
+    const LidarPoint& p = scan.points[px];
+    const PointTruth& t = scan.truth[px];
+    mixf(p.x), mixf(p.y), mixf(p.z), mixf(p.intensity), mix(p.t), mix(p.reflectivity), mix(p.ring), mix(p.ambient);
+    mix(p.range);
+    mixf(t.range), mixf(t.normal_world.x()), mixf(t.normal_world.y()), mixf(t.normal_world.z()), mix(t.object_id);
+    mix(t.primitive_id);
+  }
+  return h;
+}
+
+// one noisy scan of the cluttered scene, on @p threads threads
+Scan cluttered_scan(LidarSimulator::Kernel kernel, int threads, bool* wide = nullptr) {
+  static const scenes::Scene scene = cluttered_scene();
+  static const RayCaster caster(scene);
+  LidarConfig config;  // noise and dropouts on
+  config.model = "os1-128";
+  config.columns = 1024;
+  config.rate_hz = 20;
+  const LidarSimulator sim(caster, make_intrinsics(config), config, 42, kernel);
+  if (wide) *wide = sim.wide_kernel();
+  Scan scan;
+  sim.simulate(9, 123456789, Turning{0.8, Vec3d(3.0, 0.5, 0.0)}, threads, scan);
+  return scan;
+}
+
+TEST(LidarDeterminism, WideAndBaselineKernelsWriteTheSameBits) {
+  bool wide = false, baseline_wide = true;
+  const Scan widest = cluttered_scan(LidarSimulator::Kernel::kWidest, 2, &wide);
+  const Scan baseline = cluttered_scan(LidarSimulator::Kernel::kBaseline, 1, &baseline_wide);
+  EXPECT_FALSE(baseline_wide);
+  EXPECT_EQ(wide, __builtin_cpu_supports("avx2") != 0);  // else both ran the baseline kernel
+  ASSERT_GT(widest.valid_count(), 10000u);
+  EXPECT_EQ(scan_hash(widest), scan_hash(baseline));
+  size_t differing = 0;
+  for (size_t px = 0; px < widest.points.size(); ++px)
+    differing += !same(widest.points[px], baseline.points[px]) || !same(widest.truth[px], baseline.truth[px]);
+  EXPECT_EQ(differing, 0u);
+}
+
+// the scan's bits as the simulator wrote them before the lane kernels (main at 2cc9368, one 8-lane packet of
+// Embree per beam, one pixel at a time in float): any change to the model's operations or their order shows here
+TEST(LidarDeterminism, ScanBitsMatchTheRecordedReference) {
+  // (recorded with Embree 3.13.5 pinned to avx2; Embree's sse4.2 kernels differ in the last float bits)
+  if (RayCaster(scenes::Scene{}).device_config() != "isa=avx2") GTEST_SKIP() << "CPU without AVX2";
+  for (auto kernel : {LidarSimulator::Kernel::kWidest, LidarSimulator::Kernel::kBaseline}) {
+    const Scan scan = cluttered_scan(kernel, 2);
+    EXPECT_EQ(scan_hash(scan), 0x4b297818e533f8a3ull) << std::hex << scan_hash(scan);
+    EXPECT_EQ(scan.valid_count(), 69313u);
+  }
 }
 
 TEST(LidarFields, ReflectivitySignalAmbient) {

@@ -181,8 +181,14 @@ class RayCaster {
 /// Produces scans; immutable after construction, so one instance serves every thread.
 class LidarSimulator {
  public:
+  /// The per-pixel kernel simulate() runs; both write the same bits (the same float operations in the same order).
+  enum class Kernel {
+    kWidest,    ///< 8 lanes on AVX2 where the CPU has it, else kBaseline
+    kBaseline,  ///< 4 lanes on SSE2, any x86-64
+  };
+
   LidarSimulator(const RayCaster& caster, const SensorIntrinsics& intrinsics, const LidarConfig& config,
-                 std::uint64_t seed);
+                 std::uint64_t seed, Kernel kernel = Kernel::kWidest);
 
   /// Simulates scan @p index starting at @p stamp; fixed chunks of 64 columns are handed to @p threads as each
   /// becomes free, and every random draw is keyed by (seed, stream, scan, column, row), so the output is
@@ -191,6 +197,8 @@ class LidarSimulator {
 
   const SensorIntrinsics& intrinsics() const { return intrinsics_; }
   const LidarConfig& config() const { return config_; }
+  /// True where simulate() runs the 8-lane AVX2 kernel.
+  bool wide_kernel() const { return wide_kernel_; }
 
  private:
   struct ColumnFrames;
@@ -200,21 +208,21 @@ class LidarSimulator {
   SensorIntrinsics intrinsics_;
   LidarConfig config_;
   std::uint64_t seed_;
+  bool wide_kernel_;
   // per column m, structure of arrays: R_sensor_lidar Rz(theta_e) row-major (turns a beam's direction at
   // theta_e = 0 into the sensor frame), the beam origin in the sensor frame [m], the column time [ns]
   std::array<std::vector<double>, 9> column_rotation_;
   std::array<std::vector<double>, 3> column_origin_;
-  std::vector<std::uint32_t> column_t_ns_;
+  std::vector<std::uint32_t> column_t_ns_;  // padded by a packet's width
   // the same rotation and origin in float, padded by a packet's width so the per-pixel model loads whole packets
   std::array<std::vector<float>, 9> column_rotation_f_;
   std::array<std::vector<float>, 3> column_origin_f_;
   // per beam i: its lidar-frame direction at theta_e = 0, [cos(theta_a) cos(phi), sin(theta_a) cos(phi), sin(phi)]
   std::array<std::vector<double>, 3> beam_direction_;
-  // per object id: 90%-detection range of the head-on object [m], calibrated reflectivity, near-IR ambient of an
-  // upward-facing surface, signal photons per (cos(alpha) / m^2)
-  std::vector<float> range90_;
-  std::vector<std::uint16_t> reflectivity_u16_;
-  std::vector<float> ambient_scale_, signal_scale_;
+  // per object id, 4 floats (one 16-byte row, loaded whole per pixel): 90%-detection range of the head-on object
+  // [m], signal photons per (cos(alpha) / m^2), near-IR ambient of an upward-facing surface, calibrated
+  // reflectivity (an integer 0-255)
+  std::vector<float> object_shade_;
 };
 
 }  // namespace kf::sim
