@@ -707,17 +707,22 @@ void LidarSimulator::trace_columns(int begin, int end, int index, const ColumnFr
 
   // packets: one beam across kPacket consecutive columns; beams outside, so each beam's output row is written
   // sequentially (column chunks outside measured the same)
-  RTCRayHit8 packet;
+  // a row of the chunk is traced packet by packet first and shaded after: the model then runs back to back over
+  // Embree's long-written results with its latency overlapped across packets (shading each packet right after
+  // its rtcIntersect8 cost twice as much, measured on the hallway scan)
+  constexpr int kPackets = kChunkColumns / kPacket;
+  std::array<RTCRayHit8, kPackets> packets;
   alignas(32) int valid[kPacket];
   // the ray fields Embree never writes, set once
-  for (int k = 0; k < kPacket; ++k) {
-    packet.ray.tnear[k] = 0.0f;
-    packet.ray.time[k] = 0.0f;
-    packet.ray.mask[k] = 0xffffffffu;
-    packet.ray.id[k] = static_cast<unsigned>(k);
-    packet.ray.flags[k] = 0;
-  }
-  // (a full packet's worth beyond the last column, so shade_packet may read all its lanes)
+  for (RTCRayHit8& packet : packets)
+    for (int k = 0; k < kPacket; ++k) {
+      packet.ray.tnear[k] = 0.0f;
+      packet.ray.time[k] = 0.0f;
+      packet.ray.mask[k] = 0xffffffffu;
+      packet.ray.id[k] = static_cast<unsigned>(k);
+      packet.ray.flags[k] = 0;
+    }
+  // (a full packet's worth beyond the last column, so the kernels may read all its lanes)
   std::array<std::uint64_t, static_cast<size_t>(kChunkColumns + kPacket) * kRowsPerBlock> words{};
   const bool draws_needed = config_.noise || config_.dropouts;
   for (int i = 0; i < rows; ++i) {
@@ -731,6 +736,7 @@ void LidarSimulator::trace_columns(int begin, int end, int index, const ColumnFr
     ctx.beam_direction = beam;
     for (int m0 = begin; m0 < end; m0 += kPacket) {
       const int count = std::min(kPacket, end - m0);
+      RTCRayHit8& packet = packets[static_cast<size_t>((m0 - begin) / kPacket)];
       // ray generation: the beam's direction turned by the column's encoder angle and pose (the frames are
       // padded by a packet, so lanes past the last column read well-formed rays that are not traced)
       const auto m = static_cast<size_t>(m0);
@@ -748,19 +754,19 @@ void LidarSimulator::trace_columns(int begin, int end, int index, const ColumnFr
         packet.ray.tfar[k] = t_far;
         packet.hit.geomID[k] = RTC_INVALID_GEOMETRY_ID;
         packet.hit.instID[0][k] = RTC_INVALID_GEOMETRY_ID;
-        // what a miss leaves in the hit fields: a stand-in normal, so shade_packet needs no selects
+        // what a miss leaves in the hit fields: a stand-in normal, so the kernels need no selects
         packet.hit.Ng_x[k] = 0.0f;
         packet.hit.Ng_y[k] = 0.0f;
         packet.hit.Ng_z[k] = 1.0f;
       }
-
-      // trace
       rtcIntersect8(valid, scene, &context, &packet);
-
-      // per-pixel sensor model, written by pixel index (no shared accumulation)
+    }
+    // the per-pixel sensor model, written by pixel index (no shared accumulation)
+    for (int m0 = begin; m0 < end; m0 += kPacket) {
       const size_t first = static_cast<size_t>(i) * static_cast<size_t>(W) + static_cast<size_t>(m0);
       const size_t slot = static_cast<size_t>((m0 - begin) * kRowsPerBlock + i % kRowsPerBlock);
-      shade(ctx, packet, i, m0, count, words.data() + slot, out.points.data() + first, out.truth.data() + first);
+      shade(ctx, packets[static_cast<size_t>((m0 - begin) / kPacket)], i, m0, std::min(kPacket, end - m0),
+            words.data() + slot, out.points.data() + first, out.truth.data() + first);
     }
   }
 }
