@@ -30,6 +30,21 @@ template <class V, class T>
   const vi geom = load<vi>(packet.hit.geomID + l0);
   const vi hit = geom != static_cast<std::int32_t>(RTC_INVALID_GEOMETRY_ID);
   const vi id = geom + 1;
+  const vf dz = load<vf>(packet.ray.dir_z + l0);
+  const vi t_ns = load<vi>(ctx.column_t_ns + m0 + l0);
+
+  // no lane hit anything (the sky): no returns and no truth, the sky's near-IR ambient only; the same words the
+  // general path below writes for misses
+  if (!any(hit)) {
+    const vf ambient = static_cast<float>(kAmbientSky) * vmax(zero, dz);
+    const vi ambient_u16 = to_int(vmin(vmax(ambient, zero), splat(65535.0f)) + 0.5f);
+    const vf point[8] = {zero, zero, zero, zero, reinterpret_cast<vf>(t_ns), reinterpret_cast<vf>(vi{} | (i << 16)),
+                         reinterpret_cast<vf>(ambient_u16 & 0xffff), zero};
+    const vf truth_front[4] = {zero, zero, zero, zero};
+    store_pixels(point, truth_front, vi{}, vi{}, count, points, truth);
+    return;
+  }
+
   alignas(32) std::uint32_t ids[kLanes];
   std::memcpy(ids, &id, sizeof ids);
 
@@ -44,7 +59,7 @@ template <class V, class T>
 
   // Embree's geometric normal, normalised and facing the ray (a miss keeps the stand-in set before tracing)
   const vf gx = load<vf>(packet.hit.Ng_x + l0), gy = load<vf>(packet.hit.Ng_y + l0), gz = load<vf>(packet.hit.Ng_z + l0);
-  const vf dx = load<vf>(packet.ray.dir_x + l0), dy = load<vf>(packet.ray.dir_y + l0), dz = load<vf>(packet.ray.dir_z + l0);
+  const vf dx = load<vf>(packet.ray.dir_x + l0), dy = load<vf>(packet.ray.dir_y + l0);
   const vf inv_norm = one / vsqrt(gx * gx + gy * gy + gz * gz);
   const vf dot = (gx * dx + gy * dy + gz * dz) * inv_norm;
   const vf facing = dot > 0.0f ? -inv_norm : inv_norm;
@@ -125,7 +140,7 @@ template <class V, class T>
                        xyz[1],
                        xyz[2],
                        intensity,
-                       reinterpret_cast<vf>(load<vi>(ctx.column_t_ns + m0 + l0)),
+                       reinterpret_cast<vf>(t_ns),
                        reinterpret_cast<vf>((returned & to_int(reflectivity)) | (i << 16)),
                        reinterpret_cast<vf>(ambient_u16 & 0xffff),
                        reinterpret_cast<vf>(returned & range_mm)};
