@@ -9,7 +9,9 @@
 //  (3) BM_BuildVariant: raw Embree on a scene built another way (build quality, scene flags, leaf type,
 //      instancing of repeated objects) against today's build: speed_vs_default = default time / variant time.
 //  (4) BM_Threads: one scan on 1 and on 2 threads (wall clock); speedup = wall(1) / wall(2), cores_used = CPU
-//      time of all threads / wall time during the 2-thread scan (what the machine gave us), and
+//      time of all threads / wall time during the 2-thread scan (what the machine gave us; cores_used_1T the
+//      same for the 1-thread scan), cpu_2T_vs_1T = CPU time of the 2-thread scan / of the 1-thread scan (above 1:
+//      work the second thread adds, e.g. contention; speedup = cores_used / cores_used_1T / cpu_2T_vs_1T), and
 //      halves_imbalance = the slower / the mean of raw Embree over columns 0-511 and 512-1023 (the old split into
 //      fixed halves capped the speedup at 2 / halves_imbalance; columns now go in 64-column chunks to whichever
 //      thread is free).
@@ -437,13 +439,15 @@ void BM_Threads(benchmark::State& state) {
   const PoseAt pose = route_pose(s);
   const Rays rays = scan_rays(s, in);
   Scan scan;
-  double wall1 = 0, wall2 = 0, cpu2 = 0, half[2] = {0, 0}, sink = 0;
+  double wall1 = 0, wall2 = 0, cpu1 = 0, cpu2 = 0, half[2] = {0, 0}, sink = 0;
   int index = 0;
   for (auto _ : state) {
+    double c = process_cpu_s();
     double t = wall_s();
     sim.simulate(index, 0, pose, 1, scan);
     wall1 += wall_s() - t;
-    const double c = process_cpu_s();
+    cpu1 += process_cpu_s() - c;
+    c = process_cpu_s();
     t = wall_s();
     sim.simulate(index++, 0, pose, 2, scan);
     wall2 += wall_s() - t;
@@ -457,6 +461,8 @@ void BM_Threads(benchmark::State& state) {
   benchmark::DoNotOptimize(sink);
   state.counters["speedup"] = wall1 / wall2;
   state.counters["cores_used"] = cpu2 / wall2;
+  state.counters["cores_used_1T"] = cpu1 / wall1;
+  state.counters["cpu_2T_vs_1T"] = cpu2 / cpu1;
   state.counters["halves_imbalance"] = std::max(half[0], half[1]) / (0.5 * (half[0] + half[1]));
   state.SetLabel(std::string(kSceneNames[state.range(0)]) + " os1-128 1024x20");
 }
