@@ -708,8 +708,8 @@ void LidarSimulator::trace_columns(int begin, int end, int index, const ColumnFr
   // packets: one beam across kPacket consecutive columns; beams outside, so each beam's output row is written
   // sequentially (column chunks outside measured the same)
   // a row of the chunk is traced packet by packet first and shaded after: the model then runs back to back over
-  // Embree's long-written results with its latency overlapped across packets (shading each packet right after
-  // its rtcIntersect8 cost twice as much, measured on the hallway scan)
+  // Embree's long-written results, its latency overlapped across packets (shading each packet right after its
+  // rtcIntersect8 measured about 8% slower over the whole hallway scan)
   constexpr int kPackets = kChunkColumns / kPacket;
   std::array<RTCRayHit8, kPackets> packets;
   alignas(32) int valid[kPacket];
