@@ -9,7 +9,9 @@
 //  (3) BM_BuildVariant: raw Embree on a scene built another way (build quality, scene flags, leaf type,
 //      instancing of repeated objects) against today's build: speed_vs_default = default time / variant time.
 //  (4) BM_Threads: one scan on 1 and on 2 threads (wall clock); speedup = wall(1) / wall(2), cores_used = CPU
-//      time of all threads / wall time during the 2-thread scan (what the machine gave us), and
+//      time of all threads / wall time during the 2-thread scan (what the machine gave us; cores_used_1T the
+//      same for the 1-thread scan), cpu_2T_vs_1T = CPU time of the 2-thread scan / of the 1-thread scan (above 1:
+//      work the second thread adds, e.g. contention; speedup = cores_used / cores_used_1T / cpu_2T_vs_1T), and
 //      halves_imbalance = the slower / the mean of raw Embree over columns 0-511 and 512-1023 (the old split into
 //      fixed halves capped the speedup at 2 / halves_imbalance; columns now go in 64-column chunks to whichever
 //      thread is free).
@@ -217,6 +219,26 @@ double trace(RTCScene scene, const Rays& r, Shape shape, int m_begin = 0, int m_
   return sum;
 }
 
+// a reference and a variant way of tracing the same rays, timed alternately on this thread's CPU clock: their
+// total seconds over the benchmark's iterations, and the hit sums (checksums) of the last iteration
+struct Timed {
+  double reference_s = 0, variant_s = 0, reference_sum = 0, variant_sum = 0;
+};
+template <class Reference, class Variant>
+Timed time_alternately(benchmark::State& state, Reference reference, Variant variant) {
+  Timed t;
+  for (auto _ : state) {
+    const double t0 = thread_cpu_s();
+    t.reference_sum = reference();
+    const double t1 = thread_cpu_s();
+    t.variant_sum = variant();
+    const double t2 = thread_cpu_s();
+    t.reference_s += t1 - t0;
+    t.variant_s += t2 - t1;
+  }
+  return t;
+}
+
 // ---- scenes built other ways (raw Embree only; RayCaster builds the default) ----
 
 enum Build { kDefault, kMedium, kLow, kCompact, kRobust, kTriangle4v, kInstanced, kBuilds };
@@ -375,22 +397,14 @@ void BM_PacketShape(benchmark::State& state) {
   const RayCaster caster(s, isa_name(static_cast<int>(state.range(2))));
   const SensorIntrinsics in = make_intrinsics(config_of("os1-128", 1024, 20));
   const Rays rays = scan_rays(s, in);
-  double reference = 0, variant = 0, sum_reference = 0, sum_variant = 0;
-  for (auto _ : state) {
-    const double t0 = thread_cpu_s();
-    sum_reference = trace(caster.scene(), rays, kCols8);
-    const double t1 = thread_cpu_s();
-    sum_variant = trace(caster.scene(), rays, shape);
-    const double t2 = thread_cpu_s();
-    reference += t1 - t0;
-    variant += t2 - t1;
-  }
+  const Timed t = time_alternately(state, [&] { return trace(caster.scene(), rays, kCols8); },
+                                   [&] { return trace(caster.scene(), rays, shape); });
   const double n = static_cast<double>(state.iterations());
-  state.counters["ms"] = 1e3 * variant / n;
-  state.counters["cols8_ms"] = 1e3 * reference / n;
-  state.counters["speed_vs_cols8"] = reference / variant;
-  state.counters["x_rt"] = to_sec(in.scan_period_ns()) * n / variant;
-  state.counters["same_hits"] = std::abs(sum_variant - sum_reference) <= 1e-6 * std::abs(sum_reference);
+  state.counters["ms"] = 1e3 * t.variant_s / n;
+  state.counters["cols8_ms"] = 1e3 * t.reference_s / n;
+  state.counters["speed_vs_cols8"] = t.reference_s / t.variant_s;
+  state.counters["x_rt"] = to_sec(in.scan_period_ns()) * n / t.variant_s;
+  state.counters["same_hits"] = std::abs(t.variant_sum - t.reference_sum) <= 1e-6 * std::abs(t.reference_sum);
   state.SetLabel(std::string(kSceneNames[state.range(0)]) + " " + kShapeNames[shape] + " " + caster.device_config());
 }
 
@@ -402,22 +416,14 @@ void BM_BuildVariant(benchmark::State& state) {
   const BuiltScene reference(s, kDefault), variant(s, build);
   const SensorIntrinsics in = make_intrinsics(config_of("os1-128", 1024, 20));
   const Rays rays = scan_rays(s, in);
-  double t_reference = 0, t_variant = 0, sum_reference = 0, sum_variant = 0;
-  for (auto _ : state) {
-    const double t0 = thread_cpu_s();
-    sum_reference = trace(reference.scene, rays, kCols8);
-    const double t1 = thread_cpu_s();
-    sum_variant = trace(variant.scene, rays, kCols8);
-    const double t2 = thread_cpu_s();
-    t_reference += t1 - t0;
-    t_variant += t2 - t1;
-  }
+  const Timed t = time_alternately(state, [&] { return trace(reference.scene, rays, kCols8); },
+                                   [&] { return trace(variant.scene, rays, kCols8); });
   const double n = static_cast<double>(state.iterations());
-  state.counters["ms"] = 1e3 * t_variant / n;
-  state.counters["default_ms"] = 1e3 * t_reference / n;
-  state.counters["speed_vs_default"] = t_reference / t_variant;
-  state.counters["x_rt"] = to_sec(in.scan_period_ns()) * n / t_variant;
-  state.counters["hit_sum_rel_diff"] = std::abs(sum_variant - sum_reference) / std::abs(sum_reference);
+  state.counters["ms"] = 1e3 * t.variant_s / n;
+  state.counters["default_ms"] = 1e3 * t.reference_s / n;
+  state.counters["speed_vs_default"] = t.reference_s / t.variant_s;
+  state.counters["x_rt"] = to_sec(in.scan_period_ns()) * n / t.variant_s;
+  state.counters["hit_sum_rel_diff"] = std::abs(t.variant_sum - t.reference_sum) / std::abs(t.reference_sum);
   state.counters["instances"] = variant.instances;
   state.SetLabel(std::string(kSceneNames[state.range(0)]) + " " + kBuildNames[build]);
 }
@@ -433,13 +439,15 @@ void BM_Threads(benchmark::State& state) {
   const PoseAt pose = route_pose(s);
   const Rays rays = scan_rays(s, in);
   Scan scan;
-  double wall1 = 0, wall2 = 0, cpu2 = 0, half[2] = {0, 0}, sink = 0;
+  double wall1 = 0, wall2 = 0, cpu1 = 0, cpu2 = 0, half[2] = {0, 0}, sink = 0;
   int index = 0;
   for (auto _ : state) {
+    double c = process_cpu_s();
     double t = wall_s();
     sim.simulate(index, 0, pose, 1, scan);
     wall1 += wall_s() - t;
-    const double c = process_cpu_s();
+    cpu1 += process_cpu_s() - c;
+    c = process_cpu_s();
     t = wall_s();
     sim.simulate(index++, 0, pose, 2, scan);
     wall2 += wall_s() - t;
@@ -453,6 +461,8 @@ void BM_Threads(benchmark::State& state) {
   benchmark::DoNotOptimize(sink);
   state.counters["speedup"] = wall1 / wall2;
   state.counters["cores_used"] = cpu2 / wall2;
+  state.counters["cores_used_1T"] = cpu1 / wall1;
+  state.counters["cpu_2T_vs_1T"] = cpu2 / cpu1;
   state.counters["halves_imbalance"] = std::max(half[0], half[1]) / (0.5 * (half[0] + half[1]));
   state.SetLabel(std::string(kSceneNames[state.range(0)]) + " os1-128 1024x20");
 }
