@@ -60,23 +60,91 @@ GicpConfig dlio_gicp_preset() {
 
 namespace {
 
+// Fixed-size 3x3 products written out. Each coefficient is summed in the order Eigen 3.4 uses for these products
+// in an SSE2 build (rows 0 and 1 as one packet, left to right; row 2 by the scalar unroller, a0 + (a1 + a2)), so
+// the results are bit-identical to the Eigen expressions they replace (R C R^T, M [q]x, ...); gicp_test checks
+// both against Eigen. The products with a skew matrix [q]x have one zero term per entry, so their two-term sums
+// are exact in any order.
+template <int row>
+inline double product_coeff(double a0, double b0, double a1, double b1, double a2, double b2) {
+  if constexpr (row < 2) {
+    return (a0 * b0 + a1 * b1) + a2 * b2;
+  } else {
+    return a0 * b0 + (a1 * b1 + a2 * b2);
+  }
+}
+
+// C = C_b + R C_a R^T (as Eigen evaluates it: R C_a first, then times R^T)
+inline Mat3d combined_covariance(const Mat3d& R, const Mat3d& C_a, const Mat3d& C_b) {
+  Mat3d RC, C;
+  for (int j = 0; j < 3; ++j) {
+    RC(0, j) = product_coeff<0>(R(0, 0), C_a(0, j), R(0, 1), C_a(1, j), R(0, 2), C_a(2, j));
+    RC(1, j) = product_coeff<1>(R(1, 0), C_a(0, j), R(1, 1), C_a(1, j), R(1, 2), C_a(2, j));
+    RC(2, j) = product_coeff<2>(R(2, 0), C_a(0, j), R(2, 1), C_a(1, j), R(2, 2), C_a(2, j));
+  }
+  for (int j = 0; j < 3; ++j) {
+    C(0, j) = C_b(0, j) + product_coeff<0>(RC(0, 0), R(j, 0), RC(0, 1), R(j, 1), RC(0, 2), R(j, 2));
+    C(1, j) = C_b(1, j) + product_coeff<1>(RC(1, 0), R(j, 0), RC(1, 1), R(j, 1), RC(1, 2), R(j, 2));
+    C(2, j) = C_b(2, j) + product_coeff<2>(RC(2, 0), R(j, 0), RC(2, 1), R(j, 1), RC(2, 2), R(j, 2));
+  }
+  return C;
+}
+
+// M = (C_b + R C_a R^T)^-1; false when the combined covariance is not invertible
+inline bool information(const Mat3d& R, const Mat3d& C_a, const Mat3d& C_b, Mat3d* M) {
+  const Mat3d C = combined_covariance(R, C_a, C_b);
+  bool invertible = false;
+  double det = 0.0;
+  C.computeInverseAndDetWithCheck(*M, det, invertible, 1e-300);
+  return invertible && M->allFinite();
+}
+
 // factor for a source point already mapped into the target frame (q = R a + t)
 bool factor_at(const Vec3d& q, const Mat3d& R, const Mat3d& C_a, const Vec3d& b, const Mat3d& C_b,
                GicpFactor* f) {
-  const Mat3d C = C_b + R * C_a * R.transpose();
-  bool invertible = false;
-  double det = 0.0;
-  C.computeInverseAndDetWithCheck(f->M, det, invertible, 1e-300);
-  if (!invertible || !f->M.allFinite()) return false;
+  if (!information(R, C_a, C_b, &f->M)) return false;
   f->q = q;
   f->e = b - q;
   return true;
 }
 
-Mat3d skew(const Vec3d& v) {
-  Mat3d S;
-  S << 0.0, -v.z(), v.y(), v.z(), 0.0, -v.x(), -v.y(), v.x(), 0.0;
-  return S;
+// adds one factor (q, e, M) to H, g and cost: J = [ [q]x , -I ] for the left increment q' = Exp(omega) q + v,
+// by blocks with S = [q]x (S^T = -S): J^T M J = [ -S M S , S M ; -M S , M ],  J^T M e = [ -S M e ; -M e ]
+inline void add_factor(const Vec3d& q, const Vec3d& e, const Mat3d& M, Mat6d& H, Vec6d& g, double& cost) {
+  const double x = q.x(), y = q.y(), z = q.z();
+  // MS = M S (column-major), SM = S M
+  double MS[9], SM[9];
+  for (int i = 0; i < 3; ++i) {
+    MS[0 + i] = M(i, 1) * z - M(i, 2) * y;
+    MS[3 + i] = M(i, 2) * x - M(i, 0) * z;
+    MS[6 + i] = M(i, 0) * y - M(i, 1) * x;
+  }
+  for (int j = 0; j < 3; ++j) {
+    SM[3 * j + 0] = y * M(2, j) - z * M(1, j);
+    SM[3 * j + 1] = z * M(0, j) - x * M(2, j);
+    SM[3 * j + 2] = x * M(1, j) - y * M(0, j);
+  }
+  // the four blocks of H
+  for (int j = 0; j < 3; ++j) {
+    const double* c = MS + 3 * j;
+    H(0, j) -= y * c[2] - z * c[1];
+    H(1, j) -= z * c[0] - x * c[2];
+    H(2, j) -= x * c[1] - y * c[0];
+    for (int i = 0; i < 3; ++i) {
+      H(i, 3 + j) += SM[3 * j + i];
+      H(3 + i, j) -= MS[3 * j + i];
+      H(3 + i, 3 + j) += M(i, j);
+    }
+  }
+  // gradient and cost
+  const Vec3d Me = M * e;
+  g(0) -= y * Me(2) - z * Me(1);
+  g(1) -= z * Me(0) - x * Me(2);
+  g(2) -= x * Me(1) - y * Me(0);
+  g(3) -= Me(0);
+  g(4) -= Me(1);
+  g(5) -= Me(2);
+  cost += e.dot(Me);
 }
 
 }  // namespace
@@ -87,19 +155,7 @@ bool gicp_factor(const Vec3d& a_source, const Mat3d& C_a, const Vec3d& b_target,
 }
 
 void GicpLinearSystem::add(const GicpFactor& f) {
-  // J = [ [q]x , -I ] for the left increment q' = Exp(omega) q + v, by blocks with S = [q]x (S^T = -S):
-  // J^T M J = [ -S M S , S M ; -M S , M ],  J^T M e = [ -S M e ; -M e ]
-  const Mat3d S = skew(f.q);
-  const Mat3d MS = f.M * S;
-  const Mat3d SM = S * f.M;
-  const Vec3d Me = f.M * f.e;
-  H.topLeftCorner<3, 3>().noalias() -= S * MS;
-  H.topRightCorner<3, 3>() += SM;
-  H.bottomLeftCorner<3, 3>() -= MS;
-  H.bottomRightCorner<3, 3>() += f.M;
-  g.head<3>().noalias() -= S * Me;
-  g.tail<3>() -= Me;
-  cost += f.e.dot(Me);
+  add_factor(f.q, f.e, f.M, H, g, cost);
   ++num_correspondences;
 }
 
@@ -184,7 +240,8 @@ struct TargetMatch {
   std::uint32_t index = 0;
 };
 
-// the correspondence drivers: nearest(q, max_sq, match) and at(index, match). One cloud with its kd-tree, in
+// the correspondence drivers: match(i, q, max_sq, fn) calls fn(index, b, C_b) for the nearest target point of q
+// (if any within range), and at(index, match) gives a target point by its index. One cloud with its kd-tree, in
 // the target frame (the merged submap):
 // with @p memo (one per source point, kept across the iterations of one alignment) a search is skipped while
 // the point has provably the same nearest target point (nearest_memo); the matches are those of a fresh search
@@ -192,20 +249,22 @@ struct CloudTarget {
   const PointCloud& cloud;
   const KdTree& tree;
   std::vector<NearestMemo>* memo = nullptr;
-  bool nearest(std::size_t i, const Vec3d& q, double max_sq, TargetMatch* m) const {
-    double d2 = 0.0;
-    if (memo == nullptr) {
-      if (!tree.nearest(q, max_sq, &m->index, &d2)) return false;
-    } else if (!nearest_memo(tree, cloud.points, q, max_sq, kMemoRadiusFactor * std::sqrt(max_sq), (*memo)[i],
-                             &m->index, &d2)) {
-      return false;
-    }
-    at(m->index, m);
-    return true;
-  }
   // the memo's search radius over the correspondence distance: points without a match within it need no search
   // until they moved by the difference
   static constexpr double kMemoRadiusFactor = 1.5;
+  template <class Fn>
+  bool match(std::size_t i, const Vec3d& q, double max_sq, Fn&& fn) const {
+    std::uint32_t j = 0;
+    double d2 = 0.0;
+    if (memo == nullptr) {
+      if (!tree.nearest(q, max_sq, &j, &d2)) return false;
+    } else if (!nearest_memo(tree, cloud.points, q, max_sq, kMemoRadiusFactor * std::sqrt(max_sq), (*memo)[i], &j,
+                             &d2)) {
+      return false;
+    }
+    fn(j, cloud.points[j], cloud.covariances[j]);
+    return true;
+  }
   void at(std::uint32_t j, TargetMatch* m) const {
     m->b = cloud.points[j];
     m->C_b = cloud.covariances[j];
@@ -226,7 +285,8 @@ class KeyframeSetTarget {
       offset += static_cast<std::uint32_t>(t.cloud->size());
     }
   }
-  bool nearest(std::size_t, const Vec3d& q_world, double max_sq, TargetMatch* m) const {
+  template <class Fn>
+  bool match(std::size_t, const Vec3d& q_world, double max_sq, Fn&& fn) const {
     std::size_t best = targets_.size();
     std::uint32_t best_j = 0;
     double best_d2 = max_sq;
@@ -236,7 +296,9 @@ class KeyframeSetTarget {
       if (targets_[k].tree->nearest(T_keyframe_world_[k] * q_world, best_d2, &j, &d2)) best = k, best_j = j, best_d2 = d2;
     }
     if (best == targets_.size()) return false;
-    fill(best, best_j, m);
+    TargetMatch m;
+    fill(best, best_j, &m);
+    fn(m.index, m.b, m.C_b);
     return true;
   }
   void at(std::uint32_t index, TargetMatch* m) const {
@@ -258,7 +320,8 @@ class KeyframeSetTarget {
   std::vector<std::uint32_t> offsets_;  // first target-wide index of each keyframe
 };
 
-// for every (masked) source point with a target match within range: on_factor(i, index, factor, acc)
+// for every (masked) source point with a target match within range: on_factor(i, index, q, b, M, acc) with
+// q = T a, b the target point and M = (C_b + R C_a R^T)^-1
 template <class Acc, class Target, class OnFactor>
 Acc reduce_correspondences(const PointCloud& source, const Target& target, const Iso3d& T_target_source,
                            const GicpConfig& config, std::span<const std::uint8_t> mask, OnFactor&& on_factor) {
@@ -268,14 +331,12 @@ Acc reduce_correspondences(const PointCloud& source, const Target& target, const
       source.size(), static_cast<std::size_t>(config.block_size), config.num_threads,
       [&](std::size_t i, Acc& acc) {
         if (!mask.empty() && mask[i] == 0) return;
-        // nearest target point of the mapped source point
+        // nearest target point of the mapped source point, then the factor of the correspondence
         const Vec3d q = T_target_source * source.points[i];
-        TargetMatch m;
-        if (!target.nearest(i, q, max_sq, &m)) return;
-        // factor of the correspondence
-        GicpFactor f;
-        if (!factor_at(q, R, source.covariances[i], m.b, m.C_b, &f)) return;
-        on_factor(i, m.index, f, acc);
+        target.match(i, q, max_sq, [&](std::uint32_t j, const Vec3d& b, const Mat3d& C_b) {
+          Mat3d M;
+          if (information(R, source.covariances[i], C_b, &M)) on_factor(i, j, q, b, M, acc);
+        });
       });
 }
 
@@ -289,8 +350,9 @@ GicpLinearSystem linearize(const PointCloud& source, const Target& target, const
   std::uint32_t* out = corr ? corr->data() : nullptr;
   return reduce_correspondences<GicpLinearSystem>(
       source, target, T_target_source, config, {},
-      [out](std::size_t i, std::uint32_t j, const GicpFactor& f, GicpLinearSystem& acc) {
-        acc.add(f);
+      [out](std::size_t i, std::uint32_t j, const Vec3d& q, const Vec3d& b, const Mat3d& M, GicpLinearSystem& acc) {
+        add_factor(q, b - q, M, acc.H, acc.g, acc.cost);
+        ++acc.num_correspondences;
         if (out) out[i] = j;
       });
 }
@@ -352,8 +414,8 @@ HessianTtResult hessian_tt(const PointCloud& source, const PointCloud& target, c
   std::uint8_t* flags = matched ? matched->data() : nullptr;
   const HttSum sum = reduce_correspondences<HttSum>(
       source, CloudTarget{target, target_tree}, T_target_source, config, source_mask,
-      [flags](std::size_t i, std::uint32_t, const GicpFactor& f, HttSum& acc) {
-        acc.H += f.M;
+      [flags](std::size_t i, std::uint32_t, const Vec3d&, const Vec3d&, const Mat3d& M, HttSum& acc) {
+        acc.H += M;
         ++acc.count;
         if (flags) flags[i] = 1;
       });

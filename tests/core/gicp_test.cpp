@@ -7,6 +7,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdint>
 #include <cstring>
 #include <ostream>
 #include <string>
@@ -172,6 +173,64 @@ TEST(GicpHessian, AddEqualsTheJacobianProducts) {
   EXPECT_LT((sys.g - g).cwiseAbs().maxCoeff(), 1e-12 * g.cwiseAbs().maxCoeff());
   EXPECT_NEAR(sys.cost, 2.0 * f.e.dot(f.M * f.e), 1e-15);
   EXPECT_EQ(sys.num_correspondences, 2u);
+}
+
+// gicp_factor and GicpLinearSystem::add write the 3x3 products out by hand (for speed); they must give the very bits
+// of the Eigen expressions they replaced (M = (C_b + R C_a R^T)^-1 and the block products with S = [q]x), so that
+// poses and reports do not move. Random rotations, plane-like covariances and points, 2000 cases.
+TEST(GicpHessian, HandWrittenProductsAreBitIdenticalToEigen) {
+  std::uint64_t state = 12345;
+  auto uniform = [&state] {  // splitmix64 in [-1, 1)
+    std::uint64_t z = (state += 0x9E3779B97F4A7C15ull);
+    z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ull;
+    z = (z ^ (z >> 27)) * 0x94D049BB133111EBull;
+    return static_cast<double>((z ^ (z >> 31)) >> 11) * 0x1.0p-52 - 1.0;
+  };
+  auto plane_covariance = [&] {
+    const Mat3d V = Eigen::Quaterniond(uniform(), uniform(), uniform(), uniform()).normalized().toRotationMatrix();
+    return Mat3d(V * Vec3d(1e-3, 1.0, 1.0).asDiagonal() * V.transpose());
+  };
+  auto same_bits = [](const auto& a, const auto& b) { return std::memcmp(a.data(), b.data(), sizeof(a)) == 0; };
+  int mismatches = 0;
+  for (int n = 0; n < 2000; ++n) {
+    Iso3d T = Iso3d::Identity();
+    T.linear() = Eigen::Quaterniond(uniform(), uniform(), uniform(), uniform()).normalized().toRotationMatrix();
+    T.translation() = 10.0 * Vec3d(uniform(), uniform(), uniform());
+    const Vec3d a = 30.0 * Vec3d(uniform(), uniform(), uniform());
+    const Vec3d b = T * a + 0.2 * Vec3d(uniform(), uniform(), uniform());
+    const Mat3d C_a = plane_covariance(), C_b = plane_covariance();
+    GicpFactor f;
+    ASSERT_TRUE(gicp_factor(a, C_a, b, C_b, T, &f));
+    GicpLinearSystem sys;
+    sys.add(f);
+    sys.add(f);
+    // the reference: the plain Eigen expressions
+    const Mat3d R = T.linear();
+    const Mat3d C = C_b + R * C_a * R.transpose();
+    const Mat3d M = C.inverse();
+    const Vec3d q = T * a, e = b - q;
+    Mat3d S;
+    S << 0.0, -q.z(), q.y(), q.z(), 0.0, -q.x(), -q.y(), q.x(), 0.0;
+    const Mat3d MS = M * S, SM = S * M;
+    const Vec3d Me = M * e;
+    Mat6d H = Mat6d::Zero();
+    Vec6d g = Vec6d::Zero();
+    double cost = 0.0;
+    for (int k = 0; k < 2; ++k) {
+      H.topLeftCorner<3, 3>().noalias() -= S * MS;
+      H.topRightCorner<3, 3>() += SM;
+      H.bottomLeftCorner<3, 3>() -= MS;
+      H.bottomRightCorner<3, 3>() += M;
+      g.head<3>().noalias() -= S * Me;
+      g.tail<3>() -= Me;
+      cost += e.dot(Me);
+    }
+    const bool same = same_bits(f.M, M) && same_bits(f.q, q) && same_bits(f.e, e) && same_bits(sys.H, H) &&
+                      same_bits(sys.g, g) && sys.cost == cost;
+    if (!same && mismatches++ < 3)
+      ADD_FAILURE() << "case " << n << ": M\n" << f.M - M << "\nH\n" << sys.H - H << "\ng " << (sys.g - g).transpose();
+  }
+  EXPECT_EQ(mismatches, 0);
 }
 
 TEST(GicpHessian, TranslationalBlockMatchesFiniteDifferencesWithNonZeroResiduals) {
