@@ -485,9 +485,10 @@ GicpResult align_with(const PointCloud& source, std::span<const KeyframeTarget> 
     // Gauss-Newton: always take the step, then relinearise with fresh correspondences
     if (!use_lm) {
       T = T_new;
-      lin = linearize(source, target, T, config);
       ++result.iterations;
       result.converged = small_step;
+      if (small_step && !config.relinearize_converged) break;
+      lin = linearize(source, target, T, config);
       continue;
     }
     // Levenberg-Marquardt: take the step only if it lowers the cost of the current correspondences

@@ -128,6 +128,29 @@ INSTANTIATE_TEST_SUITE_P(
                       PoseCase{0, 0, 15, Vec3d(0.6, -0.8, 0), true}, PoseCase{5, -5, 10, Vec3d(0.5, -0.7, 0.2), true}),
     [](const ::testing::TestParamInfo<PoseCase>& param) { return "case" + std::to_string(param.index); });
 
+// the converging Gauss-Newton step ends the loop without a further pass unless relinearize_converged: the pose
+// and iteration count are the same bits either way; with it H_tt and the correspondences are a fresh evaluation
+// at the returned pose (hessian_tt there), without it those of the previous iterate, a sub-tolerance step away
+TEST(GicpConvergence, FinalRelinearisationChangesOnlyTheReportedHessian) {
+  const Iso3d T_true = test::make_pose(2, -1, 8, Vec3d(0.4, -0.3, 0.1));
+  const RoomPair room = make_room_pair(T_true);
+  GicpConfig fast;
+  fast.max_correspondence_distance_m = 2.0;
+  GicpConfig full = fast;
+  full.relinearize_converged = true;
+  const GicpResult a = align_gicp(room.source.cloud, room.target.cloud, room.target.tree, Iso3d::Identity(), fast);
+  const GicpResult b = align_gicp(room.source.cloud, room.target.cloud, room.target.tree, Iso3d::Identity(), full);
+  ASSERT_TRUE(a.ok() && b.ok()) << a.message << b.message;
+  ASSERT_TRUE(a.converged && b.converged);
+  EXPECT_EQ(std::memcmp(a.T_target_source.matrix().data(), b.T_target_source.matrix().data(), sizeof(Eigen::Matrix4d)), 0);
+  EXPECT_EQ(a.iterations, b.iterations);
+  const HessianTtResult h = hessian_tt(room.source.cloud, room.target.cloud, room.target.tree, b.T_target_source, full);
+  EXPECT_EQ(b.H_tt, h.H_tt);
+  EXPECT_EQ(b.num_correspondences, h.num_correspondences);
+  EXPECT_LT((a.H_tt - b.H_tt).norm(), 1e-3 * b.H_tt.norm());
+  EXPECT_NEAR(a.lambda_min_tt, b.lambda_min_tt, 1e-3 * b.lambda_min_tt);
+}
+
 // ---------------------------------------------------------------------------------------------------------------
 // Hessians against finite differences
 
@@ -252,6 +275,7 @@ TEST(GicpHessian, HessianTtFunctionEqualsGicpBlock) {
   const Iso3d T_true = test::make_pose(0, 0, 5, Vec3d(0.2, 0.1, 0));
   const RoomPair room = make_room_pair(T_true);
   GicpConfig config;
+  config.relinearize_converged = true;  // H at the returned pose itself (GicpConvergence covers the default)
   const GicpResult r = align_gicp(room.source.cloud, room.target.cloud, room.target.tree, Iso3d::Identity(), config);
   ASSERT_TRUE(r.ok()) << r.message;
   const HessianTtResult h = hessian_tt(room.source.cloud, room.target.cloud, room.target.tree, r.T_target_source, config);

@@ -45,6 +45,9 @@ struct GicpConfig {
   int lm_max_retries = 10;                     ///< LM: rejected steps per iteration before giving up
   int num_threads = 1;                         ///< <= 0 = all hardware threads; the answer never depends on it
   int block_size = 256;                        ///< source points per reduction block (fixes the summation order)
+  bool relinearize_converged = false;          ///< Gauss-Newton: after the converging step, one more pass so that
+                                               ///< H and cost are those of the returned pose; false: those of the
+                                               ///< pose one (sub-tolerance) step before it, one pass less
 
   template <class V> void fields(V& v) {
     v.num("max_correspondence_distance", max_correspondence_distance_m, 1e-3, 100.0, "m");
@@ -56,6 +59,7 @@ struct GicpConfig {
     v.num("lm_max_retries", lm_max_retries, 0, 100, "");
     v.num("num_threads", num_threads, 0, 1024, "");
     v.num("block_size", block_size, 1, 1 << 20, "");
+    v.flag("relinearize_converged", relinearize_converged);
   }
 };
 
@@ -98,7 +102,9 @@ MinEigen min_eigen(const Mat3d& H);
 double max_eigenvalue(const Mat3d& H);
 
 /// Result of align_gicp. H, H_tt, cost and num_correspondences are evaluated at the returned pose (the loop
-/// relinearises after every accepted step, so no extra pass is needed). status == kOk with converged == false
+/// relinearises after every accepted step, so no extra pass is needed), except after a converging Gauss-Newton
+/// step with relinearize_converged = false: then they are those of the pose one step before the returned one,
+/// a step below the tolerances (the returned pose is the same either way). status == kOk with converged == false
 /// means the iteration limit (or, with LM, the retry limit) was hit: the pose is usable but not settled.
 struct GicpResult {
   RegistrationStatus status = RegistrationStatus::kOk;
