@@ -6,8 +6,14 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
+#include <array>
+#include <bit>
 #include <cmath>
+#include <cstdint>
+#include <cstring>
 #include <limits>
+#include <vector>
 
 #include "synthetic_clouds.hpp"
 
@@ -47,7 +53,140 @@ struct ChoiceLister {
   void text(const char*, std::string&) {}
 };
 
+// The descriptor exactly as first written: one scalar pass per point (no chunks, no SIMD), the same operations in
+// the same order, for the bit-equality test below. compute() must reproduce it to the last bit (keyframe decisions
+// depend on the values).
+double reference_log2(double x) {
+  const auto bits = std::bit_cast<std::uint64_t>(x);
+  const int exponent = static_cast<int>((bits >> 52) & 0x7ff) - 1023;
+  const double t = std::bit_cast<double>((bits & 0x000fffffffffffffULL) | 0x3ff0000000000000ULL) - 1.0;
+  const double poly = 0.4417403028810778 + t * (-0.26602987708469306 + t * (0.14631433851976433 +
+                                                                           t * -0.044004689773761055));
+  return exponent + t + t * (1.0 - t) * poly;
+}
+void reference_bin(double u, int bins, int& lo, double& f) {
+  const double c = std::clamp(u - 0.5, 0.0, static_cast<double>(bins - 1));
+  lo = std::min(static_cast<int>(c), bins - 2);
+  f = c - lo;
+}
+std::vector<float> reference_descriptor(const std::vector<Vec3d>& points, const DescriptorConfig& config) {
+  using D = PolarHistogramDescriptor;
+  constexpr int R = D::kRings, H = D::kHeightBands, K = D::kHarmonics, E = D::kElevationBands;
+  std::array<double, R * H> side{};
+  std::array<double, R * K * 2> harmonics{};
+  std::array<double, E> elevation{};
+  double total_w = 0.0, count = 0.0;
+  const double r_min = config.min_range_m, r_max = config.max_range_m;
+  const double log2_r_min = reference_log2(r_min);
+  const double ring_scale = R / (reference_log2(r_max) - log2_r_min);
+  const double height_scale = H / (config.z_max_m - config.z_min_m);
+  for (const Vec3d& p : points) {
+    const double x = p.x(), y = p.y(), z = p.z();
+    const bool ok = std::isfinite(x) && std::isfinite(y) && std::isfinite(z) && (x != 0.0 || y != 0.0 || z != 0.0);
+    const double xs = ok ? x : 1.0, ys = ok ? y : 0.0, zs = ok ? z : 0.0;
+    const double r = std::sqrt(xs * xs + ys * ys);
+    const double inv_r = 1.0 / std::max(r, 1e-12);
+    const double rc = std::clamp(r, r_min, r_max);
+    const double valid = ok ? 1.0 : 0.0, w = ok ? rc * (1.0 / r_max) : 0.0;
+    int ring = 0, band = 0, elev = 0;
+    double ring_f = 0.0, band_f = 0.0, elev_f = 0.0;
+    reference_bin((reference_log2(rc) - log2_r_min) * ring_scale, R, ring, ring_f);
+    reference_bin((zs - config.z_min_m) * height_scale, H, band, band_f);
+    reference_bin((std::clamp(zs * inv_r, -1.0, 1.0) + 1.0) * (0.5 * E), E, elev, elev_f);
+    const double w0 = w * (1.0 - ring_f), w1 = w * ring_f;
+    side[ring * H + band] += w0 * (1.0 - band_f);
+    side[ring * H + band + 1] += w0 * band_f;
+    side[(ring + 1) * H + band] += w1 * (1.0 - band_f);
+    side[(ring + 1) * H + band + 1] += w1 * band_f;
+    total_w += w;
+    const double c1 = xs * inv_r, s1 = ys * inv_r;
+    double power[2 * K];
+    power[0] = c1;
+    power[1] = s1;
+    for (int k = 1; k < K; ++k) {
+      power[2 * k] = power[2 * k - 2] * c1 - power[2 * k - 1] * s1;
+      power[2 * k + 1] = power[2 * k - 2] * s1 + power[2 * k - 1] * c1;
+    }
+    for (int j = 0; j < 2 * K; ++j) {
+      harmonics[ring * 2 * K + j] += w0 * power[j];
+      harmonics[(ring + 1) * 2 * K + j] += w1 * power[j];
+    }
+    elevation[elev] += valid * (1.0 - elev_f);
+    elevation[elev + 1] += valid * elev_f;
+    count += valid;
+  }
+  std::vector<float> out(D::kDimension, 0.0f);
+  if (count == 0.0) {
+    out[D::kOffsetEmpty] = 1.0f;
+    return out;
+  }
+  std::array<double, D::kDimension> d{};
+  const double inv_w = 1.0 / total_w;
+  for (int i = 0; i < R * H; ++i) d[D::kOffsetA + i] = std::sqrt(0.60 * side[i] * inv_w);
+  for (int i = 0; i < E; ++i) d[D::kOffsetC + i] = std::sqrt(0.10 * elevation[i] / count);
+  const double scale_b = std::sqrt(0.30 / K);
+  for (int ring = 0; ring < R; ++ring) {
+    double w_ring = 0.0;
+    for (int b = 0; b < H; ++b) w_ring += side[ring * H + b];
+    if (!(w_ring > 0.0)) continue;
+    const double scale = scale_b / std::sqrt(w_ring * total_w);
+    for (int k = 0; k < K; ++k) {
+      const int i = ring * K + k;
+      d[D::kOffsetB + i] = scale * std::hypot(harmonics[2 * i], harmonics[2 * i + 1]);
+    }
+  }
+  double norm = 0.0;
+  for (double v : d) norm += v * v;
+  const double inv_norm = 1.0 / std::sqrt(norm);
+  for (int i = 0; i < D::kDimension; ++i) out[i] = static_cast<float>(d[i] * inv_norm);
+  return out;
+}
+
 }  // namespace
+
+// compute() (chunked, two points per SIMD step) gives the reference's bits for every entry: realistic rooms,
+// invalid and degenerate points (NaN, inf, no return, on the z axis, inside min_range, beyond max_range and the
+// height bands, huge and tiny coordinates, -0), point counts that leave every remainder of the chunks and lanes,
+// and a non-default config
+TEST(Descriptor, ComputeIsBitIdenticalToTheOnePassReference) {
+  const double inf = std::numeric_limits<double>::infinity(), nan = std::numeric_limits<double>::quiet_NaN();
+  std::vector<Vec3d> odd = {{nan, 1, 2}, {1, nan, 2}, {1, 2, nan}, {1, inf, 2}, {1, 2, -inf}, {0, 0, 0}, {-0.0, 0.0, -0.0}, {0, 0, 3},
+                            {0, 0, -2}, {0.2, 0.1, 0.0}, {120, -50, 1}, {3, 4, 40}, {3, 4, -40}, {1e200, 1e200, 1},
+                            {1e-300, 0, 1e-300}, {-1e-200, 1e-200, 5}, {5, -0.0, 0.5}, {-7, 2, 1e300}};
+  std::uint64_t state = 7;
+  auto uniform = [&state] {  // splitmix64 in [-1, 1)
+    std::uint64_t z = (state += 0x9E3779B97F4A7C15ull);
+    z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ull;
+    z = (z ^ (z >> 27)) * 0x94D049BB133111EBull;
+    return static_cast<double>((z ^ (z >> 31)) >> 11) * 0x1.0p-52 - 1.0;
+  };
+  std::vector<Vec3d> random;
+  for (int i = 0; i < 5000; ++i) random.emplace_back(90 * uniform(), 90 * uniform(), 8 * uniform());
+  DescriptorConfig other;
+  other.min_range_m = 0.5;
+  other.max_range_m = 40.0;
+  other.z_min_m = -2.0;
+  other.z_max_m = 3.0;
+  int cases = 0;
+  for (const DescriptorConfig& config : {DescriptorConfig{}, other}) {
+    const PolarHistogramDescriptor desc(config);
+    auto check = [&](const std::vector<Vec3d>& points, const char* what) {
+      const std::vector<float> got = desc.compute(points), want = reference_descriptor(points, config);
+      ASSERT_EQ(got.size(), want.size());
+      EXPECT_EQ(std::memcmp(got.data(), want.data(), got.size() * sizeof(float)), 0)
+          << what << ", " << points.size() << " points, max difference " << max_abs_diff(got, want);
+      ++cases;
+    };
+    check(room_from(Vec3d(1.0, 2.0, 0.5)), "room");
+    check(odd, "odd points");
+    for (std::size_t n : {1, 2, 3, 63, 64, 65, 255, 256, 257, 511, 513, 5000}) {
+      std::vector<Vec3d> mixed(random.begin(), random.begin() + static_cast<std::ptrdiff_t>(n));
+      for (std::size_t k = 0; k < odd.size(); ++k) mixed[(k * 37) % n] = odd[k];
+      check(mixed, "random with odd points");
+    }
+  }
+  EXPECT_EQ(cases, 28);
+}
 
 TEST(Descriptor, UnitNormAndDimension) {
   const auto phi = make_descriptor();
