@@ -258,8 +258,7 @@ struct CloudTarget {
     double d2 = 0.0;
     if (memo == nullptr) {
       if (!tree.nearest(q, max_sq, &j, &d2)) return false;
-    } else if (!nearest_memo(tree, cloud.points, q, max_sq, kMemoRadiusFactor * std::sqrt(max_sq), (*memo)[i], &j,
-                             &d2)) {
+    } else if (!nearest_memo(tree, cloud.points, q, max_sq, memo_radius_m, (*memo)[i], &j, &d2)) {
       return false;
     }
     fn(j, cloud.points[j], cloud.covariances[j]);
@@ -270,6 +269,7 @@ struct CloudTarget {
     m->C_b = cloud.covariances[j];
     m->index = j;
   }
+  double memo_radius_m = 0.0;  // kMemoRadiusFactor * the correspondence distance [m]
 };
 
 // several keyframes, each in its own frame with its own kd-tree: every tree is searched at q_k = T_k^-1 q, the
@@ -527,7 +527,10 @@ GicpResult align_gicp(const PointCloud& source, const PointCloud& target, const 
   const KeyframeTarget one{&target, &target_tree, Iso3d::Identity()};
   return align_with(
       source, std::span<const KeyframeTarget>(&one, 1),
-      [&](std::vector<NearestMemo>* memo) { return CloudTarget{target, target_tree, memo}; },
+      [&](std::vector<NearestMemo>* memo) {
+        const double max_sq = config.max_correspondence_distance_m * config.max_correspondence_distance_m;
+        return CloudTarget{target, target_tree, memo, CloudTarget::kMemoRadiusFactor * std::sqrt(max_sq)};
+      },
       T_target_source_guess, config);
 }
 
