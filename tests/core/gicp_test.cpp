@@ -7,6 +7,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdint>
 #include <cstring>
 #include <ostream>
 #include <string>
@@ -127,6 +128,29 @@ INSTANTIATE_TEST_SUITE_P(
                       PoseCase{0, 0, 15, Vec3d(0.6, -0.8, 0), true}, PoseCase{5, -5, 10, Vec3d(0.5, -0.7, 0.2), true}),
     [](const ::testing::TestParamInfo<PoseCase>& param) { return "case" + std::to_string(param.index); });
 
+// the converging Gauss-Newton step ends the loop without a further pass unless relinearize_converged: the pose
+// and iteration count are the same bits either way; with it H_tt and the correspondences are a fresh evaluation
+// at the returned pose (hessian_tt there), without it those of the previous iterate, a sub-tolerance step away
+TEST(GicpConvergence, FinalRelinearisationChangesOnlyTheReportedHessian) {
+  const Iso3d T_true = test::make_pose(2, -1, 8, Vec3d(0.4, -0.3, 0.1));
+  const RoomPair room = make_room_pair(T_true);
+  GicpConfig fast;
+  fast.max_correspondence_distance_m = 2.0;
+  GicpConfig full = fast;
+  full.relinearize_converged = true;
+  const GicpResult a = align_gicp(room.source.cloud, room.target.cloud, room.target.tree, Iso3d::Identity(), fast);
+  const GicpResult b = align_gicp(room.source.cloud, room.target.cloud, room.target.tree, Iso3d::Identity(), full);
+  ASSERT_TRUE(a.ok() && b.ok()) << a.message << b.message;
+  ASSERT_TRUE(a.converged && b.converged);
+  EXPECT_EQ(std::memcmp(a.T_target_source.matrix().data(), b.T_target_source.matrix().data(), sizeof(Eigen::Matrix4d)), 0);
+  EXPECT_EQ(a.iterations, b.iterations);
+  const HessianTtResult h = hessian_tt(room.source.cloud, room.target.cloud, room.target.tree, b.T_target_source, full);
+  EXPECT_EQ(b.H_tt, h.H_tt);
+  EXPECT_EQ(b.num_correspondences, h.num_correspondences);
+  EXPECT_LT((a.H_tt - b.H_tt).norm(), 1e-3 * b.H_tt.norm());
+  EXPECT_NEAR(a.lambda_min_tt, b.lambda_min_tt, 1e-3 * b.lambda_min_tt);
+}
+
 // ---------------------------------------------------------------------------------------------------------------
 // Hessians against finite differences
 
@@ -174,6 +198,64 @@ TEST(GicpHessian, AddEqualsTheJacobianProducts) {
   EXPECT_EQ(sys.num_correspondences, 2u);
 }
 
+// gicp_factor and GicpLinearSystem::add write the 3x3 products out by hand (for speed); they must give the very bits
+// of the Eigen expressions they replaced (M = (C_b + R C_a R^T)^-1 and the block products with S = [q]x), so that
+// poses and reports do not move. Random rotations, plane-like covariances and points, 2000 cases.
+TEST(GicpHessian, HandWrittenProductsAreBitIdenticalToEigen) {
+  std::uint64_t state = 12345;
+  auto uniform = [&state] {  // splitmix64 in [-1, 1)
+    std::uint64_t z = (state += 0x9E3779B97F4A7C15ull);
+    z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ull;
+    z = (z ^ (z >> 27)) * 0x94D049BB133111EBull;
+    return static_cast<double>((z ^ (z >> 31)) >> 11) * 0x1.0p-52 - 1.0;
+  };
+  auto plane_covariance = [&] {
+    const Mat3d V = Eigen::Quaterniond(uniform(), uniform(), uniform(), uniform()).normalized().toRotationMatrix();
+    return Mat3d(V * Vec3d(1e-3, 1.0, 1.0).asDiagonal() * V.transpose());
+  };
+  auto same_bits = [](const auto& a, const auto& b) { return std::memcmp(a.data(), b.data(), sizeof(a)) == 0; };
+  int mismatches = 0;
+  for (int n = 0; n < 2000; ++n) {
+    Iso3d T = Iso3d::Identity();
+    T.linear() = Eigen::Quaterniond(uniform(), uniform(), uniform(), uniform()).normalized().toRotationMatrix();
+    T.translation() = 10.0 * Vec3d(uniform(), uniform(), uniform());
+    const Vec3d a = 30.0 * Vec3d(uniform(), uniform(), uniform());
+    const Vec3d b = T * a + 0.2 * Vec3d(uniform(), uniform(), uniform());
+    const Mat3d C_a = plane_covariance(), C_b = plane_covariance();
+    GicpFactor f;
+    ASSERT_TRUE(gicp_factor(a, C_a, b, C_b, T, &f));
+    GicpLinearSystem sys;
+    sys.add(f);
+    sys.add(f);
+    // the reference: the plain Eigen expressions
+    const Mat3d R = T.linear();
+    const Mat3d C = C_b + R * C_a * R.transpose();
+    const Mat3d M = C.inverse();
+    const Vec3d q = T * a, e = b - q;
+    Mat3d S;
+    S << 0.0, -q.z(), q.y(), q.z(), 0.0, -q.x(), -q.y(), q.x(), 0.0;
+    const Mat3d MS = M * S, SM = S * M;
+    const Vec3d Me = M * e;
+    Mat6d H = Mat6d::Zero();
+    Vec6d g = Vec6d::Zero();
+    double cost = 0.0;
+    for (int k = 0; k < 2; ++k) {
+      H.topLeftCorner<3, 3>().noalias() -= S * MS;
+      H.topRightCorner<3, 3>() += SM;
+      H.bottomLeftCorner<3, 3>() -= MS;
+      H.bottomRightCorner<3, 3>() += M;
+      g.head<3>().noalias() -= S * Me;
+      g.tail<3>() -= Me;
+      cost += e.dot(Me);
+    }
+    const bool same = same_bits(f.M, M) && same_bits(f.q, q) && same_bits(f.e, e) && same_bits(sys.H, H) &&
+                      same_bits(sys.g, g) && sys.cost == cost;
+    if (!same && mismatches++ < 3)
+      ADD_FAILURE() << "case " << n << ": M\n" << f.M - M << "\nH\n" << sys.H - H << "\ng " << (sys.g - g).transpose();
+  }
+  EXPECT_EQ(mismatches, 0);
+}
+
 TEST(GicpHessian, TranslationalBlockMatchesFiniteDifferencesWithNonZeroResiduals) {
   // differently sampled source: residuals do not vanish, but the cost is exactly quadratic in the translation
   const Iso3d T_true = test::make_pose(0, 0, 8, Vec3d(0.3, 0.2, 0));
@@ -193,6 +275,7 @@ TEST(GicpHessian, HessianTtFunctionEqualsGicpBlock) {
   const Iso3d T_true = test::make_pose(0, 0, 5, Vec3d(0.2, 0.1, 0));
   const RoomPair room = make_room_pair(T_true);
   GicpConfig config;
+  config.relinearize_converged = true;  // H at the returned pose itself (GicpConvergence covers the default)
   const GicpResult r = align_gicp(room.source.cloud, room.target.cloud, room.target.tree, Iso3d::Identity(), config);
   ASSERT_TRUE(r.ok()) << r.message;
   const HessianTtResult h = hessian_tt(room.source.cloud, room.target.cloud, room.target.tree, r.T_target_source, config);
