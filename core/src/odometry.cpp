@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <ctime>
 #include <stdexcept>
 #include <string>
 #include <utility>
@@ -15,6 +16,13 @@ using Clock = std::chrono::steady_clock;
 
 double ms_since(Clock::time_point t0) {
   return std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
+}
+
+// CPU time of the calling thread [ms]: what a scan cost, whatever else the machine runs
+double thread_cpu_ms() {
+  timespec ts{};
+  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
+  return 1e3 * static_cast<double>(ts.tv_sec) + 1e-6 * static_cast<double>(ts.tv_nsec);
 }
 
 double rotation_angle_rad(const Mat3d& R) { return Eigen::AngleAxisd(R).angle(); }
@@ -155,12 +163,14 @@ Odometry::~Odometry() = default;
 
 const ScanRecord& Odometry::register_scan(const OdometryScan& scan, std::span<const ImuSample> imu) {
   const Clock::time_point t_start = Clock::now();
+  const double cpu_start_ms = thread_cpu_ms();
   ScanRecord& record = records_.emplace_back();
   record.index = static_cast<int>(records_.size()) - 1;
   record.stamp = scan.stamp;
   record.input_points = scan.points_sensor.size();
   const auto finish = [&]() -> const ScanRecord& {
     record.time.total_ms = ms_since(t_start);
+    record.time.total_cpu_ms = thread_cpu_ms() - cpu_start_ms;
     return record;
   };
 

@@ -126,7 +126,7 @@ RunScore score_run(const Odometry& odometry, const std::vector<StampedPose>& gro
   }
 
   // per-scan statistics; means are over aligned scans (not the first keyframe), with the others counted
-  std::vector<double> total, deskew, preprocess, descriptor, submap, submap_select, alignment, keyframe;
+  std::vector<double> total, total_cpu, deskew, preprocess, descriptor, submap, submap_select, alignment, keyframe;
   std::map<std::string, int> statuses, stop_reasons, keyframe_reasons;
   double lambda_sum = 0.0, submap_sum = 0.0;
   std::size_t evaluations = 0, pruned = 0;
@@ -138,6 +138,7 @@ RunScore score_run(const Odometry& odometry, const std::vector<StampedPose>& gro
       continue;
     }
     total.push_back(r.time.total_ms);
+    total_cpu.push_back(r.time.total_cpu_ms);
     deskew.push_back(r.time.deskew_ms);
     preprocess.push_back(r.time.preprocess_ms);
     descriptor.push_back(r.time.descriptor_ms);
@@ -200,6 +201,7 @@ RunScore score_run(const Odometry& odometry, const std::vector<StampedPose>& gro
                                       ? nlohmann::json(static_cast<double>(pruned) / (evaluations + pruned))
                                       : nlohmann::json(nullptr)}};
   m["time_ms"] = {{"total", to_json(time_stats(total))},
+                  {"total_cpu", to_json(time_stats(total_cpu))},
                   {"deskew", to_json(time_stats(deskew))},
                   {"preprocess", to_json(time_stats(preprocess))},
                   {"descriptor", to_json(time_stats(descriptor))},

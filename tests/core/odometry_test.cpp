@@ -300,6 +300,9 @@ TEST_P(OdometryPolicies, TracksTheSyntheticRoomSequence) {
     EXPECT_TRUE(rec.ok()) << rec.index << ": " << to_string(rec.status) << " " << rec.message;
     EXPECT_TRUE(rec.used_imu);
     EXPECT_GE(rec.time.total_ms, rec.time.alignment_ms);
+    // the calling thread's CPU time: some, and no more than the wall time it ran within (one clock call apart)
+    EXPECT_GT(rec.time.total_cpu_ms, 0.0);
+    EXPECT_LE(rec.time.total_cpu_ms, rec.time.total_ms + 0.05);
     if (rec.index > 0) {
       EXPECT_GT(rec.lambda_min_tt, 0.0);
       EXPECT_GT(rec.correspondences, 100u);

@@ -180,6 +180,7 @@ struct ScanTimings {
   double alignment_ms = 0.0;   ///< GICP
   double keyframe_ms = 0.0;    ///< degeneracy and keyframe decision (and storing a keyframe)
   double total_ms = 0.0;       ///< whole call
+  double total_cpu_ms = 0.0;   ///< whole call, CPU time of the calling thread (robust to other load on the machine)
 };
 
 /// One scan's outcome.
