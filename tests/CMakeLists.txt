@@ -27,6 +27,8 @@ target_link_libraries(submap_policies_test PRIVATE ${PCL_SURFACE_LIBRARY} ${PCL_
 if(KF_BUILD_SIM)
   kf_add_tests(scenes kf_scenes)
   kf_add_tests(sim kf_sim)
+  # the descriptor grading uses the project's one Spearman correlation (reports/stats, tested against hand values)
+  target_link_libraries(descriptor_sim_test PRIVATE kf_reports)
   kf_add_tests(reports "kf_reports;${PCL_IO_LIBRARIES};${PCL_COMMON_LIBRARIES}")
   # the regression suite: short scenarios run with kfsim and checked against reports/baselines/ (label regression)
   kf_add_tests(regression kf_reports)

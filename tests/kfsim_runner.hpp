@@ -34,6 +34,17 @@ inline nlohmann::json read_json(const std::filesystem::path& file) {
   return nlohmann::json::parse(in);
 }
 
+/// A run's metrics.json without the fields that vary run to run (wall clock, time split, peak memory).
+inline nlohmann::json without_timing(nlohmann::json j) {
+  if (j.is_object()) {
+    for (const char* key : {"time_ms", "wall_seconds", "peak_rss_bytes"}) j.erase(key);
+    for (auto& [key, value] : j.items()) value = without_timing(value);
+  } else if (j.is_array()) {
+    for (auto& value : j) value = without_timing(value);
+  }
+  return j;
+}
+
 /// Runs `kfsim ARGS` through the shell, in @p cwd when given. The output goes to @p log when given (kept, for a
 /// failing test to show), else to a temporary file that is removed.
 inline KfsimResult kfsim(const std::string& args, const std::filesystem::path& cwd = {},

@@ -34,16 +34,7 @@ strategies:
   - {name: paper, odometry: {keyframe_policy: descriptor, submap_policy: submodular}}
 )";
 
-/// metrics.json without its timing fields (wall clock, time split, peak memory).
-nlohmann::json without_timing(nlohmann::json j) {
-  if (j.is_object()) {
-    for (const char* key : {"time_ms", "wall_seconds", "peak_rss_bytes"}) j.erase(key);
-    for (auto& [key, value] : j.items()) value = without_timing(value);
-  } else if (j.is_array()) {
-    for (auto& value : j) value = without_timing(value);
-  }
-  return j;
-}
+using kf::test::without_timing;
 
 /// scans.csv without its timing columns (the *_ms ones).
 std::string csv_without_timing(const std::string& csv) {

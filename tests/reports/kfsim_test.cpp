@@ -294,16 +294,7 @@ lidar: {model: os0-32, columns: 512, rate_hz: 10}
   EXPECT_NE(m["failures"][0].get<std::string>().find("vehicle stuck"), std::string::npos);
 }
 
-// timing fields vary run to run; everything else in a run's metrics must not
-nlohmann::json without_timing(nlohmann::json j) {
-  if (j.is_object()) {
-    for (const char* key : {"time_ms", "wall_seconds", "peak_rss_bytes"}) j.erase(key);
-    for (auto& [key, value] : j.items()) value = without_timing(value);
-  } else if (j.is_array()) {
-    for (auto& value : j) value = without_timing(value);
-  }
-  return j;
-}
+using kf::test::without_timing;
 
 // the same scenario with 1 and 2 LiDAR threads: identical estimates and metrics apart from timing
 TEST_F(KfsimTest, RunIsReproducibleAcrossThreadCounts) {

@@ -9,9 +9,9 @@
 
 #include <algorithm>
 #include <cstdio>
-#include <numeric>
 
 #include "kf/core/metrics.hpp"
+#include "kf/reports/stats.hpp"
 #include "kf/sim/simulation.hpp"
 
 using namespace kf;
@@ -51,36 +51,6 @@ std::vector<Sample> simulate(const sim::Scenario& scenario, int keep_every, bool
   return out;
 }
 
-/// Ranks (1-based, ties get their mean rank).
-std::vector<double> ranks(const std::vector<double>& v) {
-  std::vector<std::size_t> order(v.size());
-  std::iota(order.begin(), order.end(), 0);
-  std::sort(order.begin(), order.end(), [&](std::size_t a, std::size_t b) { return v[a] < v[b]; });
-  std::vector<double> r(v.size());
-  for (std::size_t i = 0; i < order.size();) {
-    std::size_t j = i;
-    while (j + 1 < order.size() && v[order[j + 1]] == v[order[i]]) ++j;
-    for (std::size_t k = i; k <= j; ++k) r[order[k]] = 0.5 * static_cast<double>(i + j) + 1.0;
-    i = j + 1;
-  }
-  return r;
-}
-
-/// Spearman's rank correlation: Pearson correlation of the ranks.
-double spearman(const std::vector<double>& a, const std::vector<double>& b) {
-  const std::vector<double> ra = ranks(a), rb = ranks(b);
-  const double n = static_cast<double>(a.size());
-  const double ma = std::accumulate(ra.begin(), ra.end(), 0.0) / n;
-  const double mb = std::accumulate(rb.begin(), rb.end(), 0.0) / n;
-  double sab = 0, saa = 0, sbb = 0;
-  for (std::size_t i = 0; i < ra.size(); ++i) {
-    sab += (ra[i] - ma) * (rb[i] - mb);
-    saa += (ra[i] - ma) * (ra[i] - ma);
-    sbb += (rb[i] - mb) * (rb[i] - mb);
-  }
-  return sab / std::sqrt(saa * sbb);
-}
-
 sim::Scenario drive(const std::string& scene, const std::string& model, double duration_s, double speed) {
   sim::Scenario s;
   s.seed = 5;
@@ -116,7 +86,7 @@ TEST(DescriptorSpearman, DistanceFallsAsTrueOverlapRises) {
                                             samples[j].T_world_sensor, 0.5));
           distance.push_back(descriptor_distance(samples[i].descriptor, samples[j].descriptor));
         }
-      const double rho = spearman(overlap, distance);
+      const double rho = reports::spearman(overlap, distance);
       const auto [jmin, jmax] = std::minmax_element(overlap.begin(), overlap.end());
       std::printf("spearman %-8s %-8s rho %.3f over %zu pairs (overlap %.2f..%.2f)\n", scene, model, rho,
                   overlap.size(), *jmin, *jmax);
