@@ -169,8 +169,9 @@ const ScanRecord& Odometry::register_scan(const OdometryScan& scan, std::span<co
   record.stamp = scan.stamp;
   record.input_points = scan.points_sensor.size();
   const auto finish = [&]() -> const ScanRecord& {
-    record.time.total_ms = ms_since(t_start);
+    // CPU clock read inside the wall interval, so the CPU interval is the shorter one
     record.time.total_cpu_ms = thread_cpu_ms() - cpu_start_ms;
+    record.time.total_ms = ms_since(t_start);
     return record;
   };
 
