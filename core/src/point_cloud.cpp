@@ -282,8 +282,8 @@ void estimate_covariances(PointCloud& cloud, const KdTree& tree, const Preproces
 
   const DensitySum total = detail::reduce_blocks<DensitySum>(
       n, kCovarianceBlock, config.num_threads, [&](std::size_t i, DensitySum& acc) {
-        std::array<std::uint32_t, kMaxNeighbors> idx{};
-        std::array<double, kMaxNeighbors> d2{};
+        std::array<std::uint32_t, kMaxNeighbors> idx;  // uninitialised: only the found entries are read
+        std::array<double, kMaxNeighbors> d2;
         const std::size_t found = tree.knn(cloud.points[i], k, idx.data(), d2.data());
         // density: squared distance to the nearest other point (the first hit is the point itself)
         if (found >= 2) {
