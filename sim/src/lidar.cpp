@@ -520,6 +520,18 @@ static_assert(sizeof(PointTruth) == 24 && sizeof(Vec3f) == 12, "PointTruth: rang
 using ShadePacket = void (*)(const ShadeContext& ctx, const RTCRayHit8& packet, int i, int m0, int count,
                              const std::uint64_t* words, LidarPoint* points, PointTruth* truth);
 
+/// Where one scan's rays start, by column m (pointers into LidarSimulator::ColumnFrames): B_m row-major in double,
+/// the beam origin in the world frame in float, and the far end of every ray [m].
+struct RayTables {
+  const double* rotation[9];
+  const float* origin[3];
+  float t_far;
+};
+
+/// The kernels' entry for ray generation: packet p's rays for one beam (its direction at theta_e = 0 in @p beam)
+/// over the kPacket columns m .. m + kPacket - 1, with the hit fields a miss leaves reset.
+using FillPacket = void (*)(const RayTables& tables, std::size_t m, const double* beam, RTCRayHit8& p);
+
 namespace sse {
 
 constexpr int kLanes = 4;
@@ -576,15 +588,36 @@ using vu = std::uint32_t __attribute__((vector_size(16)));
   const auto o = reinterpret_cast<__m128i>(object_id), q = reinterpret_cast<__m128i>(primitive_id);
   _mm_store_si128(reinterpret_cast<__m128i*>(ids), _mm_unpacklo_epi32(o, q));
   _mm_store_si128(reinterpret_cast<__m128i*>(ids + 4), _mm_unpackhi_epi32(o, q));
-  for (int k = 0; k < count; ++k) {
+  auto store = [&](int k) {
     auto* p = reinterpret_cast<float*>(points + k);
     _mm_storeu_ps(p, front[k]);
     _mm_storeu_ps(p + 4, back[k]);
     auto* t = reinterpret_cast<float*>(truth + k);
     _mm_storeu_ps(t, head[k]);
     std::memcpy(t + 4, ids + 2 * k, 8);
+  };
+  // whole packets (all but a partial last one) unrolled, with every lane's registers known at compile time
+  if (count == kLanes) {
+#pragma GCC unroll 8
+    for (int k = 0; k < kLanes; ++k) store(k);
+  } else {
+    for (int k = 0; k < count; ++k) store(k);
   }
 }
+
+/// One packet's ray directions: float(r0 b0 + r1 b1 + r2 b2) over kPacket lanes, in double as the tables are (two
+/// lanes per SSE2 operation, the same products and sums in the same order as one lane at a time)
+[[gnu::always_inline]] inline void turn_packet(const double* r0, const double* r1, const double* r2,
+                                               const double* beam, float* out) {
+  const __m128d b0 = _mm_set1_pd(beam[0]), b1 = _mm_set1_pd(beam[1]), b2 = _mm_set1_pd(beam[2]);
+  for (int k = 0; k < kPacket; k += 2) {
+    const __m128d sum = _mm_add_pd(_mm_add_pd(_mm_mul_pd(_mm_loadu_pd(r0 + k), b0), _mm_mul_pd(_mm_loadu_pd(r1 + k), b1)),
+                                   _mm_mul_pd(_mm_loadu_pd(r2 + k), b2));
+    _mm_storel_pi(reinterpret_cast<__m64*>(out + k), _mm_cvtpd_ps(sum));
+  }
+}
+
+#include "lidar_rays.inc"
 
 #include "lidar_shade.inc"
 
@@ -654,32 +687,41 @@ using vu = std::uint32_t __attribute__((vector_size(32)));
   const __m256i lo = _mm256_unpacklo_epi32(o, r), hi = _mm256_unpackhi_epi32(o, r);  // lanes 0 1 4 5, 2 3 6 7
   _mm256_store_si256(reinterpret_cast<__m256i*>(ids), _mm256_permute2x128_si256(lo, hi, 0x20));
   _mm256_store_si256(reinterpret_cast<__m256i*>(ids + 4), _mm256_permute2x128_si256(lo, hi, 0x31));
-  for (int k = 0; k < count; ++k) {
+  auto store = [&](int k) {
     const int h = k & 3;
     const __m256 whole = k < 4 ? _mm256_permute2f128_ps(p[h], p[4 + h], 0x20) : _mm256_permute2f128_ps(p[h], p[4 + h], 0x31);
     _mm256_storeu_ps(reinterpret_cast<float*>(points + k), whole);
     auto* t = reinterpret_cast<float*>(truth + k);
     _mm_storeu_ps(t, k < 4 ? _mm256_castps256_ps128(q[h]) : _mm256_extractf128_ps(q[h], 1));
     std::memcpy(t + 4, ids + k, 8);
+  };
+  // whole packets (all but a partial last one) unrolled, with every lane's selects resolved at compile time
+  if (count == kLanes) {
+#pragma GCC unroll 8
+    for (int k = 0; k < kLanes; ++k) store(k);
+  } else {
+    for (int k = 0; k < count; ++k) store(k);
   }
 }
+
+/// turn_packet of the sse kernel four lanes per AVX operation: the same IEEE products and sums in the same order
+[[gnu::always_inline]] inline void turn_packet(const double* r0, const double* r1, const double* r2,
+                                               const double* beam, float* out) {
+  const __m256d b0 = _mm256_set1_pd(beam[0]), b1 = _mm256_set1_pd(beam[1]), b2 = _mm256_set1_pd(beam[2]);
+  for (int k = 0; k < kPacket; k += 4) {
+    const __m256d sum = _mm256_add_pd(
+        _mm256_add_pd(_mm256_mul_pd(_mm256_loadu_pd(r0 + k), b0), _mm256_mul_pd(_mm256_loadu_pd(r1 + k), b1)),
+        _mm256_mul_pd(_mm256_loadu_pd(r2 + k), b2));
+    _mm_storeu_ps(out + k, _mm256_cvtpd_ps(sum));
+  }
+}
+
+#include "lidar_rays.inc"
 
 #include "lidar_shade.inc"
 
 }  // namespace avx2
 #pragma GCC pop_options
-
-/// One packet's ray directions: float(r0 b0 + r1 b1 + r2 b2) over kPacket lanes, in double as the tables are (two
-/// lanes per SSE2 operation, the same products and sums in the same order as one lane at a time)
-[[gnu::always_inline]] inline void turn_packet(const double* r0, const double* r1, const double* r2,
-                                               const double* beam, float* out) {
-  const __m128d b0 = _mm_set1_pd(beam[0]), b1 = _mm_set1_pd(beam[1]), b2 = _mm_set1_pd(beam[2]);
-  for (int k = 0; k < kPacket; k += 2) {
-    const __m128d sum = _mm_add_pd(_mm_add_pd(_mm_mul_pd(_mm_loadu_pd(r0 + k), b0), _mm_mul_pd(_mm_loadu_pd(r1 + k), b1)),
-                                   _mm_mul_pd(_mm_loadu_pd(r2 + k), b2));
-    _mm_storel_pi(reinterpret_cast<__m64*>(out + k), _mm_cvtpd_ps(sum));
-  }
-}
 
 }  // namespace
 
@@ -704,6 +746,11 @@ void LidarSimulator::trace_columns(int begin, int end, int index, const ColumnFr
   context.flags = RTC_INTERSECT_CONTEXT_FLAG_COHERENT;
   const RTCScene scene = caster_.scene();
   const ShadePacket shade = wide_kernel_ ? avx2::shade_packet : sse::shade_packet;
+  const FillPacket fill = wide_kernel_ ? avx2::fill_packet : sse::fill_packet;
+  RayTables tables{};
+  for (size_t k = 0; k < 9; ++k) tables.rotation[k] = frames.rotation[k].data();
+  for (size_t k = 0; k < 3; ++k) tables.origin[k] = frames.origin[k].data();
+  tables.t_far = t_far;
 
   // packets: one beam across kPacket consecutive columns; beams outside, so each beam's output row is written
   // sequentially (column chunks outside measured the same)
@@ -739,26 +786,8 @@ void LidarSimulator::trace_columns(int begin, int end, int index, const ColumnFr
       RTCRayHit8& packet = packets[static_cast<size_t>((m0 - begin) / kPacket)];
       // ray generation: the beam's direction turned by the column's encoder angle and pose (the frames are
       // padded by a packet, so lanes past the last column read well-formed rays that are not traced)
-      const auto m = static_cast<size_t>(m0);
-      std::memcpy(packet.ray.org_x, frames.origin[0].data() + m, sizeof packet.ray.org_x);
-      std::memcpy(packet.ray.org_y, frames.origin[1].data() + m, sizeof packet.ray.org_y);
-      std::memcpy(packet.ray.org_z, frames.origin[2].data() + m, sizeof packet.ray.org_z);
-      turn_packet(frames.rotation[0].data() + m, frames.rotation[1].data() + m, frames.rotation[2].data() + m, beam,
-                  packet.ray.dir_x);
-      turn_packet(frames.rotation[3].data() + m, frames.rotation[4].data() + m, frames.rotation[5].data() + m, beam,
-                  packet.ray.dir_y);
-      turn_packet(frames.rotation[6].data() + m, frames.rotation[7].data() + m, frames.rotation[8].data() + m, beam,
-                  packet.ray.dir_z);
-      for (int k = 0; k < kPacket; ++k) {
-        valid[k] = k < count ? -1 : 0;
-        packet.ray.tfar[k] = t_far;
-        packet.hit.geomID[k] = RTC_INVALID_GEOMETRY_ID;
-        packet.hit.instID[0][k] = RTC_INVALID_GEOMETRY_ID;
-        // what a miss leaves in the hit fields: a stand-in normal, so the kernels need no selects
-        packet.hit.Ng_x[k] = 0.0f;
-        packet.hit.Ng_y[k] = 0.0f;
-        packet.hit.Ng_z[k] = 1.0f;
-      }
+      fill(tables, static_cast<size_t>(m0), beam, packet);
+      for (int k = 0; k < kPacket; ++k) valid[k] = k < count ? -1 : 0;
       rtcIntersect8(valid, scene, &context, &packet);
     }
     // the per-pixel sensor model, written by pixel index (no shared accumulation)
