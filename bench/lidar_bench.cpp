@@ -8,6 +8,10 @@
 //      rtcIntersect8) on the same rays: speed_vs_cols8 = cols8 time / shape time.
 //  (3) BM_BuildVariant: raw Embree on a scene built another way (build quality, scene flags, leaf type,
 //      instancing of repeated objects) against today's build: speed_vs_default = default time / variant time.
+//  (3b) BM_GeometryClass: raw Embree on the scene without one class of surface (terrain, trunks, canopy...) against
+//      the whole scene: the class's share of tracing, ms_saved = whole time - time without it; triangles of the
+//      class, and its share of the whole scan's hits (hit_share). Class "-1" keeps every object but puts the
+//      terrain mesh in its own BVH, instanced with the identity (a two-level scene).
 //  (4) BM_Threads: one scan on 1 and on 2 threads (wall clock); speedup = wall(1) / wall(2), cores_used = CPU
 //      time of all threads / wall time during the 2-thread scan (what the machine gave us; cores_used_1T the
 //      same for the 1-thread scan), cpu_2T_vs_1T = CPU time of the 2-thread scan / of the 1-thread scan (above 1:
@@ -354,6 +358,68 @@ struct BuiltScene {
   }
 };
 
+// the scene without the objects of one surface kind (kind < 0: every object, the terrain in its own instanced BVH)
+struct ClassScene {
+  RTCDevice device = nullptr;
+  RTCScene scene = nullptr, terrain = nullptr;
+  size_t triangles = 0;  // of the kind left out
+  ClassScene(const scenes::Scene& s, int kind) {
+    device = rtcNewDevice("isa=avx2");
+    scene = rtcNewScene(device);
+    rtcSetSceneBuildQuality(scene, RTC_BUILD_QUALITY_HIGH);
+    for (size_t i = 0; i < s.objects.size(); ++i) {
+      const scenes::SceneObject& object = s.objects[i];
+      if (object.mesh.empty()) continue;
+      if (kind < 0 && object.kind == scenes::SurfaceKind::Terrain) {
+        terrain = rtcNewScene(device);
+        rtcSetSceneBuildQuality(terrain, RTC_BUILD_QUALITY_HIGH);
+        attach_mesh(device, terrain, object.mesh, 0, RTC_BUILD_QUALITY_HIGH);
+        rtcCommitScene(terrain);
+        RTCGeometry g = rtcNewGeometry(device, RTC_GEOMETRY_TYPE_INSTANCE);
+        rtcSetGeometryInstancedScene(g, terrain);
+        const float identity[12] = {1, 0, 0, 0, 1, 0, 0, 0, 1, 0, 0, 0};
+        rtcSetGeometryTransform(g, 0, RTC_FORMAT_FLOAT3X4_COLUMN_MAJOR, identity);
+        rtcCommitGeometry(g);
+        rtcAttachGeometryByID(scene, g, static_cast<unsigned>(i));
+        rtcReleaseGeometry(g);
+        triangles += object.mesh.triangles.size();
+        continue;
+      }
+      if (static_cast<int>(object.kind) == kind) {
+        triangles += object.mesh.triangles.size();
+        continue;
+      }
+      attach_mesh(device, scene, object.mesh, static_cast<unsigned>(i), RTC_BUILD_QUALITY_HIGH);
+    }
+    rtcCommitScene(scene);
+  }
+  ~ClassScene() {
+    rtcReleaseScene(scene);
+    if (terrain) rtcReleaseScene(terrain);
+    rtcReleaseDevice(device);
+  }
+};
+
+// share of the scan's rays that hit objects of one kind (in the whole scene)
+double hit_share(RTCScene scene, const scenes::Scene& s, const Rays& r, int kind) {
+  RTCIntersectContext context;
+  rtcInitIntersectContext(&context);
+  size_t hits = 0, of_kind = 0;
+  for (size_t j = 0; j < r.origin[0].size(); ++j) {
+    RTCRayHit h{};
+    h.ray.org_x = r.origin[0][j], h.ray.org_y = r.origin[1][j], h.ray.org_z = r.origin[2][j];
+    h.ray.dir_x = r.direction[0][j], h.ray.dir_y = r.direction[1][j], h.ray.dir_z = r.direction[2][j];
+    h.ray.tfar = r.t_far;
+    h.ray.mask = 0xffffffffu;
+    h.hit.geomID = RTC_INVALID_GEOMETRY_ID;
+    rtcIntersect1(scene, &context, &h);
+    if (h.hit.geomID == RTC_INVALID_GEOMETRY_ID) continue;
+    ++hits;
+    of_kind += static_cast<int>(s.objects[h.hit.geomID].kind) == kind;
+  }
+  return static_cast<double>(of_kind) / static_cast<double>(std::max<size_t>(hits, 1));
+}
+
 // ---- (1) full path vs raw Embree, OS1-128 1024x20, one thread ----
 
 void BM_FullVsRaw(benchmark::State& state) {
@@ -426,6 +492,31 @@ void BM_BuildVariant(benchmark::State& state) {
   state.counters["hit_sum_rel_diff"] = std::abs(t.variant_sum - t.reference_sum) / std::abs(t.reference_sum);
   state.counters["instances"] = variant.instances;
   state.SetLabel(std::string(kSceneNames[state.range(0)]) + " " + kBuildNames[build]);
+}
+
+// ---- (3b) geometry classes, raw Embree (one beam over 8 columns), against the whole scene ----
+
+void BM_GeometryClass(benchmark::State& state) {
+  const scenes::Scene& s = scene(static_cast<int>(state.range(0)));
+  const int kind = static_cast<int>(state.range(1));
+  const BuiltScene whole(s, kDefault);
+  const ClassScene variant(s, kind);
+  const SensorIntrinsics in = make_intrinsics(config_of("os1-128", 1024, 20));
+  const Rays rays = scan_rays(s, in);
+  const Timed t = time_alternately(state, [&] { return trace(whole.scene, rays, kCols8); },
+                                   [&] { return trace(variant.scene, rays, kCols8); });
+  const double n = static_cast<double>(state.iterations());
+  state.counters["ms"] = 1e3 * t.variant_s / n;
+  state.counters["whole_ms"] = 1e3 * t.reference_s / n;
+  state.counters["ms_saved"] = 1e3 * (t.reference_s - t.variant_s) / n;
+  state.counters["speed_vs_whole"] = t.reference_s / t.variant_s;
+  state.counters["triangles"] = static_cast<double>(variant.triangles);
+  state.counters["tri_share"] = static_cast<double>(variant.triangles) / static_cast<double>(s.triangle_count());
+  state.counters["hit_share"] = hit_share(whole.scene, s, rays, kind < 0 ? 0 : kind);
+  state.counters["hit_sum_rel_diff"] = std::abs(t.variant_sum - t.reference_sum) / std::abs(t.reference_sum);
+  state.SetLabel(std::string(kSceneNames[state.range(0)]) + " " +
+                 (kind < 0 ? std::string("terrain in its own instanced BVH (all kept)")
+                           : std::string("without ") + scenes::to_string(static_cast<scenes::SurfaceKind>(kind))));
 }
 
 // ---- (4) two threads against one ----
@@ -517,6 +608,12 @@ BENCHMARK(BM_PacketShape)
 BENCHMARK(BM_BuildVariant)
     ->ArgsProduct({{0, 2}, {kMedium, kLow, kCompact, kRobust, kTriangle4v, kInstanced}})
     ->ArgNames({"scene", "build"})
+    ->MinWarmUpTime(0.1)
+    ->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_GeometryClass)
+    ->ArgsProduct({{0}, {-1, 0, 1, 2, 3, 4}})   // forest: terrain, trunk, canopy, shrub, rock
+    ->ArgsProduct({{2}, {-1, 0, 10, 11, 12, 13, 14, 15}})  // campus: terrain, building ... pavement
+    ->ArgNames({"scene", "kind"})
     ->MinWarmUpTime(0.1)
     ->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_Threads)->DenseRange(0, 2)->ArgName("scene")->Unit(benchmark::kMillisecond);
