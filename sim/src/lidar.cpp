@@ -495,14 +495,16 @@ namespace {
 
 /// What the per-pixel model needs of the simulator and the scan: pointers into LidarSimulator's tables.
 struct ShadeContext {
-  const SensorIntrinsics* in;
   bool noise, dropouts;
   std::uint64_t seed, scan;
-  const float* object;                        // by object id, 4 floats: range90, signal, ambient, reflectivity
-  const std::vector<float>* column_rotation;  // [9], by column, padded by kPacket
-  const std::vector<float>* column_origin;    // [3], by column, padded by kPacket
-  const std::uint32_t* column_t_ns;           // by column, padded by kPacket
-  const double* beam_direction;               // this row's [3]
+  // the intrinsics the model reads, in float as it uses them: beam origin offset n [m], min range [m], sigma_min
+  // and sigma_max - sigma_min [m]
+  float n, min_range, sigma_min, sigma_span;
+  const float* object;               // by object id, 4 floats: range90, signal, ambient, reflectivity
+  const float* column_rotation[9];   // by column, padded by kPacket
+  const float* column_origin[3];     // by column, padded by kPacket
+  const std::uint32_t* column_t_ns;  // by column, padded by kPacket
+  float beam_direction[3];           // this row's
 };
 
 // ---- the per-pixel model over lanes of GCC vectors: lidar_shade.inc is written once and compiled twice, for 4
@@ -728,14 +730,17 @@ using vu = std::uint32_t __attribute__((vector_size(32)));
 void LidarSimulator::trace_columns(int begin, int end, int index, const ColumnFrames& frames, Scan& out) const {
   // constants of the scan
   ShadeContext ctx{};
-  ctx.in = &intrinsics_;
   ctx.noise = config_.noise;
   ctx.dropouts = config_.dropouts;
   ctx.seed = seed_;
   ctx.scan = static_cast<std::uint64_t>(index);
+  ctx.n = static_cast<float>(intrinsics_.beam_origin_offset);
+  ctx.min_range = static_cast<float>(intrinsics_.min_range);
+  ctx.sigma_min = static_cast<float>(intrinsics_.sigma_min);
+  ctx.sigma_span = static_cast<float>(intrinsics_.sigma_max - intrinsics_.sigma_min);
   ctx.object = object_shade_.data();
-  ctx.column_rotation = column_rotation_f_.data();
-  ctx.column_origin = column_origin_f_.data();
+  for (size_t k = 0; k < 9; ++k) ctx.column_rotation[k] = column_rotation_f_[k].data();
+  for (size_t k = 0; k < 3; ++k) ctx.column_origin[k] = column_origin_f_[k].data();
   ctx.column_t_ns = column_t_ns_.data();
 
   const int W = intrinsics_.columns;
@@ -780,7 +785,7 @@ void LidarSimulator::trace_columns(int begin, int end, int index, const ColumnFr
     }
     const double beam[3] = {beam_direction_[0][static_cast<size_t>(i)], beam_direction_[1][static_cast<size_t>(i)],
                             beam_direction_[2][static_cast<size_t>(i)]};
-    ctx.beam_direction = beam;
+    for (size_t k = 0; k < 3; ++k) ctx.beam_direction[k] = static_cast<float>(beam[k]);
     for (int m0 = begin; m0 < end; m0 += kPacket) {
       const int count = std::min(kPacket, end - m0);
       RTCRayHit8& packet = packets[static_cast<size_t>((m0 - begin) / kPacket)];

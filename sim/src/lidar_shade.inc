@@ -22,8 +22,7 @@ template <class V, class T>
 [[gnu::always_inline]] inline void shade_lanes(const ShadeContext& ctx, const RTCRayHit8& packet, int i, int m0, int l0,
                                                int count, const std::uint64_t* words, LidarPoint* points,
                                                PointTruth* truth) {
-  const SensorIntrinsics& in = *ctx.in;
-  const float n = static_cast<float>(in.beam_origin_offset);
+  const float n = ctx.n;
   const vf zero = splat(0.0f), one = splat(1.0f);
 
   // hits; object ids (the invalid id + 1 wraps to 0, the miss entry)
@@ -85,7 +84,7 @@ template <class V, class T>
   const vf p = u < static_cast<float>(DetectionTable::kEnd) ? (one - w) * p_lo + w * p_hi : zero;
   const vf uniform = to_float(reinterpret_cast<vi>(low >> 8)) * 0x1.0p-24f;
   const vi detected = (uniform < p) | (ctx.dropouts ? vi{} : vi{} - 1);
-  const vi returned = hit & (true_range >= static_cast<float>(in.min_range)) & detected;
+  const vi returned = hit & (true_range >= ctx.min_range) & detected;
 
   // range noise: the ziggurat's fast path on the word's high half (layer bits 0-7, sign bit 8, position 9-31)
   const vi layer = reinterpret_cast<vi>(high & 0xff);
@@ -109,23 +108,20 @@ template <class V, class T>
 
   // measured range, 1 mm quantisation of round(1000 t + n) [mm] (truncating x + 0.5 rounds half up; negative
   // values end up at the 1 mm floor either way); sigma grows with u^2 up to sigma_max
-  const float sigma_min = static_cast<float>(in.sigma_min), sigma_span = static_cast<float>(in.sigma_max - in.sigma_min);
-  const vf sigma = sigma_min + sigma_span * vmin(u * u, one);
+  const vf sigma = ctx.sigma_min + ctx.sigma_span * vmin(u * u, one);
   const vf t_measured = ctx.noise ? t_hit + sigma * noise : t_hit;
   const vi mm = to_int(1000.0f * t_measured + (1000.0f * n + 0.5f));
   const vi range_mm = mm > 1 ? mm : vi{} + 1;
 
   // xyz as Ouster computes it from the range: (r - n) d + n [cos theta_e, sin theta_e, 0], in the sensor frame
   const vf r = 1e-3f * to_float(range_mm) - n;
-  const float b0 = static_cast<float>(ctx.beam_direction[0]), b1 = static_cast<float>(ctx.beam_direction[1]),
-              b2 = static_cast<float>(ctx.beam_direction[2]);
+  const float b0 = ctx.beam_direction[0], b1 = ctx.beam_direction[1], b2 = ctx.beam_direction[2];
   vf xyz[3];
   for (int a = 0; a < 3; ++a) {
     const auto row = static_cast<size_t>(3 * a);
-    const vf d = load<vf>(ctx.column_rotation[row].data() + m0 + l0) * b0 +
-                 load<vf>(ctx.column_rotation[row + 1].data() + m0 + l0) * b1 +
-                 load<vf>(ctx.column_rotation[row + 2].data() + m0 + l0) * b2;
-    xyz[a] = returned ? r * d + load<vf>(ctx.column_origin[a].data() + m0 + l0) : zero;
+    const vf d = load<vf>(ctx.column_rotation[row] + m0 + l0) * b0 + load<vf>(ctx.column_rotation[row + 1] + m0 + l0) * b1 +
+                 load<vf>(ctx.column_rotation[row + 2] + m0 + l0) * b2;
+    xyz[a] = returned ? r * d + load<vf>(ctx.column_origin[a] + m0 + l0) : zero;
   }
 
   // signal photons ~ rho cos a / R^2; near-IR ambient: sunlight on the surface, or the sky's
