@@ -777,12 +777,10 @@ void LidarSimulator::trace_columns(int begin, int end, int index, const ColumnFr
   // (a full packet's worth beyond the last column, so the kernels may read all its lanes)
   std::array<std::uint64_t, static_cast<size_t>(kChunkColumns + kPacket) * kRowsPerBlock> words{};
   const bool draws_needed = config_.noise || config_.dropouts;
+  // per packet: whether its columns' words of the current block are drawn yet
+  std::array<bool, kPackets> drawn{};
   for (int i = 0; i < rows; ++i) {
-    // random words for the next four rows of every column, one Philox block per column
-    if (draws_needed && i % kRowsPerBlock == 0) {
-      const auto block = static_cast<std::uint64_t>(i / kRowsPerBlock);
-      pixel_words(seed_, ctx.scan, block, begin, end, words.data());
-    }
+    if (i % kRowsPerBlock == 0) drawn.fill(false);
     const double beam[3] = {beam_direction_[0][static_cast<size_t>(i)], beam_direction_[1][static_cast<size_t>(i)],
                             beam_direction_[2][static_cast<size_t>(i)]};
     for (size_t k = 0; k < 3; ++k) ctx.beam_direction[k] = static_cast<float>(beam[k]);
@@ -797,10 +795,25 @@ void LidarSimulator::trace_columns(int begin, int end, int index, const ColumnFr
     }
     // the per-pixel sensor model, written by pixel index (no shared accumulation)
     for (int m0 = begin; m0 < end; m0 += kPacket) {
+      const auto p = static_cast<size_t>((m0 - begin) / kPacket);
+      const RTCRayHit8& packet = packets[p];
+      // the random words of the packet's columns for this row and the next three, one Philox block per column,
+      // drawn at the block's first row where the packet hits anything: the model reads no word of a miss, and a
+      // word depends only on (seed, scan, column, block), so skipping blocks of sky (27 % of the hallway's
+      // packet blocks, 9 % of the campus's, 3 % of the forest's) leaves every other word as it was
+      if (draws_needed && !drawn[p]) {
+        bool any_hit = false;
+        for (int k = 0; k < kPacket; ++k) any_hit |= packet.hit.geomID[k] != RTC_INVALID_GEOMETRY_ID;
+        if (any_hit) {
+          pixel_words(seed_, ctx.scan, static_cast<std::uint64_t>(i / kRowsPerBlock), m0, std::min(end, m0 + kPacket),
+                      words.data() + static_cast<size_t>(m0 - begin) * kRowsPerBlock);
+          drawn[p] = true;
+        }
+      }
       const size_t first = static_cast<size_t>(i) * static_cast<size_t>(W) + static_cast<size_t>(m0);
       const size_t slot = static_cast<size_t>((m0 - begin) * kRowsPerBlock + i % kRowsPerBlock);
-      shade(ctx, packets[static_cast<size_t>((m0 - begin) / kPacket)], i, m0, std::min(kPacket, end - m0),
-            words.data() + slot, out.points.data() + first, out.truth.data() + first);
+      shade(ctx, packet, i, m0, std::min(kPacket, end - m0), words.data() + slot, out.points.data() + first,
+            out.truth.data() + first);
     }
   }
 }
