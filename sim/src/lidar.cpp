@@ -791,6 +791,13 @@ void LidarSimulator::trace_columns(int begin, int end, int index, const ColumnFr
       // padded by a packet, so lanes past the last column read well-formed rays that are not traced)
       fill(tables, static_cast<size_t>(m0), beam, packet);
       for (int k = 0; k < kPacket; ++k) valid[k] = k < count ? -1 : 0;
+      // the packet's output lines (8 points, 8 truths) fetched while Embree traces: the model writes 56 bytes a
+      // pixel, 7 MB a scan, in row runs too short for the hardware prefetchers
+      const size_t first = static_cast<size_t>(i) * static_cast<size_t>(W) + static_cast<size_t>(m0);
+      const auto* point_bytes = reinterpret_cast<const char*>(out.points.data() + first);
+      const auto* truth_bytes = reinterpret_cast<const char*>(out.truth.data() + first);
+      for (size_t b = 0; b < kPacket * sizeof(LidarPoint); b += 64) __builtin_prefetch(point_bytes + b, 1, 3);
+      for (size_t b = 0; b < kPacket * sizeof(PointTruth); b += 64) __builtin_prefetch(truth_bytes + b, 1, 3);
       rtcIntersect8(valid, scene, &context, &packet);
     }
     // the per-pixel sensor model, written by pixel index (no shared accumulation)
