@@ -804,8 +804,8 @@ void LidarSimulator::trace_columns(int begin, int end, int index, const ColumnFr
     for (int m0 = begin; m0 < end; m0 += kPacket) {
       const auto p = static_cast<size_t>((m0 - begin) / kPacket);
       const RTCRayHit8& packet = packets[p];
-      // the random words of the packet's columns for this row and the next three, one Philox block per column,
-      // drawn at the block's first row where the packet hits anything: the model reads no word of a miss, and a
+      // the random words of the packet's columns for the four rows of this row's block, one Philox block per
+      // column, drawn at the block's first row where the packet hits anything: the model reads no word of a miss, and a
       // word depends only on (seed, scan, column, block), so skipping blocks of sky (27 % of the hallway's
       // packet blocks, 9 % of the campus's, 3 % of the forest's) leaves every other word as it was
       if (draws_needed && !drawn[p]) {
