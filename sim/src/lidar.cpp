@@ -495,14 +495,16 @@ namespace {
 
 /// What the per-pixel model needs of the simulator and the scan: pointers into LidarSimulator's tables.
 struct ShadeContext {
-  const SensorIntrinsics* in;
   bool noise, dropouts;
   std::uint64_t seed, scan;
-  const float* object;                        // by object id, 4 floats: range90, signal, ambient, reflectivity
-  const std::vector<float>* column_rotation;  // [9], by column, padded by kPacket
-  const std::vector<float>* column_origin;    // [3], by column, padded by kPacket
-  const std::uint32_t* column_t_ns;           // by column, padded by kPacket
-  const double* beam_direction;               // this row's [3]
+  // the intrinsics the model reads, in float as it uses them: beam origin offset n [m], min range [m], sigma_min
+  // and sigma_max - sigma_min [m]
+  float n, min_range, sigma_min, sigma_span;
+  const float* object;               // by object id, 4 floats: range90, signal, ambient, reflectivity
+  const float* column_rotation[9];   // by column, padded by kPacket
+  const float* column_origin[3];     // by column, padded by kPacket
+  const std::uint32_t* column_t_ns;  // by column, padded by kPacket
+  float beam_direction[3];           // this row's
 };
 
 // ---- the per-pixel model over lanes of GCC vectors: lidar_shade.inc is written once and compiled twice, for 4
@@ -519,6 +521,18 @@ static_assert(sizeof(PointTruth) == 24 && sizeof(Vec3f) == 12, "PointTruth: rang
 /// The kernels' entry: the sensor model for the pixels of one traced packet (row i, columns m0 .. m0 + count - 1).
 using ShadePacket = void (*)(const ShadeContext& ctx, const RTCRayHit8& packet, int i, int m0, int count,
                              const std::uint64_t* words, LidarPoint* points, PointTruth* truth);
+
+/// Where one scan's rays start, by column m (pointers into LidarSimulator::ColumnFrames): B_m row-major in double,
+/// the beam origin in the world frame in float, and the far end of every ray [m].
+struct RayTables {
+  const double* rotation[9];
+  const float* origin[3];
+  float t_far;
+};
+
+/// The kernels' entry for ray generation: packet p's rays for one beam (its direction at theta_e = 0 in @p beam)
+/// over the kPacket columns m .. m + kPacket - 1, with the hit fields a miss leaves reset.
+using FillPacket = void (*)(const RayTables& tables, std::size_t m, const double* beam, RTCRayHit8& p);
 
 namespace sse {
 
@@ -576,15 +590,36 @@ using vu = std::uint32_t __attribute__((vector_size(16)));
   const auto o = reinterpret_cast<__m128i>(object_id), q = reinterpret_cast<__m128i>(primitive_id);
   _mm_store_si128(reinterpret_cast<__m128i*>(ids), _mm_unpacklo_epi32(o, q));
   _mm_store_si128(reinterpret_cast<__m128i*>(ids + 4), _mm_unpackhi_epi32(o, q));
-  for (int k = 0; k < count; ++k) {
+  auto store = [&](int k) {
     auto* p = reinterpret_cast<float*>(points + k);
     _mm_storeu_ps(p, front[k]);
     _mm_storeu_ps(p + 4, back[k]);
     auto* t = reinterpret_cast<float*>(truth + k);
     _mm_storeu_ps(t, head[k]);
     std::memcpy(t + 4, ids + 2 * k, 8);
+  };
+  // whole packets (all but a partial last one) unrolled, with every lane's registers known at compile time
+  if (count == kLanes) {
+#pragma GCC unroll 8
+    for (int k = 0; k < kLanes; ++k) store(k);
+  } else {
+    for (int k = 0; k < count; ++k) store(k);
   }
 }
+
+/// One packet's ray directions: float(r0 b0 + r1 b1 + r2 b2) over kPacket lanes, in double as the tables are (two
+/// lanes per SSE2 operation, the same products and sums in the same order as one lane at a time)
+[[gnu::always_inline]] inline void turn_packet(const double* r0, const double* r1, const double* r2,
+                                               const double* beam, float* out) {
+  const __m128d b0 = _mm_set1_pd(beam[0]), b1 = _mm_set1_pd(beam[1]), b2 = _mm_set1_pd(beam[2]);
+  for (int k = 0; k < kPacket; k += 2) {
+    const __m128d sum = _mm_add_pd(_mm_add_pd(_mm_mul_pd(_mm_loadu_pd(r0 + k), b0), _mm_mul_pd(_mm_loadu_pd(r1 + k), b1)),
+                                   _mm_mul_pd(_mm_loadu_pd(r2 + k), b2));
+    _mm_storel_pi(reinterpret_cast<__m64*>(out + k), _mm_cvtpd_ps(sum));
+  }
+}
+
+#include "lidar_rays.inc"
 
 #include "lidar_shade.inc"
 
@@ -654,46 +689,58 @@ using vu = std::uint32_t __attribute__((vector_size(32)));
   const __m256i lo = _mm256_unpacklo_epi32(o, r), hi = _mm256_unpackhi_epi32(o, r);  // lanes 0 1 4 5, 2 3 6 7
   _mm256_store_si256(reinterpret_cast<__m256i*>(ids), _mm256_permute2x128_si256(lo, hi, 0x20));
   _mm256_store_si256(reinterpret_cast<__m256i*>(ids + 4), _mm256_permute2x128_si256(lo, hi, 0x31));
-  for (int k = 0; k < count; ++k) {
+  auto store = [&](int k) {
     const int h = k & 3;
     const __m256 whole = k < 4 ? _mm256_permute2f128_ps(p[h], p[4 + h], 0x20) : _mm256_permute2f128_ps(p[h], p[4 + h], 0x31);
     _mm256_storeu_ps(reinterpret_cast<float*>(points + k), whole);
     auto* t = reinterpret_cast<float*>(truth + k);
     _mm_storeu_ps(t, k < 4 ? _mm256_castps256_ps128(q[h]) : _mm256_extractf128_ps(q[h], 1));
     std::memcpy(t + 4, ids + k, 8);
+  };
+  // whole packets (all but a partial last one) unrolled, with every lane's selects resolved at compile time
+  if (count == kLanes) {
+#pragma GCC unroll 8
+    for (int k = 0; k < kLanes; ++k) store(k);
+  } else {
+    for (int k = 0; k < count; ++k) store(k);
   }
 }
+
+/// turn_packet of the sse kernel four lanes per AVX operation: the same IEEE products and sums in the same order
+[[gnu::always_inline]] inline void turn_packet(const double* r0, const double* r1, const double* r2,
+                                               const double* beam, float* out) {
+  const __m256d b0 = _mm256_set1_pd(beam[0]), b1 = _mm256_set1_pd(beam[1]), b2 = _mm256_set1_pd(beam[2]);
+  for (int k = 0; k < kPacket; k += 4) {
+    const __m256d sum = _mm256_add_pd(
+        _mm256_add_pd(_mm256_mul_pd(_mm256_loadu_pd(r0 + k), b0), _mm256_mul_pd(_mm256_loadu_pd(r1 + k), b1)),
+        _mm256_mul_pd(_mm256_loadu_pd(r2 + k), b2));
+    _mm_storeu_ps(out + k, _mm256_cvtpd_ps(sum));
+  }
+}
+
+#include "lidar_rays.inc"
 
 #include "lidar_shade.inc"
 
 }  // namespace avx2
 #pragma GCC pop_options
 
-/// One packet's ray directions: float(r0 b0 + r1 b1 + r2 b2) over kPacket lanes, in double as the tables are (two
-/// lanes per SSE2 operation, the same products and sums in the same order as one lane at a time)
-[[gnu::always_inline]] inline void turn_packet(const double* r0, const double* r1, const double* r2,
-                                               const double* beam, float* out) {
-  const __m128d b0 = _mm_set1_pd(beam[0]), b1 = _mm_set1_pd(beam[1]), b2 = _mm_set1_pd(beam[2]);
-  for (int k = 0; k < kPacket; k += 2) {
-    const __m128d sum = _mm_add_pd(_mm_add_pd(_mm_mul_pd(_mm_loadu_pd(r0 + k), b0), _mm_mul_pd(_mm_loadu_pd(r1 + k), b1)),
-                                   _mm_mul_pd(_mm_loadu_pd(r2 + k), b2));
-    _mm_storel_pi(reinterpret_cast<__m64*>(out + k), _mm_cvtpd_ps(sum));
-  }
-}
-
 }  // namespace
 
 void LidarSimulator::trace_columns(int begin, int end, int index, const ColumnFrames& frames, Scan& out) const {
   // constants of the scan
   ShadeContext ctx{};
-  ctx.in = &intrinsics_;
   ctx.noise = config_.noise;
   ctx.dropouts = config_.dropouts;
   ctx.seed = seed_;
   ctx.scan = static_cast<std::uint64_t>(index);
+  ctx.n = static_cast<float>(intrinsics_.beam_origin_offset);
+  ctx.min_range = static_cast<float>(intrinsics_.min_range);
+  ctx.sigma_min = static_cast<float>(intrinsics_.sigma_min);
+  ctx.sigma_span = static_cast<float>(intrinsics_.sigma_max - intrinsics_.sigma_min);
   ctx.object = object_shade_.data();
-  ctx.column_rotation = column_rotation_f_.data();
-  ctx.column_origin = column_origin_f_.data();
+  for (size_t k = 0; k < 9; ++k) ctx.column_rotation[k] = column_rotation_f_[k].data();
+  for (size_t k = 0; k < 3; ++k) ctx.column_origin[k] = column_origin_f_[k].data();
   ctx.column_t_ns = column_t_ns_.data();
 
   const int W = intrinsics_.columns;
@@ -704,6 +751,11 @@ void LidarSimulator::trace_columns(int begin, int end, int index, const ColumnFr
   context.flags = RTC_INTERSECT_CONTEXT_FLAG_COHERENT;
   const RTCScene scene = caster_.scene();
   const ShadePacket shade = wide_kernel_ ? avx2::shade_packet : sse::shade_packet;
+  const FillPacket fill = wide_kernel_ ? avx2::fill_packet : sse::fill_packet;
+  RayTables tables{};
+  for (size_t k = 0; k < 9; ++k) tables.rotation[k] = frames.rotation[k].data();
+  for (size_t k = 0; k < 3; ++k) tables.origin[k] = frames.origin[k].data();
+  tables.t_far = t_far;
 
   // packets: one beam across kPacket consecutive columns; beams outside, so each beam's output row is written
   // sequentially (column chunks outside measured the same)
@@ -725,48 +777,50 @@ void LidarSimulator::trace_columns(int begin, int end, int index, const ColumnFr
   // (a full packet's worth beyond the last column, so the kernels may read all its lanes)
   std::array<std::uint64_t, static_cast<size_t>(kChunkColumns + kPacket) * kRowsPerBlock> words{};
   const bool draws_needed = config_.noise || config_.dropouts;
+  // per packet: whether its columns' words of the current block are drawn yet
+  std::array<bool, kPackets> drawn{};
   for (int i = 0; i < rows; ++i) {
-    // random words for the next four rows of every column, one Philox block per column
-    if (draws_needed && i % kRowsPerBlock == 0) {
-      const auto block = static_cast<std::uint64_t>(i / kRowsPerBlock);
-      pixel_words(seed_, ctx.scan, block, begin, end, words.data());
-    }
+    if (i % kRowsPerBlock == 0) drawn.fill(false);
     const double beam[3] = {beam_direction_[0][static_cast<size_t>(i)], beam_direction_[1][static_cast<size_t>(i)],
                             beam_direction_[2][static_cast<size_t>(i)]};
-    ctx.beam_direction = beam;
+    for (size_t k = 0; k < 3; ++k) ctx.beam_direction[k] = static_cast<float>(beam[k]);
     for (int m0 = begin; m0 < end; m0 += kPacket) {
       const int count = std::min(kPacket, end - m0);
       RTCRayHit8& packet = packets[static_cast<size_t>((m0 - begin) / kPacket)];
       // ray generation: the beam's direction turned by the column's encoder angle and pose (the frames are
       // padded by a packet, so lanes past the last column read well-formed rays that are not traced)
-      const auto m = static_cast<size_t>(m0);
-      std::memcpy(packet.ray.org_x, frames.origin[0].data() + m, sizeof packet.ray.org_x);
-      std::memcpy(packet.ray.org_y, frames.origin[1].data() + m, sizeof packet.ray.org_y);
-      std::memcpy(packet.ray.org_z, frames.origin[2].data() + m, sizeof packet.ray.org_z);
-      turn_packet(frames.rotation[0].data() + m, frames.rotation[1].data() + m, frames.rotation[2].data() + m, beam,
-                  packet.ray.dir_x);
-      turn_packet(frames.rotation[3].data() + m, frames.rotation[4].data() + m, frames.rotation[5].data() + m, beam,
-                  packet.ray.dir_y);
-      turn_packet(frames.rotation[6].data() + m, frames.rotation[7].data() + m, frames.rotation[8].data() + m, beam,
-                  packet.ray.dir_z);
-      for (int k = 0; k < kPacket; ++k) {
-        valid[k] = k < count ? -1 : 0;
-        packet.ray.tfar[k] = t_far;
-        packet.hit.geomID[k] = RTC_INVALID_GEOMETRY_ID;
-        packet.hit.instID[0][k] = RTC_INVALID_GEOMETRY_ID;
-        // what a miss leaves in the hit fields: a stand-in normal, so the kernels need no selects
-        packet.hit.Ng_x[k] = 0.0f;
-        packet.hit.Ng_y[k] = 0.0f;
-        packet.hit.Ng_z[k] = 1.0f;
-      }
+      fill(tables, static_cast<size_t>(m0), beam, packet);
+      for (int k = 0; k < kPacket; ++k) valid[k] = k < count ? -1 : 0;
+      // the packet's output lines (8 points, 8 truths) fetched while Embree traces: the model writes 56 bytes a
+      // pixel, 7 MB a scan, in row runs too short for the hardware prefetchers
+      const size_t first = static_cast<size_t>(i) * static_cast<size_t>(W) + static_cast<size_t>(m0);
+      const auto* point_bytes = reinterpret_cast<const char*>(out.points.data() + first);
+      const auto* truth_bytes = reinterpret_cast<const char*>(out.truth.data() + first);
+      for (size_t b = 0; b < kPacket * sizeof(LidarPoint); b += 64) __builtin_prefetch(point_bytes + b, 1, 3);
+      for (size_t b = 0; b < kPacket * sizeof(PointTruth); b += 64) __builtin_prefetch(truth_bytes + b, 1, 3);
       rtcIntersect8(valid, scene, &context, &packet);
     }
     // the per-pixel sensor model, written by pixel index (no shared accumulation)
     for (int m0 = begin; m0 < end; m0 += kPacket) {
+      const auto p = static_cast<size_t>((m0 - begin) / kPacket);
+      const RTCRayHit8& packet = packets[p];
+      // the random words of the packet's columns for the four rows of this row's block, one Philox block per
+      // column, drawn at the block's first row where the packet hits anything: the model reads no word of a miss, and a
+      // word depends only on (seed, scan, column, block), so skipping blocks of sky (27 % of the hallway's
+      // packet blocks, 9 % of the campus's, 3 % of the forest's) leaves every other word as it was
+      if (draws_needed && !drawn[p]) {
+        bool any_hit = false;
+        for (int k = 0; k < kPacket; ++k) any_hit |= packet.hit.geomID[k] != RTC_INVALID_GEOMETRY_ID;
+        if (any_hit) {
+          pixel_words(seed_, ctx.scan, static_cast<std::uint64_t>(i / kRowsPerBlock), m0, std::min(end, m0 + kPacket),
+                      words.data() + static_cast<size_t>(m0 - begin) * kRowsPerBlock);
+          drawn[p] = true;
+        }
+      }
       const size_t first = static_cast<size_t>(i) * static_cast<size_t>(W) + static_cast<size_t>(m0);
       const size_t slot = static_cast<size_t>((m0 - begin) * kRowsPerBlock + i % kRowsPerBlock);
-      shade(ctx, packets[static_cast<size_t>((m0 - begin) / kPacket)], i, m0, std::min(kPacket, end - m0),
-            words.data() + slot, out.points.data() + first, out.truth.data() + first);
+      shade(ctx, packet, i, m0, std::min(kPacket, end - m0), words.data() + slot, out.points.data() + first,
+            out.truth.data() + first);
     }
   }
 }
