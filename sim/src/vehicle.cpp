@@ -403,13 +403,22 @@ std::string Vehicle::Impl::make_mjcf(const scenes::Scene& scene, const Iso3d& T_
     // 1e-10 suffice for ~30 contacts
     << "  <option timestep=\"" << static_cast<double>(dt_ns) * 1e-9 << "\""
     << " gravity=\"0 0 " << -kStandardGravity << "\" integrator=\"Euler\" cone=\"pyramidal\" jacobian=\"dense\""
-    << " solver=\"Newton\" iterations=\"50\" tolerance=\"1e-10\"/>\n"
+    << " solver=\"Newton\" iterations=\"50\" tolerance=\"1e-10\""
+    // collision: the predefined pairs below only (wheel-terrain, chassis-obstacle), no broadphase and no
+    // all-to-all geom loop over the world body (a wheel against every obstacle, 200 pairs a step, 13 % of a
+    // forest step); forest 99 -> 117x real time, same trajectory bits
+    << " collision=\"predefined\"/>\n"
     // contact buffers: a wheel on the height field makes up to ~8 contacts, obstacles a few more
     << "  <size nconmax=\"128\" njmax=\"640\"/>\n"
     << "  <default>\n"
     // condim 3: sliding friction only; mu 0.8 (tyre on dirt/asphalt); mujoco's default soft contact (20 ms
     // time constant, critically damped)
     << "    <geom condim=\"3\" friction=\"0.8 0.005 0.0001\" solref=\"0.02 1\" solimp=\"0.9 0.95 0.001\"/>\n"
+    // the predefined pairs take their contact parameters from here, not from the geoms: the same values as
+    // mujoco mixes for two geoms of the default above (friction per component the max of both, solref/solimp
+    // averaged), the sliding friction twice (pair friction = 2 tangential, torsional, 2 rolling)
+    << "    <pair condim=\"3\" friction=\"0.8 0.8 0.005 0.0001 0.0001\" solref=\"0.02 1\""
+    << " solimp=\"0.9 0.95 0.001\"/>\n"
     << "  </default>\n";
   if (flat) {
     // a perfectly flat grid is a plane (analytic contacts, several times cheaper than hfield prisms); its size
@@ -431,16 +440,19 @@ std::string Vehicle::Impl::make_mjcf(const scenes::Scene& scene, const Iso3d& T_
 
   // static obstacles near the route (others can only be reached after leaving the route)
   const double reach = cfg.max_cross_track + 2.0;  // the vehicle reaches 1.05 m beyond its base origin
+  std::vector<std::string> obstacles;              // names of the obstacle geoms in the model
   for (size_t i = 0; i < scene.boxes.size(); ++i) {
     const auto& b = scene.boxes[i];
     const double bound = b.half_extents.head<2>().norm();
     if (route_distance(legs, b.center.head<2>()) > reach + bound) continue;
+    obstacles.push_back("box_" + std::to_string(i));
     x << "    <geom name=\"box_" << i << "\" type=\"box\" pos=\"" << v3(b.center) << "\" size=\""
       << v3(b.half_extents) << "\" euler=\"0 0 " << b.yaw << "\"" << kObstacleBits << "/>\n";
   }
   for (size_t i = 0; i < scene.cylinders.size(); ++i) {
     const auto& c = scene.cylinders[i];
     if (route_distance(legs, c.base.head<2>()) > reach + c.radius) continue;
+    obstacles.push_back("cylinder_" + std::to_string(i));
     x << "    <geom name=\"cylinder_" << i << "\" type=\"cylinder\" pos=\""
       << v3(c.base + Vec3d(0, 0, 0.5 * c.height)) << "\" size=\"" << c.radius << " " << 0.5 * c.height
       << "\"" << kObstacleBits << "/>\n";
@@ -467,7 +479,14 @@ std::string Vehicle::Impl::make_mjcf(const scenes::Scene& scene, const Iso3d& T_
       << "      </body>\n";
   }
   x << "    </body>\n"
-    << "  </worldbody>\n"
+    << "  </worldbody>\n";
+  // the contacts mujoco's filtering left before (contype/conaffinity, see kTerrainBits...), in the order its
+  // dynamic collision produced them (body pairs sorted: world-base, then world-wheel; geoms in model order, the
+  // world geom first), so the contact list is the same
+  x << "  <contact>\n";
+  for (const auto& name : obstacles) x << "    <pair geom1=\"" << name << "\" geom2=\"chassis\"/>\n";
+  for (const char* name : names) x << "    <pair geom1=\"terrain\" geom2=\"wheel_" << name << "\"/>\n";
+  x << "  </contact>\n"
     // wheel velocity servos: kv [N m s/rad], torque limit [N m] (about mu * m * g / 4 * r with margin), wheel
     // rate limit [rad/s] (7.5 m/s at the rim)
     << "  <actuator>\n";

@@ -115,6 +115,12 @@ TEST_F(VehicleTest, MjcfHasTerrainObstaclesAndImu) {
   EXPECT_NE(x.find("box_0"), std::string::npos);
   EXPECT_NE(x.find("cylinder_0"), std::string::npos);
   EXPECT_EQ(x.find("cylinder_1"), std::string::npos);
+  // contacts: only the predefined pairs, the chassis with each obstacle kept and each wheel with the terrain
+  EXPECT_NE(x.find("collision=\"predefined\""), std::string::npos);
+  EXPECT_NE(x.find("<pair geom1=\"box_0\" geom2=\"chassis\"/>"), std::string::npos);
+  EXPECT_NE(x.find("<pair geom1=\"cylinder_0\" geom2=\"chassis\"/>"), std::string::npos);
+  for (const char* w : {"front_left", "rear_left", "front_right", "rear_right"})
+    EXPECT_NE(x.find("<pair geom1=\"terrain\" geom2=\"wheel_" + std::string(w) + "\"/>"), std::string::npos) << w;
   EXPECT_NE(x.find("<accelerometer"), std::string::npos);
   EXPECT_NE(x.find("<gyro"), std::string::npos);
   EXPECT_NE(x.find("<velocity"), std::string::npos);
