@@ -26,8 +26,9 @@
 // - terrain: a MuJoCo hfield declared by size in the MJCF and filled from the scene's Heightfield after
 //   compiling (no text round-trip of the heights; the MJCF stays small for kilometre-sized scenes). A perfectly
 //   flat grid becomes a plane (analytic contacts, about twice as fast).
-// - obstacles farther than max_cross_track + 2 m from the route are left out of the model (they can only be
-//   reached after the vehicle has been reported off route); the LiDAR still sees every object.
+// - obstacles farther than max_cross_track + 1.28 m (the chassis corner's reach plus the base's travel between
+//   two off-route checks at top speed) from the route are left out of the model (they can only be reached after
+//   the vehicle has been reported off route); the LiDAR still sees every object.
 // - semi-implicit Euler at physics_dt (by default the IMU period capped at 2.5 ms), MuJoCo's default soft
 //   contacts (20 ms time constant, critically damped), friction mu = 0.8; the controller runs at 100 Hz.
 // - parked (1 s of settling before t = 0, then the still start): the wheel servos hold the wheel angles (a
@@ -439,7 +440,10 @@ std::string Vehicle::Impl::make_mjcf(const scenes::Scene& scene, const Iso3d& T_
   }
 
   // static obstacles near the route (others can only be reached after leaving the route)
-  const double reach = cfg.max_cross_track + 2.0;  // the vehicle reaches 1.05 m beyond its base origin
+  // the chassis corner reaches 1.03 m beyond the base origin; cross-track is checked at 100 Hz, the base moves up
+  // to 0.2 m in between (20 m/s); every kept obstacle costs each step a pair test and its pose (forest: 39 -> 27
+  // obstacles, 2.6 % fewer instructions a step, the same trajectory bits on the route)
+  const double reach = cfg.max_cross_track + std::hypot(kChassisHalf[0], kChassisHalf[1]) + 0.25;
   std::vector<std::string> obstacles;              // names of the obstacle geoms in the model
   for (size_t i = 0; i < scene.boxes.size(); ++i) {
     const auto& b = scene.boxes[i];

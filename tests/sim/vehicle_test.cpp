@@ -106,9 +106,10 @@ double angle_deg(const Mat3d& R) { return Eigen::AngleAxisd(R).angle() * 180.0 /
 
 TEST_F(VehicleTest, MjcfHasTerrainObstaclesAndImu) {
   Scene s = straight_scene(RouteMode::Traverse, 0.05);
-  s.boxes.push_back({Vec3d(0, 5, 1), Vec3d(1, 1, 1), 0.3});
-  s.cylinders.push_back({Vec3d(3, -4, 0), 0.3, 5.0});
-  s.cylinders.push_back({Vec3d(3, -24, 0), 0.3, 5.0});  // far from the route: left out
+  s.boxes.push_back({Vec3d(0, 4.5, 1), Vec3d(1, 1, 1), 0.3});
+  // kept up to max_cross_track (2 m) + the chassis corner's reach (1.03 m) + 0.25 m from the route
+  s.cylinders.push_back({Vec3d(3, -3.5, 0), 0.3, 5.0});  // 3.2 m: kept
+  s.cylinders.push_back({Vec3d(3, -3.7, 0), 0.3, 5.0});  // 3.4 m: left out
   Vehicle v(s, VehicleConfig{}, ideal_imu(), 1);
   const std::string& x = v.mjcf();
   EXPECT_NE(x.find("type=\"hfield\""), std::string::npos);
