@@ -401,13 +401,14 @@ std::string Vehicle::Impl::make_mjcf(const scenes::Scene& scene, const Iso3d& T_
     // timestep: physics_dt; gravity: kStandardGravity (the one constant core's IMU model uses too); integrator:
     // semi-implicit Euler (contacts are soft, 2.5 ms resolves their 20 ms time constant); cone, solver: mujoco's
     // fast defaults (pyramidal, Newton); jacobian: dense (10 dofs); iterations/tolerance: 50 Newton iterations to
-    // 1e-10 suffice for ~30 contacts
+    // 1e-10 suffice for ~30 contacts (forest, instructions a step against these: elliptic +26 %, CG +54 %, PGS +47 %,
+    // sparse +11 %, 3 iterations -0.3 %, tolerance 1e-12 the same bits and cost)
     << "  <option timestep=\"" << static_cast<double>(dt_ns) * 1e-9 << "\""
     << " gravity=\"0 0 " << -kStandardGravity << "\" integrator=\"Euler\" cone=\"pyramidal\" jacobian=\"dense\""
     << " solver=\"Newton\" iterations=\"50\" tolerance=\"1e-10\""
-    // collision: the predefined pairs below only (wheel-terrain, chassis-obstacle), no broadphase and no
-    // all-to-all geom loop over the world body (a wheel against every obstacle, 200 pairs a step, 13 % of a
-    // forest step); forest 99 -> 117x real time, same trajectory bits
+    // collision: the predefined pairs below only (mjCOL_PAIR, /usr/include/mujoco/mjmodel.h:137), no broadphase
+    // and no all-to-all geom loop over the world body's geoms (each wheel against every obstacle before the
+    // contype test, 200 pairs a step, 13 % of a forest step); forest 99 -> 117x real time, same trajectory bits
     << " collision=\"predefined\"/>\n"
     // contact buffers: a wheel on the height field makes up to ~8 contacts, obstacles a few more
     << "  <size nconmax=\"128\" njmax=\"640\"/>\n"
@@ -417,7 +418,7 @@ std::string Vehicle::Impl::make_mjcf(const scenes::Scene& scene, const Iso3d& T_
     << "    <geom condim=\"3\" friction=\"0.8 0.005 0.0001\" solref=\"0.02 1\" solimp=\"0.9 0.95 0.001\"/>\n"
     // the predefined pairs take their contact parameters from here, not from the geoms: the same values as
     // mujoco mixes for two geoms of the default above (friction per component the max of both, solref/solimp
-    // averaged), the sliding friction twice (pair friction = 2 tangential, torsional, 2 rolling)
+    // averaged), the sliding friction twice (pair_friction: tangent1, 2, spin, roll1, 2, mjmodel.h:796)
     << "    <pair condim=\"3\" friction=\"0.8 0.8 0.005 0.0001 0.0001\" solref=\"0.02 1\""
     << " solimp=\"0.9 0.95 0.001\"/>\n"
     << "  </default>\n";
