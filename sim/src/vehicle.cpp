@@ -26,8 +26,9 @@
 // - terrain: a MuJoCo hfield declared by size in the MJCF and filled from the scene's Heightfield after
 //   compiling (no text round-trip of the heights; the MJCF stays small for kilometre-sized scenes). A perfectly
 //   flat grid becomes a plane (analytic contacts, about twice as fast).
-// - obstacles farther than max_cross_track + 2 m from the route are left out of the model (they can only be
-//   reached after the vehicle has been reported off route); the LiDAR still sees every object.
+// - obstacles farther than max_cross_track + 1.28 m (the chassis corner's reach plus the base's travel between
+//   two off-route checks at top speed) from the route are left out of the model (they can only be reached after
+//   the vehicle has been reported off route); the LiDAR still sees every object.
 // - semi-implicit Euler at physics_dt (by default the IMU period capped at 2.5 ms), MuJoCo's default soft
 //   contacts (20 ms time constant, critically damped), friction mu = 0.8; the controller runs at 100 Hz.
 // - parked (1 s of settling before t = 0, then the still start): the wheel servos hold the wheel angles (a
@@ -400,16 +401,26 @@ std::string Vehicle::Impl::make_mjcf(const scenes::Scene& scene, const Iso3d& T_
     // timestep: physics_dt; gravity: kStandardGravity (the one constant core's IMU model uses too); integrator:
     // semi-implicit Euler (contacts are soft, 2.5 ms resolves their 20 ms time constant); cone, solver: mujoco's
     // fast defaults (pyramidal, Newton); jacobian: dense (10 dofs); iterations/tolerance: 50 Newton iterations to
-    // 1e-10 suffice for ~30 contacts
+    // 1e-10 suffice for ~30 contacts (forest, instructions a step against these: elliptic +26 %, CG +54 %, PGS +47 %,
+    // sparse +11 %, 3 iterations -0.3 %, tolerance 1e-12 the same bits and cost)
     << "  <option timestep=\"" << static_cast<double>(dt_ns) * 1e-9 << "\""
     << " gravity=\"0 0 " << -kStandardGravity << "\" integrator=\"Euler\" cone=\"pyramidal\" jacobian=\"dense\""
-    << " solver=\"Newton\" iterations=\"50\" tolerance=\"1e-10\"/>\n"
+    << " solver=\"Newton\" iterations=\"50\" tolerance=\"1e-10\""
+    // collision: the predefined pairs below only (mjCOL_PAIR, /usr/include/mujoco/mjmodel.h:137), no broadphase
+    // and no all-to-all geom loop over the world body's geoms (each wheel against every obstacle before the
+    // contype test, 200 pairs a step, 13 % of a forest step); forest 99 -> 117x real time, same trajectory bits
+    << " collision=\"predefined\"/>\n"
     // contact buffers: a wheel on the height field makes up to ~8 contacts, obstacles a few more
     << "  <size nconmax=\"128\" njmax=\"640\"/>\n"
     << "  <default>\n"
     // condim 3: sliding friction only; mu 0.8 (tyre on dirt/asphalt); mujoco's default soft contact (20 ms
     // time constant, critically damped)
     << "    <geom condim=\"3\" friction=\"0.8 0.005 0.0001\" solref=\"0.02 1\" solimp=\"0.9 0.95 0.001\"/>\n"
+    // the predefined pairs take their contact parameters from here, not from the geoms: the same values as
+    // mujoco mixes for two geoms of the default above (friction per component the max of both, solref/solimp
+    // averaged), the sliding friction twice (pair_friction: tangent1, 2, spin, roll1, 2, mjmodel.h:796)
+    << "    <pair condim=\"3\" friction=\"0.8 0.8 0.005 0.0001 0.0001\" solref=\"0.02 1\""
+    << " solimp=\"0.9 0.95 0.001\"/>\n"
     << "  </default>\n";
   if (flat) {
     // a perfectly flat grid is a plane (analytic contacts, several times cheaper than hfield prisms); its size
@@ -430,17 +441,23 @@ std::string Vehicle::Impl::make_mjcf(const scenes::Scene& scene, const Iso3d& T_
   }
 
   // static obstacles near the route (others can only be reached after leaving the route)
-  const double reach = cfg.max_cross_track + 2.0;  // the vehicle reaches 1.05 m beyond its base origin
+  // the chassis corner reaches 1.03 m beyond the base origin; cross-track is checked at 100 Hz, the base moves up
+  // to 0.2 m in between (20 m/s); every kept obstacle costs each step a pair test and its pose (forest: 39 -> 27
+  // obstacles, 2.6 % fewer instructions a step, the same trajectory bits on the route)
+  const double reach = cfg.max_cross_track + std::hypot(kChassisHalf[0], kChassisHalf[1]) + 0.25;
+  std::vector<std::string> obstacles;              // names of the obstacle geoms in the model
   for (size_t i = 0; i < scene.boxes.size(); ++i) {
     const auto& b = scene.boxes[i];
     const double bound = b.half_extents.head<2>().norm();
     if (route_distance(legs, b.center.head<2>()) > reach + bound) continue;
+    obstacles.push_back("box_" + std::to_string(i));
     x << "    <geom name=\"box_" << i << "\" type=\"box\" pos=\"" << v3(b.center) << "\" size=\""
       << v3(b.half_extents) << "\" euler=\"0 0 " << b.yaw << "\"" << kObstacleBits << "/>\n";
   }
   for (size_t i = 0; i < scene.cylinders.size(); ++i) {
     const auto& c = scene.cylinders[i];
     if (route_distance(legs, c.base.head<2>()) > reach + c.radius) continue;
+    obstacles.push_back("cylinder_" + std::to_string(i));
     x << "    <geom name=\"cylinder_" << i << "\" type=\"cylinder\" pos=\""
       << v3(c.base + Vec3d(0, 0, 0.5 * c.height)) << "\" size=\"" << c.radius << " " << 0.5 * c.height
       << "\"" << kObstacleBits << "/>\n";
@@ -467,7 +484,14 @@ std::string Vehicle::Impl::make_mjcf(const scenes::Scene& scene, const Iso3d& T_
       << "      </body>\n";
   }
   x << "    </body>\n"
-    << "  </worldbody>\n"
+    << "  </worldbody>\n";
+  // the contacts mujoco's filtering left before (contype/conaffinity, see kTerrainBits...), in the order its
+  // dynamic collision produced them (body pairs sorted: world-base, then world-wheel; geoms in model order, the
+  // world geom first), so the contact list is the same
+  x << "  <contact>\n";
+  for (const auto& name : obstacles) x << "    <pair geom1=\"" << name << "\" geom2=\"chassis\"/>\n";
+  for (const char* name : names) x << "    <pair geom1=\"terrain\" geom2=\"wheel_" << name << "\"/>\n";
+  x << "  </contact>\n"
     // wheel velocity servos: kv [N m s/rad], torque limit [N m] (about mu * m * g / 4 * r with margin), wheel
     // rate limit [rad/s] (7.5 m/s at the rim)
     << "  <actuator>\n";

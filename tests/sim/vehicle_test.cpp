@@ -106,15 +106,22 @@ double angle_deg(const Mat3d& R) { return Eigen::AngleAxisd(R).angle() * 180.0 /
 
 TEST_F(VehicleTest, MjcfHasTerrainObstaclesAndImu) {
   Scene s = straight_scene(RouteMode::Traverse, 0.05);
-  s.boxes.push_back({Vec3d(0, 5, 1), Vec3d(1, 1, 1), 0.3});
-  s.cylinders.push_back({Vec3d(3, -4, 0), 0.3, 5.0});
-  s.cylinders.push_back({Vec3d(3, -24, 0), 0.3, 5.0});  // far from the route: left out
+  s.boxes.push_back({Vec3d(0, 4.5, 1), Vec3d(1, 1, 1), 0.3});
+  // kept up to max_cross_track (2 m) + the chassis corner's reach (1.03 m) + 0.25 m from the route
+  s.cylinders.push_back({Vec3d(3, -3.5, 0), 0.3, 5.0});  // 3.2 m: kept
+  s.cylinders.push_back({Vec3d(3, -3.7, 0), 0.3, 5.0});  // 3.4 m: left out
   Vehicle v(s, VehicleConfig{}, ideal_imu(), 1);
   const std::string& x = v.mjcf();
   EXPECT_NE(x.find("type=\"hfield\""), std::string::npos);
   EXPECT_NE(x.find("box_0"), std::string::npos);
   EXPECT_NE(x.find("cylinder_0"), std::string::npos);
   EXPECT_EQ(x.find("cylinder_1"), std::string::npos);
+  // contacts: only the predefined pairs, the chassis with each obstacle kept and each wheel with the terrain
+  EXPECT_NE(x.find("collision=\"predefined\""), std::string::npos);
+  EXPECT_NE(x.find("<pair geom1=\"box_0\" geom2=\"chassis\"/>"), std::string::npos);
+  EXPECT_NE(x.find("<pair geom1=\"cylinder_0\" geom2=\"chassis\"/>"), std::string::npos);
+  for (const char* w : {"front_left", "rear_left", "front_right", "rear_right"})
+    EXPECT_NE(x.find("<pair geom1=\"terrain\" geom2=\"wheel_" + std::string(w) + "\"/>"), std::string::npos) << w;
   EXPECT_NE(x.find("<accelerometer"), std::string::npos);
   EXPECT_NE(x.find("<gyro"), std::string::npos);
   EXPECT_NE(x.find("<velocity"), std::string::npos);
