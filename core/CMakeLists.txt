@@ -22,7 +22,10 @@ if(KF_WITH_TORCH)
 endif()
 message(STATUS "kfsim: learned descriptor (libtorch) ${KF_WITH_TORCH}")
 target_include_directories(kf_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include ${RANDOM123_INCLUDE_DIR})
+# oneTBB: the persistent worker threads of the block driver (parallel_blocks.hpp); Embree links it too
+find_package(TBB REQUIRED)
 target_link_libraries(kf_core PUBLIC Eigen3::Eigen Threads::Threads)
+target_link_libraries(kf_core PRIVATE TBB::tbb)
 kf_warnings(kf_core)
 # the library files only: PCL's imported targets would drag VTK and Qt into every core test
 target_include_directories(kf_core SYSTEM PRIVATE ${PCL_SURFACE_INCLUDE_DIR})

@@ -5,8 +5,12 @@
 // processed serially into its own partial result, and partial results are added in block order. So the sum is
 // bit-identical for any number of threads; only the block size changes the rounding.
 
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+#include <tbb/partitioner.h>
+#include <tbb/task_arena.h>
+
 #include <algorithm>
-#include <atomic>
 #include <cstddef>
 #include <thread>
 #include <vector>
@@ -21,7 +25,7 @@ inline int resolve_threads(int requested) {
 }
 
 /// Calls fn(block, begin, end) once for every block of @p block_size items in [0, n), on up to @p num_threads
-/// threads. Blocks are handed out by an atomic counter; fn must only write to per-block or per-item storage.
+/// threads (oneTBB tasks, one per block); fn must only write to per-block or per-item storage.
 template <class Fn>
 void for_each_block(std::size_t n, std::size_t block_size, int num_threads, Fn&& fn) {
   block_size = std::max<std::size_t>(block_size, 1);
@@ -33,17 +37,18 @@ void for_each_block(std::size_t n, std::size_t block_size, int num_threads, Fn&&
     for (std::size_t b = 0; b < num_blocks; ++b) fn(b, b * block_size, std::min(n, (b + 1) * block_size));
     return;
   }
-  // parallel driver: same blocks, any order
-  std::atomic<std::size_t> next{0};
-  auto work = [&] {
-    for (std::size_t b = next.fetch_add(1); b < num_blocks; b = next.fetch_add(1))
-      fn(b, b * block_size, std::min(n, (b + 1) * block_size));
-  };
-  std::vector<std::thread> pool;
-  pool.reserve(workers - 1);
-  for (std::size_t w = 1; w < workers; ++w) pool.emplace_back(work);
-  work();
-  for (auto& t : pool) t.join();
+  // parallel driver: same blocks, any order, on oneTBB's persistent workers (an arena of at most `workers`
+  // threads; a std::thread per call cost about 50 us to start and join on this VM, and GICP makes one call per
+  // iteration). simple_partitioner: one task per block, so a block is never split
+  tbb::task_arena arena(static_cast<int>(workers));
+  arena.execute([&] {
+    tbb::parallel_for(
+        tbb::blocked_range<std::size_t>(0, num_blocks, 1),
+        [&](const tbb::blocked_range<std::size_t>& r) {
+          for (std::size_t b = r.begin(); b != r.end(); ++b) fn(b, b * block_size, std::min(n, (b + 1) * block_size));
+        },
+        tbb::simple_partitioner());
+  });
 }
 
 /// Deterministic reduction: acc(i, partial) adds item i into the block's partial result (value-initialised Acc);
