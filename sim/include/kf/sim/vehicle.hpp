@@ -18,7 +18,8 @@
 /// for calibrating gravity and gyro bias (DLIO's default calibration window is 3 s: give it still_duration >= 3);
 /// then it drives.
 /// MuJoCo errors throw std::runtime_error from a handler installed once (the mjData is then unusable); MuJoCo
-/// warnings are counted (mujoco_warning_count()). Stepping runs at 100-230x real time on one core.
+/// warnings are counted (mujoco_warning_count()). Stepping runs at about 130x (default forest) to
+/// 290x (flat ground) real time on one core (bench/vehicle_bench).
 
 #include <algorithm>
 #include <cstdint>
