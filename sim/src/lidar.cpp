@@ -534,6 +534,18 @@ struct RayTables {
 /// over the kPacket columns m .. m + kPacket - 1, with the hit fields a miss leaves reset.
 using FillPacket = void (*)(const RayTables& tables, std::size_t m, const double* beam, RTCRayHit8& p);
 
+/// Calls store(k) for the first @p count of kLanes lanes: a whole packet (all but a partial last one) unrolled,
+/// so every lane's registers and selects are known at compile time.
+template <int kLanes, class Store>
+[[gnu::always_inline]] inline void for_lanes(int count, Store&& store) {
+  if (count == kLanes) {
+#pragma GCC unroll 8
+    for (int k = 0; k < kLanes; ++k) store(k);
+  } else {
+    for (int k = 0; k < count; ++k) store(k);
+  }
+}
+
 namespace sse {
 
 constexpr int kLanes = 4;
@@ -598,13 +610,7 @@ using vu = std::uint32_t __attribute__((vector_size(16)));
     _mm_storeu_ps(t, head[k]);
     std::memcpy(t + 4, ids + 2 * k, 8);
   };
-  // whole packets (all but a partial last one) unrolled, with every lane's registers known at compile time
-  if (count == kLanes) {
-#pragma GCC unroll 8
-    for (int k = 0; k < kLanes; ++k) store(k);
-  } else {
-    for (int k = 0; k < count; ++k) store(k);
-  }
+  for_lanes<kLanes>(count, store);
 }
 
 /// One packet's ray directions: float(r0 b0 + r1 b1 + r2 b2) over kPacket lanes, in double as the tables are (two
@@ -697,13 +703,7 @@ using vu = std::uint32_t __attribute__((vector_size(32)));
     _mm_storeu_ps(t, k < 4 ? _mm256_castps256_ps128(q[h]) : _mm256_extractf128_ps(q[h], 1));
     std::memcpy(t + 4, ids + k, 8);
   };
-  // whole packets (all but a partial last one) unrolled, with every lane's selects resolved at compile time
-  if (count == kLanes) {
-#pragma GCC unroll 8
-    for (int k = 0; k < kLanes; ++k) store(k);
-  } else {
-    for (int k = 0; k < count; ++k) store(k);
-  }
+  for_lanes<kLanes>(count, store);
 }
 
 /// turn_packet of the sse kernel four lanes per AVX operation: the same IEEE products and sums in the same order
