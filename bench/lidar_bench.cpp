@@ -1,7 +1,10 @@
 // LiDAR simulator benchmarks. Every goal is a ratio against a reference measured in the same benchmark, timed on
 // the thread's own CPU clock (CLOCK_THREAD_CPUTIME_ID), so other load on a shared machine moves both alike:
 //  (1) BM_FullVsRaw: the full sensor path (per-column poses, ray generation, tracing, noise, point output, one
-//      thread) against raw Embree packet tracing of the very same rays in the same packets; counter
+//      thread) against raw Embree packet tracing of the very same rays in the same packets and the same order
+//      (64-column chunks, rows outside; BM_PacketShape shape 7: whole rows instead trace 4-7 % slower in the
+//      forest, 4 % slower on the campus and 1-2 % faster in the hallway, so with whole rows as the reference
+//      the forest's and campus's ratios read about 0.05 too high); counter
 //      full_vs_raw = raw time / full time (1 = the sensor model is free), x_rt_full / x_rt_raw = scans
 //      simulated per second / the scan rate (OS1-128 1024x20: 20 Hz). ISA variants show what pinning costs.
 //  (2) BM_PacketShape: raw Embree with another packet shape against today's (one beam over 8 columns,
@@ -25,6 +28,7 @@
 
 #include <time.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <map>
@@ -128,10 +132,12 @@ Rays scan_rays(const scenes::Scene& s, const SensorIntrinsics& in) {
 }
 
 // packet shapes: one beam over N consecutive columns (beams outside), N consecutive beams of one column (columns
-// outside), single rays (beam-major), or one beam's whole row as a stream (rtcIntersect1M)
-enum Shape { kSingle, kCols8, kBeams8, kCols16, kBeams16, kCols4, kStreamRow, kShapes };
-const char* kShapeNames[] = {"single rays", "1 beam x 8 columns", "8 beams x 1 column", "1 beam x 16 columns",
-                             "16 beams x 1 column", "1 beam x 4 columns", "row stream (rtcIntersect1M)"};
+// outside), single rays (beam-major), or one beam's whole row as a stream (rtcIntersect1M); kCols8Chunks is the
+// simulator's own order: 1 beam x 8 columns, beams outside, within chunks of LidarSimulator::kChunkColumns
+enum Shape { kSingle, kCols8, kBeams8, kCols16, kBeams16, kCols4, kStreamRow, kCols8Chunks, kShapes };
+const char* kShapeNames[] = {"single rays",         "1 beam x 8 columns",  "8 beams x 1 column",
+                             "1 beam x 16 columns", "16 beams x 1 column", "1 beam x 4 columns",
+                             "row stream (rtcIntersect1M)", "1 beam x 8 columns in 64-column chunks"};
 
 template <int N, class Packet>
 double trace_packets(RTCScene scene, const Rays& r, bool by_column, int m_begin, int m_end) {
@@ -190,6 +196,12 @@ double trace(RTCScene scene, const Rays& r, Shape shape, int m_begin = 0, int m_
     case kBeams8: return trace_packets<8, RTCRayHit8>(scene, r, false, m_begin, m_end);
     case kCols16: return trace_packets<16, RTCRayHit16>(scene, r, true, m_begin, m_end);
     case kBeams16: return trace_packets<16, RTCRayHit16>(scene, r, false, m_begin, m_end);
+    case kCols8Chunks: {
+      double sum = 0;
+      for (int m = m_begin; m < m_end; m += LidarSimulator::kChunkColumns)
+        sum += trace_packets<8, RTCRayHit8>(scene, r, true, m, std::min(m_end, m + LidarSimulator::kChunkColumns));
+      return sum;
+    }
     default: break;
   }
   RTCIntersectContext context;
@@ -434,15 +446,27 @@ void BM_FullVsRaw(benchmark::State& state) {
   Scan scan;
   double raw = 0, full = 0, sink = 0;
   int index = 0;
-  for (auto _ : state) {
+  // raw first in even iterations, the full path first in odd ones: whichever runs second finds the BVH in cache
+  // where the first left it (the full path's 7 MB of output evicts much of it), so each gets both cases equally
+  const auto time_raw = [&] {
     const double t0 = thread_cpu_s();
-    sink += trace(caster.scene(), rays, kCols8);  // the simulator's packets: one beam over 8 columns
-    const double t1 = thread_cpu_s();
+    sink += trace(caster.scene(), rays, kCols8Chunks);  // the simulator's packets, in its order
+    raw += thread_cpu_s() - t0;
+  };
+  const auto time_full = [&] {
+    const double t0 = thread_cpu_s();
     sim.simulate(index++, 0, pose, 1, scan);  // the same rays every time
-    const double t2 = thread_cpu_s();
+    full += thread_cpu_s() - t0;
     benchmark::DoNotOptimize(scan.points.data());
-    raw += t1 - t0;
-    full += t2 - t1;
+  };
+  for (auto _ : state) {
+    if (index % 2 == 0) {
+      time_raw();
+      time_full();
+    } else {
+      time_full();
+      time_raw();
+    }
   }
   benchmark::DoNotOptimize(sink);
   const double n = static_cast<double>(state.iterations()), period = to_sec(in.scan_period_ns());
@@ -599,7 +623,7 @@ BENCHMARK(BM_FullVsRaw)
     ->MinWarmUpTime(0.2)
     ->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_PacketShape)
-    ->ArgsProduct({{0, 1, 2}, {kSingle, kBeams8, kCols16, kBeams16, kCols4, kStreamRow}, {1}})
+    ->ArgsProduct({{0, 1, 2}, {kSingle, kBeams8, kCols16, kBeams16, kCols4, kStreamRow, kCols8Chunks}, {1}})
     ->Args({0, kCols8, 2})
     ->Args({0, kCols16, 2})
     ->ArgNames({"scene", "shape", "isa"})

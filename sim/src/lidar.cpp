@@ -65,7 +65,7 @@ constexpr std::uint64_t kStreamPixel = stream_id("lidar_pixel");
 // 8-wide packets: the native width of the AVX2 kernels pinned below
 constexpr int kPacket = 8;
 // columns per unit of work handed to a thread (a multiple of kPacket)
-constexpr int kChunkColumns = 64;
+constexpr int kChunkColumns = LidarSimulator::kChunkColumns;
 static_assert(kChunkColumns % kPacket == 0);
 
 // ---- the range model, shared by the public functions and the per-pixel loop ----

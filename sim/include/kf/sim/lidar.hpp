@@ -190,8 +190,11 @@ class LidarSimulator {
   LidarSimulator(const RayCaster& caster, const SensorIntrinsics& intrinsics, const LidarConfig& config,
                  std::uint64_t seed, Kernel kernel = Kernel::kWidest);
 
-  /// Simulates scan @p index starting at @p stamp; fixed chunks of 64 columns are handed to @p threads as each
-  /// becomes free, and every random draw is keyed by (seed, stream, scan, column, row), so the output is
+  /// Columns per work chunk: a chunk is traced row by row, one beam over 8 consecutive columns per Embree packet.
+  static constexpr int kChunkColumns = 64;
+
+  /// Simulates scan @p index starting at @p stamp; fixed chunks of kChunkColumns columns are handed to @p threads
+  /// as each becomes free, and every random draw is keyed by (seed, stream, scan, column, row), so the output is
   /// identical for any thread count.
   void simulate(int index, TimeNs stamp, const PoseAt& T_world_sensor_at, int threads, Scan& out) const;
 
