@@ -502,7 +502,7 @@ int main(int argc, char** argv) {
     if (check->parsed()) return cmd_check(check_run, check_baseline, check_update);
     if (report->parsed()) {
       report_options.snapshots = !report_no_snapshots;
-      reports::write_report(report_run, report_options);
+      reports::update_report(report_run, report_options);
       std::printf("%s/report.md: the report\n", report_run.c_str());
       return 0;
     }

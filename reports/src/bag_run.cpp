@@ -92,7 +92,7 @@ Iso3d parse_extrinsic(const std::string& text) {
 
 nlohmann::json run_bag(const sim::Scenario& scenario, const BagRunOptions& o) {
   io::require_bag_support(o.bag);
-  sim::check_output_dir(o.out, o.force, "metrics.json");  // fail before any work is done
+  sim::check_output_dir(o.out, o.force, "run");  // fail before any work is done
   const auto wall_start = std::chrono::steady_clock::now();
 
   // what the bag holds: topics (checked), static transforms, metadata, frames

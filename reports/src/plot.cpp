@@ -23,11 +23,14 @@ namespace kf::reports {
 namespace fs = std::filesystem;
 namespace {
 
-/// A private folder under TMPDIR, removed with everything in it.
+/// A private folder beside the figure (inside the output's staging folder, so a killed run leaves nothing that
+/// the next one does not sweep), removed with everything in it.
 class TempDir {
  public:
-  TempDir() {
-    std::string pattern = (fs::temp_directory_path() / "kfsim-plot-XXXXXX").string();
+  explicit TempDir(const fs::path& beside) {
+    std::error_code ec;
+    fs::create_directories(beside, ec);
+    std::string pattern = (beside / ".kfsim-plot-XXXXXX").string();
     if (::mkdtemp(pattern.data()) == nullptr)
       throw PlotError("cannot create a temporary folder from " + pattern + ": " + std::strerror(errno));
     path_ = pattern;
@@ -171,7 +174,7 @@ std::string panel_script(const Panel& p, const std::string& data_file, bool any_
     s += buf;
   }
   if (!any_point) {
-    s += "set label 1 'no data' at graph 0.5, graph 0.5 center\nunset key\n";
+    s += "unset logscale\nset label 1 'no data' at graph 0.5, graph 0.5 center\nunset key\n";
     s += "plot [0:1] [0:1] -1 notitle\n";
     return s;
   }
@@ -232,7 +235,7 @@ std::string terminal(const PlotOptions& o, const fs::path& out) {
 // draws @p panels (one, or rows of a multiplot) and copies the PNG to @p png
 void draw(const fs::path& png, const std::vector<Panel>& panels, const PlotOptions& o, bool xy) {
   for (const Panel& p : panels) check_panel(p, png.string().c_str());
-  TempDir dir;
+  TempDir dir(fs::absolute(png).parent_path());
   const fs::path out = dir.path() / "figure.png";
   // data files first, and the x range all rows share
   std::vector<bool> any(panels.size());

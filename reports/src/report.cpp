@@ -361,49 +361,19 @@ std::string escape_cell(std::string s) {
   return s;
 }
 
-// ---------------------------------------------------------------------------------------------------------------
-// writing: everything under DIR/.report.partial-PID, moved into place at the end (report.md last)
-
-class StagedReport {
+// where the report file @p relative goes: a new file in @p dir, never written through a link into an older run
+class ReportFiles {
  public:
-  explicit StagedReport(const fs::path& run_dir)
-      : run_dir_(run_dir), stage_(run_dir / (".report.partial-" + std::to_string(::getpid()))) {
-    std::error_code ec;
-    fs::remove_all(stage_, ec);
-    if (!fs::create_directory(stage_, ec))
-      throw std::runtime_error(stage_.string() + ": cannot create (" + ec.message() + ")");
-  }
-  ~StagedReport() {
-    std::error_code ec;
-    fs::remove_all(stage_, ec);
-  }
-  StagedReport(const StagedReport&) = delete;
-  StagedReport& operator=(const StagedReport&) = delete;
-
-  /// Where the file @p relative (to the run folder) is written first.
-  fs::path path(const fs::path& relative) {
-    const fs::path p = stage_ / relative;
-    fs::create_directories(p.parent_path());
-    files_.push_back(relative);
-    return p;
-  }
-  /// Moves every staged file into the run folder, in the order staged.
-  void commit() {
-    for (const fs::path& rel : files_) {
-      std::error_code ec;
-      fs::rename(stage_ / rel, run_dir_ / rel, ec);
-      if (ec) throw std::runtime_error((run_dir_ / rel).string() + ": cannot move into place (" + ec.message() + ")");
-    }
-  }
+  explicit ReportFiles(const fs::path& dir) : dir_(dir) {}
+  fs::path path(const fs::path& relative) const { return io::fresh_output_file(dir_ / relative); }
 
  private:
-  fs::path run_dir_, stage_;
-  std::vector<fs::path> files_;
+  fs::path dir_;
 };
 
 }  // namespace
 
-void write_report(const fs::path& run_dir, const ReportOptions& options) {
+void write_report(const fs::path& run_dir, const ReportOptions& options, const fs::path& out_dir) {
   // every input first: a missing or broken file is named before anything is written
   const fs::path metrics_file = run_dir / "metrics.json";
   nlohmann::json m;
@@ -432,7 +402,7 @@ void write_report(const fs::path& run_dir, const ReportOptions& options) {
   const nlohmann::json& scenario = m.contains("scenario") ? m["scenario"] : empty;
   const nlohmann::json failures = m.value("failures", nlohmann::json::array());
 
-  StagedReport staged(run_dir);
+  const ReportFiles staged(out_dir.empty() ? run_dir : out_dir);
   PlotOptions plot;
   plot.width = options.plot_width;
   plot.height = options.plot_height;
@@ -691,6 +661,13 @@ void write_report(const fs::path& run_dir, const ReportOptions& options) {
   md += "| content hash of the simulated scans | " + escape_cell(content_hash(m)) + " |\n";
 
   sim::write_file(staged.path("report.md"), md);
+}
+
+void update_report(const fs::path& run_dir, const ReportOptions& options) {
+  // the whole run folder staged (its files linked, not copied) and swapped in once the report is complete
+  io::StagedOutput staged(run_dir, true, io::OutputKind::Folder, "run");
+  staged.start_from_target();
+  write_report(staged.target(), options, staged.staging());
   staged.commit();
 }
 

@@ -134,7 +134,7 @@ nlohmann::json summarize_folder(const SummarizeOptions& o) {
     throw std::invalid_argument("--method: unknown '" + o.method + "' (expected sieve_streaming, lazy_greedy or greedy)");
   if (!fs::is_directory(o.in)) throw io::InputError(o.in.string() + ": --in: not a folder");
   const fs::path out = io::normalise_output_path(o.out);
-  io::check_output(out, o.force, io::OutputKind::Folder, "summary.json");
+  io::check_output(out, o.force, io::OutputKind::Folder, "summary");
 
   // the input: scans, poses, descriptors (from descriptors.bin, or computed from the scans)
   const std::vector<fs::path> scans = io::list_scans(o.in);
@@ -237,7 +237,7 @@ nlohmann::json summarize_folder(const SummarizeOptions& o) {
   }
 
   // the output: chosen list, summary map from the chosen scans only, summary.json last
-  io::StagedOutput staged(out, o.force, io::OutputKind::Folder, "summary.json");
+  io::StagedOutput staged(out, o.force, io::OutputKind::Folder, "summary");
   std::string csv = "rank,scan,file,stamp_ns,bytes,tx,ty,tz,qx,qy,qz,qw\n";
   for (std::size_t rank = 0; rank < r.chosen.size(); ++rank) {
     const auto e = static_cast<std::size_t>(r.chosen[rank]);

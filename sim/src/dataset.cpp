@@ -112,7 +112,7 @@ std::vector<int> pixel_shift_by_row(const SensorIntrinsics& in) {
 
 DatasetWriter::DatasetWriter(const fs::path& dir, bool force, const Scenario& scenario,
                              const SensorIntrinsics& intrinsics, const scenes::Scene& scene)
-    : staged_(dir, force, OutputKind::Folder, "manifest.json"),
+    : staged_(dir, force, OutputKind::Folder, "dataset"),
       intrinsics_(intrinsics),
       shift_(pixel_shift_by_row(intrinsics)),
       destaggered_nan_(scenario.lidar.cloud_layout == "destaggered_nan"),
@@ -259,7 +259,7 @@ std::string DatasetWriter::commit(const SimulationSummary& summary) {
   m["vehicle"] = {{"finished", summary.vehicle.finished}, {"off_route", summary.vehicle.off_route},
                   {"stuck", summary.vehicle.stuck}, {"max_cross_track_m", summary.vehicle.max_cross_track},
                   {"distance_m", summary.vehicle.distance}, {"message", summary.vehicle.message}};
-  m["content_hash"] = {{"algorithm", "XXH3-128 over sorted paths and bytes, manifest.json excluded"},
+  m["content_hash"] = {{"algorithm", "XXH3-128 over sorted paths and bytes, manifest.json and .kfsim-output excluded"},
                        {"value", hash}};
   write_file(staged_.staging() / "manifest.json", m.dump(2) + "\n");
 
@@ -272,7 +272,8 @@ std::string content_hash(const fs::path& dir) {
   // sorted relative paths, so the hash does not depend on directory iteration order
   std::vector<fs::path> files;
   for (const auto& e : fs::recursive_directory_iterator(dir))
-    if (e.is_regular_file() && e.path().filename() != "manifest.json") files.push_back(fs::relative(e.path(), dir));
+    if (e.is_regular_file() && e.path().filename() != "manifest.json" && e.path().filename() != io::kOutputMarkerFile)
+      files.push_back(fs::relative(e.path(), dir));
   std::sort(files.begin(), files.end());
 
   XXH3_state_t* state = XXH3_createState();

@@ -137,6 +137,17 @@ TEST_F(PlotTest, EmptyDataGivesANoDataFigure) {
   p.series = {Series{"all null", {0, 1, 2}, {NAN, NAN, NAN}, ""}};
   plot_lines(dir_ / "empty.png", p, {.width = 320, .height = 240});
   EXPECT_EQ(read_png(dir_ / "empty.png").width, 320);
+  // on a log axis too (gnuplot refuses the no-data frame [0:1] there), alone and as a row of panels
+  p.log_y = true;
+  plot_lines(dir_ / "empty_log.png", p, {.width = 320, .height = 240});
+  EXPECT_EQ(read_png(dir_ / "empty_log.png").width, 320);
+  Panel no_series;
+  no_series.log_y = true;
+  plot_panels(dir_ / "empty_panels.png", {p, no_series}, {.width = 320, .height = 480});
+  EXPECT_EQ(read_png(dir_ / "empty_panels.png").height, 480);
+  // the temporary gnuplot folder went beside the figure, and went away
+  for (const auto& e : fs::directory_iterator(dir_))
+    EXPECT_EQ(e.path().filename().string().rfind(".kfsim-plot-", 0), std::string::npos) << e.path();
 }
 
 TEST_F(PlotTest, MissingGnuplotAndBadInputFailClearlyAndWriteNothing) {

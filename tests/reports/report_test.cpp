@@ -226,3 +226,56 @@ TEST_F(ReportTest, WriteReportWorksOnAFolderOfAnyNameAndThrowsNamingTheFile) {
   }
   fs::rename(staged, dir_);
 }
+
+TEST_F(ReportTest, AKilledReportLeavesTheOldOrTheNewReportNeverAMix) {
+  // an old report whose every file says so
+  const std::vector<std::string> files = {"report.md", "report_submap.png", "report_trajectory.png",
+                                          "report_error.png", "dlio/snapshot.png"};
+  for (const std::string& f : files) std::ofstream(dir_ / f) << "OLD";
+  const std::set<std::string> before = listing(dir_);
+  int saw_old = 0, saw_new = 0;
+  for (const int ms : {30, 120, 300, 600, 900, 1300, 2000}) {
+    // kfsim report killed (SIGKILL: no handler runs) after ms milliseconds
+    const pid_t pid = ::fork();
+    ASSERT_GE(pid, 0);
+    if (pid == 0) {
+      const std::string log = (base_ / "killed.log").string();
+      ::freopen(log.c_str(), "w", stdout);
+      ::freopen(log.c_str(), "a", stderr);
+      ::execl(KF_KFSIM, KF_KFSIM, "report", dir_.c_str(), static_cast<char*>(nullptr));
+      ::_exit(127);
+    }
+    ::usleep(static_cast<useconds_t>(ms) * 1000);
+    ::kill(pid, SIGKILL);
+    ASSERT_EQ(::waitpid(pid, nullptr, 0), pid);
+    // all old or all new; nothing of the report's staging inside the run folder
+    int old_files = 0;
+    for (const std::string& f : files) old_files += read_text(dir_ / f) == "OLD";
+    EXPECT_TRUE(old_files == 0 || old_files == static_cast<int>(files.size())) << ms << " ms: " << old_files;
+    (old_files == 0 ? saw_new : saw_old) += 1;
+    for (const std::string& f : listing(dir_))
+      EXPECT_EQ(f.find("partial"), std::string::npos) << ms << " ms: " << f;
+    if (old_files == 0) break;
+  }
+  EXPECT_GT(saw_old, 0) << "no kill landed inside the report";
+  // the next report completes and sweeps what the killed ones left beside the folder
+  const Result r = report(dir_);
+  ASSERT_EQ(r.code, 0) << r.output;
+  for (const std::string& f : files) EXPECT_NE(read_text(dir_ / f), "OLD") << f;
+  for (const auto& e : fs::directory_iterator(dir_.parent_path()))
+    EXPECT_EQ(e.path().filename().string().find(dir_.filename().string() + ".partial-"), std::string::npos)
+        << e.path();
+  for (const std::string& f : listing(dir_)) EXPECT_EQ(f.find("kfsim-plot"), std::string::npos) << f;
+  (void)before;
+  (void)saw_new;
+}
+
+TEST_F(ReportTest, AFolderKfsimDidNotMarkIsNotRewritten) {
+  // a copy of a run without kfsim's marker (made by hand, or by an older kfsim): refused, nothing written
+  fs::remove(dir_ / ".kfsim-output");
+  const std::set<std::string> before = listing(dir_);
+  const Result r = report(dir_);
+  EXPECT_EQ(r.code, 2) << r.output;
+  EXPECT_NE(r.output.find("not a kfsim output"), std::string::npos) << r.output;
+  EXPECT_EQ(listing(dir_), before);
+}

@@ -41,9 +41,17 @@ struct ReportOptions {
   std::string gnuplot = "gnuplot";  ///< plotting program (looked up on PATH)
 };
 
-/// Reads the finished run folder @p run_dir and writes report.md and its figures into it (see above).
-/// Throws std::runtime_error naming the file that is missing or unreadable (nothing is written then), or the
-/// figure that could not be drawn (gnuplot, OSMesa), leaving the folder as it was.
-void write_report(const std::filesystem::path& run_dir, const ReportOptions& options = {});
+/// Reads the finished run folder @p run_dir and writes report.md and its figures (see above) into @p out_dir
+/// (empty: into @p run_dir itself, for a folder that is already staged, as kfsim run's own). Throws
+/// std::runtime_error naming the file that is missing or unreadable (nothing is written then), or the figure
+/// that could not be drawn (gnuplot, OSMesa).
+void write_report(const std::filesystem::path& run_dir, const ReportOptions& options = {},
+                  const std::filesystem::path& out_dir = {});
+
+/// write_report() for a committed run folder (kfsim report): the folder is staged whole (its files hard-linked)
+/// and swapped in only when the report is complete, so at every instant, signals and power cuts included, it
+/// holds the old report or the new one, never a mix; a failure leaves it as it was. Throws std::runtime_error
+/// (io::OutputError for the staging).
+void update_report(const std::filesystem::path& run_dir, const ReportOptions& options = {});
 
 }  // namespace kf::reports

@@ -32,7 +32,7 @@ namespace kf::sim {
 /// Checks an output folder before any work: check_output(normalise_output_path(dir), force, Folder, marker).
 /// Refuses an existing non-empty DIR unless @p force, and a folder without the kfsim @p marker file (not one of
 /// our outputs) even with force. Throws OutputError naming the path.
-void check_output_dir(const std::filesystem::path& dir, bool force, const char* marker = "manifest.json");
+void check_output_dir(const std::filesystem::path& dir, bool force, const char* marker = "dataset");
 
 /// Ouster's destaggering shift of each row, round(azimuth_i [deg] * W / 360) [columns]: pixel (row i, measurement
 /// column m) goes to column (m + shift_i) mod W, so that every column of the destaggered image looks along one
