@@ -5,6 +5,7 @@ project(kfsim VERSION 0.1.0 LANGUAGES C CXX)
 option(KF_BUILD_SIM "Build scenes/, sim/ and the kfsim program (needs Embree 3 and MuJoCo)" ON)
 option(KF_BUILD_TESTS "Build the GoogleTest suites under tests/" ON)
 option(KF_BUILD_BENCH "Build the Google Benchmark binaries under bench/" ON)
+option(KF_SANITIZE "Build everything with AddressSanitizer and UndefinedBehaviorSanitizer (preset 'asan')" OFF)
 
 if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
   set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
@@ -16,10 +17,22 @@ set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
 set(CMAKE_POSITION_INDEPENDENT_CODE ON)
 set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
 
-# warnings as errors for our own code only, in one place
+# the sanitizer build: every target, with frame pointers for readable stacks; any UBSan report aborts the test
+# that caused it (-fno-sanitize-recover), and tests/sanitizer.supp lists the leaks that are not ours (OSMesa)
+if(KF_SANITIZE)
+  add_compile_options(-fsanitize=address,undefined -fno-sanitize-recover=undefined -fno-omit-frame-pointer)
+  add_link_options(-fsanitize=address,undefined)
+endif()
+
+# warnings as errors for our own code only, in one place; under the sanitizers GCC 12 reports false
+# maybe-uninitialized warnings inside libtorch's and Eigen's headers (the instrumentation defeats its flow
+# analysis), so that one warning stays a warning there and only there
 function(kf_warnings target)
   target_compile_options(${target} PRIVATE -Wall -Wextra -Wpedantic -Wshadow -Wnon-virtual-dtor
                                            -Wno-missing-field-initializers -Werror)
+  if(KF_SANITIZE)
+    target_compile_options(${target} PRIVATE -Wno-error=maybe-uninitialized)
+  endif()
 endfunction()
 
 find_package(Eigen3 3.4 REQUIRED NO_MODULE)
@@ -31,12 +44,12 @@ find_path(RANDOM123_INCLUDE_DIR Random123/philox.h REQUIRED)
 # bench/gicp_bench compares against pcl::GeneralizedIterativeClosestPoint (registration, kdtree)
 find_package(PCL 1.13 REQUIRED COMPONENTS common search surface io registration kdtree)
 
+find_package(yaml-cpp REQUIRED)  # config files, read by kf_io (yaml_document.hpp)
 add_subdirectory(core)
 add_subdirectory(io)  # kf_io: dataset and output I/O without Embree or MuJoCo
 if(KF_BUILD_SIM)
   find_package(embree 3 REQUIRED)
   find_package(mujoco REQUIRED)
-  find_package(yaml-cpp REQUIRED)
   find_package(nlohmann_json 3 REQUIRED)
   find_package(CLI11 REQUIRED)
   add_subdirectory(scenes)

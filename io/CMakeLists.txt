@@ -55,7 +55,7 @@ endif()
 add_library(kf_io STATIC ${KF_IO_SOURCES})
 target_include_directories(kf_io PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_include_directories(kf_io SYSTEM PRIVATE ${PCL_INCLUDE_DIRS})
-target_link_libraries(kf_io PUBLIC kf_core PRIVATE ${PCL_IO_LIBRARIES} ${PCL_COMMON_LIBRARIES})
+target_link_libraries(kf_io PUBLIC kf_core yaml-cpp PRIVATE ${PCL_IO_LIBRARIES} ${PCL_COMMON_LIBRARIES})
 if(KF_ROSBAG_FOUND)
   target_sources(kf_io PRIVATE $<TARGET_OBJECTS:kf_io_bag>)
   target_link_libraries(kf_io PRIVATE ${KF_ROSBAG_STORAGE_LIB} ${KF_ROSCPP_SERIALIZATION_LIB} ${KF_ROSTIME_LIB}

@@ -62,9 +62,10 @@ bool write_file(const std::string& path, const std::vector<StampedPose>& poses, 
       return false;
     }
     writer(out, poses);
-    out.flush();
-    if (!out) {
-      if (error) *error = "write to '" + tmp + "' failed (trajectory file '" + path + "')";
+    // closed here, not by the destructor: a failed close (a quota, NFS) sets failbit and is an error
+    out.close();
+    if (out.fail()) {
+      if (error) *error = "write or close of '" + tmp + "' failed (trajectory file '" + path + "')";
       std::remove(tmp.c_str());
       return false;
     }

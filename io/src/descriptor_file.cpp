@@ -76,12 +76,13 @@ DescriptorFile read_descriptors(const std::filesystem::path& path) {
   DescriptorFile file;
   const auto count = get<std::uint32_t>(bytes.data() + 8);
   file.dimension = static_cast<int>(get<std::uint32_t>(bytes.data() + 12));
-  const std::size_t record = 16 + 4 * static_cast<std::size_t>(file.dimension);
-  const std::size_t expected = kHeader + static_cast<std::size_t>(count) * record;
-  if (file.dimension <= 0 || bytes.size() != expected)
+  const std::size_t record = 16 + 4 * static_cast<std::size_t>(get<std::uint32_t>(bytes.data() + 12));
+  // compared by division: count * record can pass 2^64 for a crafted header
+  const std::size_t body = bytes.size() - kHeader;
+  if (file.dimension <= 0 || body % record != 0 || body / record != count)
     throw InputError(path.string() + ": header says " + std::to_string(count) + " scans of dimension " +
-                     std::to_string(file.dimension) + " (" + std::to_string(expected) + " bytes), the file has " +
-                     std::to_string(bytes.size()) + " bytes");
+                     std::to_string(get<std::uint32_t>(bytes.data() + 12)) + " (" + std::to_string(record) +
+                     " bytes each), the file has " + std::to_string(bytes.size()) + " bytes");
   file.values.resize(static_cast<std::size_t>(count) * static_cast<std::size_t>(file.dimension));
   for (std::uint32_t i = 0; i < count; ++i) {
     const char* p = bytes.data() + kHeader + i * record;

@@ -54,6 +54,33 @@ std::vector<fs::path> list_scans(const fs::path& dir) {
   return files;
 }
 
+namespace {
+
+constexpr double kMaxPcdBytes = 1024.0 * 1024 * 1024;
+
+/// SIZE . COUNT x WIDTH x HEIGHT of a PCD header's text, in double so a crafted header cannot wrap.
+double declared_pcd_bytes(const std::string& header) {
+  std::vector<double> size, count;
+  double width = 0.0, height = 1.0;
+  std::istringstream lines(header);
+  std::string line;
+  while (std::getline(lines, line)) {
+    std::istringstream words(line);
+    std::string key;
+    words >> key;
+    double v = 0.0;
+    if (key == "SIZE") while (words >> v) size.push_back(v);
+    else if (key == "COUNT") while (words >> v) count.push_back(v);
+    else if (key == "WIDTH") words >> width;
+    else if (key == "HEIGHT") words >> height;
+  }
+  double step = 0.0;
+  for (std::size_t i = 0; i < size.size(); ++i) step += size[i] * (i < count.size() ? count[i] : 1.0);
+  return step * width * height;
+}
+
+}  // namespace
+
 std::vector<Vec3d> read_pcd_points(const fs::path& file) {
   // PCL's reader crashes on some files that are not PCDs at all: check the header's FIELDS, POINTS and DATA first
   {
@@ -66,10 +93,21 @@ std::vector<Vec3d> read_pcd_points(const fs::path& file) {
     if (head.find("FIELDS ") == std::string::npos || head.find("\nPOINTS ") == std::string::npos ||
         data == std::string::npos)
       throw InputError(file.string() + ": not a PCD file (no FIELDS, POINTS and DATA lines in its header)");
+    // the declared size before PCL allocates it: a crafted COUNT or WIDTH must not end in std::bad_alloc
+    const double declared = declared_pcd_bytes(head.substr(0, data));
+    if (declared > kMaxPcdBytes)
+      throw InputError(file.string() + ": its header declares " + std::to_string(static_cast<long long>(declared)) +
+                       " bytes of points (SIZE x COUNT x WIDTH x HEIGHT), more than 1 GiB: not a scan");
   }
   pcl::PCLPointCloud2 cloud;
   pcl::PCDReader reader;
-  if (reader.read(file.string(), cloud) < 0) throw InputError(file.string() + ": cannot read as PCD");
+  try {
+    if (reader.read(file.string(), cloud) < 0) throw InputError(file.string() + ": cannot read as PCD");
+  } catch (const std::bad_alloc&) {
+    throw InputError(file.string() + ": PCD header sizes do not fit in memory (SIZE, COUNT, WIDTH, HEIGHT)");
+  } catch (const std::length_error&) {
+    throw InputError(file.string() + ": PCD header sizes are out of range (SIZE, COUNT, WIDTH, HEIGHT)");
+  }
   const pcl::PCLPointField* xyz[3] = {nullptr, nullptr, nullptr};
   for (const pcl::PCLPointField& f : cloud.fields)
     for (int a = 0; a < 3; ++a)

@@ -7,6 +7,7 @@
 #include <cstdio>
 #include <map>
 #include <memory>
+#include <sstream>
 
 #include "kf/core/metrics.hpp"
 #include "kf/core/odometry.hpp"
@@ -363,7 +364,7 @@ nlohmann::json StrategyRun::write(const fs::path& out, bool force, nlohmann::jso
 
   // write everything under DIR.partial-PID (metrics.json last), then swap it into place:
   //   DIR/groundtruth_{tum,kitti}.txt, DIR/comparison.md, DIR/<strategy>/{estimate_*, scans.csv, metrics.json}
-  sim::StagedOutput staged(out, force, sim::OutputKind::Folder, "metrics.json");
+  sim::StagedOutput staged(out, force, sim::OutputKind::Folder, "run");
   const fs::path& tmp = staged.staging();
   if (!ground_truth_.empty()) write_trajectory(tmp, "groundtruth", ground_truth_);
   for (std::size_t i = 0; i < strategies_.size(); ++i) {
@@ -383,11 +384,24 @@ nlohmann::json StrategyRun::write(const fs::path& out, bool force, nlohmann::jso
 }
 
 nlohmann::json run_experiment(const sim::Scenario& scenario, const fs::path& out, bool force, int threads) {
-  sim::check_output_dir(out, force, "metrics.json");
+  sim::check_output_dir(out, force, "run");
 
   // every strategy's odometry sees what the robot would: scans, the imu and the extrinsic calibration
   std::vector<sim::Strategy> strategies = sim::run_strategies(scenario);
   for (sim::Strategy& s : strategies) s.odometry = sim::odometry_config(scenario, s.odometry);
+  // a drive that ends inside the odometry's IMU calibration window leaves no scan to estimate: refuse it
+  const double scan_period_s = 1.0 / scenario.lidar.rate_hz;
+  for (const sim::Strategy& s : strategies)
+    if (s.odometry.use_imu && s.odometry.imu_calibration_s > 0.0 &&
+        scenario.duration < s.odometry.imu_calibration_s + 2.0 * scan_period_s) {
+      std::ostringstream msg;
+      msg << "scenario '" << scenario.name << "': duration " << scenario.duration << " s leaves strategy '" << s.name
+          << "' no scan to estimate: it calibrates its IMU over the first " << s.odometry.imu_calibration_s
+          << " s (odometry.imu_calibration) and needs two scans after that (" << 2.0 * scan_period_s
+          << " s at lidar.rate_hz " << scenario.lidar.rate_hz << "); make duration at least "
+          << s.odometry.imu_calibration_s + 2.0 * scan_period_s << " s";
+      throw sim::ConfigError(msg.str());
+    }
   StrategyRun run(std::move(strategies));
 
   // simulate once; every strategy estimates scan by scan on the same scans; keep the ground truth at the stamps

@@ -25,6 +25,7 @@
 #include <sstream>
 #include <thread>
 
+#include "kf/io/yaml_document.hpp"
 #include "kf/reports/plot.hpp"
 #include "kf/reports/run.hpp"
 #include "kf/reports/stats.hpp"
@@ -159,7 +160,7 @@ YAML::Node load_base(const fs::path& file, const std::string& key, const YAML::N
   if (path.is_relative()) path = file.parent_path() / path;
   *label = path.stem().string();
   (void)sim::load_scenario(path.string());  // a clear error for a missing or bad file, before any override
-  YAML::Node root = YAML::Load(read_text(path));
+  YAML::Node root = io::load_yaml_document(read_text(path), path.string());  // checked by load_scenario above
   if (root.IsNull()) root = YAML::Node(YAML::NodeType::Map);
   return root;
 }
@@ -240,9 +241,9 @@ Sweep load_sweep(const fs::path& file) {
   if (!fs::is_regular_file(file)) throw SweepError(file.string() + ": no such sweep file");
   YAML::Node root;
   try {
-    root = YAML::Load(read_text(file));
-  } catch (const YAML::Exception& e) {
-    throw SweepError(file.string() + ":" + std::to_string(e.mark.line + 1) + ": malformed YAML: " + e.msg);
+    root = io::load_yaml_document(read_text(file), file.string());
+  } catch (const io::YamlError& e) {
+    throw SweepError(e.what());
   }
   if (!root.IsMap()) throw SweepError(file.string() + ": expected a mapping of keys (base, seeds, axes, ...)");
   for (const auto& kv : root)

@@ -15,6 +15,7 @@
 
 #include "kf/core/metrics.hpp"
 #include "kf/core/random.hpp"
+#include "kf/io/yaml_document.hpp"
 #include "kf/reports/plot.hpp"
 #include "kf/reports/stats.hpp"
 #include "kf/sim/output.hpp"
@@ -282,11 +283,13 @@ void write_text(const fs::path& file, const std::string& text) { sim::write_file
 TrainDescriptorConfig load_train_config(const std::string& path) {
   std::ifstream in(path);
   if (!in) throw sim::ConfigError(path + ": cannot read the training config");
+  std::stringstream text;
+  text << in.rdbuf();
   YAML::Node root;
   try {
-    root = YAML::Load(in);
-  } catch (const YAML::Exception& e) {
-    throw sim::ConfigError(path + ": not valid YAML: " + e.what());
+    root = io::load_yaml_document(text.str(), path);
+  } catch (const io::YamlError& e) {
+    throw sim::ConfigError(e.what());
   }
   TrainDescriptorConfig c;
   if (root.IsNull()) return c;
@@ -409,7 +412,7 @@ nlohmann::json train_descriptor(const TrainDescriptorConfig& c, const fs::path& 
   if (!learned_descriptor_available())
     throw std::invalid_argument("train-descriptor: kfsim was built without libtorch (install libtorch-dev and "
                                 "configure again with -DKF_WITH_TORCH=ON)");
-  sim::StagedOutput staged(out, force, sim::OutputKind::Folder, kMarker);
+  sim::StagedOutput staged(out, force, sim::OutputKind::Folder, "descriptor-training");
   const auto t_start = std::chrono::steady_clock::now();
   RangeImageGeometry geometry;
   geometry.rows = c.rows;

@@ -10,6 +10,8 @@
 #include <sstream>
 #include <type_traits>
 
+#include "kf/io/yaml_document.hpp"
+
 namespace kf::sim {
 namespace {
 
@@ -311,10 +313,9 @@ void validate(const Scenario& s, const std::string& source) {
 Scenario parse_scenario(const std::string& yaml_text, const std::string& source) {
   YAML::Node root;
   try {
-    root = YAML::Load(yaml_text);
-  } catch (const YAML::Exception& e) {
-    throw ConfigError(source + ":" + std::to_string(e.mark.line + 1) + ":" + std::to_string(e.mark.column + 1) +
-                      ": malformed YAML: " + e.msg);
+    root = io::load_yaml_document(yaml_text, source);
+  } catch (const io::YamlError& e) {
+    throw ConfigError(e.what());
   }
   Scenario scenario;
   if (root.IsNull()) return scenario;  // an empty file means all defaults

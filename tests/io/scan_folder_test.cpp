@@ -5,6 +5,7 @@
 #include <gtest/gtest.h>
 #include <unistd.h>
 
+#include <cstring>
 #include <fstream>
 #include <limits>
 
@@ -115,4 +116,24 @@ TEST_F(IoTest, DescriptorFileRoundTripsAndRejectsBadFiles) {
   f.values[4] = std::numeric_limits<float>::quiet_NaN();
   write("nan.bin", io::encode_descriptors(f));
   EXPECT_NE(error_of([&] { io::read_descriptors(dir_ / "nan.bin"); }).find("scan 1"), std::string::npos);
+  // a crafted header whose count x record size passes 2^64 (and wraps to the file's size) is refused
+  std::string crafted = bytes.substr(0, 16);
+  const std::uint32_t count = 0xFFFFFFFFu, dimension = 0x40000000u;  // record 2^32 + 16 bytes
+  std::memcpy(crafted.data() + 8, &count, 4);
+  std::memcpy(crafted.data() + 12, &dimension, 4);
+  write("crafted.bin", crafted + std::string(32, '\0'));
+  EXPECT_NE(error_of([&] { io::read_descriptors(dir_ / "crafted.bin"); }).find("header says"), std::string::npos);
+}
+
+TEST_F(IoTest, AHugeDeclaredPcdIsAnErrorNamingTheFileNotBadAlloc) {
+  for (const char* header : {"FIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nCOUNT 1000000000 1 1\nWIDTH 1\nHEIGHT 1\n",
+                             "FIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nCOUNT 1 1 1\nWIDTH 4000000000\nHEIGHT 1\n"}) {
+    const fs::path file =
+        write("huge.pcd", std::string("# .PCD v0.7\nVERSION 0.7\n") + header + "VIEWPOINT 0 0 0 1 0 0 0\nPOINTS " +
+                              (std::string(header).find("4000000000") != std::string::npos ? "4000000000" : "1") +
+                              "\nDATA binary\n" + std::string(64, '\0'));
+    const std::string e = error_of([&] { io::read_pcd_points(file); });
+    EXPECT_NE(e.find(file.string()), std::string::npos) << e;
+    EXPECT_EQ(e.find("no error"), std::string::npos) << e;
+  }
 }

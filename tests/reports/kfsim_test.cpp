@@ -367,6 +367,20 @@ odometry: {keyframe_policy: fixed, preprocess: {voxel_size: 0.4}}
   EXPECT_FALSE(fs::exists(dir_ / "bad_run"));
 }
 
+TEST_F(KfsimTest, ADriveInsideTheImuCalibrationIsRefusedNotAGnuplotError) {
+  // no scan after the 1 s calibration: the run said "y range must be greater than 0 for log scale" before
+  write("short.yaml", "name: short\nduration: 0.8\nscene: {type: campus}\nlidar: {model: os0-32, columns: 512}\n");
+  const Result r = kfsim("run " + path("short.yaml") + " --out " + path("short"));
+  EXPECT_EQ(r.code, 2) << r.output;
+  EXPECT_NE(r.output.find("duration 0.8 s leaves strategy"), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("odometry.imu_calibration"), std::string::npos) << r.output;
+  EXPECT_EQ(r.output.find("gnuplot"), std::string::npos) << r.output;
+  EXPECT_FALSE(fs::exists(dir_ / "short"));
+  EXPECT_EQ(partial_count(), 0);
+  // the same scenario simulates: a dataset needs no calibration
+  EXPECT_EQ(kfsim("simulate " + path("short.yaml") + " --out " + path("short_ds")).code, 0);
+}
+
 TEST_F(KfsimTest, TrailingSlashAndDotOutputsNeverLoseADataset) {
   ASSERT_EQ(kfsim("simulate " + path("small.yaml") + " --out " + path("ds")).code, 0);
   // "ds/" used to stage inside the old dataset and lose both
@@ -426,12 +440,25 @@ TEST_F(KfsimTest, SigintAndSigtermRemoveTheUnfinishedDataset) {
 }
 
 TEST_F(KfsimTest, StaleStagingOfAGoneProcessIsRemovedAndSaid) {
-  // a process id above any Linux pid_max (2^22) never runs
+  // kfsim's staging (its marker names this host) of a process id above any Linux pid_max (2^22): never runs
   fs::create_directories(dir_ / "ds.partial-999999999/scans");
+  char host[256] = {};
+  ::gethostname(host, sizeof(host) - 1);
+  std::ifstream boot_file("/proc/sys/kernel/random/boot_id");
+  std::string boot;
+  std::getline(boot_file, boot);
+  write("ds.partial-999999999/.kfsim-output", "kfsim-output 1\nkind dataset\nhost " + std::string(host) + "\nboot " +
+                                                  boot + "\npid 999999999\nstart 0\n");
+  // a user's folder with a staging-like name is not kfsim's to remove, with or without --force
+  fs::create_directories(dir_ / "ds.partial-2023");
+  write("ds.partial-2023/results.csv", "precious");
   const Result r = kfsim("simulate " + path("small.yaml") + " --out " + path("ds"));
   ASSERT_EQ(r.code, 0) << r.output;
   EXPECT_NE(r.output.find("removed " + path("ds.partial-999999999")), std::string::npos) << r.output;
-  EXPECT_EQ(partial_count(), 0);
+  EXPECT_FALSE(fs::exists(dir_ / "ds.partial-999999999"));
+  EXPECT_EQ(kfsim("simulate " + path("small.yaml") + " --out " + path("ds") + " --force").code, 0);
+  EXPECT_TRUE(fs::exists(dir_ / "ds.partial-2023/results.csv"));
+  EXPECT_EQ(partial_count(), 1);
 }
 
 TEST_F(KfsimTest, SceneExportFollowsTheDatasetRules) {

@@ -98,6 +98,25 @@ TEST(Scenario, MalformedYamlNamesTheFileAndLine) {
   EXPECT_NE(e.find("malformed YAML"), std::string::npos) << e;
 }
 
+TEST(Scenario, AnUnclosedQuoteIsAnErrorNotASilentDefault) {
+  // yaml-cpp reads the rest of the file into the open string: the scenario would silently be the default
+  for (const char* yaml : {"name: \"tiny\nduration: 5\nscene: {type: forest}\n", "name: 'tiny\nduration: 5\n",
+                           "scene: {type: forest}\nname: \"a \\\" b\n"}) {
+    const std::string e = error_of(yaml);
+    EXPECT_NE(e.find("test.yaml:"), std::string::npos) << yaml << " -> " << e;
+    EXPECT_NE(e.find("never closed"), std::string::npos) << yaml << " -> " << e;
+  }
+  // closed quotes, escapes and doubled single quotes are fine
+  EXPECT_EQ(parse_scenario("name: \"a \\\" b\"\nduration: 5\n", "t").name, "a \" b");
+  EXPECT_EQ(parse_scenario("name: 'it''s'\n", "t").name, "it's");
+}
+
+TEST(Scenario, ASecondYamlDocumentIsAnError) {
+  const std::string e = error_of("duration: 5\n---\nduration: 7\n");
+  EXPECT_NE(e.find("test.yaml:3:"), std::string::npos) << e;
+  EXPECT_NE(e.find("second YAML document"), std::string::npos) << e;
+}
+
 TEST(Scenario, MissingFileIsAnError) {
   EXPECT_THROW(kf::sim::load_scenario("/nonexistent/scenario.yaml"), ConfigError);
 }
