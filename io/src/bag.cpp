@@ -443,14 +443,18 @@ BagInfo inspect_bag(const fs::path& file, const BagTopics& topics) {
 
   // static transforms and metadata (small, latched), the frames of the first cloud and imu message
   if (has_tf)
-    for (const rosbag::MessageInstance& mi : rosbag::View(bag, rosbag::TopicQuery(topics.tf_static)))
-      for (const auto& s : mi.instantiate<tf2_msgs::TFMessage>()->transforms) {
+    for (const rosbag::MessageInstance& mi : rosbag::View(bag, rosbag::TopicQuery(topics.tf_static))) {
+      // the message held while its transforms are read (a member of the temporary would be freed first)
+      const auto message = mi.instantiate<tf2_msgs::TFMessage>();
+      if (!message) continue;
+      for (const auto& s : message->transforms) {
         const auto& t = s.transform.translation;
         const auto& q = s.transform.rotation;
         info.static_transforms.push_back(
             {s.header.frame_id, s.child_frame_id,
              pose_from_quaternion(Vec3d(t.x, t.y, t.z), Eigen::Vector4d(q.x, q.y, q.z, q.w))});
       }
+    }
   if (has_metadata)
     for (const rosbag::MessageInstance& mi : rosbag::View(bag, rosbag::TopicQuery(topics.metadata)))
       info.metadata = mi.instantiate<std_msgs::String>()->data;

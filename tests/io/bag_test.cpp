@@ -231,3 +231,33 @@ TEST_F(BagTest, BadInputNamesTheFileAndTopic) {
             std::string::npos)
       << e;
 }
+
+TEST_F(BagTest, StaticTransformsAreReadWhileTheirMessageLives) {
+  // many transforms with frame names too long for the small-string buffer: read from a message that was freed
+  // (the loop once ran over a member of a temporary), they come out as garbage or crash; under ASan it is a
+  // heap-use-after-free in inspect_bag
+  std::vector<io::BagTransform> transforms;
+  for (int i = 0; i < 40; ++i)
+    transforms.push_back({"a_parent_frame_with_a_long_name_" + std::to_string(i),
+                          "a_child_frame_with_an_even_longer_name_" + std::to_string(i),
+                          pose_from_xyz_rpy_deg(Vec3d(0.1 * i, -0.2, 0.3), Vec3d(1.0 * i, 2.0, -3.0))});
+  const fs::path file = dir_ / "tf.bag";
+  {
+    io::BagWriter bag(file);
+    bag.write_static_tf(kT0, transforms);
+    bag.write_static_tf(kT0 + 1, {{"os_sensor", "os_imu", Iso3d::Identity()}});
+    bag.write_cloud("/ouster/points", destaggered_cloud(kT0), kT0 + 100'000'000);
+    bag.write_imu("/ouster/imu", io::BagImu{kT0, "os_imu", Vec3d::Zero(), Vec3d::Zero(), 0, 0});
+    bag.close();
+  }
+  const io::BagInfo info = io::inspect_bag(file, {});
+  ASSERT_EQ(info.static_transforms.size(), transforms.size() + 1);
+  for (std::size_t i = 0; i < transforms.size(); ++i) {
+    EXPECT_EQ(info.static_transforms[i].parent, transforms[i].parent) << i;
+    EXPECT_EQ(info.static_transforms[i].child, transforms[i].child) << i;
+    EXPECT_TRUE(info.static_transforms[i].T_parent_child.matrix() ==
+                io::as_written_to_bag(transforms[i].T_parent_child).matrix())
+        << i;
+  }
+  EXPECT_EQ(info.static_transforms.back().child, "os_imu");
+}
