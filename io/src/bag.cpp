@@ -83,9 +83,30 @@ constexpr std::uint32_t kPointStep = 48;
 constexpr std::uint32_t kOffX = 0, kOffY = 4, kOffZ = 8, kOffIntensity = 16, kOffT = 20, kOffReflectivity = 24,
                         kOffRing = 26, kOffAmbient = 28, kOffRange = 32;
 
-rosbag::Bag open_for_reading(const fs::path& file) {
+/// Checks that @p file can be a bag before rosbag opens it: opening a FIFO would block, and rosbag says "no such
+/// file" or "Error reading version line" for a folder, a device or a text file. Throws BagError naming it.
+void check_bag_file(const fs::path& file) {
   std::error_code ec;
-  if (!fs::is_regular_file(file, ec)) throw BagError(file.string() + ": no such bag file");
+  const fs::file_status st = fs::status(file, ec);
+  if (st.type() == fs::file_type::not_found) throw BagError(file.string() + ": no such bag file");
+  if (ec) throw BagError(file.string() + ": cannot look at it: " + ec.message());
+  if (fs::is_directory(st)) throw BagError(file.string() + ": is a folder, not a bag file");
+  if (!fs::is_regular_file(st))
+    throw BagError(file.string() + ": is not a regular file (a device, FIFO or socket), not a bag file");
+
+  // the version line rosbag reads first: V2.0, or V1.2 (which rosbag reads too)
+  char head[16] = {};
+  std::FILE* f = std::fopen(file.c_str(), "rb");
+  if (f == nullptr) throw BagError(file.string() + ": cannot open: " + std::strerror(errno));
+  const std::size_t n = std::fread(head, 1, sizeof(head) - 1, f);
+  std::fclose(f);
+  const std::string line(head, n);
+  if (line.rfind("#ROSBAG V2.0\n", 0) != 0 && line.rfind("#ROSRECORD V1.2\n", 0) != 0)
+    throw BagError(file.string() + ": is not a ROS bag: no '#ROSBAG V2.0' header in its first bytes");
+}
+
+rosbag::Bag open_for_reading(const fs::path& file) {
+  check_bag_file(file);
   rosbag::Bag bag;
   try {
     bag.open(file.string(), rosbag::bagmode::Read);
@@ -93,6 +114,18 @@ rosbag::Bag open_for_reading(const fs::path& file) {
     throw BagError(file.string() + ": not a ROS 1 bag (rosbag: " + e.what() + ")");
   }
   return bag;
+}
+
+/// "FILE: topic T: message I (0-based within the topic)", @p at_topic being "FILE: topic T".
+std::string message_where(const std::string& at_topic, std::size_t index) {
+  return at_topic + ": message " + std::to_string(index) + " (0-based within the topic)";
+}
+
+/// "x, y, z" of a vector, non-finite values as nan, inf, -inf.
+std::string vector_text(const Vec3d& v) {
+  char buf[96];
+  std::snprintf(buf, sizeof(buf), "%.9g, %.9g, %.9g", v.x(), v.y(), v.z());
+  return buf;
 }
 
 std::vector<BagTopicInfo> list_topics(const rosbag::Bag& bag) {
@@ -167,8 +200,10 @@ std::size_t field_size(std::uint8_t type) {
   return 0;
 }
 
-/// The returns of @p cloud (see read_bag). @p where names file and topic for errors.
-BagScan to_scan(const sensor_msgs::PointCloud2& cloud, const std::string& where) {
+/// The returns of @p cloud, message @p index on its topic (see read_bag); @p at_topic ("FILE: topic T") and the
+/// index name it in errors.
+BagScan to_scan(const sensor_msgs::PointCloud2& cloud, const std::string& at_topic, std::size_t index) {
+  const auto where = [&] { return message_where(at_topic, index); };
   // the fields: x y z and one per-point time
   const sensor_msgs::PointField *fx = nullptr, *fy = nullptr, *fz = nullptr, *ft = nullptr;
   std::string names;
@@ -184,18 +219,18 @@ BagScan to_scan(const sensor_msgs::PointCloud2& cloud, const std::string& where)
       ft = &f;
   }
   if (fx == nullptr || fy == nullptr || fz == nullptr)
-    throw BagError(where + ": cloud without x y z (fields: " + names + ")");
+    throw BagError(where() + ": cloud without x y z (fields: " + names + ")");
   if (ft == nullptr)
-    throw BagError(where + ": cloud without a per-point time field (fields: " + names +
+    throw BagError(where() + ": cloud without a per-point time field (fields: " + names +
                    "); expected t (uint32, ns since the stamp: Ouster), time (float32, s since the stamp: Velodyne) "
                    "or timestamp (float64, s since the epoch: Hesai)");
-  if (cloud.is_bigendian) throw BagError(where + ": big-endian clouds are not supported");
+  if (cloud.is_bigendian) throw BagError(where() + ": big-endian clouds are not supported");
   for (const sensor_msgs::PointField* f : {fx, fy, fz, ft})
     if (f->offset + field_size(f->datatype) > cloud.point_step)
-      throw BagError(where + ": field " + f->name + " lies outside point_step " + std::to_string(cloud.point_step));
+      throw BagError(where() + ": field " + f->name + " lies outside point_step " + std::to_string(cloud.point_step));
   if (static_cast<std::size_t>(cloud.point_step) * cloud.width > cloud.row_step ||
       static_cast<std::size_t>(cloud.row_step) * cloud.height > cloud.data.size())
-    throw BagError(where + ": cloud data (" + std::to_string(cloud.data.size()) + " bytes) shorter than height " +
+    throw BagError(where() + ": cloud data (" + std::to_string(cloud.data.size()) + " bytes) shorter than height " +
                    std::to_string(cloud.height) + " x row_step " + std::to_string(cloud.row_step));
 
   // per point its time relative to the stamp [ns]
@@ -241,7 +276,7 @@ BagScan to_scan(const sensor_msgs::PointCloud2& cloud, const std::string& where)
   for (const Return& q : all) {
     const TimeNs dt = q.t - first;
     if (dt > static_cast<TimeNs>(std::numeric_limits<std::uint32_t>::max()))
-      throw BagError(where + ": a point " + seconds_text(dt) + " after the stamp (at most 4.29 s)");
+      throw BagError(where() + ": a point " + seconds_text(dt) + " after the stamp (at most 4.29 s)");
     scan.points.push_back(q.p);
     scan.t_offset_ns.push_back(static_cast<std::uint32_t>(dt));
   }
@@ -254,8 +289,8 @@ class StampOrder {
   StampOrder(std::string where, bool strict) : where_(std::move(where)), strict_(strict) {}
   void check(TimeNs t) {
     if (count_ > 0 && (t < last_ || (strict_ && t == last_)))
-      throw BagError(where_ + ": message " + std::to_string(count_) + " is stamped " + seconds_text(t) +
-                     ", not after the previous one (" + seconds_text(last_) + "): stamps must increase");
+      throw BagError(message_where(where_, count_) + " is stamped " + seconds_text(t) + ", not after the previous one (" +
+                     seconds_text(last_) + "): stamps must increase");
     last_ = t;
     ++count_;
   }
@@ -479,19 +514,30 @@ void read_bag(const fs::path& file, const BagTopics& topics, const BagCallbacks&
   StampOrder points_order(at + topics.points, true), imu_order(at + topics.imu, false),
       truth_order(at + topics.truth, false);
 
-  // one pass in record-time order; each message checked for its stamp, converted and handed out
+  // one pass in record-time order; each message checked (stamp, values), converted and handed out; the indices
+  // count messages per topic, from 0, for errors
+  std::size_t points_index = 0, imu_index = 0;
   try {
     for (const rosbag::MessageInstance& mi : rosbag::View(bag, rosbag::TopicQuery(wanted))) {
       const std::string& topic = mi.getTopic();
       if (topic == topics.points) {
+        const std::size_t index = points_index++;
         const auto cloud = mi.instantiate<sensor_msgs::PointCloud2>();
-        if (!cloud) throw BagError(at + topic + ": not a sensor_msgs/PointCloud2");
+        if (!cloud) throw BagError(message_where(at + topic, index) + ": not a sensor_msgs/PointCloud2");
         points_order.check(from_ros(cloud->header.stamp));
-        const BagScan scan = to_scan(*cloud, at + topic);  // checked also when nobody listens
+        if (static_cast<std::uint64_t>(cloud->height) * cloud->width == 0)
+          throw BagError(message_where(at + topic, index) + ": the cloud is empty (height " +
+                         std::to_string(cloud->height) + " x width " + std::to_string(cloud->width) + " points)");
+        const BagScan scan = to_scan(*cloud, at + topic, index);  // checked also when nobody listens
+        if (scan.points.empty())
+          throw BagError(message_where(at + topic, index) + ": no return among its " +
+                         std::to_string(static_cast<std::uint64_t>(cloud->height) * cloud->width) +
+                         " points (every x y z is NaN, infinite or zero): an empty cloud");
         if (callbacks.on_scan) callbacks.on_scan(scan);
       } else if (topic == topics.imu) {
+        const std::size_t index = imu_index++;
         const auto m = mi.instantiate<sensor_msgs::Imu>();
-        if (!m) throw BagError(at + topic + ": not a sensor_msgs/Imu");
+        if (!m) throw BagError(message_where(at + topic, index) + ": not a sensor_msgs/Imu");
         BagImu s;
         s.stamp = from_ros(m->header.stamp);
         imu_order.check(s.stamp);
@@ -500,6 +546,12 @@ void read_bag(const fs::path& file, const BagTopics& topics, const BagCallbacks&
         s.gyro = Vec3d(m->angular_velocity.x, m->angular_velocity.y, m->angular_velocity.z);
         s.acc_variance = m->linear_acceleration_covariance[0];
         s.gyro_variance = m->angular_velocity_covariance[0];
+        if (!s.acc.allFinite())
+          throw BagError(message_where(at + topic, index) + ": linear_acceleration is not finite (" +
+                         vector_text(s.acc) + " m/s^2)");
+        if (!s.gyro.allFinite())
+          throw BagError(message_where(at + topic, index) + ": angular_velocity is not finite (" +
+                         vector_text(s.gyro) + " rad/s)");
         if (callbacks.on_imu) callbacks.on_imu(s);
       } else if (topic == topics.truth) {
         StampedPose p;

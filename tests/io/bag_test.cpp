@@ -2,6 +2,7 @@
 // order, IMU values, poses through their quaternion), and bad input fails with a message naming file and topic.
 #include <gtest/gtest.h>
 
+#include <sys/stat.h>
 #include <unistd.h>
 
 #include <cmath>
@@ -17,6 +18,20 @@ using namespace kf;
 namespace {
 
 constexpr TimeNs kT0 = 1'700'000'000LL * kNsPerSec;  // a Unix time, as recorded bags carry
+
+/// A cloud of @p rows x @p columns returns 1 m ahead, each @p t ns after the stamp.
+io::OusterCloud flat_cloud(TimeNs stamp, int rows, int columns) {
+  io::OusterCloud cloud;
+  cloud.stamp = stamp;
+  cloud.rows = rows;
+  cloud.columns = columns;
+  for (int r = 0; r < rows; ++r)
+    for (int c = 0; c < columns; ++c)
+      cloud.points.push_back(io::OusterPoint{1.0f, 0.01f * static_cast<float>(c), 0.01f * static_cast<float>(r), 1.0f,
+                                             static_cast<std::uint32_t>(1000 * c), 0, static_cast<std::uint16_t>(r), 0,
+                                             1000});
+  return cloud;
+}
 
 class BagTest : public ::testing::Test {
  protected:
@@ -182,7 +197,7 @@ TEST_F(BagTest, BadInputNamesTheFileAndTopic) {
   std::ofstream(text) << "these are not the bytes of a bag\n";
   std::string e = error_of([&] { io::inspect_bag(text, {}); });
   EXPECT_NE(e.find(text.string()), std::string::npos) << e;
-  EXPECT_NE(e.find("not a ROS 1 bag"), std::string::npos) << e;
+  EXPECT_NE(e.find("is not a ROS bag"), std::string::npos) << e;
   EXPECT_FALSE(io::is_kfsim_bag(text));
   e = error_of([&] { io::inspect_bag(dir_ / "missing.bag", {}); });
   EXPECT_NE(e.find("missing.bag: no such bag file"), std::string::npos) << e;
@@ -207,7 +222,9 @@ TEST_F(BagTest, BadInputNamesTheFileAndTopic) {
   // unsorted cloud stamps: the second cloud is stamped before the first
   const fs::path unsorted = write_bag("unsorted.bag", kT0 - 1);
   e = error_of([&] { io::read_bag(unsorted, {}, {}); });
-  EXPECT_NE(e.find(unsorted.string() + ": topic /ouster/points: message 1 is stamped"), std::string::npos) << e;
+  EXPECT_NE(e.find(unsorted.string() + ": topic /ouster/points: message 1 (0-based within the topic) is stamped"),
+            std::string::npos)
+      << e;
   EXPECT_NE(e.find("stamps must increase"), std::string::npos) << e;
 
   // a cloud without a per-point time field
@@ -226,10 +243,34 @@ TEST_F(BagTest, BadInputNamesTheFileAndTopic) {
     bag.close();
   }
   e = error_of([&] { io::read_bag(no_time, {}, {}); });
-  EXPECT_NE(e.find(no_time.string() + ": topic /ouster/points: cloud without a per-point time field (fields: x y z "
-                                      "intensity)"),
+  EXPECT_NE(e.find(no_time.string() + ": topic /ouster/points: message 0 (0-based within the topic): cloud without "
+                                      "a per-point time field (fields: x y z intensity)"),
             std::string::npos)
       << e;
+}
+
+TEST_F(BagTest, WhatIsNotABagIsSaidSo) {
+  // a folder, a FIFO (never opened: that would block), a device, a text file, a missing file
+  const fs::path folder = dir_ / "folder.bag";
+  fs::create_directories(folder);
+  std::string e = error_of([&] { io::inspect_bag(folder, {}); });
+  EXPECT_NE(e.find(folder.string() + ": is a folder, not a bag file"), std::string::npos) << e;
+  const fs::path fifo = dir_ / "fifo.bag";
+  ASSERT_EQ(::mkfifo(fifo.c_str(), 0600), 0);
+  e = error_of([&] { io::read_bag(fifo, {}, {}); });
+  EXPECT_NE(e.find(fifo.string() + ": is not a regular file"), std::string::npos) << e;
+  e = error_of([&] { io::inspect_bag("/dev/zero", {}); });
+  EXPECT_NE(e.find("/dev/zero: is not a regular file"), std::string::npos) << e;
+  const fs::path text = dir_ / "notes.bag";
+  std::ofstream(text) << "these are not the bytes of a bag\n";
+  e = error_of([&] { io::inspect_bag(text, {}); });
+  EXPECT_NE(e.find(text.string() + ": is not a ROS bag: no '#ROSBAG V2.0' header"), std::string::npos) << e;
+  const fs::path empty = dir_ / "empty.bag";
+  std::ofstream{empty};
+  e = error_of([&] { io::read_bag(empty, {}, {}); });
+  EXPECT_NE(e.find(empty.string() + ": is not a ROS bag: no '#ROSBAG V2.0' header"), std::string::npos) << e;
+  e = error_of([&] { io::inspect_bag(dir_ / "missing.bag", {}); });
+  EXPECT_NE(e.find("missing.bag: no such bag file"), std::string::npos) << e;
 }
 
 TEST_F(BagTest, StaticTransformsAreReadWhileTheirMessageLives) {
@@ -260,4 +301,65 @@ TEST_F(BagTest, StaticTransformsAreReadWhileTheirMessageLives) {
         << i;
   }
   EXPECT_EQ(info.static_transforms.back().child, "os_imu");
+}
+
+TEST_F(BagTest, NonFiniteImuSamplesAndEmptyCloudsAreRejected) {
+  // a bag with one bad message on one topic, the rest good; the error names file, topic and 0-based index
+  const auto bag_with = [&](const std::string& name, const auto& bad) {
+    const fs::path file = dir_ / name;
+    io::BagWriter bag(file);
+    for (int i = 0; i < 4; ++i) {
+      io::BagImu imu{kT0 + i * 10'000'000, "os_imu", Vec3d(0, 0, 9.8), Vec3d::Zero(), 0, 0};
+      bad(bag, i, &imu, nullptr);
+      bag.write_imu("/ouster/imu", imu);
+    }
+    for (int i = 0; i < 3; ++i) {
+      io::OusterCloud cloud = flat_cloud(kT0 + i * 100'000'000, 2, 4);
+      bad(bag, i, nullptr, &cloud);
+      bag.write_cloud("/ouster/points", cloud, cloud.stamp + 100'000'000);
+    }
+    bag.close();
+    return file;
+  };
+  const double nan = std::numeric_limits<double>::quiet_NaN(), inf = std::numeric_limits<double>::infinity();
+
+  // the clean bag reads
+  const fs::path good = bag_with("good.bag", [](io::BagWriter&, int, io::BagImu*, io::OusterCloud*) {});
+  EXPECT_EQ(error_of([&] { io::read_bag(good, {}, {}); }), "");
+
+  const fs::path acc = bag_with("acc.bag", [&](io::BagWriter&, int i, io::BagImu* imu, io::OusterCloud*) {
+    if (imu != nullptr && i == 2) imu->acc.y() = nan;
+  });
+  std::string e = error_of([&] { io::read_bag(acc, {}, {}); });
+  EXPECT_NE(e.find(acc.string() + ": topic /ouster/imu: message 2 (0-based within the topic): linear_acceleration"),
+            std::string::npos)
+      << e;
+  EXPECT_NE(e.find("nan"), std::string::npos) << e;
+
+  const fs::path gyro = bag_with("gyro.bag", [&](io::BagWriter&, int i, io::BagImu* imu, io::OusterCloud*) {
+    if (imu != nullptr && i == 0) imu->gyro.z() = -inf;
+  });
+  e = error_of([&] { io::read_bag(gyro, {}, {}); });
+  EXPECT_NE(e.find(gyro.string() + ": topic /ouster/imu: message 0 (0-based within the topic): angular_velocity"),
+            std::string::npos)
+      << e;
+  EXPECT_NE(e.find("inf"), std::string::npos) << e;
+
+  // a cloud with no points at all, and one with points but no return among them
+  const fs::path empty = bag_with("empty.bag", [&](io::BagWriter&, int i, io::BagImu*, io::OusterCloud* cloud) {
+    if (cloud != nullptr && i == 1) cloud->rows = 0, cloud->points.clear();
+  });
+  e = error_of([&] { io::read_bag(empty, {}, {}); });
+  EXPECT_NE(e.find(empty.string() + ": topic /ouster/points: message 1 (0-based within the topic): the cloud is "
+                                    "empty"),
+            std::string::npos)
+      << e;
+  const fs::path blank = bag_with("blank.bag", [&](io::BagWriter&, int i, io::BagImu*, io::OusterCloud* cloud) {
+    if (cloud != nullptr && i == 2)
+      for (io::OusterPoint& p : cloud->points) p.x = p.y = p.z = std::numeric_limits<float>::quiet_NaN();
+  });
+  e = error_of([&] { io::read_bag(blank, {}, {}); });
+  EXPECT_NE(e.find(blank.string() + ": topic /ouster/points: message 2 (0-based within the topic): no return"),
+            std::string::npos)
+      << e;
 }

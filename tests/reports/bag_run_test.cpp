@@ -243,7 +243,7 @@ TEST_F(BagRunTest, BadInputIsAClearErrorAndNothingIsReplaced) {
   std::ofstream(dir_ / "notes.bag") << "plain text\n";
   Result r = kfsim("run --bag " + path("notes.bag") + " --out " + path("bad1"));
   EXPECT_EQ(r.code, 2) << r.output;
-  EXPECT_NE(r.output.find(path("notes.bag") + ": not a ROS 1 bag"), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find(path("notes.bag") + ": is not a ROS bag"), std::string::npos) << r.output;
   EXPECT_FALSE(fs::exists(dir_ / "bad1"));
 
   // a missing topic names the file, the topic and what the bag has

@@ -166,8 +166,9 @@ struct BagInfo {
 };
 
 /// Opens @p file, lists its topics and reads the static transforms, metadata and the two frames. Throws
-/// BagError naming the file for a missing file, a file that is not a bag, and (naming the topic, listing what the
-/// bag has) a points or imu topic without messages or with the wrong type, or a truth topic of the wrong type.
+/// BagError naming the file for a missing file, a folder, anything but a regular file (never opened: a FIFO would
+/// block), a file without a bag's version line, and (naming the topic, listing what the bag has) a points or imu
+/// topic without messages or with the wrong type, or a truth topic of the wrong type.
 BagInfo inspect_bag(const std::filesystem::path& file, const BagTopics& topics);
 
 /// A cloud as the odometry reads it: its returns only, with their times.
@@ -189,8 +190,10 @@ struct BagCallbacks {
 /// points with finite, not all-zero x y z; an organised cloud's are handed out row by row, each row in time
 /// order (a destaggered Ouster cloud comes out in measurement order). Per-point time from the field t (uint32 ns
 /// since the stamp: Ouster), time (float32 s since the stamp: Velodyne, LIO-SAM) or timestamp (float64 s since
-/// the epoch: Hesai). Throws BagError naming the file and topic for a cloud without x y z or a time field, and for
-/// stamps that do not increase on a topic (message index and both stamps).
+/// the epoch: Hesai). Throws BagError naming the file, the topic and the message (its 0-based index on that topic)
+/// for a cloud without x y z or a time field, an empty cloud (no points, or no return among them), an IMU sample
+/// with a non-finite linear_acceleration or angular_velocity, and stamps that do not increase on a topic (both
+/// stamps); and for what inspect_bag rejects as a file.
 void read_bag(const std::filesystem::path& file, const BagTopics& topics, const BagCallbacks& callbacks);
 
 /// True when @p file is a bag whose connections kfsim wrote (callerid "/kfsim"); false for anything else.
