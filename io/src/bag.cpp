@@ -13,7 +13,13 @@
 #include <std_msgs/String.h>
 #include <tf2_msgs/TFMessage.h>
 
+#include <dirent.h>
+#include <fcntl.h>
+#include <sys/stat.h>
+#include <unistd.h>
+
 #include <algorithm>
+#include <cerrno>
 #include <cmath>
 #include <cstring>
 #include <limits>
@@ -22,6 +28,7 @@
 #include <optional>
 
 #include "kf/io/bag.hpp"
+#include "kf/io/output.hpp"
 
 namespace kf::io {
 namespace fs = std::filesystem;
@@ -302,6 +309,50 @@ class StampOrder {
   std::size_t count_ = 0;
 };
 
+/// What rosbag's open file is, found by the inode it opened: the descriptor under its FILE.
+struct OpenedFile {
+  int fd = -1;  // -1: not found (no /proc, or more than one descriptor on the file)
+  dev_t dev = 0;
+  ino_t ino = 0;
+};
+
+/// The one read-write descriptor of this process open on @p file, or none.
+OpenedFile find_descriptor(const fs::path& file) {
+  OpenedFile found;
+  struct stat want {};
+  if (::stat(file.c_str(), &want) != 0) return found;
+  DIR* dir = ::opendir("/proc/self/fd");
+  if (dir == nullptr) return found;
+  int matches = 0;
+  while (const dirent* e = ::readdir(dir)) {
+    char* end = nullptr;
+    const long fd = std::strtol(e->d_name, &end, 10);
+    struct stat st {};
+    if (end == e->d_name || *end != '\0' || fd == ::dirfd(dir) || ::fstat(static_cast<int>(fd), &st) != 0) continue;
+    if (st.st_dev != want.st_dev || st.st_ino != want.st_ino) continue;
+    if ((::fcntl(static_cast<int>(fd), F_GETFL) & O_ACCMODE) != O_RDWR) continue;
+    ++matches;
+    found = {static_cast<int>(fd), st.st_dev, st.st_ino};
+  }
+  ::closedir(dir);
+  return matches == 1 ? found : OpenedFile{};
+}
+
+/// True while @p f.fd is still the descriptor found (fclose has not closed it, nothing reuses its number).
+bool still_open(const OpenedFile& f) {
+  struct stat st {};
+  return f.fd >= 0 && ::fstat(f.fd, &st) == 0 && st.st_dev == f.dev && st.st_ino == f.ino;
+}
+
+/// Bags given up after an error whose own close could not run safely: kept reachable, never destroyed.
+std::vector<rosbag::Bag*>& abandoned_bags() {
+  static auto* bags = new std::vector<rosbag::Bag*>;
+  return *bags;
+}
+
+/// " (the system's reason)" for @p error, "" for none.
+std::string system_reason(int error) { return error == 0 ? "" : std::string(" (") + std::strerror(error) + ")"; }
+
 }  // namespace
 
 bool bag_support() { return true; }
@@ -310,37 +361,103 @@ void require_bag_support(const fs::path&) {}
 // ---------------------------------------------------------------------------------------------------------------
 // writing
 
+// rosbag::Bag closes from its destructor, and closing writes the index: after a write or close that threw, that
+// second close writes again (throwing from a destructor: std::terminate), and after a failed fclose it seeks on a
+// freed FILE. So the Bag is held by pointer and, after any error, abandoned: its descriptor is pointed at
+// /dev/null and the Bag closed there (nothing reaches the disk, the FILE is freed, the file's space is released
+// once its name is removed), or, when the descriptor is no longer rosbag's, the Bag is never touched again.
 struct BagWriter::Impl {
-  rosbag::Bag bag;
+  std::unique_ptr<rosbag::Bag> bag = std::make_unique<rosbag::Bag>();
+  OpenedFile opened;
+  std::string failure;             // the first error; the bag has been abandoned ("" = none)
   sensor_msgs::PointCloud2 cloud;  // reused: its data buffer keeps its size from scan to scan
   std::map<std::string, boost::shared_ptr<ros::M_string>> headers;
 
+  /// Throws OutputError once an earlier error gave the bag up, or once it is closed.
+  void check_usable(const fs::path& file) const {
+    if (!failure.empty())
+      throw OutputError(file.string() + ": not written after an earlier error (" + failure + ")");
+    if (!bag) throw OutputError(file.string() + ": written after close()");
+  }
+
+  /// Gives the bag up after an error; never throws.
+  void abandon() noexcept {
+    if (!bag) return;
+    if (!bag->isOpen()) {
+      bag.reset();
+      return;
+    }
+    if (still_open(opened)) {
+      const int null = ::open("/dev/null", O_WRONLY | O_CLOEXEC);
+      const bool redirected = null >= 0 && ::dup2(null, opened.fd) == opened.fd;
+      if (null >= 0) ::close(null);
+      if (redirected) {
+        try {
+          bag->close();
+          bag.reset();
+          return;
+        } catch (...) {
+          // closing into /dev/null failed: given up below
+        }
+      }
+    }
+    try {
+      abandoned_bags().push_back(bag.get());
+    } catch (...) {
+      // out of memory: leaked unreachable, which is still safe
+    }
+    (void)bag.release();
+  }
+
+  /// Records @p what as the failure, abandons the bag and throws OutputError naming @p file.
+  [[noreturn]] void fail(const fs::path& file, const std::string& what, int error) {
+    if (failure.empty()) failure = what + system_reason(error);
+    abandon();
+    throw OutputError(file.string() + ": " + what + system_reason(error));
+  }
+
   template <class M>
   void write(const fs::path& file, const std::string& topic, TimeNs record_time, const M& message, bool latched) {
+    check_usable(file);
     auto& h = headers[topic];
     if (!h) h = connection_header<M>(topic, latched);
+    const ros::Time time = to_ros(record_time, file);
+    errno = 0;
     try {
-      bag.write(topic, to_ros(record_time, file), message, h);
+      bag->write(topic, time, message, h);
     } catch (const rosbag::BagException& e) {
-      throw BagError(file.string() + ": topic " + topic + ": cannot write: " + e.what());
+      const int error = errno;
+      fail(file, "topic " + topic + ": cannot write: " + e.what(), error);
     }
   }
 };
 
 BagWriter::BagWriter(const fs::path& file) : impl_(std::make_unique<Impl>()), file_(file) {
+  errno = 0;
   try {
-    impl_->bag.open(file.string(), rosbag::bagmode::Write);
+    impl_->bag->open(file.string(), rosbag::bagmode::Write);
   } catch (const rosbag::BagException& e) {
-    throw BagError(file.string() + ": cannot create bag: " + e.what());
+    const int error = errno;
+    impl_->opened = find_descriptor(file);  // fopen may have succeeded, the first write failed
+    impl_->fail(file, std::string("cannot create the bag: ") + e.what(), error);
   }
+  impl_->opened = find_descriptor(file);
 }
 
 BagWriter::~BagWriter() {
+  if (!impl_ || !impl_->bag) return;
   try {
-    if (impl_ && impl_->bag.isOpen()) impl_->bag.close();
+    if (impl_->bag->isOpen()) impl_->bag->close();
   } catch (...) {
     // the unfinished file is removed by its StagedOutput
+    impl_->abandon();
   }
+}
+
+void BagWriter::discard() noexcept {
+  if (!impl_) return;
+  if (impl_->failure.empty()) impl_->failure = "discarded";
+  impl_->abandon();
 }
 
 void BagWriter::write_cloud(const std::string& topic, const OusterCloud& in, TimeNs record_time) {
@@ -450,10 +567,15 @@ void BagWriter::write_string(const std::string& topic, TimeNs record_time, const
 }
 
 void BagWriter::close() {
+  if (!impl_->bag && impl_->failure.empty()) return;  // closed already
+  impl_->check_usable(file_);
+  errno = 0;
   try {
-    impl_->bag.close();
+    impl_->bag->close();
+    impl_->bag.reset();
   } catch (const rosbag::BagException& e) {
-    throw BagError(file_.string() + ": cannot finish bag: " + e.what());
+    const int error = errno;
+    impl_->fail(file_, std::string("cannot finish the bag: ") + e.what(), error);
   }
 }
 

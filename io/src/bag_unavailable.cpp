@@ -28,6 +28,7 @@ void BagWriter::write_odometry(const std::string&, TimeNs, const std::string&, c
 void BagWriter::write_static_tf(TimeNs, const std::vector<BagTransform>&) { unavailable(file_); }
 void BagWriter::write_string(const std::string&, TimeNs, const std::string&, bool) { unavailable(file_); }
 void BagWriter::close() { unavailable(file_); }
+void BagWriter::discard() noexcept {}
 
 BagInfo inspect_bag(const std::filesystem::path& file, const BagTopics&) { unavailable(file); }
 void read_bag(const std::filesystem::path& file, const BagTopics&, const BagCallbacks&) { unavailable(file); }

@@ -2,6 +2,9 @@
 // order, IMU values, poses through their quaternion), and bad input fails with a message naming file and topic.
 #include <gtest/gtest.h>
 
+#include <fcntl.h>
+#include <signal.h>
+#include <sys/resource.h>
 #include <sys/stat.h>
 #include <unistd.h>
 
@@ -11,6 +14,7 @@
 #include <limits>
 
 #include "kf/io/bag.hpp"
+#include "kf/io/output.hpp"
 
 namespace fs = std::filesystem;
 using namespace kf;
@@ -18,6 +22,41 @@ using namespace kf;
 namespace {
 
 constexpr TimeNs kT0 = 1'700'000'000LL * kNsPerSec;  // a Unix time, as recorded bags carry
+
+/// The descriptors of this process open on @p file (same device and inode).
+std::vector<int> fds_on(const fs::path& file) {
+  std::vector<int> fds;
+  struct stat want {};
+  if (::stat(file.c_str(), &want) != 0) return fds;
+  for (const auto& e : fs::directory_iterator("/proc/self/fd")) {
+    const int fd = std::atoi(e.path().filename().c_str());
+    struct stat st {};
+    if (::fstat(fd, &st) == 0 && st.st_dev == want.st_dev && st.st_ino == want.st_ino) fds.push_back(fd);
+  }
+  return fds;
+}
+
+/// Points the one descriptor open on @p file at /dev/full: from now on every write to it fails (ENOSPC), as on a
+/// full disk, while the file name stays where it is. False if there is not exactly one such descriptor.
+bool make_writes_fail(const fs::path& file) {
+  const std::vector<int> fds = fds_on(file);
+  if (fds.size() != 1) return false;
+  const int full = ::open("/dev/full", O_WRONLY | O_CLOEXEC);
+  const bool ok = full >= 0 && ::dup2(full, fds[0]) == fds[0];
+  if (full >= 0) ::close(full);
+  return ok;
+}
+
+/// The message of the OutputError @p f throws ("" if it throws none; other exceptions fail the test).
+template <class F>
+std::string output_error_of(F&& f) {
+  try {
+    f();
+  } catch (const io::OutputError& e) {
+    return e.what();
+  }
+  return "";
+}
 
 /// A cloud of @p rows x @p columns returns 1 m ahead, each @p t ns after the stamp.
 io::OusterCloud flat_cloud(TimeNs stamp, int rows, int columns) {
@@ -362,4 +401,66 @@ TEST_F(BagTest, NonFiniteImuSamplesAndEmptyCloudsAreRejected) {
   EXPECT_NE(e.find(blank.string() + ": topic /ouster/points: message 2 (0-based within the topic): no return"),
             std::string::npos)
       << e;
+}
+
+TEST_F(BagTest, AFileThatCannotBeWrittenIsAnOutputErrorNotAnAbort) {
+  // /dev/full: the first flush fails while the bag's header is written
+  std::string e = output_error_of([&] { io::BagWriter bag("/dev/full"); });
+  EXPECT_NE(e.find("/dev/full"), std::string::npos) << e;
+  EXPECT_NE(e.find("No space left on device"), std::string::npos) << e;
+}
+
+TEST_F(BagTest, AWriteErrorIsAnOutputErrorAndTheFileIsLetGo) {
+  // a file-size limit a few kB past the header: a large cloud cannot be written (EFBIG, as a full disk fails);
+  // the limit is this process's, lifted again at once
+  const fs::path file = dir_ / "limited.bag";
+  std::string e;
+  {
+    io::BagWriter bag(file);
+    bag.write_string("/ouster/metadata", kT0, "{}", true);
+    ::signal(SIGXFSZ, SIG_IGN);
+    rlimit old{};
+    ASSERT_EQ(::getrlimit(RLIMIT_FSIZE, &old), 0);
+    rlimit small = old;
+    small.rlim_cur = 64 * 1024;
+    ASSERT_EQ(::setrlimit(RLIMIT_FSIZE, &small), 0);
+    e = output_error_of([&] { bag.write_cloud("/ouster/points", flat_cloud(kT0, 32, 128), kT0); });
+    ::setrlimit(RLIMIT_FSIZE, &old);
+    ::signal(SIGXFSZ, SIG_DFL);
+    EXPECT_NE(e.find(file.string() + ": topic /ouster/points: cannot write"), std::string::npos) << e;
+    EXPECT_NE(e.find("File too large"), std::string::npos) << e;
+
+    // the writer gave the file up: no descriptor holds it (removing it frees its space), later calls say why
+    EXPECT_TRUE(fds_on(file).empty());
+    e = output_error_of([&] { bag.write_imu("/ouster/imu", io::BagImu{kT0, "os_imu", {}, {}, 0, 0}); });
+    EXPECT_NE(e.find(file.string() + ": "), std::string::npos) << e;
+    EXPECT_NE(e.find("earlier error"), std::string::npos) << e;
+    e = output_error_of([&] { bag.close(); });
+    EXPECT_NE(e.find("earlier error"), std::string::npos) << e;
+  }  // and its destructor neither throws nor aborts
+}
+
+TEST_F(BagTest, ACloseErrorIsAnOutputErrorNotAnAbort) {
+  // small messages stay in the stream's buffer; every write fails from the moment close() flushes them
+  const fs::path file = dir_ / "close.bag";
+  std::string e;
+  {
+    io::BagWriter bag(file);
+    bag.write_string("/ouster/metadata", kT0, "{}", true);
+    bag.write_imu("/ouster/imu", io::BagImu{kT0, "os_imu", {}, {}, 0, 0});
+    ASSERT_TRUE(make_writes_fail(file));
+    e = output_error_of([&] { bag.close(); });
+  }  // the destructor must not close it again
+  EXPECT_NE(e.find(file.string() + ": cannot finish the bag"), std::string::npos) << e;
+  EXPECT_TRUE(fds_on(file).empty());
+
+  // a writer destroyed without close() after a failed write: nothing thrown, no abort
+  const fs::path dropped = dir_ / "dropped.bag";
+  {
+    io::BagWriter bag(dropped);
+    bag.write_imu("/ouster/imu", io::BagImu{kT0, "os_imu", {}, {}, 0, 0});
+    ASSERT_TRUE(make_writes_fail(dropped));
+    e = output_error_of([&] { bag.write_cloud("/ouster/points", flat_cloud(kT0, 32, 128), kT0); });
+    EXPECT_NE(e.find(dropped.string() + ": topic /ouster/points: cannot write"), std::string::npos) << e;
+  }
 }

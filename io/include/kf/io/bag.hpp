@@ -35,7 +35,8 @@ namespace kf::io {
 /// here throws BagError saying so when it is false.
 bool bag_support();
 
-/// Bad bag input or a failed bag write; the message names the file and, where there is one, the topic.
+/// Bad bag input (or bag support missing from this build); the message names the file and, where there is one,
+/// the topic and the message. A failed write is an OutputError (kf/io/output.hpp) instead.
 class BagError : public std::runtime_error {
  public:
   using std::runtime_error::runtime_error;
@@ -107,10 +108,16 @@ struct BagTransform {
 
 /// Writes one bag file, message by message (rosbag writes chunks as they fill: memory stays flat). Not staged:
 /// the caller writes under a temporary name and renames (StagedOutput).
+///
+/// Any failed write or close (a full disk, an I/O error) throws OutputError naming the file, the topic and the
+/// system's reason, and gives the file up: rosbag's descriptor is let go (pointed at /dev/null, so removing the
+/// file frees its space) and rosbag never writes to it again; later calls throw OutputError saying so. Nothing
+/// here aborts the program (rosbag::Bag alone would: its destructor closes again after a failed close).
 class BagWriter {
  public:
-  /// Creates (truncates) @p file. Throws BagError naming it.
+  /// Creates (truncates) @p file. Throws OutputError naming it.
   explicit BagWriter(const std::filesystem::path& file);
+  /// Closes the bag if close() did not (errors swallowed: the caller removes an unfinished file).
   ~BagWriter();
   BagWriter(const BagWriter&) = delete;
   BagWriter& operator=(const BagWriter&) = delete;
@@ -128,8 +135,10 @@ class BagWriter {
   void write_static_tf(TimeNs stamp, const std::vector<BagTransform>& transforms);
   /// std_msgs/String on @p topic at @p record_time, latched when @p latched.
   void write_string(const std::string& topic, TimeNs record_time, const std::string& text, bool latched);
-  /// Writes the index and closes the file; throws BagError.
+  /// Writes the index and closes the file; throws OutputError. Closing twice does nothing.
   void close();
+  /// Gives the file up unfinished, without writing its index (for output that is being removed); never throws.
+  void discard() noexcept;
 
  private:
   struct Impl;
