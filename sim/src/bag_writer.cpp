@@ -26,10 +26,23 @@ BagDatasetWriter::BagDatasetWriter(const fs::path& file, bool force, const Scena
                                    const SensorIntrinsics& intrinsics)
     // check_output_bag first (the comma operator): StagedOutput's own check sees only the bag magic
     : staged_((check_output_bag(file, force), file), force, OutputKind::File, kBagMagic),
-      bag_(std::make_unique<io::BagWriter>(staged_.staging())),
       intrinsics_(intrinsics),
       shift_(pixel_shift_by_row(intrinsics)),
       destaggered_nan_(scenario.lidar.cloud_layout == "destaggered_nan") {
+  try {
+    bag_ = std::make_unique<io::BagWriter>(staged_.staging());
+    write_header(scenario, intrinsics);
+  } catch (const OutputError& e) {
+    throw named(e);
+  }
+}
+
+OutputError BagDatasetWriter::named(const OutputError& e) const {
+  return OutputError(staged_.target().string() + ": the bag could not be written (nothing of it is kept): " +
+                     e.what());
+}
+
+void BagDatasetWriter::write_header(const Scenario& scenario, const SensorIntrinsics& intrinsics) {
   // per-sample white-noise variance of a Kalibr noise density: sigma_d^2 = sigma_c^2 * rate (biases and their
   // random walk are not in a message's covariance)
   if (scenario.imu.noise) {
@@ -53,10 +66,21 @@ BagDatasetWriter::BagDatasetWriter(const fs::path& file, bool force, const Scena
   cloud_.columns = intrinsics.columns;
 }
 
-BagDatasetWriter::~BagDatasetWriter() = default;  // the bag closes, then the staging is removed unless committed
+BagDatasetWriter::~BagDatasetWriter() {
+  // not committed: the bag is given up unfinished (no index written), then the staging is removed
+  if (!committed_ && bag_) bag_->discard();
+}
 
 void BagDatasetWriter::write(const SimulationStep& step) {
   throw_if_interrupted();
+  try {
+    write_step(step);
+  } catch (const OutputError& e) {
+    throw named(e);
+  }
+}
+
+void BagDatasetWriter::write_step(const SimulationStep& step) {
   const Scan& scan = step.scan;
   const TimeNs offset = kBagTimeOffsetNs;
 
@@ -97,8 +121,13 @@ void BagDatasetWriter::write(const SimulationStep& step) {
 
 void BagDatasetWriter::commit() {
   throw_if_interrupted();
-  bag_->close();
+  try {
+    bag_->close();
+  } catch (const OutputError& e) {
+    throw named(e);
+  }
   staged_.commit();
+  committed_ = true;
 }
 
 }  // namespace kf::sim

@@ -3,9 +3,12 @@
 // bad input is a clear error naming the file and topic; a bag kfsim did not write is never replaced.
 #include <gtest/gtest.h>
 
+#include <sys/mount.h>
 #include <unistd.h>
 
+#include <cerrno>
 #include <cstdlib>
+#include <cstring>
 #include <fstream>
 #include <sstream>
 #include <string>
@@ -22,6 +25,38 @@ using kf::test::kfsim;
 using kf::test::read_json;
 using kf::test::read_text;
 using Result = kf::test::KfsimResult;
+
+/// A short simulation: 0.3 s in the hallway, three clouds of 32 x 512 points (0.8 MB each in a bag).
+constexpr const char* kShortScenario = "duration: 0.3\nscene: {type: hallway}\nlidar: {model: os0-32, columns: 512}\n";
+
+/// The names in @p dir.
+std::vector<std::string> names_in(const fs::path& dir) {
+  std::vector<std::string> names;
+  for (const auto& e : fs::directory_iterator(dir)) names.push_back(e.path().filename().string());
+  return names;
+}
+
+/// A tmpfs of @p size mounted at @p dir while it lives (mounted() is false where mounting is not permitted).
+class SmallDisk {
+ public:
+  SmallDisk(fs::path dir, const std::string& size) : dir_(std::move(dir)) {
+    fs::create_directories(dir_);
+    mounted_ = ::mount("tmpfs", dir_.c_str(), "tmpfs", 0, ("size=" + size).c_str()) == 0;
+    if (!mounted_) why_ = std::strerror(errno);
+  }
+  ~SmallDisk() {
+    if (mounted_) ::umount(dir_.c_str());
+  }
+  SmallDisk(const SmallDisk&) = delete;
+  SmallDisk& operator=(const SmallDisk&) = delete;
+  bool mounted() const { return mounted_; }
+  const std::string& why() const { return why_; }
+
+ private:
+  fs::path dir_;
+  bool mounted_ = false;
+  std::string why_;
+};
 
 /// The scenario of the round trip: forest, two strategies (one per keyframe and submap family), 3.5 s.
 constexpr const char* kScenario = R"(name: bag_round_trip
@@ -266,8 +301,7 @@ TEST_F(BagRunTest, BadInputIsAClearErrorAndNothingIsReplaced) {
   EXPECT_NE(r.output.find("--out DIR, --bag FILE.bag or both"), std::string::npos) << r.output;
 
   // an existing bag is replaced only with --force, and only if kfsim wrote it
-  const std::string short_yaml = "duration: 0.3\nscene: {type: hallway}\nlidar: {model: os0-32, columns: 512}\n";
-  std::ofstream(dir_ / "short.yaml") << short_yaml;
+  std::ofstream(dir_ / "short.yaml") << kShortScenario;
   r = kfsim("simulate " + path("short.yaml") + " --bag " + path("sim.bag"));
   EXPECT_EQ(r.code, 2) << r.output;
   EXPECT_NE(r.output.find("--force"), std::string::npos) << r.output;
@@ -280,4 +314,26 @@ TEST_F(BagRunTest, BadInputIsAClearErrorAndNothingIsReplaced) {
   EXPECT_EQ(r.code, 0) << r.output;
   for (const auto& e : fs::directory_iterator(dir_))
     EXPECT_EQ(e.path().filename().string().find(".partial-"), std::string::npos) << e.path();
+}
+
+TEST_F(BagRunTest, AFullDiskIsAnErrorThatLeavesNothing) {
+  // a 1 MiB disk holds the bag's first cloud at most: kfsim says which file it could not write, exits 2 like every
+  // other writer (no abort) and leaves no staging behind, with and without a dataset beside the bag
+  std::ofstream(dir_ / "short.yaml") << kShortScenario;
+  const SmallDisk disk(dir_ / "small", "1m");
+  if (!disk.mounted()) GTEST_SKIP() << "cannot mount a 1 MiB tmpfs here (" << disk.why() << "; needs root)";
+  const std::string bag = path("small/x.bag");
+  Result r = kfsim("simulate " + path("short.yaml") + " --bag " + bag);
+  EXPECT_EQ(r.code, 2) << r.output;
+  EXPECT_NE(r.output.find("kfsim: error: " + bag + ": the bag could not be written"), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("No space left on device"), std::string::npos) << r.output;
+  EXPECT_EQ(r.output.find("terminate"), std::string::npos) << r.output;
+  EXPECT_TRUE(names_in(dir_ / "small").empty()) << r.output;
+
+  r = kfsim("simulate " + path("short.yaml") + " --bag " + bag + " --out " + path("small/ds"));
+  EXPECT_EQ(r.code, 2) << r.output;
+  EXPECT_NE(r.output.find("kfsim: error: "), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("No space left on device"), std::string::npos) << r.output;
+  EXPECT_EQ(r.output.find("terminate"), std::string::npos) << r.output;
+  EXPECT_TRUE(names_in(dir_ / "small").empty()) << r.output;
 }

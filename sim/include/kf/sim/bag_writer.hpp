@@ -40,7 +40,8 @@ inline constexpr const char* kBagTruthBaseTopic = "/ground_truth/base";
 /// it (io::is_kfsim_bag). Throws OutputError naming the path, or io::BagError when this build has no bag support.
 void check_output_bag(const std::filesystem::path& file, bool force);
 
-/// Streams one simulated run into a bag. Not committed output is removed by the destructor.
+/// Streams one simulated run into a bag. Any write or close error (a full disk) is an OutputError naming FILE;
+/// output not committed, after an error or not, is given up and removed by the destructor, which never throws.
 class BagDatasetWriter {
  public:
   /// Stages FILE.partial-PID and writes the metadata and static transforms. Throws OutputError or io::BagError.
@@ -51,12 +52,17 @@ class BagDatasetWriter {
   BagDatasetWriter& operator=(const BagDatasetWriter&) = delete;
 
   /// Writes one step: its IMU samples and base poses, the scan's ground truth, the cloud (recorded when the
-  /// sweep ends). Throws io::BagError, or Interrupted once SIGINT or SIGTERM arrived.
+  /// sweep ends). Throws OutputError, io::BagError, or Interrupted once SIGINT or SIGTERM arrived.
   void write(const SimulationStep& step);
-  /// Closes the bag and renames it into place. Throws io::BagError, OutputError or Interrupted.
+  /// Closes the bag and renames it into place. Throws OutputError or Interrupted.
   void commit();
 
  private:
+  void write_header(const Scenario& scenario, const SensorIntrinsics& intrinsics);
+  void write_step(const SimulationStep& step);
+  /// @p e (naming the staging file) as an error of FILE.
+  OutputError named(const OutputError& e) const;
+
   StagedOutput staged_;
   std::unique_ptr<io::BagWriter> bag_;
   SensorIntrinsics intrinsics_;
@@ -64,6 +70,7 @@ class BagDatasetWriter {
   bool destaggered_nan_ = true;   // lidar.cloud_layout
   double acc_variance_ = 0.0, gyro_variance_ = 0.0;
   io::OusterCloud cloud_;         // reused from scan to scan
+  bool committed_ = false;
 };
 
 }  // namespace kf::sim
