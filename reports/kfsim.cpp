@@ -79,7 +79,7 @@ int cmd_simulate(const std::string& scenario_path, const std::string& out, const
   const sim::Scenario scenario = scenario_from(scenario_path);
   if (out.empty() && bag.empty()) throw std::invalid_argument("simulate: give --out DIR, --bag FILE.bag or both");
   if (!out.empty()) sim::check_output_dir(out, force);  // fail before any work is done
-  if (!bag.empty()) sim::check_output_bag(bag, force);
+  if (!bag.empty()) sim::check_output_bag(bag, force, out);
 
   // build the world, then stream scans into the dataset and the bag (one simulation feeds both)
   const scenes::Scene scene = checked_scene(scenario, scenario_path);

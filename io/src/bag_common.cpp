@@ -1,8 +1,10 @@
-// The parts of bag.hpp that need no ROS library: pose <-> quaternion, TF lookups.
+// The parts of bag.hpp that need no ROS library: pose <-> quaternion, TF lookups, path checks.
+#include <algorithm>
 #include <deque>
 #include <map>
 
 #include "kf/io/bag.hpp"
+#include "kf/io/output.hpp"
 
 namespace kf::io {
 
@@ -43,6 +45,43 @@ bool find_transform(const std::vector<BagTransform>& transforms, const std::stri
     }
   }
   return false;
+}
+
+namespace {
+
+/// @p p absolute and lexically normal, without a trailing separator, symbolic links resolved where it exists.
+std::filesystem::path comparable(const std::filesystem::path& p) {
+  std::error_code ec;
+  std::filesystem::path a = std::filesystem::absolute(p, ec).lexically_normal();
+  if (ec) a = p.lexically_normal();
+  const std::filesystem::path resolved = std::filesystem::weakly_canonical(a, ec);
+  if (!ec) a = resolved;
+  if (!a.has_filename() && a.has_relative_path()) a = a.parent_path();
+  return a;
+}
+
+/// True when @p inner is @p outer or lies inside it (component by component).
+bool is_within(const std::filesystem::path& inner, const std::filesystem::path& outer) {
+  const auto in_end = inner.end(), out_end = outer.end();
+  return std::mismatch(outer.begin(), out_end, inner.begin(), in_end).first == out_end;
+}
+
+}  // namespace
+
+void check_bag_and_folder_apart(const std::filesystem::path& bag, const std::filesystem::path& folder,
+                                const std::string& folder_role) {
+  if (bag.empty() || folder.empty()) return;
+  const std::filesystem::path b = comparable(bag), f = comparable(folder);
+  const std::string names = "--bag " + bag.string() + " and --out " + folder.string();
+  if (b == f)
+    throw OutputError(names + " are one path (" + b.string() + "): the " + folder_role +
+                      " and the bag need names of their own");
+  if (is_within(b, f))
+    throw OutputError(names + ": the bag lies inside the " + folder_role + " (" + f.string() +
+                      "), which is written whole and replaces what is there; give the bag a path outside it");
+  if (is_within(f, b))
+    throw OutputError(names + ": the " + folder_role + " lies inside the bag's path (" + b.string() +
+                      "); give them paths of their own");
 }
 
 }  // namespace kf::io

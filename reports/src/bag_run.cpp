@@ -92,7 +92,9 @@ Iso3d parse_extrinsic(const std::string& text) {
 
 nlohmann::json run_bag(const sim::Scenario& scenario, const BagRunOptions& o) {
   io::require_bag_support(o.bag);
-  sim::check_output_dir(o.out, o.force, "metrics.json");  // fail before any work is done
+  // fail before any work is done: the run folder must not be (or hold) the bag it replaces, and must be writable
+  io::check_bag_and_folder_apart(o.bag, o.out, "run folder");
+  sim::check_output_dir(o.out, o.force, "metrics.json");
   const auto wall_start = std::chrono::steady_clock::now();
 
   // what the bag holds: topics (checked), static transforms, metadata, frames

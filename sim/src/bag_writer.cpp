@@ -13,8 +13,9 @@ constexpr const char* kBagMagic = "#ROSBAG V2.0";
 
 }  // namespace
 
-void check_output_bag(const fs::path& file, bool force) {
+void check_output_bag(const fs::path& file, bool force, const fs::path& dataset) {
   io::require_bag_support(file);
+  io::check_bag_and_folder_apart(file, dataset, "dataset folder");
   const fs::path target = normalise_output_path(file);
   std::error_code ec;
   if (force && fs::is_regular_file(target, ec) && fs::file_size(target, ec) > 0 && !io::is_kfsim_bag(target))

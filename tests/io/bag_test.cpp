@@ -464,3 +464,38 @@ TEST_F(BagTest, ACloseErrorIsAnOutputErrorNotAnAbort) {
     EXPECT_NE(e.find(dropped.string() + ": topic /ouster/points: cannot write"), std::string::npos) << e;
   }
 }
+
+TEST_F(BagTest, TheBagAndAFolderMustNotCollide) {
+  // apart: siblings, one name the prefix of the other, either missing
+  const auto error = [](const fs::path& bag, const fs::path& folder) {
+    return output_error_of([&] { io::check_bag_and_folder_apart(bag, folder, "dataset folder"); });
+  };
+  EXPECT_EQ(error(dir_ / "ds.bag", dir_ / "ds"), "");
+  EXPECT_EQ(error(dir_ / "ds", dir_ / "ds2"), "");
+  EXPECT_EQ(error(dir_ / "x.bag", ""), "");
+  EXPECT_EQ(error("", dir_ / "ds"), "");
+
+  // one path however written: a trailing slash, "./" and "..", a relative path, a symbolic link
+  std::string e = error(dir_ / "ds", dir_ / "ds/");
+  EXPECT_NE(e.find("--bag " + (dir_ / "ds").string() + " and --out " + (dir_ / "ds/").string() + " are one path (" +
+                   (dir_ / "ds").string() + "): the dataset folder and the bag need names of their own"),
+            std::string::npos)
+      << e;
+  EXPECT_NE(error(dir_ / "." / "ds", dir_ / "sub" / ".." / "ds").find("are one path"), std::string::npos);
+  const fs::path cwd = fs::current_path();
+  fs::current_path(dir_);
+  e = error("ds", dir_ / "ds");
+  fs::current_path(cwd);
+  EXPECT_NE(e.find("are one path"), std::string::npos) << e;
+  fs::create_directories(dir_ / "real");
+  fs::create_directory_symlink(dir_ / "real", dir_ / "link");
+  EXPECT_NE(error(dir_ / "link", dir_ / "real").find("are one path"), std::string::npos);
+
+  // one inside the other
+  e = error(dir_ / "ds/x.bag", dir_ / "ds");
+  EXPECT_NE(e.find("the bag lies inside the dataset folder (" + (dir_ / "ds").string() + ")"), std::string::npos)
+      << e;
+  EXPECT_NE(error(dir_ / "link/x.bag", dir_ / "real").find("lies inside"), std::string::npos);
+  e = error(dir_ / "x.bag", dir_ / "x.bag/ds");
+  EXPECT_NE(e.find("the dataset folder lies inside the bag's path"), std::string::npos) << e;
+}

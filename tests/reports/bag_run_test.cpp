@@ -337,3 +337,32 @@ TEST_F(BagRunTest, AFullDiskIsAnErrorThatLeavesNothing) {
   EXPECT_EQ(r.output.find("terminate"), std::string::npos) << r.output;
   EXPECT_TRUE(names_in(dir_ / "small").empty()) << r.output;
 }
+
+TEST_F(BagRunTest, TheBagAndTheOutputFolderMustNotCollide) {
+  // simulate: one path for both, written differently (the cases are io::check_bag_and_folder_apart's, bag_test)
+  std::ofstream(dir_ / "short.yaml") << kShortScenario;
+  Result r = kfsim("simulate short.yaml --out same/ --bag ./same", dir_);
+  EXPECT_EQ(r.code, 2) << r.output;
+  EXPECT_NE(r.output.find("--bag ./same and --out same/ are one path (" + path("same") + ")"), std::string::npos)
+      << r.output;
+  EXPECT_FALSE(fs::exists(dir_ / "same"));
+
+  // run: the bag as its own run folder, or inside the run folder (which --force would replace, bag and all)
+  const auto bag_size = fs::file_size(dir_ / "sim.bag");
+  r = kfsim("run --bag " + path("sim.bag") + " --out " + path("sim.bag") + " --force");
+  EXPECT_EQ(r.code, 2) << r.output;
+  EXPECT_NE(r.output.find("are one path"), std::string::npos) << r.output;
+  fs::create_directories(dir_ / "old_run");
+  fs::create_hard_link(dir_ / "sim.bag", dir_ / "old_run/input.bag");
+  r = kfsim("run --bag " + path("old_run/input.bag") + " --out " + path("old_run") + " --force");
+  EXPECT_EQ(r.code, 2) << r.output;
+  EXPECT_NE(r.output.find("the bag lies inside the run folder"), std::string::npos) << r.output;
+  EXPECT_EQ(fs::file_size(dir_ / "old_run/input.bag"), bag_size);
+  EXPECT_EQ(fs::file_size(dir_ / "sim.bag"), bag_size);
+
+  // a folder given as the bag is said to be one (the other cases: bag_test)
+  r = kfsim("run --bag " + path("old_run") + " --out " + path("run_of_a_folder"));
+  EXPECT_EQ(r.code, 2) << r.output;
+  EXPECT_NE(r.output.find(path("old_run") + ": is a folder, not a bag file"), std::string::npos) << r.output;
+  for (const std::string& name : names_in(dir_)) EXPECT_EQ(name.find(".partial-"), std::string::npos) << name;
+}

@@ -205,6 +205,14 @@ struct BagCallbacks {
 /// stamps); and for what inspect_bag rejects as a file.
 void read_bag(const std::filesystem::path& file, const BagTopics& topics, const BagCallbacks& callbacks);
 
+/// Checks that a bag and a folder given together (kfsim simulate --bag B --out D, kfsim run --bag B --out D) do
+/// not collide: after normalisation (absolute, lexically normal, symbolic links resolved where the path exists)
+/// they are not one path, and neither lies inside the other (the folder is written whole and swapped into place,
+/// replacing what was there). @p folder_role names the folder in the message ("dataset folder", "run folder").
+/// Throws OutputError naming both paths; does nothing when either is empty. Needs no bag support.
+void check_bag_and_folder_apart(const std::filesystem::path& bag, const std::filesystem::path& folder,
+                                const std::string& folder_role);
+
 /// True when @p file is a bag whose connections kfsim wrote (callerid "/kfsim"); false for anything else.
 bool is_kfsim_bag(const std::filesystem::path& file);
 

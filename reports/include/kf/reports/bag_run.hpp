@@ -43,7 +43,8 @@ io::BagTopics parse_bag_topics(const std::string& text, io::BagTopics topics = {
 Iso3d parse_extrinsic(const std::string& text);
 
 /// Runs @p scenario's strategies (run_strategies) on the bag and writes the run folder. Returns the metrics
-/// written. Throws io::BagError naming the file and topic, OutputError, std::invalid_argument.
+/// written. Throws io::BagError naming the file and topic, OutputError (also, before any work, when the bag and
+/// the run folder are one path or one lies inside the other), std::invalid_argument.
 nlohmann::json run_bag(const sim::Scenario& scenario, const BagRunOptions& options);
 
 }  // namespace kf::reports

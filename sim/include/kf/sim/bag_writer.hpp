@@ -36,9 +36,11 @@ inline constexpr const char* kBagMetadataTopic = "/ouster/metadata";
 inline constexpr const char* kBagTruthSensorTopic = "/ground_truth/sensor";
 inline constexpr const char* kBagTruthBaseTopic = "/ground_truth/base";
 
-/// Checks a bag target before any work: an existing FILE is replaced only with @p force, and only if kfsim wrote
-/// it (io::is_kfsim_bag). Throws OutputError naming the path, or io::BagError when this build has no bag support.
-void check_output_bag(const std::filesystem::path& file, bool force);
+/// Checks a bag target before any work: it must not collide with the dataset folder @p dataset written beside it
+/// (io::check_bag_and_folder_apart; "" = none), and an existing FILE is replaced only with @p force, and only if
+/// kfsim wrote it (io::is_kfsim_bag). Throws OutputError naming the path, or io::BagError when this build has no
+/// bag support.
+void check_output_bag(const std::filesystem::path& file, bool force, const std::filesystem::path& dataset = {});
 
 /// Streams one simulated run into a bag. Any write or close error (a full disk) is an OutputError naming FILE;
 /// output not committed, after an error or not, is given up and removed by the destructor, which never throws.
