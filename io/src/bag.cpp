@@ -296,8 +296,8 @@ class StampOrder {
   StampOrder(std::string where, bool strict) : where_(std::move(where)), strict_(strict) {}
   void check(TimeNs t) {
     if (count_ > 0 && (t < last_ || (strict_ && t == last_)))
-      throw BagError(message_where(where_, count_) + " is stamped " + seconds_text(t) + ", not after the previous one (" +
-                     seconds_text(last_) + "): stamps must increase");
+      throw BagError(message_where(where_, count_) + " is stamped " + seconds_text(t) +
+                     ", not after the previous one (" + seconds_text(last_) + "): stamps must increase");
     last_ = t;
     ++count_;
   }
