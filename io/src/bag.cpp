@@ -13,7 +13,13 @@
 #include <std_msgs/String.h>
 #include <tf2_msgs/TFMessage.h>
 
+#include <dirent.h>
+#include <fcntl.h>
+#include <sys/stat.h>
+#include <unistd.h>
+
 #include <algorithm>
+#include <cerrno>
 #include <cmath>
 #include <cstring>
 #include <limits>
@@ -22,6 +28,7 @@
 #include <optional>
 
 #include "kf/io/bag.hpp"
+#include "kf/io/output.hpp"
 
 namespace kf::io {
 namespace fs = std::filesystem;
@@ -83,9 +90,30 @@ constexpr std::uint32_t kPointStep = 48;
 constexpr std::uint32_t kOffX = 0, kOffY = 4, kOffZ = 8, kOffIntensity = 16, kOffT = 20, kOffReflectivity = 24,
                         kOffRing = 26, kOffAmbient = 28, kOffRange = 32;
 
-rosbag::Bag open_for_reading(const fs::path& file) {
+/// Checks that @p file can be a bag before rosbag opens it: opening a FIFO would block, and rosbag says "no such
+/// file" or "Error reading version line" for a folder, a device or a text file. Throws BagError naming it.
+void check_bag_file(const fs::path& file) {
   std::error_code ec;
-  if (!fs::is_regular_file(file, ec)) throw BagError(file.string() + ": no such bag file");
+  const fs::file_status st = fs::status(file, ec);
+  if (st.type() == fs::file_type::not_found) throw BagError(file.string() + ": no such bag file");
+  if (ec) throw BagError(file.string() + ": cannot look at it: " + ec.message());
+  if (fs::is_directory(st)) throw BagError(file.string() + ": is a folder, not a bag file");
+  if (!fs::is_regular_file(st))
+    throw BagError(file.string() + ": is not a regular file (a device, FIFO or socket), not a bag file");
+
+  // the version line rosbag reads first: V2.0, or V1.2 (which rosbag reads too)
+  char head[16] = {};
+  std::FILE* f = std::fopen(file.c_str(), "rb");
+  if (f == nullptr) throw BagError(file.string() + ": cannot open: " + std::strerror(errno));
+  const std::size_t n = std::fread(head, 1, sizeof(head) - 1, f);
+  std::fclose(f);
+  const std::string line(head, n);
+  if (line.rfind("#ROSBAG V2.0\n", 0) != 0 && line.rfind("#ROSRECORD V1.2\n", 0) != 0)
+    throw BagError(file.string() + ": is not a ROS bag: no '#ROSBAG V2.0' header in its first bytes");
+}
+
+rosbag::Bag open_for_reading(const fs::path& file) {
+  check_bag_file(file);
   rosbag::Bag bag;
   try {
     bag.open(file.string(), rosbag::bagmode::Read);
@@ -93,6 +121,18 @@ rosbag::Bag open_for_reading(const fs::path& file) {
     throw BagError(file.string() + ": not a ROS 1 bag (rosbag: " + e.what() + ")");
   }
   return bag;
+}
+
+/// "FILE: topic T: message I (0-based within the topic)", @p at_topic being "FILE: topic T".
+std::string message_where(const std::string& at_topic, std::size_t index) {
+  return at_topic + ": message " + std::to_string(index) + " (0-based within the topic)";
+}
+
+/// "x, y, z" of a vector, non-finite values as nan, inf, -inf.
+std::string vector_text(const Vec3d& v) {
+  char buf[96];
+  std::snprintf(buf, sizeof(buf), "%.9g, %.9g, %.9g", v.x(), v.y(), v.z());
+  return buf;
 }
 
 std::vector<BagTopicInfo> list_topics(const rosbag::Bag& bag) {
@@ -167,8 +207,10 @@ std::size_t field_size(std::uint8_t type) {
   return 0;
 }
 
-/// The returns of @p cloud (see read_bag). @p where names file and topic for errors.
-BagScan to_scan(const sensor_msgs::PointCloud2& cloud, const std::string& where) {
+/// The returns of @p cloud, message @p index on its topic (see read_bag); @p at_topic ("FILE: topic T") and the
+/// index name it in errors.
+BagScan to_scan(const sensor_msgs::PointCloud2& cloud, const std::string& at_topic, std::size_t index) {
+  const auto where = [&] { return message_where(at_topic, index); };
   // the fields: x y z and one per-point time
   const sensor_msgs::PointField *fx = nullptr, *fy = nullptr, *fz = nullptr, *ft = nullptr;
   std::string names;
@@ -184,18 +226,18 @@ BagScan to_scan(const sensor_msgs::PointCloud2& cloud, const std::string& where)
       ft = &f;
   }
   if (fx == nullptr || fy == nullptr || fz == nullptr)
-    throw BagError(where + ": cloud without x y z (fields: " + names + ")");
+    throw BagError(where() + ": cloud without x y z (fields: " + names + ")");
   if (ft == nullptr)
-    throw BagError(where + ": cloud without a per-point time field (fields: " + names +
+    throw BagError(where() + ": cloud without a per-point time field (fields: " + names +
                    "); expected t (uint32, ns since the stamp: Ouster), time (float32, s since the stamp: Velodyne) "
                    "or timestamp (float64, s since the epoch: Hesai)");
-  if (cloud.is_bigendian) throw BagError(where + ": big-endian clouds are not supported");
+  if (cloud.is_bigendian) throw BagError(where() + ": big-endian clouds are not supported");
   for (const sensor_msgs::PointField* f : {fx, fy, fz, ft})
     if (f->offset + field_size(f->datatype) > cloud.point_step)
-      throw BagError(where + ": field " + f->name + " lies outside point_step " + std::to_string(cloud.point_step));
+      throw BagError(where() + ": field " + f->name + " lies outside point_step " + std::to_string(cloud.point_step));
   if (static_cast<std::size_t>(cloud.point_step) * cloud.width > cloud.row_step ||
       static_cast<std::size_t>(cloud.row_step) * cloud.height > cloud.data.size())
-    throw BagError(where + ": cloud data (" + std::to_string(cloud.data.size()) + " bytes) shorter than height " +
+    throw BagError(where() + ": cloud data (" + std::to_string(cloud.data.size()) + " bytes) shorter than height " +
                    std::to_string(cloud.height) + " x row_step " + std::to_string(cloud.row_step));
 
   // per point its time relative to the stamp [ns]
@@ -241,7 +283,7 @@ BagScan to_scan(const sensor_msgs::PointCloud2& cloud, const std::string& where)
   for (const Return& q : all) {
     const TimeNs dt = q.t - first;
     if (dt > static_cast<TimeNs>(std::numeric_limits<std::uint32_t>::max()))
-      throw BagError(where + ": a point " + seconds_text(dt) + " after the stamp (at most 4.29 s)");
+      throw BagError(where() + ": a point " + seconds_text(dt) + " after the stamp (at most 4.29 s)");
     scan.points.push_back(q.p);
     scan.t_offset_ns.push_back(static_cast<std::uint32_t>(dt));
   }
@@ -254,7 +296,7 @@ class StampOrder {
   StampOrder(std::string where, bool strict) : where_(std::move(where)), strict_(strict) {}
   void check(TimeNs t) {
     if (count_ > 0 && (t < last_ || (strict_ && t == last_)))
-      throw BagError(where_ + ": message " + std::to_string(count_) + " is stamped " + seconds_text(t) +
+      throw BagError(message_where(where_, count_) + " is stamped " + seconds_text(t) +
                      ", not after the previous one (" + seconds_text(last_) + "): stamps must increase");
     last_ = t;
     ++count_;
@@ -267,6 +309,50 @@ class StampOrder {
   std::size_t count_ = 0;
 };
 
+/// What rosbag's open file is, found by the inode it opened: the descriptor under its FILE.
+struct OpenedFile {
+  int fd = -1;  // -1: not found (no /proc, or more than one descriptor on the file)
+  dev_t dev = 0;
+  ino_t ino = 0;
+};
+
+/// The one read-write descriptor of this process open on @p file, or none.
+OpenedFile find_descriptor(const fs::path& file) {
+  OpenedFile found;
+  struct stat want {};
+  if (::stat(file.c_str(), &want) != 0) return found;
+  DIR* dir = ::opendir("/proc/self/fd");
+  if (dir == nullptr) return found;
+  int matches = 0;
+  while (const dirent* e = ::readdir(dir)) {
+    char* end = nullptr;
+    const long fd = std::strtol(e->d_name, &end, 10);
+    struct stat st {};
+    if (end == e->d_name || *end != '\0' || fd == ::dirfd(dir) || ::fstat(static_cast<int>(fd), &st) != 0) continue;
+    if (st.st_dev != want.st_dev || st.st_ino != want.st_ino) continue;
+    if ((::fcntl(static_cast<int>(fd), F_GETFL) & O_ACCMODE) != O_RDWR) continue;
+    ++matches;
+    found = {static_cast<int>(fd), st.st_dev, st.st_ino};
+  }
+  ::closedir(dir);
+  return matches == 1 ? found : OpenedFile{};
+}
+
+/// True while @p f.fd is still the descriptor found (fclose has not closed it, nothing reuses its number).
+bool still_open(const OpenedFile& f) {
+  struct stat st {};
+  return f.fd >= 0 && ::fstat(f.fd, &st) == 0 && st.st_dev == f.dev && st.st_ino == f.ino;
+}
+
+/// Bags given up after an error whose own close could not run safely: kept reachable, never destroyed.
+std::vector<rosbag::Bag*>& abandoned_bags() {
+  static auto* bags = new std::vector<rosbag::Bag*>;
+  return *bags;
+}
+
+/// " (the system's reason)" for @p error, "" for none.
+std::string system_reason(int error) { return error == 0 ? "" : std::string(" (") + std::strerror(error) + ")"; }
+
 }  // namespace
 
 bool bag_support() { return true; }
@@ -275,37 +361,103 @@ void require_bag_support(const fs::path&) {}
 // ---------------------------------------------------------------------------------------------------------------
 // writing
 
+// rosbag::Bag closes from its destructor, and closing writes the index: after a write or close that threw, that
+// second close writes again (throwing from a destructor: std::terminate), and after a failed fclose it seeks on a
+// freed FILE. So the Bag is held by pointer and, after any error, abandoned: its descriptor is pointed at
+// /dev/null and the Bag closed there (nothing reaches the disk, the FILE is freed, the file's space is released
+// once its name is removed), or, when the descriptor is no longer rosbag's, the Bag is never touched again.
 struct BagWriter::Impl {
-  rosbag::Bag bag;
+  std::unique_ptr<rosbag::Bag> bag = std::make_unique<rosbag::Bag>();
+  OpenedFile opened;
+  std::string failure;             // the first error; the bag has been abandoned ("" = none)
   sensor_msgs::PointCloud2 cloud;  // reused: its data buffer keeps its size from scan to scan
   std::map<std::string, boost::shared_ptr<ros::M_string>> headers;
 
+  /// Throws OutputError once an earlier error gave the bag up, or once it is closed.
+  void check_usable(const fs::path& file) const {
+    if (!failure.empty())
+      throw OutputError(file.string() + ": not written after an earlier error (" + failure + ")");
+    if (!bag) throw OutputError(file.string() + ": written after close()");
+  }
+
+  /// Gives the bag up after an error; never throws.
+  void abandon() noexcept {
+    if (!bag) return;
+    if (!bag->isOpen()) {
+      bag.reset();
+      return;
+    }
+    if (still_open(opened)) {
+      const int null = ::open("/dev/null", O_WRONLY | O_CLOEXEC);
+      const bool redirected = null >= 0 && ::dup2(null, opened.fd) == opened.fd;
+      if (null >= 0) ::close(null);
+      if (redirected) {
+        try {
+          bag->close();
+          bag.reset();
+          return;
+        } catch (...) {
+          // closing into /dev/null failed: given up below
+        }
+      }
+    }
+    try {
+      abandoned_bags().push_back(bag.get());
+    } catch (...) {
+      // out of memory: leaked unreachable, which is still safe
+    }
+    (void)bag.release();
+  }
+
+  /// Records @p what as the failure, abandons the bag and throws OutputError naming @p file.
+  [[noreturn]] void fail(const fs::path& file, const std::string& what, int error) {
+    if (failure.empty()) failure = what + system_reason(error);
+    abandon();
+    throw OutputError(file.string() + ": " + what + system_reason(error));
+  }
+
   template <class M>
   void write(const fs::path& file, const std::string& topic, TimeNs record_time, const M& message, bool latched) {
+    check_usable(file);
     auto& h = headers[topic];
     if (!h) h = connection_header<M>(topic, latched);
+    const ros::Time time = to_ros(record_time, file);
+    errno = 0;
     try {
-      bag.write(topic, to_ros(record_time, file), message, h);
+      bag->write(topic, time, message, h);
     } catch (const rosbag::BagException& e) {
-      throw BagError(file.string() + ": topic " + topic + ": cannot write: " + e.what());
+      const int error = errno;
+      fail(file, "topic " + topic + ": cannot write: " + e.what(), error);
     }
   }
 };
 
 BagWriter::BagWriter(const fs::path& file) : impl_(std::make_unique<Impl>()), file_(file) {
+  errno = 0;
   try {
-    impl_->bag.open(file.string(), rosbag::bagmode::Write);
+    impl_->bag->open(file.string(), rosbag::bagmode::Write);
   } catch (const rosbag::BagException& e) {
-    throw BagError(file.string() + ": cannot create bag: " + e.what());
+    const int error = errno;
+    impl_->opened = find_descriptor(file);  // fopen may have succeeded, the first write failed
+    impl_->fail(file, std::string("cannot create the bag: ") + e.what(), error);
   }
+  impl_->opened = find_descriptor(file);
 }
 
 BagWriter::~BagWriter() {
+  if (!impl_ || !impl_->bag) return;
   try {
-    if (impl_ && impl_->bag.isOpen()) impl_->bag.close();
+    if (impl_->bag->isOpen()) impl_->bag->close();
   } catch (...) {
     // the unfinished file is removed by its StagedOutput
+    impl_->abandon();
   }
+}
+
+void BagWriter::discard() noexcept {
+  if (!impl_) return;
+  if (impl_->failure.empty()) impl_->failure = "discarded";
+  impl_->abandon();
 }
 
 void BagWriter::write_cloud(const std::string& topic, const OusterCloud& in, TimeNs record_time) {
@@ -415,10 +567,15 @@ void BagWriter::write_string(const std::string& topic, TimeNs record_time, const
 }
 
 void BagWriter::close() {
+  if (!impl_->bag && impl_->failure.empty()) return;  // closed already
+  impl_->check_usable(file_);
+  errno = 0;
   try {
-    impl_->bag.close();
+    impl_->bag->close();
+    impl_->bag.reset();
   } catch (const rosbag::BagException& e) {
-    throw BagError(file_.string() + ": cannot finish bag: " + e.what());
+    const int error = errno;
+    impl_->fail(file_, std::string("cannot finish the bag: ") + e.what(), error);
   }
 }
 
@@ -443,14 +600,18 @@ BagInfo inspect_bag(const fs::path& file, const BagTopics& topics) {
 
   // static transforms and metadata (small, latched), the frames of the first cloud and imu message
   if (has_tf)
-    for (const rosbag::MessageInstance& mi : rosbag::View(bag, rosbag::TopicQuery(topics.tf_static)))
-      for (const auto& s : mi.instantiate<tf2_msgs::TFMessage>()->transforms) {
+    for (const rosbag::MessageInstance& mi : rosbag::View(bag, rosbag::TopicQuery(topics.tf_static))) {
+      // the message held while its transforms are read (a member of the temporary would be freed first)
+      const auto message = mi.instantiate<tf2_msgs::TFMessage>();
+      if (!message) continue;
+      for (const auto& s : message->transforms) {
         const auto& t = s.transform.translation;
         const auto& q = s.transform.rotation;
         info.static_transforms.push_back(
             {s.header.frame_id, s.child_frame_id,
              pose_from_quaternion(Vec3d(t.x, t.y, t.z), Eigen::Vector4d(q.x, q.y, q.z, q.w))});
       }
+    }
   if (has_metadata)
     for (const rosbag::MessageInstance& mi : rosbag::View(bag, rosbag::TopicQuery(topics.metadata)))
       info.metadata = mi.instantiate<std_msgs::String>()->data;
@@ -475,19 +636,30 @@ void read_bag(const fs::path& file, const BagTopics& topics, const BagCallbacks&
   StampOrder points_order(at + topics.points, true), imu_order(at + topics.imu, false),
       truth_order(at + topics.truth, false);
 
-  // one pass in record-time order; each message checked for its stamp, converted and handed out
+  // one pass in record-time order; each message checked (stamp, values), converted and handed out; the indices
+  // count messages per topic, from 0, for errors
+  std::size_t points_index = 0, imu_index = 0;
   try {
     for (const rosbag::MessageInstance& mi : rosbag::View(bag, rosbag::TopicQuery(wanted))) {
       const std::string& topic = mi.getTopic();
       if (topic == topics.points) {
+        const std::size_t index = points_index++;
         const auto cloud = mi.instantiate<sensor_msgs::PointCloud2>();
-        if (!cloud) throw BagError(at + topic + ": not a sensor_msgs/PointCloud2");
+        if (!cloud) throw BagError(message_where(at + topic, index) + ": not a sensor_msgs/PointCloud2");
         points_order.check(from_ros(cloud->header.stamp));
-        const BagScan scan = to_scan(*cloud, at + topic);  // checked also when nobody listens
+        if (static_cast<std::uint64_t>(cloud->height) * cloud->width == 0)
+          throw BagError(message_where(at + topic, index) + ": the cloud is empty (height " +
+                         std::to_string(cloud->height) + " x width " + std::to_string(cloud->width) + " points)");
+        const BagScan scan = to_scan(*cloud, at + topic, index);  // checked also when nobody listens
+        if (scan.points.empty())
+          throw BagError(message_where(at + topic, index) + ": no return among its " +
+                         std::to_string(static_cast<std::uint64_t>(cloud->height) * cloud->width) +
+                         " points (every x y z is NaN, infinite or zero): an empty cloud");
         if (callbacks.on_scan) callbacks.on_scan(scan);
       } else if (topic == topics.imu) {
+        const std::size_t index = imu_index++;
         const auto m = mi.instantiate<sensor_msgs::Imu>();
-        if (!m) throw BagError(at + topic + ": not a sensor_msgs/Imu");
+        if (!m) throw BagError(message_where(at + topic, index) + ": not a sensor_msgs/Imu");
         BagImu s;
         s.stamp = from_ros(m->header.stamp);
         imu_order.check(s.stamp);
@@ -496,6 +668,12 @@ void read_bag(const fs::path& file, const BagTopics& topics, const BagCallbacks&
         s.gyro = Vec3d(m->angular_velocity.x, m->angular_velocity.y, m->angular_velocity.z);
         s.acc_variance = m->linear_acceleration_covariance[0];
         s.gyro_variance = m->angular_velocity_covariance[0];
+        if (!s.acc.allFinite())
+          throw BagError(message_where(at + topic, index) + ": linear_acceleration is not finite (" +
+                         vector_text(s.acc) + " m/s^2)");
+        if (!s.gyro.allFinite())
+          throw BagError(message_where(at + topic, index) + ": angular_velocity is not finite (" +
+                         vector_text(s.gyro) + " rad/s)");
         if (callbacks.on_imu) callbacks.on_imu(s);
       } else if (topic == topics.truth) {
         StampedPose p;

@@ -35,7 +35,8 @@ namespace kf::io {
 /// here throws BagError saying so when it is false.
 bool bag_support();
 
-/// Bad bag input or a failed bag write; the message names the file and, where there is one, the topic.
+/// Bad bag input (or bag support missing from this build); the message names the file and, where there is one,
+/// the topic and the message. A failed write is an OutputError (kf/io/output.hpp) instead.
 class BagError : public std::runtime_error {
  public:
   using std::runtime_error::runtime_error;
@@ -107,10 +108,16 @@ struct BagTransform {
 
 /// Writes one bag file, message by message (rosbag writes chunks as they fill: memory stays flat). Not staged:
 /// the caller writes under a temporary name and renames (StagedOutput).
+///
+/// Any failed write or close (a full disk, an I/O error) throws OutputError naming the file, the topic and the
+/// system's reason, and gives the file up: rosbag's descriptor is let go (pointed at /dev/null, so removing the
+/// file frees its space) and rosbag never writes to it again; later calls throw OutputError saying so. Nothing
+/// here aborts the program (rosbag::Bag alone would: its destructor closes again after a failed close).
 class BagWriter {
  public:
-  /// Creates (truncates) @p file. Throws BagError naming it.
+  /// Creates (truncates) @p file. Throws OutputError naming it.
   explicit BagWriter(const std::filesystem::path& file);
+  /// Closes the bag if close() did not (errors swallowed: the caller removes an unfinished file).
   ~BagWriter();
   BagWriter(const BagWriter&) = delete;
   BagWriter& operator=(const BagWriter&) = delete;
@@ -128,8 +135,10 @@ class BagWriter {
   void write_static_tf(TimeNs stamp, const std::vector<BagTransform>& transforms);
   /// std_msgs/String on @p topic at @p record_time, latched when @p latched.
   void write_string(const std::string& topic, TimeNs record_time, const std::string& text, bool latched);
-  /// Writes the index and closes the file; throws BagError.
+  /// Writes the index and closes the file; throws OutputError. Closing twice does nothing.
   void close();
+  /// Gives the file up unfinished, without writing its index (for output that is being removed); never throws.
+  void discard() noexcept;
 
  private:
   struct Impl;
@@ -166,8 +175,9 @@ struct BagInfo {
 };
 
 /// Opens @p file, lists its topics and reads the static transforms, metadata and the two frames. Throws
-/// BagError naming the file for a missing file, a file that is not a bag, and (naming the topic, listing what the
-/// bag has) a points or imu topic without messages or with the wrong type, or a truth topic of the wrong type.
+/// BagError naming the file for a missing file, a folder, anything but a regular file (never opened: a FIFO would
+/// block), a file without a bag's version line, and (naming the topic, listing what the bag has) a points or imu
+/// topic without messages or with the wrong type, or a truth topic of the wrong type.
 BagInfo inspect_bag(const std::filesystem::path& file, const BagTopics& topics);
 
 /// A cloud as the odometry reads it: its returns only, with their times.
@@ -189,9 +199,19 @@ struct BagCallbacks {
 /// points with finite, not all-zero x y z; an organised cloud's are handed out row by row, each row in time
 /// order (a destaggered Ouster cloud comes out in measurement order). Per-point time from the field t (uint32 ns
 /// since the stamp: Ouster), time (float32 s since the stamp: Velodyne, LIO-SAM) or timestamp (float64 s since
-/// the epoch: Hesai). Throws BagError naming the file and topic for a cloud without x y z or a time field, and for
-/// stamps that do not increase on a topic (message index and both stamps).
+/// the epoch: Hesai). Throws BagError naming the file, the topic and the message (its 0-based index on that topic)
+/// for a cloud without x y z or a time field, an empty cloud (no points, or no return among them), an IMU sample
+/// with a non-finite linear_acceleration or angular_velocity, and stamps that do not increase on a topic (both
+/// stamps); and for what inspect_bag rejects as a file.
 void read_bag(const std::filesystem::path& file, const BagTopics& topics, const BagCallbacks& callbacks);
+
+/// Checks that a bag and a folder given together (kfsim simulate --bag B --out D, kfsim run --bag B --out D) do
+/// not collide: after normalisation (absolute, lexically normal, symbolic links resolved where the path exists)
+/// they are not one path, and neither lies inside the other (the folder is written whole and swapped into place,
+/// replacing what was there). @p folder_role names the folder in the message ("dataset folder", "run folder").
+/// Throws OutputError naming both paths; does nothing when either is empty. Needs no bag support.
+void check_bag_and_folder_apart(const std::filesystem::path& bag, const std::filesystem::path& folder,
+                                const std::string& folder_role);
 
 /// True when @p file is a bag whose connections kfsim wrote (callerid "/kfsim"); false for anything else.
 bool is_kfsim_bag(const std::filesystem::path& file);
