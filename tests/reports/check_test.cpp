@@ -77,7 +77,8 @@ class CheckTest : public ::testing::Test {
   Result check(const std::string& extra = "") {
     return kfsim("check " + path("run") + " --baseline " + path("baseline.json") + " " + extra);
   }
-  const CheckRow& row(const std::vector<CheckRow>& rows, const std::string& name) {
+  /// The row named @p name, copied: the rows are often a temporary (check_metrics' result).
+  static CheckRow row(const std::vector<CheckRow>& rows, const std::string& name) {
     for (const CheckRow& r : rows)
       if (r.name == name) return r;
     throw std::runtime_error("no row " + name);
@@ -108,7 +109,7 @@ TEST_F(CheckTest, MetricPushedPastItsToleranceFailsNamingIt) {
   EXPECT_EQ(check().code, 0);
   m["ate"]["position_yaw_aligned"]["rmse_m"] = 0.121;
   write_run(m);
-  const CheckRow& ate = row(check_metrics(load_baseline(dir_ / "baseline.json"), m), "ate_4dof_m");
+  const CheckRow ate = row(check_metrics(load_baseline(dir_ / "baseline.json"), m), "ate_4dof_m");
   EXPECT_EQ(ate.status, CheckStatus::kRegressed);
   EXPECT_NEAR(ate.allowed, 0.02, 1e-12);
   const Result r = check();
