@@ -1,5 +1,5 @@
 # core: algorithms and geometry types; depends on Eigen (plus header-only Random123) and PCL's surface module
-# (qhull hulls in keyframes.cpp only, kept private)
+# (qhull hulls in submap_policies.cpp only, kept private)
 file(GLOB KF_CORE_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/*.cpp)
 # the learned descriptor's network needs libtorch (Debian: libtorch-dev ships TorchConfig.cmake); without it the
 # build works with the default descriptor and "learned" is an error that says so. The torch headers are heavy:

@@ -38,8 +38,8 @@ void for_each_block(std::size_t n, std::size_t block_size, int num_threads, Fn&&
     return;
   }
   // parallel driver: same blocks, any order, on oneTBB's persistent workers (an arena of at most `workers`
-  // threads; a std::thread per call cost about 50 us to start and join on this VM, and GICP makes one call per
-  // iteration). simple_partitioner: one task per block, so a block is never split
+  // threads), so a call starts no thread (GICP makes one call per iteration). simple_partitioner: one task per
+  // block, so a block is never split
   tbb::task_arena arena(static_cast<int>(workers));
   arena.execute([&] {
     tbb::parallel_for(

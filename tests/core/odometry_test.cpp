@@ -301,8 +301,8 @@ TEST_P(OdometryPolicies, TracksTheSyntheticRoomSequence) {
     EXPECT_TRUE(rec.used_imu);
     EXPECT_GE(rec.time.total_ms, rec.time.alignment_ms);
     // the calling thread's CPU time: some, and no more than the wall time it ran within. The two are different
-    // clocks (the scheduler's and CLOCK_MONOTONIC); on a VM they were seen 0.4 % apart (CI, stop 17), so the
-    // bound has room: it catches a CPU time summed over threads or stages, not clock skew
+    // clocks (the scheduler's and CLOCK_MONOTONIC) and can disagree by a fraction of a percent, so the bound
+    // has room: it catches a CPU time summed over threads or stages, not clock skew
     EXPECT_GT(rec.time.total_cpu_ms, 0.0);
     EXPECT_LE(rec.time.total_cpu_ms, 1.05 * rec.time.total_ms + 0.5);
     if (rec.index > 0) {

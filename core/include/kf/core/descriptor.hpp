@@ -31,9 +31,9 @@
 ///   C = sqrt(0.10 * e / n)            for the count e of each elevation band (squares sum to 0.10)
 /// then one L2 normalisation over the whole vector. All entries are >= 0, so two scans are at most sqrt(2)
 /// apart, and an empty scan (no finite, non-zero point) is the fixed unit vector e_255, exactly sqrt(2) from every
-/// non-empty scan (no overlap, largest distance). Cost: about 14 ns per point on one core (the per-point binning
-/// two points per SSE2 step, bit-identical to the scalar pass), no heap allocation but the result
-/// (bench/descriptor_bench: 0.4 ms for an OS0-32 1024x10 scan, 1.9 ms for OS1-128 1024x20).
+/// non-empty scan (no overlap, largest distance). One pass over the points (the per-point binning two points per
+/// SSE2 step, bit-identical to the scalar pass), no heap allocation but the result; bench/descriptor_bench
+/// measures its cost.
 
 #include "kf/core/geometry.hpp"
 
