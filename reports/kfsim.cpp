@@ -34,7 +34,7 @@
 #include "kf/sim/bag_writer.hpp"
 #include "kf/reports/train_descriptor.hpp"
 #include "kf/sim/dataset.hpp"
-#include "kf/sim/output.hpp"
+#include "kf/io/output.hpp"
 #include "kf/sim/scenario.hpp"
 #include "kf/sim/simulation.hpp"
 #include "kf/sim/vehicle.hpp"
@@ -189,7 +189,7 @@ int cmd_run_bag(const std::string& scenario_path, reports::BagRunOptions options
 int cmd_scene(const std::string& scenario_path, const std::string& out, bool force) {
   const sim::Scenario scenario = scenario_from(scenario_path);
   // the dataset rules for one file: replaced only with --force, and only if kfsim wrote it
-  sim::check_output(sim::normalise_output_path(out), force, sim::OutputKind::File, sim::kPlyMarker);
+  io::check_output(io::normalise_output_path(out), force, io::OutputKind::File, sim::kPlyMarker);
   const scenes::Scene scene = checked_scene(scenario, scenario_path);
   sim::export_scene_ply(scene, out, force);
   std::printf("%s: %s scene, %zu objects, %zu triangles, route %.1f m\n", out.c_str(), scene.type.c_str(),
@@ -223,7 +223,7 @@ int cmd_render(RenderArgs a) {
     a.render.bounds_min = Vec3d(b[0], b[1], b[2]);
     a.render.bounds_max = Vec3d(b[3], b[4], b[5]);
   }
-  sim::check_output(sim::normalise_output_path(a.out), a.force, sim::OutputKind::File, reports::kPngMarker);
+  io::check_output(io::normalise_output_path(a.out), a.force, io::OutputKind::File, reports::kPngMarker);
 
   // points as wide as the map's voxels, so a filtered surface shows no gaps
   a.render.point_size_m = a.source.voxel_size_m;
@@ -231,7 +231,7 @@ int cmd_render(RenderArgs a) {
   // load, render, write under FILE.partial-PID, swap into place
   const reports::MapSource source = reports::load_map_source(a.input, a.source);
   const reports::Image image = reports::render_map(source.input, a.render);
-  sim::StagedOutput staged(a.out, a.force, sim::OutputKind::File, reports::kPngMarker);
+  io::StagedOutput staged(a.out, a.force, io::OutputKind::File, reports::kPngMarker);
   reports::write_png(staged.staging(), image);
   staged.commit();
   std::printf("%s: %s %s, map of %d of %d %s (%zu points), %zu keyframes, %s view %dx%d\n", a.out.c_str(),
@@ -262,8 +262,8 @@ int cmd_check(const std::string& run_dir, const std::string& baseline_file, bool
     }
     std::vector<std::string> changes;
     const std::string text = reports::updated_baseline(baseline, metrics, &changes);
-    sim::StagedOutput staged(baseline_file, true, sim::OutputKind::File, reports::kBaselineMarker);
-    sim::write_file(staged.staging(), text);
+    io::StagedOutput staged(baseline_file, true, io::OutputKind::File, reports::kBaselineMarker);
+    io::write_file(staged.staging(), text);
     staged.commit();
     std::printf("%s: updated from %s/metrics.json, %zu of %zu values changed\n", baseline_file.c_str(),
                 run_dir.c_str(), changes.size(), rows.size());
@@ -314,7 +314,7 @@ constexpr const char* kSubcommands[] = {"simulate", "run",    "scene",  "config"
 }  // namespace
 
 int main(int argc, char** argv) {
-  sim::install_interrupt_handlers();
+  io::install_interrupt_handlers();
   CLI::App app{"kfsim: deterministic LiDAR simulation and keyframe test harness"};
   app.require_subcommand(1);
   std::string scenario_path, out;
@@ -544,14 +544,14 @@ int main(int argc, char** argv) {
       std::cout << sim::to_json(scenario).dump(2) << "\n";
       return 0;
     }
-  } catch (const sim::Interrupted& e) {
+  } catch (const io::Interrupted& e) {
     // the staged output was removed while the exception unwound
     std::fprintf(stderr, "kfsim: %s; unfinished output removed\n", e.what());
     return e.exit_code();
   } catch (const std::exception& e) {
     // config and output errors already name the file; others get the scenario file for context
     const bool named = dynamic_cast<const sim::ConfigError*>(&e) != nullptr ||
-                       dynamic_cast<const sim::OutputError*>(&e) != nullptr ||
+                       dynamic_cast<const io::OutputError*>(&e) != nullptr ||
                        dynamic_cast<const reports::SweepError*>(&e) != nullptr ||
                        dynamic_cast<const io::BagError*>(&e) != nullptr;
     std::fprintf(stderr, "kfsim: error: %s%s\n", named || scenario_path.empty() ? "" : (scenario_path + ": ").c_str(),

@@ -15,7 +15,7 @@
 #include <limits>
 #include <sstream>
 
-#include "kf/sim/output.hpp"
+#include "kf/io/output.hpp"
 
 extern char** environ;
 
@@ -190,7 +190,7 @@ std::string panel_script(const Panel& p, const std::string& data_file, bool any_
 // runs gnuplot on @p script inside @p dir; throws PlotError with gnuplot's messages
 void run_gnuplot(const std::string& program, const TempDir& dir, const std::string& script) {
   const fs::path script_file = dir.path() / "plot.gp", log_file = dir.path() / "gnuplot.log";
-  sim::write_file(script_file, script);
+  io::write_file(script_file, script);
   posix_spawn_file_actions_t actions;
   posix_spawn_file_actions_init(&actions);
   posix_spawn_file_actions_addopen(&actions, STDOUT_FILENO, log_file.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
@@ -239,7 +239,7 @@ void draw(const fs::path& png, const std::vector<Panel>& panels, const PlotOptio
   double x_min = std::numeric_limits<double>::infinity(), x_max = -x_min;
   for (std::size_t k = 0; k < panels.size(); ++k) {
     bool a = false;
-    sim::write_file(dir.path() / ("panel_" + std::to_string(k) + ".dat"), panel_data(panels[k], &a, &x_min, &x_max));
+    io::write_file(dir.path() / ("panel_" + std::to_string(k) + ".dat"), panel_data(panels[k], &a, &x_min, &x_max));
     any[k] = a;
   }
   std::string script = terminal(o, out);
@@ -266,7 +266,7 @@ void draw(const fs::path& png, const std::vector<Panel>& panels, const PlotOptio
   const std::string data = bytes.str();
   if (data.size() < 8 || data.compare(0, 8, "\x89PNG\r\n\x1a\n", 8) != 0)
     throw PlotError("gnuplot wrote no PNG for " + png.string());
-  sim::write_file(png, data);
+  io::write_file(png, data);
 }
 
 }  // namespace

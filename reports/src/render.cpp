@@ -14,7 +14,7 @@
 #include <limits>
 #include <memory>
 
-#include "kf/sim/output.hpp"
+#include "kf/io/output.hpp"
 
 namespace kf::reports {
 namespace fs = std::filesystem;
@@ -423,7 +423,7 @@ std::string encode_png(const Image& image) {
   return out;
 }
 
-void write_png(const fs::path& file, const Image& image) { sim::write_file(file, encode_png(image)); }
+void write_png(const fs::path& file, const Image& image) { io::write_file(file, encode_png(image)); }
 
 Image read_png(const fs::path& file) {
   png_image img{};

@@ -24,7 +24,7 @@
 #include "kf/reports/render.hpp"
 #include "kf/reports/run.hpp"
 #include "kf/scenes/scene.hpp"
-#include "kf/sim/output.hpp"
+#include "kf/io/output.hpp"
 #include "kf/sim/scenario.hpp"
 
 // build facts, from CMake (reports/CMakeLists.txt); defaults for a build that does not set them
@@ -690,7 +690,7 @@ void write_report(const fs::path& run_dir, const ReportOptions& options) {
         KF_MESA_VERSION " |\n";
   md += "| content hash of the simulated scans | " + escape_cell(content_hash(m)) + " |\n";
 
-  sim::write_file(staged.path("report.md"), md);
+  io::write_file(staged.path("report.md"), md);
   staged.commit();
 }
 

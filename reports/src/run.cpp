@@ -14,7 +14,7 @@
 #include "kf/io/descriptor_file.hpp"
 #include "kf/reports/report.hpp"
 #include "kf/sim/dataset.hpp"
-#include "kf/sim/output.hpp"
+#include "kf/io/output.hpp"
 #include "kf/sim/simulation.hpp"
 
 namespace kf::reports {
@@ -363,19 +363,19 @@ nlohmann::json StrategyRun::write(const fs::path& out, bool force, nlohmann::jso
 
   // write everything under DIR.partial-PID (metrics.json last), then swap it into place:
   //   DIR/groundtruth_{tum,kitti}.txt, DIR/comparison.md, DIR/<strategy>/{estimate_*, scans.csv, metrics.json}
-  sim::StagedOutput staged(out, force, sim::OutputKind::Folder, "metrics.json");
+  io::StagedOutput staged(out, force, io::OutputKind::Folder, "metrics.json");
   const fs::path& tmp = staged.staging();
   if (!ground_truth_.empty()) write_trajectory(tmp, "groundtruth", ground_truth_);
   for (std::size_t i = 0; i < strategies_.size(); ++i) {
     const fs::path dir = tmp / strategies_[i].name;
     fs::create_directories(dir);
     write_trajectory(dir, "estimate", odometries_[i]->trajectory());
-    sim::write_file(dir / "scans.csv", scans_csv(*odometries_[i], scores[i].pose_errors));
+    io::write_file(dir / "scans.csv", scans_csv(*odometries_[i], scores[i].pose_errors));
     io::write_descriptors(dir / io::kDescriptorFileName, run_descriptors(*odometries_[i]));
-    sim::write_file(dir / "metrics.json", scores[i].metrics.dump(2) + "\n");
+    io::write_file(dir / "metrics.json", scores[i].metrics.dump(2) + "\n");
   }
-  sim::write_file(tmp / "comparison.md", comparison_table(per_strategy));
-  sim::write_file(tmp / "metrics.json", m.dump(2) + "\n");
+  io::write_file(tmp / "comparison.md", comparison_table(per_strategy));
+  io::write_file(tmp / "metrics.json", m.dump(2) + "\n");
   // report.md with its figures and snapshots, from the files just written (it needs ground truth)
   if (report != nullptr && !ground_truth_.empty()) write_report(tmp, *report);
   staged.commit();  // an older run is replaced only when forced, and never lost

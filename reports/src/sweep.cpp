@@ -28,7 +28,7 @@
 #include "kf/reports/plot.hpp"
 #include "kf/reports/run.hpp"
 #include "kf/reports/stats.hpp"
-#include "kf/sim/output.hpp"
+#include "kf/io/output.hpp"
 #include "kf/sim/scenario.hpp"
 #include "kf/sim/simulation.hpp"
 
@@ -63,10 +63,10 @@ nlohmann::json read_json_file(const fs::path& file) {
 // the whole of @p file, replaced atomically (written beside it, then renamed)
 void write_atomic(const fs::path& file, const std::string& text) {
   const fs::path tmp = file.string() + ".partial-" + std::to_string(::getpid());
-  sim::write_file(tmp, text);
+  io::write_file(tmp, text);
   std::error_code ec;
   fs::rename(tmp, file, ec);
-  if (ec) throw sim::OutputError(file.string() + ": cannot rename into place: " + ec.message());
+  if (ec) throw io::OutputError(file.string() + ": cannot rename into place: " + ec.message());
 }
 
 std::string run_folder(int index) {
@@ -785,7 +785,7 @@ int run_sweep(const fs::path& sweep_file, const SweepOptions& o) {
                      std::to_string(o.max_runs) + "; pass --yes to run them all (or raise --max-runs)");
   if (o.slurm && n > 0 && sweep.runs.back().index > 100000)
     throw SweepError(sweep_file.string() + ": more than 100000 runs do not fit one Slurm job array");
-  const fs::path dir = sim::normalise_output_path(o.out);
+  const fs::path dir = io::normalise_output_path(o.out);
   const fs::path kfsim = o.kfsim.empty() ? self_exe() : fs::absolute(o.kfsim);
   install_sweep_handlers();
 

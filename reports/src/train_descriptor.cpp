@@ -17,7 +17,7 @@
 #include "kf/core/random.hpp"
 #include "kf/reports/plot.hpp"
 #include "kf/reports/stats.hpp"
-#include "kf/sim/output.hpp"
+#include "kf/io/output.hpp"
 #include "kf/sim/simulation.hpp"
 
 namespace fs = std::filesystem;
@@ -273,7 +273,7 @@ double drive_spearman(const Drive& d, const std::vector<std::vector<float>>& phi
   return spearman(overlap, distance);
 }
 
-void write_text(const fs::path& file, const std::string& text) { sim::write_file(file, text); }
+void write_text(const fs::path& file, const std::string& text) { io::write_file(file, text); }
 
 }  // namespace
 
@@ -409,7 +409,7 @@ nlohmann::json train_descriptor(const TrainDescriptorConfig& c, const fs::path& 
   if (!learned_descriptor_available())
     throw std::invalid_argument("train-descriptor: kfsim was built without libtorch (install libtorch-dev and "
                                 "configure again with -DKF_WITH_TORCH=ON)");
-  sim::StagedOutput staged(out, force, sim::OutputKind::Folder, kMarker);
+  io::StagedOutput staged(out, force, io::OutputKind::Folder, kMarker);
   const auto t_start = std::chrono::steady_clock::now();
   RangeImageGeometry geometry;
   geometry.rows = c.rows;
@@ -421,7 +421,7 @@ nlohmann::json train_descriptor(const TrainDescriptorConfig& c, const fs::path& 
     for (const std::string& lidar : c.lidars) {
       for (std::uint64_t seed : c.seeds) train.push_back(make_drive(c, scene, lidar, seed, geometry));
       for (std::uint64_t seed : c.validation_seeds) validation.push_back(make_drive(c, scene, lidar, seed, geometry));
-      sim::throw_if_interrupted();
+      io::throw_if_interrupted();
       std::fprintf(stderr, "train-descriptor: simulated %s %s (%.0f s)\n", scene.c_str(), lidar.c_str(),
                    seconds_since(t_start));
     }
@@ -459,7 +459,7 @@ nlohmann::json train_descriptor(const TrainDescriptorConfig& c, const fs::path& 
     std::vector<std::vector<float>> images;
     std::vector<float> overlap;
     for (int s = 0; s < steps_per_epoch; ++s) {
-      sim::throw_if_interrupted();
+      io::throw_if_interrupted();
       CounterRng rng(c.seed, stream_id("train_batches"), static_cast<std::uint64_t>(epoch), static_cast<std::uint64_t>(s));
       int pick = static_cast<int>(rng.bits() % static_cast<std::uint64_t>(train_scans));
       std::size_t d = 0;

@@ -15,17 +15,17 @@ constexpr const char* kBagMagic = "#ROSBAG V2.0";
 
 void check_output_bag(const fs::path& file, bool force) {
   io::require_bag_support(file);
-  const fs::path target = normalise_output_path(file);
+  const fs::path target = io::normalise_output_path(file);
   std::error_code ec;
   if (force && fs::is_regular_file(target, ec) && fs::file_size(target, ec) > 0 && !io::is_kfsim_bag(target))
-    throw OutputError(target.string() + ": exists and was not written by kfsim; not replaced, even with --force");
-  check_output(target, force, OutputKind::File, kBagMagic);
+    throw io::OutputError(target.string() + ": exists and was not written by kfsim; not replaced, even with --force");
+  io::check_output(target, force, io::OutputKind::File, kBagMagic);
 }
 
 BagDatasetWriter::BagDatasetWriter(const fs::path& file, bool force, const Scenario& scenario,
                                    const SensorIntrinsics& intrinsics)
     // check_output_bag first (the comma operator): StagedOutput's own check sees only the bag magic
-    : staged_((check_output_bag(file, force), file), force, OutputKind::File, kBagMagic),
+    : staged_((check_output_bag(file, force), file), force, io::OutputKind::File, kBagMagic),
       bag_(std::make_unique<io::BagWriter>(staged_.staging())),
       intrinsics_(intrinsics),
       shift_(pixel_shift_by_row(intrinsics)),
@@ -56,7 +56,7 @@ BagDatasetWriter::BagDatasetWriter(const fs::path& file, bool force, const Scena
 BagDatasetWriter::~BagDatasetWriter() = default;  // the bag closes, then the staging is removed unless committed
 
 void BagDatasetWriter::write(const SimulationStep& step) {
-  throw_if_interrupted();
+  io::throw_if_interrupted();
   const Scan& scan = step.scan;
   const TimeNs offset = kBagTimeOffsetNs;
 
@@ -96,7 +96,7 @@ void BagDatasetWriter::write(const SimulationStep& step) {
 }
 
 void BagDatasetWriter::commit() {
-  throw_if_interrupted();
+  io::throw_if_interrupted();
   bag_->close();
   staged_.commit();
 }

@@ -50,7 +50,7 @@ class PcdBuffer {
     bytes_.resize(header_ + n * static_cast<std::size_t>(step));
   }
   std::uint8_t* data() { return reinterpret_cast<std::uint8_t*>(bytes_.data() + header_); }
-  void write(const fs::path& file) const { write_file(file, bytes_); }
+  void write(const fs::path& file) const { io::write_file(file, bytes_); }
 
  private:
   std::string bytes_;
@@ -100,7 +100,7 @@ std::uint32_t kind_rgb(scenes::SurfaceKind kind) {
 }  // namespace
 
 void check_output_dir(const fs::path& dir, bool force, const char* marker) {
-  check_output(normalise_output_path(dir), force, OutputKind::Folder, marker);
+  io::check_output(io::normalise_output_path(dir), force, io::OutputKind::Folder, marker);
 }
 
 std::vector<int> pixel_shift_by_row(const SensorIntrinsics& in) {
@@ -112,7 +112,7 @@ std::vector<int> pixel_shift_by_row(const SensorIntrinsics& in) {
 
 DatasetWriter::DatasetWriter(const fs::path& dir, bool force, const Scenario& scenario,
                              const SensorIntrinsics& intrinsics, const scenes::Scene& scene)
-    : staged_(dir, force, OutputKind::Folder, "manifest.json"),
+    : staged_(dir, force, io::OutputKind::Folder, "manifest.json"),
       intrinsics_(intrinsics),
       shift_(pixel_shift_by_row(intrinsics)),
       destaggered_nan_(scenario.lidar.cloud_layout == "destaggered_nan"),
@@ -120,7 +120,7 @@ DatasetWriter::DatasetWriter(const fs::path& dir, bool force, const Scenario& sc
   const fs::path& tmp = staged_.staging();
   std::error_code ec;
   if (!fs::create_directory(tmp / "scans", ec) || !fs::create_directory(tmp / "truth", ec))
-    throw OutputError(tmp.string() + ": cannot create folder: " + ec.message());
+    throw io::OutputError(tmp.string() + ": cannot create folder: " + ec.message());
 
   // every pixel's beam origin and direction in the sensor frame, for the noiseless hit points
   const int W = intrinsics.columns;
@@ -135,17 +135,17 @@ DatasetWriter::DatasetWriter(const fs::path& dir, bool force, const Scenario& sc
     }
 
   // text streams written scan by scan
-  tum_ = OutFile(tmp / "poses_tum.txt");
-  kitti_ = OutFile(tmp / "poses_kitti.txt");
-  times_ = OutFile(tmp / "times.txt");
-  base_ = OutFile(tmp / "base_poses_tum.txt");
-  imu_ = OutFile(tmp / "imu.csv");
+  tum_ = io::OutFile(tmp / "poses_tum.txt");
+  kitti_ = io::OutFile(tmp / "poses_kitti.txt");
+  times_ = io::OutFile(tmp / "times.txt");
+  base_ = io::OutFile(tmp / "base_poses_tum.txt");
+  imu_ = io::OutFile(tmp / "imu.csv");
   tum_.write("# timestamp tx ty tz qx qy qz qw  (ground-truth T_world_sensor at each scan stamp)\n");
   base_.write("# timestamp tx ty tz qx qy qz qw  (ground-truth T_world_base at the physics rate)\n");
   imu_.write("t_ns,acc_x,acc_y,acc_z,gyro_x,gyro_y,gyro_z\n");
 
   // sensor metadata and scene summary
-  write_file(tmp / "metadata.json",
+  io::write_file(tmp / "metadata.json",
              ouster_metadata(intrinsics, scenario.vehicle.T_base_sensor(), scenario.lidar.cloud_layout).dump(2) + "\n");
   nlohmann::json s;
   s["type"] = scene.type;
@@ -160,13 +160,13 @@ DatasetWriter::DatasetWriter(const fs::path& dir, bool force, const Scenario& sc
     s["objects"].push_back({{"id", i + 1}, {"name", o.name}, {"kind", scenes::to_string(o.kind)},
                             {"reflectivity", o.reflectivity}, {"triangles", o.mesh.triangles.size()}});
   }
-  write_file(tmp / "scene.json", s.dump(1) + "\n");
+  io::write_file(tmp / "scene.json", s.dump(1) + "\n");
 }
 
 DatasetWriter::~DatasetWriter() = default;  // the files close once, then the staging is removed unless committed
 
 void DatasetWriter::write(const SimulationStep& step) {
-  throw_if_interrupted();
+  io::throw_if_interrupted();
   const fs::path& tmp = staged_.staging();
   const Scan& scan = step.scan;
   char name[32];
@@ -220,7 +220,7 @@ void DatasetWriter::write(const SimulationStep& step) {
   for (int m = 0; m < scan.columns; ++m)
     columns += tum_line(StampedPose{scan.stamp + static_cast<TimeNs>(scan.points[static_cast<size_t>(m)].t),
                                     scan.T_world_sensor[static_cast<size_t>(m)]});
-  write_file(tmp / "truth" / (std::string(name) + "_columns.tum"), columns);
+  io::write_file(tmp / "truth" / (std::string(name) + "_columns.tum"), columns);
 
   // scan poses in TUM and KITTI form, physics-rate base poses, IMU
   tum_.write(tum_line(StampedPose{scan.stamp, step.T_world_sensor}));
@@ -238,8 +238,8 @@ void DatasetWriter::write(const SimulationStep& step) {
 
 std::string DatasetWriter::commit(const SimulationSummary& summary) {
   // close the streams, each checked (a full disk must not look like success)
-  throw_if_interrupted();
-  for (OutFile* f : {&tum_, &kitti_, &times_, &base_, &imu_}) f->close();
+  io::throw_if_interrupted();
+  for (io::OutFile* f : {&tum_, &kitti_, &times_, &base_, &imu_}) f->close();
 
   // the manifest goes last: its presence marks a complete dataset
   const std::string hash = content_hash(staged_.staging());
@@ -261,7 +261,7 @@ std::string DatasetWriter::commit(const SimulationSummary& summary) {
                   {"distance_m", summary.vehicle.distance}, {"message", summary.vehicle.message}};
   m["content_hash"] = {{"algorithm", "XXH3-128 over sorted paths and bytes, manifest.json excluded"},
                        {"value", hash}};
-  write_file(staged_.staging() / "manifest.json", m.dump(2) + "\n");
+  io::write_file(staged_.staging() / "manifest.json", m.dump(2) + "\n");
 
   // swap into place; an older dataset is replaced only when forced, and never lost
   staged_.commit();
@@ -288,7 +288,7 @@ std::string content_hash(const fs::path& dir) {
     }
     if (in.bad() || !in.eof()) {
       XXH3_freeState(state);
-      throw OutputError((dir / rel).string() + ": read error while hashing");
+      throw io::OutputError((dir / rel).string() + ": read error while hashing");
     }
   }
   const XXH128_hash_t h = XXH3_128bits_digest(state);
@@ -357,7 +357,7 @@ nlohmann::json ouster_metadata(const SensorIntrinsics& in, const Iso3d& T_base_s
 }
 
 void export_scene_ply(const scenes::Scene& scene, const fs::path& file, bool force) {
-  StagedOutput staged(file, force, OutputKind::File, kPlyMarker);
+  io::StagedOutput staged(file, force, io::OutputKind::File, kPlyMarker);
 
   // vertices with colour by surface kind; the route as a 0.3 m ribbon 5 cm above the terrain
   constexpr double kRibbonHalfWidth = 0.15, kRibbonLift = 0.05;
@@ -399,7 +399,7 @@ void export_scene_ply(const scenes::Scene& scene, const fs::path& file, bool for
         put(p, static_cast<std::uint8_t>(rgb));
   }
   for (const auto& f : faces) put(p, std::uint8_t{3}), put(p, f[0]), put(p, f[1]), put(p, f[2]);
-  write_file(staged.staging(), bytes);
+  io::write_file(staged.staging(), bytes);
   staged.commit();
 }
 

@@ -2,7 +2,7 @@
 /// @file output.hpp
 /// Output that is never lost or left looking complete: files written with checked calls and closed exactly once,
 /// and one helper for "write under TARGET.partial-PID, swap into place when complete". Needs only the C++ and
-/// POSIX libraries (no Embree, MuJoCo or PCL). Part of kf_io; kf/sim/output.hpp re-exports it into kf::sim.
+/// POSIX libraries (no Embree, MuJoCo or PCL). Part of kf_io.
 ///
 /// Rules every kfsim output follows:
 ///   - the target path is normalised (absolute, no trailing slash); "." and ".." are refused;

@@ -62,7 +62,7 @@ struct PlotOptions {
 /// across figures when it keeps its position.
 std::string palette_color(std::size_t i);
 
-/// One panel as PNG. Throws PlotError (gnuplot missing or failing, bad input) or sim::OutputError.
+/// One panel as PNG. Throws PlotError (gnuplot missing or failing, bad input) or io::OutputError.
 void plot_lines(const std::filesystem::path& png, const Panel& panel, const PlotOptions& options = {});
 
 /// Panels stacked in rows sharing the x range (the legend in the first panel only). Throws as plot_lines.

@@ -117,9 +117,9 @@ inline constexpr const char* kPngMarker = "kfsim render";
 /// Throws RenderError.
 std::string encode_png(const Image& image);
 
-/// Writes @p image as PNG to @p file with checked writes (sim::write_file). For a file that must never be left
-/// half-written on its own, stage it (sim::StagedOutput); inside a staged run folder this is enough.
-/// Throws sim::OutputError or RenderError.
+/// Writes @p image as PNG to @p file with checked writes (io::write_file). For a file that must never be left
+/// half-written on its own, stage it (io::StagedOutput); inside a staged run folder this is enough.
+/// Throws io::OutputError or RenderError.
 void write_png(const std::filesystem::path& file, const Image& image);
 
 /// Reads a PNG written by any tool into 8-bit RGB (alpha dropped, palettes and grey expanded). Throws

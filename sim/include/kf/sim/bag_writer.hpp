@@ -19,7 +19,7 @@
 #include <memory>
 
 #include "kf/io/bag.hpp"
-#include "kf/sim/output.hpp"
+#include "kf/io/output.hpp"
 #include "kf/sim/scenario.hpp"
 #include "kf/sim/simulation.hpp"
 
@@ -57,7 +57,7 @@ class BagDatasetWriter {
   void commit();
 
  private:
-  StagedOutput staged_;
+  io::StagedOutput staged_;
   std::unique_ptr<io::BagWriter> bag_;
   SensorIntrinsics intrinsics_;
   std::vector<int> shift_;        // per row, applied when destaggering

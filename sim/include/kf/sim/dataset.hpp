@@ -23,7 +23,7 @@
 #include <string>
 #include <vector>
 
-#include "kf/sim/output.hpp"
+#include "kf/io/output.hpp"
 #include "kf/sim/scenario.hpp"
 #include "kf/sim/simulation.hpp"
 
@@ -57,13 +57,13 @@ class DatasetWriter {
   std::string commit(const SimulationSummary& summary);
 
  private:
-  StagedOutput staged_;
+  io::StagedOutput staged_;
   SensorIntrinsics intrinsics_;
   std::vector<int> shift_;                 // per row, applied when destaggering
   bool destaggered_nan_ = true;            // lidar.cloud_layout
   std::vector<float> ray_origin_, ray_direction_;  // per measurement pixel, sensor frame, xyz interleaved
   nlohmann::json scenario_json_;
-  OutFile tum_, kitti_, times_, base_, imu_;
+  io::OutFile tum_, kitti_, times_, base_, imu_;
 };
 
 /// Content hash (XXH3-128, hex) of every file under @p dir except manifest.json, in sorted path order, over
