@@ -39,24 +39,6 @@ bool is_valid_point(const Vec3d& p) { return p.allFinite() && !(p.x() == 0.0 && 
 }  // namespace
 
 // ---------------------------------------------------------------------------------------------------------------
-// configuration and names
-
-const char* to_string(ScanStatus status) {
-  switch (status) {
-    case ScanStatus::kOk: return "ok";
-    case ScanStatus::kEmptyScan: return "empty_scan";
-    case ScanStatus::kNoValidPoints: return "no_valid_points";
-    case ScanStatus::kBadTimeOffsets: return "bad_time_offsets";
-    case ScanStatus::kTooFewPoints: return "too_few_points";
-    case ScanStatus::kAlignmentFailed: return "alignment_failed";
-    case ScanStatus::kAlignmentRejected: return "alignment_rejected";
-    case ScanStatus::kNonIncreasingStamp: return "non_increasing_stamp";
-    case ScanStatus::kImuCalibrating: return "imu_calibrating";
-  }
-  return "unknown";
-}
-
-// ---------------------------------------------------------------------------------------------------------------
 // deskewing and motion models
 
 std::vector<Vec3d> deskew_points(std::span<const Vec3d> points_sensor, std::span<const std::uint32_t> t_offset_ns,
@@ -128,22 +110,122 @@ ConstantVelocity ConstantVelocity::between(const Iso3d& T0, const Iso3d& T1, dou
 }
 
 // ---------------------------------------------------------------------------------------------------------------
-// the odometry
+// the pipeline's values
 
-/// The predicted motion over one scan interval.
-struct Odometry::Prediction {
+/// A step's status and message: ok (perhaps with a note), or why the scan cannot be aligned.
+struct Odometry::Outcome {
+  ScanStatus status = ScanStatus::kOk;
+  std::string message;
+
+  bool ok() const { return status == ScanStatus::kOk; }
+  /// The scan's outcome from its steps' outcomes, in step order: the first that is not ok, else the last one
+  /// (which carries its note).
+  static const Outcome& of_scan(std::initializer_list<const Outcome*> steps) {
+    for (const Outcome* o : steps)
+      if (!o->ok()) return *o;
+    return **(steps.end() - 1);
+  }
+};
+
+/// Step 1: the scan's valid points and their time offsets.
+struct Odometry::Input {
+  Outcome outcome;                          // empty scan, bad time offsets, no valid point
+  std::vector<Vec3d> points_sensor;         // valid points, sensor frame (deskewed once step 1 is done) [m]
+  std::vector<std::uint32_t> t_offset_ns;   // per point, time since the stamp (empty: all at the stamp) [ns]
+  TimeNs t_end = 0;                         // time of the last point [ns]
+};
+
+/// Step 1: the predicted motion over one scan interval.
+struct Odometry::Predicted {
   bool used_imu = false;
-  ImuTrajectory imu;              // IMU mode: integrated from the previous stamp to the scan's end
+  ImuTrajectory imu;              // imu mode: integrated from the previous stamp to the scan's end
   ImuState at_stamp;              // predicted IMU state at the scan stamp
   Iso3d T_world_sensor = Iso3d::Identity();  // predicted sensor pose at the stamp
-  double dt_s = 0.0;              // since the previous stamp (0 for the first scan)
+  double dt_s = 0.0;              // since the previous stamp (0 for the first scan) [s]
 };
 
-/// The outcome of step 3.
-struct Odometry::Aligned {
-  bool ok = false;
-  Iso3d T_world_sensor = Iso3d::Identity();
+/// Step 2: the scan ready for GICP.
+struct Odometry::Preprocessed {
+  Outcome outcome;               // too few points
+  PreparedCloud cloud;           // cropped, voxelised, kd-tree and covariances; sensor frame
+  std::size_t points = 0;        // points in cloud (kept when the cloud moves into a keyframe)
+  double spaciousness_m = 0.0;   // of the cropped scan [m]
 };
+
+/// Step 4: the keyframes this scan is aligned against.
+struct Odometry::Submap {
+  Outcome outcome;                        // the policy selected no keyframe
+  SubmapSelection selection;              // the policy's answer (empty before the first keyframe)
+  const PreparedCloud* cloud = nullptr;   // the merged keyframes, world frame; null: nothing to align against
+  bool rebuilt = false;                   // the merged cloud was rebuilt for this selection
+  double select_ms = 0.0;                 // the policy's time [ms]
+};
+
+/// Step 5: GICP's answer, as small_gicp's RegistrationResult: the pose and the information it rests on.
+struct Odometry::Alignment {
+  Outcome outcome;                          // GICP failed or was rejected; or notes ("first keyframe", ...)
+  Iso3d T_world_sensor = Iso3d::Identity();  // the aligned pose; the prediction when not aligned
+  Mat6d H = Mat6d::Zero();                  // sum J^T M J at the final pose, [rotation, translation]
+  Mat3d H_tt = Mat3d::Zero();               // its translational block [1/m^2]
+  double lambda_min_tt_sum = 0.0;           // lambda_min(H_tt) [1/m^2]
+  double lambda_min_tt = 0.0;               // the same per correspondence [1/m^2]
+  Vec3d weakest_direction_world = Vec3d::Zero();  // its unit eigenvector, world frame
+  std::size_t correspondences = 0;
+  int iterations = 0;
+  bool converged = false;
+  double correction_m = 0.0, correction_deg = 0.0;  // T_predicted^-1 T_aligned [m], [deg]
+
+  /// No alignment: the pose is the prediction (the first usable scan is noted as the first keyframe).
+  static Alignment none(const Predicted& predicted, bool first_keyframe) {
+    Alignment out;
+    out.T_world_sensor = predicted.T_world_sensor;
+    if (first_keyframe) out.outcome.message = "first keyframe";
+    return out;
+  }
+};
+
+/// Step 7: how well this alignment constrains the pose (degeneracy.hpp).
+struct Odometry::Degeneracy {
+  double spaciousness_m = 0.0;   // smoothed spaciousness m [m]
+  double density_m2 = 0.0;       // smoothed density z [m^2]
+  double degeneracy_m3 = 0.0;    // d [m^3]
+  bool degenerate = false;       // an ok alignment flagged degenerate
+};
+
+/// Step 7: the keyframe policy's decision, and the id of the keyframe it added to the store (-1: none).
+struct Odometry::KeyframeChoice {
+  KeyframeDecision decision;
+  int id = -1;
+};
+
+/// Wall and thread-CPU clocks of one register_scan call.
+class Odometry::Stopwatch {
+ public:
+  Stopwatch() : start_(Clock::now()), cpu_start_ms_(thread_cpu_ms()), last_(start_) {}
+  /// The wall time since the previous lap (or the start) goes into @p step of the split [ms].
+  void lap(double ScanTimings::*step) {
+    const Clock::time_point now = Clock::now();
+    split_.*step = std::chrono::duration<double, std::milli>(now - last_).count();
+    last_ = now;
+  }
+  /// The steps' split and the whole call so far; the CPU clock is read inside the wall interval, so the CPU
+  /// interval is the shorter one.
+  ScanTimings times() const {
+    ScanTimings t = split_;
+    t.total_cpu_ms = thread_cpu_ms() - cpu_start_ms_;
+    t.total_ms = ms_since(start_);
+    return t;
+  }
+
+ private:
+  Clock::time_point start_;
+  double cpu_start_ms_;
+  Clock::time_point last_;
+  ScanTimings split_;
+};
+
+// ---------------------------------------------------------------------------------------------------------------
+// the odometry
 
 Odometry::Odometry(const OdometryConfig& config) : config_(config), T_imu_sensor_(config.T_imu_sensor) {
   // the strategies, by name from their tables (these throw std::invalid_argument naming the key)
@@ -162,138 +244,89 @@ Odometry::Odometry(const OdometryConfig& config) : config_(config), T_imu_sensor
 Odometry::~Odometry() = default;
 
 const ScanRecord& Odometry::register_scan(const OdometryScan& scan, std::span<const ImuSample> imu) {
-  const Clock::time_point t_start = Clock::now();
-  const double cpu_start_ms = thread_cpu_ms();
-  ScanRecord& record = records_.emplace_back();
-  record.index = static_cast<int>(records_.size()) - 1;
-  record.stamp = scan.stamp;
-  record.input_points = scan.points_sensor.size();
-  const auto finish = [&]() -> const ScanRecord& {
-    // CPU clock read inside the wall interval, so the CPU interval is the shorter one
-    record.time.total_cpu_ms = thread_cpu_ms() - cpu_start_ms;
-    record.time.total_ms = ms_since(t_start);
-    return record;
-  };
-
-  // imu samples are kept even when the scan is dropped
+  Stopwatch clock;
+  const int index = static_cast<int>(records_.size());
+  // imu samples are kept even when the scan is dropped (inside the imu calibration window, or a stale stamp)
   buffer_imu(imu);
-
-  // scans before the static calibration window is complete are not processed (as DLIO)
-  if (!calibration_.done) {
-    record.status = ScanStatus::kImuCalibrating;
-    record.message = "waiting for " + std::to_string(config_.imu_calibration_s) + " s of IMU samples at rest";
-    return finish();
-  }
-  // a stamp that does not move forward cannot be integrated to: drop the scan
-  if (initialized_ && scan.stamp <= state_.t) {
-    record.status = ScanStatus::kNonIncreasingStamp;
-    record.message = "stamp " + std::to_string(scan.stamp) + " ns is not after the previous " +
-                     std::to_string(state_.t) + " ns; scan dropped";
-    record.T_world_sensor = record.T_world_sensor_predicted = state_.T_world_imu * T_imu_sensor_;
-    return finish();
-  }
+  if (Outcome dropped = admit(scan.stamp); !dropped.ok())
+    return records_.emplace_back(dropped_record(scan, index, std::move(dropped), clock));
 
   // 1. predict the motion to the scan's end and deskew each point to the stamp
-  Clock::time_point t0 = Clock::now();
-  std::vector<Vec3d> points;
-  std::vector<std::uint32_t> offsets;
-  check_input(scan, &points, &offsets, record);
-  const TimeNs t_end = scan.stamp + (offsets.empty() ? 0 : *std::max_element(offsets.begin(), offsets.end()));
-  const Prediction prediction = predict(scan.stamp, t_end);
-  record.used_imu = prediction.used_imu;
-  record.T_world_sensor_predicted = prediction.T_world_sensor;
-  if (config_.deskew) points = deskew(points, offsets, prediction);
-  record.time.deskew_ms = ms_since(t0);
-
+  Input input = check_input(scan);
+  const Predicted predicted = predict(scan.stamp, input.t_end);
+  if (config_.deskew) input.points_sensor = deskew(input, predicted);
+  clock.lap(&ScanTimings::deskew_ms);
   // 2. preprocess: crop, voxel grid, kd-tree, covariances
-  t0 = Clock::now();
-  double scan_spaciousness_m = 0.0;
-  PreparedCloud cloud;
-  if (record.ok()) cloud = preprocess_checked(points, &scan_spaciousness_m, record);
-  record.time.preprocess_ms = ms_since(t0);
-
+  Preprocessed cloud = input.outcome.ok() ? preprocess_scan(input.points_sensor) : Preprocessed{};
+  const bool usable = input.outcome.ok() && cloud.outcome.ok();
+  clock.lap(&ScanTimings::preprocess_ms);
   // 3. descriptor of the deskewed scan (of every scan with a pose, for summaries; an empty one has a fixed vector)
-  t0 = Clock::now();
-  std::vector<float> descriptor = descriptor_->compute(points);
-  record.descriptor = descriptor;
-  record.time.descriptor_ms = ms_since(t0);
-
-  // 4. submap for this scan
-  t0 = Clock::now();
-  const PreparedCloud* submap = record.ok() ? select_submap(cloud, prediction, record) : nullptr;
-  record.time.submap_ms = ms_since(t0);
-
+  std::vector<float> descriptor = descriptor_->compute(input.points_sensor);
+  clock.lap(&ScanTimings::descriptor_ms);
+  // 4. submap for this scan (none before the first keyframe)
+  const Submap submap = usable ? select_submap(cloud.cloud, predicted, index) : Submap{};
+  clock.lap(&ScanTimings::submap_ms);
   // 5. align scan-to-submap from the prediction; the first usable scan becomes the first keyframe
-  t0 = Clock::now();
-  Iso3d T_world_sensor = prediction.T_world_sensor;
-  if (record.ok() && submap != nullptr) {
-    const Aligned aligned = align(cloud, *submap, prediction.T_world_sensor, record);
-    if (aligned.ok) T_world_sensor = aligned.T_world_sensor;
-  } else if (record.ok() && store_.empty()) {
-    record.message = "first keyframe";
-  }
-  record.time.alignment_ms = ms_since(t0);
-
+  const Alignment alignment = submap.cloud != nullptr ? align(cloud.cloud, *submap.cloud, predicted)
+                                                      : Alignment::none(predicted, usable && store_.empty());
+  clock.lap(&ScanTimings::alignment_ms);
+  // the scan's status: that of the first step that failed (else ok, with the alignment's note)
+  const Outcome& outcome = Outcome::of_scan({&input.outcome, &cloud.outcome, &submap.outcome, &alignment.outcome});
   // 6. update pose, velocity and biases
-  update_state(prediction, T_world_sensor, scan.stamp);
-  record.T_world_sensor = T_world_sensor;
-  record.v_world = state_.v_world;
+  update_state(predicted, alignment.T_world_sensor, scan.stamp);
+  // 7. degeneracy, then the keyframe policy; a keyframe keeps the scan, its pose and its descriptor
+  const Degeneracy degeneracy = assess_degeneracy(cloud, alignment, usable, outcome.ok());
+  KeyframeChoice keyframe;
+  if (outcome.ok()) keyframe = decide_keyframe(scan.stamp, alignment, degeneracy, std::move(cloud.cloud), descriptor);
+  clock.lap(&ScanTimings::keyframe_ms);
 
-  // 7. degeneracy and keyframe decision
-  t0 = Clock::now();
-  if (record.status == ScanStatus::kOk || record.status == ScanStatus::kAlignmentFailed ||
-      record.status == ScanStatus::kAlignmentRejected)
-    degeneracy_.update(scan_spaciousness_m, cloud.stats.density_m2);
-  record.spaciousness_m = degeneracy_.spaciousness_m;
-  record.density_m2 = degeneracy_.density_m2;
-  record.degeneracy_m3 = degeneracy_.degeneracy(record.lambda_min_tt);
-  record.degenerate = record.ok() && record.correspondences > 0 && degeneracy_.is_degenerate(record.lambda_min_tt);
-  if (record.ok()) decide_keyframe(std::move(cloud), std::move(descriptor), T_world_sensor, record);
-  record.time.keyframe_ms = ms_since(t0);
+  // the estimate, and the record from the steps' values
+  trajectory_.push_back(StampedPose{scan.stamp, alignment.T_world_sensor});
+  return records_.emplace_back(make_record(scan, index, outcome, input, predicted, cloud, submap, alignment,
+                                           degeneracy, keyframe, std::move(descriptor), clock));
+}
 
-  trajectory_.push_back(StampedPose{scan.stamp, T_world_sensor});
-  return finish();
+// ---------------------------------------------------------------------------------------------------------------
+// the steps
+
+// scans before the static calibration window is complete are not processed (as DLIO); a stamp that does not
+// move forward cannot be integrated to
+Odometry::Outcome Odometry::admit(TimeNs stamp) const {
+  if (!calibration_.done)
+    return {ScanStatus::kImuCalibrating,
+            "waiting for " + std::to_string(config_.imu_calibration_s) + " s of IMU samples at rest"};
+  if (initialized_ && stamp <= state_.t)
+    return {ScanStatus::kNonIncreasingStamp, "stamp " + std::to_string(stamp) + " ns is not after the previous " +
+                                                 std::to_string(state_.t) + " ns; scan dropped"};
+  return {};
 }
 
 // the scan's valid points and their offsets; bad input gets a status that says what is wrong
-void Odometry::check_input(const OdometryScan& scan, std::vector<Vec3d>* points, std::vector<std::uint32_t>* offsets,
-                           ScanRecord& record) const {
+Odometry::Input Odometry::check_input(const OdometryScan& scan) const {
+  Input in;
   const bool offsets_ok = scan.t_offset_ns.empty() || scan.t_offset_ns.size() == scan.points_sensor.size();
-  points->reserve(scan.points_sensor.size());
+  in.points_sensor.reserve(scan.points_sensor.size());
   if (offsets_ok) {
-    offsets->reserve(scan.t_offset_ns.size());
+    in.t_offset_ns.reserve(scan.t_offset_ns.size());
     for (std::size_t i = 0; i < scan.points_sensor.size(); ++i) {
       if (!is_valid_point(scan.points_sensor[i])) continue;
-      points->push_back(scan.points_sensor[i]);
-      if (!scan.t_offset_ns.empty()) offsets->push_back(scan.t_offset_ns[i]);
+      in.points_sensor.push_back(scan.points_sensor[i]);
+      if (!scan.t_offset_ns.empty()) in.t_offset_ns.push_back(scan.t_offset_ns[i]);
     }
   }
-  record.valid_points = points->size();
+  const auto& t = in.t_offset_ns;
+  in.t_end = scan.stamp + (t.empty() ? 0 : *std::max_element(t.begin(), t.end()));
   if (scan.points_sensor.empty()) {
-    record.status = ScanStatus::kEmptyScan;
-    record.message = "scan has no points";
+    in.outcome = {ScanStatus::kEmptyScan, "scan has no points"};
   } else if (!offsets_ok) {
-    record.status = ScanStatus::kBadTimeOffsets;
-    record.message = "t_offset_ns has " + std::to_string(scan.t_offset_ns.size()) + " entries for " +
-                     std::to_string(scan.points_sensor.size()) + " points";
-  } else if (points->empty()) {
-    record.status = ScanStatus::kNoValidPoints;
-    record.message = "all " + std::to_string(scan.points_sensor.size()) + " points are non-finite or zero";
+    in.outcome = {ScanStatus::kBadTimeOffsets, "t_offset_ns has " + std::to_string(scan.t_offset_ns.size()) +
+                                                   " entries for " + std::to_string(scan.points_sensor.size()) +
+                                                   " points"};
+  } else if (in.points_sensor.empty()) {
+    in.outcome = {ScanStatus::kNoValidPoints,
+                  "all " + std::to_string(scan.points_sensor.size()) + " points are non-finite or zero"};
   }
-}
-
-// preprocess and check that enough is left to align
-PreparedCloud Odometry::preprocess_checked(const std::vector<Vec3d>& points, double* scan_spaciousness_m,
-                                           ScanRecord& record) const {
-  PreparedCloud cloud = preprocess_scan(points, scan_spaciousness_m);
-  record.preprocessed_points = cloud.cloud.size();
-  const std::size_t needed = static_cast<std::size_t>(std::max(config_.min_points, config_.gicp.min_correspondences));
-  if (cloud.cloud.size() < needed) {
-    record.status = ScanStatus::kTooFewPoints;
-    record.message = std::to_string(cloud.cloud.size()) + " points after preprocessing (" +
-                     std::to_string(record.valid_points) + " valid), need " + std::to_string(needed);
-  }
-  return cloud;
+  return in;
 }
 
 // keep finite, time-ordered samples; drop what the next integration no longer needs
@@ -329,8 +362,8 @@ void Odometry::calibrate_imu(const ImuSample& s) {
   c.done = true;
 }
 
-Odometry::Prediction Odometry::predict(TimeNs stamp, TimeNs t_end) {
-  Prediction p;
+Odometry::Predicted Odometry::predict(TimeNs stamp, TimeNs t_end) {
+  Predicted p;
   const std::span<const ImuSample> samples(imu_buffer_);
   const bool have_imu = config_.use_imu && !samples.empty();
 
@@ -369,86 +402,116 @@ Odometry::Prediction Odometry::predict(TimeNs stamp, TimeNs t_end) {
   return p;
 }
 
-std::vector<Vec3d> Odometry::deskew(const std::vector<Vec3d>& points_sensor,
-                                    std::span<const std::uint32_t> t_offset_ns, const Prediction& prediction) const {
+std::vector<Vec3d> Odometry::deskew(const Input& input, const Predicted& predicted) const {
   // T_stamp_t = T_imu_sensor^-1 T_world_imu(stamp)^-1 T_world_imu(stamp + dt) T_imu_sensor
   const Iso3d T_sensor_imu = T_imu_sensor_.inverse();
-  const Iso3d T_imu_world_stamp = prediction.at_stamp.T_world_imu.inverse();
-  const TimeNs stamp = prediction.at_stamp.t;
+  const Iso3d T_imu_world_stamp = predicted.at_stamp.T_world_imu.inverse();
+  const TimeNs stamp = predicted.at_stamp.t;
   const RelativePoseAt T_stamp_sensor_at = [&](TimeNs dt_ns) -> Iso3d {
-    const Iso3d T_world_imu_t = prediction.used_imu
-                                    ? prediction.imu.T_world_imu(stamp + dt_ns)
-                                    : motion_.extrapolate(prediction.at_stamp.T_world_imu, to_sec(dt_ns));
+    const Iso3d T_world_imu_t = predicted.used_imu
+                                    ? predicted.imu.T_world_imu(stamp + dt_ns)
+                                    : motion_.extrapolate(predicted.at_stamp.T_world_imu, to_sec(dt_ns));
     return T_sensor_imu * T_imu_world_stamp * T_world_imu_t * T_imu_sensor_;
   };
-  return deskew_points(points_sensor, t_offset_ns, T_stamp_sensor_at);
+  return deskew_points(input.points_sensor, input.t_offset_ns, T_stamp_sensor_at);
 }
 
-PreparedCloud Odometry::preprocess_scan(const std::vector<Vec3d>& points_sensor, double* scan_spaciousness_m) const {
+// crop, voxel grid, kd-tree, covariances; then check that enough is left to align
+Odometry::Preprocessed Odometry::preprocess_scan(const std::vector<Vec3d>& points_sensor) const {
   const PreprocessConfig& c = config_.preprocess;
+  Preprocessed out;
   PreprocessStats stats;
   stats.input_points = points_sensor.size();
   // crop range and footprint; spaciousness from what is left
   std::vector<Vec3d> kept = filter_points(points_sensor, c, &stats);
-  *scan_spaciousness_m = spaciousness(kept);
+  out.spaciousness_m = spaciousness(kept);
   // voxel grid, one kd-tree, covariances from it
-  PreparedCloud out;
-  out.cloud.points = voxel_downsample(kept, c.voxel_size_m, &stats);
-  out.tree = KdTree(out.cloud.points);
-  estimate_covariances(out.cloud, out.tree, c, &stats);
-  stats.output_points = out.cloud.size();
-  out.stats = stats;
+  out.cloud.cloud.points = voxel_downsample(kept, c.voxel_size_m, &stats);
+  out.cloud.tree = KdTree(out.cloud.cloud.points);
+  estimate_covariances(out.cloud.cloud, out.cloud.tree, c, &stats);
+  stats.output_points = out.cloud.cloud.size();
+  out.cloud.stats = stats;
+  out.points = out.cloud.cloud.size();
+  // enough points for GICP
+  const std::size_t needed = static_cast<std::size_t>(std::max(config_.min_points, config_.gicp.min_correspondences));
+  if (out.points < needed)
+    out.outcome = {ScanStatus::kTooFewPoints, std::to_string(out.points) + " points after preprocessing (" +
+                                                  std::to_string(points_sensor.size()) + " valid), need " +
+                                                  std::to_string(needed)};
   return out;
 }
 
-Odometry::Aligned Odometry::align(const PreparedCloud& scan, const PreparedCloud& submap,
-                                  const Iso3d& T_world_sensor_predicted, ScanRecord& record) const {
-  Aligned out;
+Odometry::Submap Odometry::select_submap(const PreparedCloud& scan, const Predicted& predicted, int index) {
+  Submap out;
+  if (store_.empty()) return out;
+  // the policy picks keyframes for this scan
+  const Clock::time_point t0 = Clock::now();
+  const SubmapQuery query{scan.cloud, predicted.T_world_sensor,
+                          trajectory_.empty() ? predicted.T_world_sensor : trajectory_.back().T,
+                          static_cast<std::uint64_t>(index), keyframe_policy_->distance_threshold_m()};
+  out.selection = submap_policy_->select(query, store_);
+  out.select_ms = ms_since(t0);
+  if (out.selection.ids.empty()) {
+    const char* reason = out.selection.stop_reason;
+    out.outcome = {ScanStatus::kAlignmentFailed, std::string("submap policy '") + submap_policy_->name() +
+                                                     "' selected no keyframe" +
+                                                     (reason[0] != 0 ? std::string(" (") + reason + ")" : "")};
+    return out;
+  }
+  // merge and index them only when the set changed
+  out.cloud = &submap_builder_.build(out.selection.ids, store_);
+  out.rebuilt = submap_builder_.rebuilt();
+  return out;
+}
+
+Odometry::Alignment Odometry::align(const PreparedCloud& scan, const PreparedCloud& submap,
+                                    const Predicted& predicted) const {
+  Alignment out = Alignment::none(predicted, false);
   if (submap.cloud.empty()) {
-    record.status = ScanStatus::kAlignmentFailed;
-    record.message = "submap is empty";
+    out.outcome = {ScanStatus::kAlignmentFailed, "submap is empty"};
     return out;
   }
   // gicp from the prediction
-  const GicpResult r = align_gicp(scan.cloud, submap.cloud, submap.tree, T_world_sensor_predicted, config_.gicp);
-  record.correspondences = r.num_correspondences;
-  record.gicp_iterations = r.iterations;
-  record.gicp_converged = r.converged;
+  const GicpResult r = align_gicp(scan.cloud, submap.cloud, submap.tree, predicted.T_world_sensor, config_.gicp);
+  out.correspondences = r.num_correspondences;
+  out.iterations = r.iterations;
+  out.converged = r.converged;
   if (!r.ok()) {
-    record.status = ScanStatus::kAlignmentFailed;
-    record.message = std::string("gicp: ") + to_string(r.status) + (r.message.empty() ? "" : ": " + r.message);
+    out.outcome = {ScanStatus::kAlignmentFailed,
+                   std::string("gicp: ") + to_string(r.status) + (r.message.empty() ? "" : ": " + r.message)};
     return out;
   }
-  // information per correspondence, so that it does not scale with the point count
-  record.lambda_min_tt_sum = r.lambda_min_tt;
-  record.lambda_min_tt = r.num_correspondences > 0 ? r.lambda_min_tt / static_cast<double>(r.num_correspondences)
-                                                   : 0.0;
-  record.weakest_direction_world = r.lambda_min_tt_vector;
+  // the information it rests on, also per correspondence, so that it does not scale with the point count
+  out.H = r.H;
+  out.H_tt = r.H_tt;
+  out.lambda_min_tt_sum = r.lambda_min_tt;
+  out.lambda_min_tt = r.num_correspondences > 0 ? r.lambda_min_tt / static_cast<double>(r.num_correspondences)
+                                                : 0.0;
+  out.weakest_direction_world = r.lambda_min_tt_vector;
 
   // reject corrections larger than the prediction could plausibly be off
-  const Iso3d correction = T_world_sensor_predicted.inverse() * r.T_target_source;
-  record.correction_m = correction.translation().norm();
-  record.correction_deg = rotation_angle_rad(correction.linear()) * 180.0 / M_PI;
-  if (!r.T_target_source.matrix().allFinite() || record.correction_m > config_.max_correction_m ||
-      record.correction_deg > config_.max_correction_deg) {
-    record.status = ScanStatus::kAlignmentRejected;
-    record.message = "gicp correction " + std::to_string(record.correction_m) + " m / " +
-                     std::to_string(record.correction_deg) + " deg exceeds the bound " +
-                     std::to_string(config_.max_correction_m) + " m / " +
-                     std::to_string(config_.max_correction_deg) + " deg";
+  const Iso3d correction = predicted.T_world_sensor.inverse() * r.T_target_source;
+  out.correction_m = correction.translation().norm();
+  out.correction_deg = rotation_angle_rad(correction.linear()) * 180.0 / M_PI;
+  if (!r.T_target_source.matrix().allFinite() || out.correction_m > config_.max_correction_m ||
+      out.correction_deg > config_.max_correction_deg) {
+    out.outcome = {ScanStatus::kAlignmentRejected,
+                   "gicp correction " + std::to_string(out.correction_m) + " m / " +
+                       std::to_string(out.correction_deg) + " deg exceeds the bound " +
+                       std::to_string(config_.max_correction_m) + " m / " +
+                       std::to_string(config_.max_correction_deg) + " deg"};
     return out;
   }
-  if (!r.converged) record.message = "gicp hit the iteration limit";
-  out.ok = true;
+  if (!r.converged) out.outcome.message = "gicp hit the iteration limit";
   out.T_world_sensor = r.T_target_source;
   return out;
 }
 
-void Odometry::update_state(const Prediction& prediction, const Iso3d& T_world_sensor, TimeNs stamp) {
+void Odometry::update_state(const Predicted& predicted, const Iso3d& T_world_sensor, TimeNs stamp) {
   const Iso3d T_world_imu = T_world_sensor * T_imu_sensor_.inverse();
-  const Iso3d& T_world_imu_predicted = prediction.at_stamp.T_world_imu;
-  const double dt = prediction.dt_s;
-  ImuState next = prediction.at_stamp;
+  const Iso3d& T_world_imu_predicted = predicted.at_stamp.T_world_imu;
+  const double dt = predicted.dt_s;
+  ImuState next = predicted.at_stamp;
   if (dt > 0.0) {
     // observer: the correction of the prediction over the interval corrects the velocity (imu or constant-velocity
     // model) and, in imu mode and with non-zero gains, the biases
@@ -456,7 +519,7 @@ void Odometry::update_state(const Prediction& prediction, const Iso3d& T_world_s
     const Vec3d e_R = so3_log(T_world_imu_predicted.linear().transpose() * T_world_imu.linear());
     const double g = config_.velocity_gain;
     next.v_world += g * e_p / dt;
-    if (prediction.used_imu) {
+    if (predicted.used_imu) {
       const Mat3d& R = T_world_imu.linear();
       next.bias.acc = clamp_norm(next.bias.acc - config_.acc_bias_gain * R.transpose() * e_p / (dt * dt),
                                  config_.max_acc_bias);
@@ -478,48 +541,106 @@ void Odometry::update_state(const Prediction& prediction, const Iso3d& T_world_s
   if (first_after != imu_buffer_.begin()) imu_buffer_.erase(imu_buffer_.begin(), first_after - 1);
 }
 
-const PreparedCloud* Odometry::select_submap(const PreparedCloud& scan, const Prediction& prediction,
-                                             ScanRecord& record) {
-  if (store_.empty()) return nullptr;
-  // the policy picks keyframes for this scan; merge and index them only when the set changed
-  const Clock::time_point t0 = Clock::now();
-  const SubmapQuery query{scan.cloud, prediction.T_world_sensor, trajectory_.empty() ? prediction.T_world_sensor
-                                                                                     : trajectory_.back().T,
-                          static_cast<std::uint64_t>(record.index), keyframe_policy_->distance_threshold_m()};
-  const SubmapSelection selection = submap_policy_->select(query, store_);
-  record.time.submap_select_ms = ms_since(t0);
-  record.submap_keyframes = static_cast<int>(selection.ids.size());
-  record.submap_stop_reason = selection.stop_reason;
-  record.submap_evaluations = selection.evaluations;
-  record.submap_evaluations_pruned = selection.evaluations_pruned;
-  if (selection.ids.empty()) {
-    record.status = ScanStatus::kAlignmentFailed;
-    record.message = std::string("submap policy '") + submap_policy_->name() + "' selected no keyframe" +
-                     (selection.stop_reason[0] != 0 ? std::string(" (") + selection.stop_reason + ")" : "");
-    return nullptr;
-  }
-  const PreparedCloud* submap = &submap_builder_.build(selection.ids, store_);
-  record.submap_rebuilt = submap_builder_.rebuilt();
-  return submap;
+Odometry::Degeneracy Odometry::assess_degeneracy(const Preprocessed& scan, const Alignment& alignment, bool usable,
+                                                 bool aligned) {
+  // every scan that reached alignment updates the smoothed spaciousness and density
+  if (usable) degeneracy_.update(scan.spaciousness_m, scan.cloud.stats.density_m2);
+  Degeneracy out;
+  out.spaciousness_m = degeneracy_.spaciousness_m;
+  out.density_m2 = degeneracy_.density_m2;
+  // d of this alignment, and the flag for an ok one against a submap
+  out.degeneracy_m3 = degeneracy_.degeneracy(alignment.lambda_min_tt);
+  out.degenerate = aligned && alignment.correspondences > 0 && degeneracy_.is_degenerate(alignment.lambda_min_tt);
+  return out;
 }
 
-void Odometry::decide_keyframe(PreparedCloud&& scan, std::vector<float>&& descriptor, const Iso3d& T_world_sensor,
-                               ScanRecord& record) {
+Odometry::KeyframeChoice Odometry::decide_keyframe(TimeNs stamp, const Alignment& alignment,
+                                                   const Degeneracy& degeneracy, PreparedCloud&& scan,
+                                                   const std::vector<float>& descriptor) {
   // the policy sees the smoothed spaciousness and density, this alignment's degeneracy and the descriptor
   ScanStats stats;
-  stats.t = record.stamp;
-  stats.spaciousness_m = degeneracy_.spaciousness_m;
-  stats.density_m2 = degeneracy_.density_m2;
-  stats.lambda_min_tt = record.lambda_min_tt;
-  stats.degeneracy_m3 = record.degeneracy_m3;
+  stats.t = stamp;
+  stats.spaciousness_m = degeneracy.spaciousness_m;
+  stats.density_m2 = degeneracy.density_m2;
+  stats.lambda_min_tt = alignment.lambda_min_tt;
+  stats.degeneracy_m3 = degeneracy.degeneracy_m3;
   stats.descriptor = descriptor;
-  const KeyframeDecision decision = keyframe_policy_->decide(T_world_sensor, stats, store_.infos());
-  record.descriptor_distance = decision.descriptor_distance;
-  record.keyframe_gamma = decision.gamma;
-  if (!decision.add) return;
-  record.keyframe_added = true;
-  record.keyframe_reason = decision.reason;
-  record.keyframe_id = store_.add(record.stamp, T_world_sensor, std::move(scan), std::move(descriptor));
+  KeyframeChoice out;
+  out.decision = keyframe_policy_->decide(alignment.T_world_sensor, stats, store_.infos());
+  // a keyframe keeps the scan's cloud, its pose and a copy of its descriptor
+  if (out.decision.add)
+    out.id = store_.add(stamp, alignment.T_world_sensor, std::move(scan), std::vector<float>(descriptor));
+  return out;
+}
+
+// ---------------------------------------------------------------------------------------------------------------
+// the record
+
+ScanRecord Odometry::dropped_record(const OdometryScan& scan, int index, Outcome&& outcome,
+                                    const Stopwatch& clock) const {
+  ScanRecord r;
+  r.index = index;
+  r.stamp = scan.stamp;
+  r.input_points = scan.points_sensor.size();
+  r.status = outcome.status;
+  r.message = std::move(outcome.message);
+  // the pose stays where the last scan left it (identity before the first)
+  if (initialized_) r.T_world_sensor = r.T_world_sensor_predicted = state_.T_world_imu * T_imu_sensor_;
+  r.time = clock.times();
+  return r;
+}
+
+ScanRecord Odometry::make_record(const OdometryScan& scan, int index, const Outcome& outcome, const Input& input,
+                                 const Predicted& predicted, const Preprocessed& cloud, const Submap& submap,
+                                 const Alignment& alignment, const Degeneracy& degeneracy,
+                                 const KeyframeChoice& keyframe, std::vector<float>&& descriptor,
+                                 const Stopwatch& clock) const {
+  ScanRecord r;
+  // the scan, its outcome and the state after it
+  r.index = index;
+  r.stamp = scan.stamp;
+  r.status = outcome.status;
+  r.message = outcome.message;
+  r.T_world_sensor = alignment.T_world_sensor;
+  r.T_world_sensor_predicted = predicted.T_world_sensor;
+  r.v_world = state_.v_world;
+  r.used_imu = predicted.used_imu;
+  // steps 1-3: points and descriptor
+  r.input_points = scan.points_sensor.size();
+  r.valid_points = input.points_sensor.size();
+  r.preprocessed_points = cloud.points;
+  r.descriptor = std::move(descriptor);
+  // step 4: submap
+  r.submap_keyframes = static_cast<int>(submap.selection.ids.size());
+  r.submap_rebuilt = submap.rebuilt;
+  r.submap_stop_reason = submap.selection.stop_reason;
+  r.submap_candidates = submap.selection.candidates;
+  r.submap_evaluations = submap.selection.evaluations;
+  r.submap_evaluations_pruned = submap.selection.evaluations_pruned;
+  r.submap_lambda_min = submap.selection.lambda_min;
+  // step 5: alignment
+  r.lambda_min_tt = alignment.lambda_min_tt;
+  r.lambda_min_tt_sum = alignment.lambda_min_tt_sum;
+  r.weakest_direction_world = alignment.weakest_direction_world;
+  r.correspondences = alignment.correspondences;
+  r.gicp_iterations = alignment.iterations;
+  r.gicp_converged = alignment.converged;
+  r.correction_m = alignment.correction_m;
+  r.correction_deg = alignment.correction_deg;
+  // step 7: degeneracy and keyframe
+  r.degeneracy_m3 = degeneracy.degeneracy_m3;
+  r.degenerate = degeneracy.degenerate;
+  r.spaciousness_m = degeneracy.spaciousness_m;
+  r.density_m2 = degeneracy.density_m2;
+  r.keyframe_added = keyframe.decision.add;
+  r.keyframe_id = keyframe.id;
+  r.keyframe_reason = keyframe.decision.add ? keyframe.decision.reason : "";
+  r.descriptor_distance = keyframe.decision.descriptor_distance;
+  r.keyframe_gamma = keyframe.decision.gamma;
+  // the time split, the whole call last
+  r.time = clock.times();
+  r.time.submap_select_ms = submap.select_ms;
+  return r;
 }
 
 }  // namespace kf

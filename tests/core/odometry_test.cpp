@@ -489,6 +489,71 @@ TEST(Odometry, NonIncreasingStampIsDroppedAndMissingImuFallsBackToConstantVeloci
   EXPECT_EQ(odom.records().size(), 4u);
 }
 
+// Alg. 1 keyframes and Alg. 2 submaps: the record holds what each step returned
+TEST(Odometry, RecordHoldsEachStepsValues) {
+  OdometryConfig c = test_config("descriptor");
+  c.submap_policy = "submodular";
+  const ScanHook empty_scan = [](int k, OdometryScan& scan) {
+    scan.stamp = k * kScanPeriod;
+    return k == 5;
+  };
+  const SequenceResult r = run_sequence(c, 12, empty_scan);
+  ASSERT_EQ(r.records.size(), 12u);
+  // the first scan: the first keyframe, nothing to align against
+  const ScanRecord& first = r.records[0];
+  EXPECT_TRUE(first.ok()) << first.message;
+  EXPECT_EQ(first.message, "first keyframe");
+  EXPECT_TRUE(first.keyframe_added);
+  EXPECT_EQ(first.keyframe_id, 0);
+  EXPECT_EQ(first.keyframe_reason, "first");
+  EXPECT_EQ(first.correspondences, 0u);
+  EXPECT_EQ(first.submap_keyframes, 0);
+  // aligned scans: submap, alignment and keyframe figures
+  int next_id = 1;
+  std::size_t evaluations = 0;
+  for (int k : {1, 2, 3, 4, 6, 7, 8, 9, 10, 11}) {
+    const ScanRecord& rec = r.records[k];
+    ASSERT_TRUE(rec.ok()) << k << ": " << rec.message;
+    EXPECT_EQ(rec.valid_points, rec.input_points) << k;
+    EXPECT_GT(rec.preprocessed_points, 100u) << k;
+    EXPECT_EQ(rec.descriptor.size(), r.records[0].descriptor.size()) << k;
+    EXPECT_GE(rec.submap_keyframes, 1) << k;
+    EXPECT_GE(rec.submap_candidates, static_cast<std::size_t>(rec.submap_keyframes)) << k;
+    EXPECT_FALSE(rec.submap_stop_reason.empty()) << k;
+    EXPECT_GT(rec.submap_lambda_min, 0.0) << k;
+    evaluations += rec.submap_evaluations;
+    EXPECT_GT(rec.correspondences, 100u) << k;
+    EXPECT_GT(rec.lambda_min_tt, 0.0) << k;
+    EXPECT_NEAR(rec.lambda_min_tt * static_cast<double>(rec.correspondences), rec.lambda_min_tt_sum,
+                1e-9 * rec.lambda_min_tt_sum) << k;
+    EXPECT_NEAR(rec.weakest_direction_world.norm(), 1.0, 1e-9) << k;
+    EXPECT_TRUE(std::isfinite(rec.degeneracy_m3)) << k;
+    // alg. 1 saw at least one keyframe: a distance; gamma = alpha - distance for a keyframe added at d <= alpha
+    EXPECT_TRUE(std::isfinite(rec.descriptor_distance)) << k;
+    EXPECT_GE(rec.descriptor_distance, 0.0) << k;
+    const double alpha = c.keyframes.descriptor.alpha;
+    if (rec.keyframe_added) {
+      EXPECT_EQ(rec.keyframe_id, next_id++) << k;
+      EXPECT_FALSE(rec.keyframe_reason.empty()) << k;
+      EXPECT_NEAR(rec.keyframe_gamma, rec.descriptor_distance > alpha ? 0.0 : alpha - rec.descriptor_distance,
+                  1e-12) << k;
+    } else {
+      EXPECT_EQ(rec.keyframe_id, -1) << k;
+      EXPECT_TRUE(rec.keyframe_reason.empty()) << k;
+      EXPECT_EQ(rec.keyframe_gamma, 0.0) << k;
+    }
+  }
+  EXPECT_GT(evaluations, 0u);
+  EXPECT_EQ(static_cast<std::size_t>(next_id), r.keyframes);
+  // a scan that fails before alignment: no decision, the prediction as its pose
+  const ScanRecord& empty = r.records[5];
+  EXPECT_EQ(empty.status, ScanStatus::kEmptyScan);
+  EXPECT_TRUE(std::isnan(empty.descriptor_distance));
+  EXPECT_EQ(empty.keyframe_id, -1);
+  EXPECT_EQ(empty.correspondences, 0u);
+  EXPECT_EQ(empty.T_world_sensor.matrix(), empty.T_world_sensor_predicted.matrix());
+}
+
 TEST(Odometry, SameInputSameOutput) {
   const SequenceResult a = run_sequence(test_config("dlio_adaptive"), 12);
   const SequenceResult b = run_sequence(test_config("dlio_adaptive"), 12);

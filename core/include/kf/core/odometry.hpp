@@ -15,6 +15,8 @@
 ///     7. keyframe: degeneracy d (degeneracy.hpp), then the keyframe policy (keyframe_policies.hpp: the DLIO
 ///        baselines, or Alg. 1) decides; KeyframeStore keeps the scan, its pose and its descriptor
 ///
+/// Each step returns what it computed; the per-scan record (scan_record.hpp) is filled once from those values.
+///
 /// It sees only what a robot would: scans with their stamps and per-point times, the IMU, and the extrinsic
 /// calibration; never ground truth.
 ///
@@ -37,6 +39,7 @@
 #include "kf/core/keyframe_policies.hpp"
 #include "kf/core/keyframe_store.hpp"
 #include "kf/core/point_cloud.hpp"
+#include "kf/core/scan_record.hpp"
 #include "kf/core/submap_policies.hpp"
 
 #include <cstddef>
@@ -152,81 +155,6 @@ struct OdometryConfig {
 };
 
 // ---------------------------------------------------------------------------------------------------------------
-// per-scan record
-
-/// What happened to a scan. Anything but kOk means the pose is the prediction, not an alignment.
-enum class ScanStatus {
-  kOk = 0,
-  kEmptyScan,            ///< no points at all
-  kNoValidPoints,        ///< every point was non-finite or all-zero
-  kBadTimeOffsets,       ///< t_offset_ns is neither empty nor one per point
-  kTooFewPoints,         ///< fewer than min_points after preprocessing
-  kAlignmentFailed,      ///< GICP returned an error (see message)
-  kAlignmentRejected,    ///< GICP moved the prediction by more than max_correction_m / max_correction_deg
-  kNonIncreasingStamp,   ///< stamp not after the previous scan's; the scan was dropped
-  kImuCalibrating,       ///< the static IMU calibration window is not complete yet; the scan was not processed
-};
-
-/// Short name of a status ("ok", "empty_scan", ...).
-const char* to_string(ScanStatus status);
-
-/// Wall-clock time split of one register_scan call [ms] (std::chrono::steady_clock).
-struct ScanTimings {
-  double deskew_ms = 0.0;      ///< prediction (IMU integration) and deskewing
-  double preprocess_ms = 0.0;  ///< filter, voxel, kd-tree, covariances
-  double descriptor_ms = 0.0;  ///< phi(E)
-  double submap_ms = 0.0;      ///< submap selection (submap_select_ms) and merged-cloud (re)build
-  double submap_select_ms = 0.0;  ///< the submap policy alone (Alg. 2's generation, DLIO's knn + hulls)
-  double alignment_ms = 0.0;   ///< GICP
-  double keyframe_ms = 0.0;    ///< degeneracy and keyframe decision (and storing a keyframe)
-  double total_ms = 0.0;       ///< whole call
-  double total_cpu_ms = 0.0;   ///< whole call, CPU time of the calling thread (robust to other load on the machine)
-};
-
-/// One scan's outcome.
-struct ScanRecord {
-  int index = 0;                              ///< scan number (register_scan calls, from 0)
-  TimeNs stamp = 0;                           ///< [ns]
-  ScanStatus status = ScanStatus::kOk;
-  std::string message;                        ///< detail when status != kOk (or notes, e.g. "first keyframe")
-  Iso3d T_world_sensor = Iso3d::Identity();   ///< estimate at the stamp (the prediction when not ok)
-  Iso3d T_world_sensor_predicted = Iso3d::Identity();  ///< the prediction GICP started from
-  Vec3d v_world = Vec3d::Zero();              ///< IMU velocity after the update [m/s]
-  bool used_imu = false;                      ///< prediction from the IMU (else constant velocity)
-  ScanTimings time;                           ///< [ms]
-  std::size_t input_points = 0;               ///< points in the scan
-  std::size_t valid_points = 0;               ///< finite, non-zero points
-  std::vector<float> descriptor;              ///< phi(E) of the deskewed scan (empty when the scan was dropped)
-  std::size_t preprocessed_points = 0;        ///< after crop and voxel grid
-  int submap_keyframes = 0;                   ///< keyframes in the submap the scan was aligned against
-  bool submap_rebuilt = false;                ///< step 4 rebuilt the merged submap
-  std::string submap_stop_reason;             ///< Alg. 2: why its greedy stopped
-  std::size_t submap_evaluations = 0;         ///< Alg. 2: gain evaluations
-  std::size_t submap_evaluations_pruned = 0;  ///< Alg. 2: evaluations saved by its bound
-  /// lambda_min(H_tt) / correspondences: the information per correspondence in the weakest translation
-  /// direction [1/m^2] (so that it does not grow with the number of points; see degeneracy.hpp)
-  double lambda_min_tt = 0.0;
-  double lambda_min_tt_sum = 0.0;             ///< lambda_min(H_tt) itself, summed over correspondences [1/m^2]
-  Vec3d weakest_direction_world = Vec3d::Zero();  ///< unit eigenvector of lambda_min(H_tt), world frame
-  double degeneracy_m3 = 0.0;                 ///< d = m^2 / (lambda_min_tt sqrt(z)) [m^3] (degeneracy.hpp)
-  bool degenerate = false;                    ///< the alignment is flagged degenerate (DegeneracyConfig)
-  double spaciousness_m = 0.0;                ///< smoothed spaciousness [m]
-  double density_m2 = 0.0;                    ///< smoothed density z [m^2]
-  std::size_t correspondences = 0;            ///< GICP correspondences at the final pose
-  int gicp_iterations = 0;
-  bool gicp_converged = false;
-  double correction_m = 0.0;                  ///< |translation| of T_predicted^-1 T_aligned [m]
-  double correction_deg = 0.0;                ///< rotation angle of the same [deg]
-  bool keyframe_added = false;
-  int keyframe_id = -1;                       ///< id of the added keyframe, else -1
-  std::string keyframe_reason;                ///< why it was added ("first", "distance", "descriptor", ...)
-  double descriptor_distance = 0.0;           ///< Alg. 1: descriptor distance to the nearest keyframe (NaN: none)
-  double keyframe_gamma = 0.0;                ///< Alg. 1: suboptimality added by this keyframe
-
-  bool ok() const { return status == ScanStatus::kOk; }
-};
-
-// ---------------------------------------------------------------------------------------------------------------
 // deskewing
 
 /// Relative pose T_sensor(stamp)_sensor(stamp + dt) of the sensor at dt [ns] after the stamp.
@@ -287,26 +215,35 @@ class Odometry {
   bool imu_calibrated() const { return calibration_.done; }
 
  private:
-  struct Prediction;
-  struct Aligned;
+  // the pipeline's steps (odometry.cpp), one call each in register_scan; each returns what it computed
+  struct Outcome;         // a step's status and message: ok (perhaps with a note) or why it failed
+  struct Input;           // step 1: the valid points with their time offsets
+  struct Predicted;       // step 1: the predicted motion over the scan interval
+  struct Preprocessed;    // step 2: the prepared cloud and the scan's spaciousness
+  struct Submap;          // step 4: the policy's selection and the merged cloud
+  struct Alignment;       // step 5: the pose with H, H_tt, lambda_min and its direction
+  struct Degeneracy;      // step 7: smoothed spaciousness and density, d, the degenerate flag
+  struct KeyframeChoice;  // step 7: the policy's decision and the id of the keyframe added
+  class Stopwatch;        // wall and thread-CPU clocks of one call
 
-  // pipeline steps, one per line of register_scan
+  Outcome admit(TimeNs stamp) const;
   void buffer_imu(std::span<const ImuSample> imu);
   void calibrate_imu(const ImuSample& sample);
-  void check_input(const OdometryScan& scan, std::vector<Vec3d>* points, std::vector<std::uint32_t>* offsets,
-                   ScanRecord& record) const;
-  Prediction predict(TimeNs stamp, TimeNs t_end);
-  std::vector<Vec3d> deskew(const std::vector<Vec3d>& points_sensor, std::span<const std::uint32_t> t_offset_ns,
-                            const Prediction& prediction) const;
-  PreparedCloud preprocess_scan(const std::vector<Vec3d>& points_sensor, double* scan_spaciousness_m) const;
-  PreparedCloud preprocess_checked(const std::vector<Vec3d>& points, double* scan_spaciousness_m,
-                                   ScanRecord& record) const;
-  const PreparedCloud* select_submap(const PreparedCloud& scan, const Prediction& prediction, ScanRecord& record);
-  Aligned align(const PreparedCloud& scan, const PreparedCloud& submap, const Iso3d& T_world_sensor_predicted,
-                ScanRecord& record) const;
-  void update_state(const Prediction& prediction, const Iso3d& T_world_sensor, TimeNs stamp);
-  void decide_keyframe(PreparedCloud&& scan, std::vector<float>&& descriptor, const Iso3d& T_world_sensor,
-                       ScanRecord& record);
+  Input check_input(const OdometryScan& scan) const;
+  Predicted predict(TimeNs stamp, TimeNs t_end);
+  std::vector<Vec3d> deskew(const Input& input, const Predicted& predicted) const;
+  Preprocessed preprocess_scan(const std::vector<Vec3d>& points_sensor) const;
+  Submap select_submap(const PreparedCloud& scan, const Predicted& predicted, int index);
+  Alignment align(const PreparedCloud& scan, const PreparedCloud& submap, const Predicted& predicted) const;
+  void update_state(const Predicted& predicted, const Iso3d& T_world_sensor, TimeNs stamp);
+  Degeneracy assess_degeneracy(const Preprocessed& scan, const Alignment& alignment, bool usable, bool aligned);
+  KeyframeChoice decide_keyframe(TimeNs stamp, const Alignment& alignment, const Degeneracy& degeneracy,
+                                 PreparedCloud&& scan, const std::vector<float>& descriptor);
+  ScanRecord dropped_record(const OdometryScan& scan, int index, Outcome&& outcome, const Stopwatch& clock) const;
+  ScanRecord make_record(const OdometryScan& scan, int index, const Outcome& outcome, const Input& input,
+                         const Predicted& predicted, const Preprocessed& cloud, const Submap& submap,
+                         const Alignment& alignment, const Degeneracy& degeneracy, const KeyframeChoice& keyframe,
+                         std::vector<float>&& descriptor, const Stopwatch& clock) const;
 
   OdometryConfig config_;
   Iso3d T_imu_sensor_ = Iso3d::Identity();
