@@ -7,6 +7,10 @@
 #include <cstdio>
 #include <map>
 #include <memory>
+#include <span>
+#include <string_view>
+#include <utility>
+#include <variant>
 
 #include "kf/core/metrics.hpp"
 #include "kf/core/odometry.hpp"
@@ -125,8 +129,11 @@ RunScore score_run(const Odometry& odometry, const std::vector<StampedPose>& gro
     rpe_short = relative_pose_error(estimate, ground_truth, RpeConfig::short_segments());
   }
 
-  // per-scan statistics; means are over aligned scans (not the first keyframe), with the others counted
-  std::vector<double> total, total_cpu, deskew, preprocess, descriptor, submap, submap_select, alignment, keyframe;
+  // per-scan statistics; means are over aligned scans (not the first keyframe), with the others counted; the
+  // time split is every column of the record in ms
+  std::vector<std::pair<const ScanColumn*, std::vector<double>>> times_ms;
+  for (const ScanColumn& c : scan_record_columns())
+    if (std::string_view(c.unit) == "ms") times_ms.push_back({&c, {}});
   std::map<std::string, int> statuses, stop_reasons, keyframe_reasons;
   double lambda_sum = 0.0, submap_sum = 0.0;
   std::size_t evaluations = 0, pruned = 0;
@@ -137,15 +144,7 @@ RunScore score_run(const Odometry& odometry, const std::vector<StampedPose>& gro
       ++calibrating;
       continue;
     }
-    total.push_back(r.time.total_ms);
-    total_cpu.push_back(r.time.total_cpu_ms);
-    deskew.push_back(r.time.deskew_ms);
-    preprocess.push_back(r.time.preprocess_ms);
-    descriptor.push_back(r.time.descriptor_ms);
-    submap.push_back(r.time.submap_ms);
-    submap_select.push_back(r.time.submap_select_ms);
-    alignment.push_back(r.time.alignment_ms);
-    keyframe.push_back(r.time.keyframe_ms);
+    for (auto& [column, values] : times_ms) values.push_back(std::get<double>(column->get(r)));
     if (r.keyframe_added) ++keyframe_reasons[r.keyframe_reason];
     if (!r.submap_stop_reason.empty()) ++stop_reasons[r.submap_stop_reason];
     evaluations += r.submap_evaluations;
@@ -200,15 +199,12 @@ RunScore score_run(const Odometry& odometry, const std::vector<StampedPose>& gro
                  {"pruned_share", evaluations + pruned > 0
                                       ? nlohmann::json(static_cast<double>(pruned) / (evaluations + pruned))
                                       : nlohmann::json(nullptr)}};
-  m["time_ms"] = {{"total", to_json(time_stats(total))},
-                  {"total_cpu", to_json(time_stats(total_cpu))},
-                  {"deskew", to_json(time_stats(deskew))},
-                  {"preprocess", to_json(time_stats(preprocess))},
-                  {"descriptor", to_json(time_stats(descriptor))},
-                  {"submap", to_json(time_stats(submap))},
-                  {"submap_select", to_json(time_stats(submap_select))},
-                  {"alignment", to_json(time_stats(alignment))},
-                  {"keyframe", to_json(time_stats(keyframe))}};
+  // each timing column by its name without "_ms"
+  m["time_ms"] = nlohmann::json::object();
+  for (const auto& [column, values] : times_ms) {
+    const std::string_view name(column->name);
+    m["time_ms"][std::string(name.substr(0, name.size() - 3))] = to_json(time_stats(values));
+  }
   m["submap_keyframes"] = scan_mean(submap_sum, aligned, not_ok);
   m["lambda_min_tt_per_correspondence"] = scan_mean(lambda_sum, aligned, not_ok);
   m["degenerate"] = {{"scans", degenerate},
@@ -235,35 +231,28 @@ std::string scans_csv(const Odometry& odometry, const std::vector<PoseErrorSampl
   // pose errors (4-DoF aligned) by stamp
   std::map<TimeNs, PoseErrorSample> error_at;
   for (const PoseErrorSample& e : pose_errors) error_at[e.t] = e;
-  std::string csv =
-      "index,stamp_ns,status,total_ms,deskew_ms,preprocess_ms,alignment_ms,submap_ms,points,preprocessed_points,"
-      "submap_keyframes,lambda_min_tt,lambda_min_tt_sum,degenerate,weakest_x,weakest_y,weakest_z,degeneracy_m3,"
-      "spaciousness_m,density_m2,correspondences,iterations,keyframe_added,correction_m,correction_deg,"
-      "position_error_m,tilt_error_deg,message\n";
-  char row[1024];
+  // the header: the record's columns, then the errors against ground truth
+  const std::span<const ScanColumn> columns = scan_record_columns();
+  std::string csv;
+  for (const ScanColumn& c : columns) csv += std::string(c.name) + ",";
+  csv += "position_error_m,tilt_error_deg\n";
+  // one row per record; a text cell never holds the separator or a line break
   for (const ScanRecord& r : odometry.records()) {
-    const Vec3d& w = r.weakest_direction_world;
+    for (const ScanColumn& c : columns) {
+      std::string cell = c.text(r);
+      for (char& ch : cell)
+        if (ch == ',' || ch == '\n') ch = ';';
+      csv += cell + ",";
+    }
     const auto e = error_at.find(r.stamp);
-    std::string pos_err = "", tilt_err = "";
     if (e != error_at.end() && r.status != ScanStatus::kNonIncreasingStamp) {
       char buf[64];
-      std::snprintf(buf, sizeof(buf), "%.4f", e->second.position_m);
-      pos_err = buf;
-      std::snprintf(buf, sizeof(buf), "%.4f", e->second.tilt_deg);
-      tilt_err = buf;
+      std::snprintf(buf, sizeof(buf), "%.4f,%.4f", e->second.position_m, e->second.tilt_deg);
+      csv += buf;
+    } else {
+      csv += ",";
     }
-    std::snprintf(row, sizeof(row),
-                  "%d,%lld,%s,%.3f,%.3f,%.3f,%.3f,%.3f,%zu,%zu,%d,%.6g,%.6g,%d,%.4f,%.4f,%.4f,%.6g,%.4f,%.6g,%zu,%d,%d,"
-                  "%.4f,%.4f,%s,%s,",
-                  r.index, static_cast<long long>(r.stamp), to_string(r.status), r.time.total_ms, r.time.deskew_ms,
-                  r.time.preprocess_ms, r.time.alignment_ms, r.time.submap_ms, r.input_points, r.preprocessed_points,
-                  r.submap_keyframes, r.lambda_min_tt, r.lambda_min_tt_sum, r.degenerate ? 1 : 0, w.x(), w.y(), w.z(),
-                  r.degeneracy_m3, r.spaciousness_m, r.density_m2, r.correspondences, r.gicp_iterations,
-                  r.keyframe_added ? 1 : 0, r.correction_m, r.correction_deg, pos_err.c_str(), tilt_err.c_str());
-    std::string message = r.message;
-    for (char& c : message)
-      if (c == ',' || c == '\n') c = ';';
-    csv += row + message + "\n";
+    csv += "\n";
   }
   return csv;
 }

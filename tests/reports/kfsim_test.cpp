@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include "../kfsim_runner.hpp"
+#include "kf/core/scan_record.hpp"
 #include <pcl/PCLPointCloud2.h>
 #include <pcl/io/pcd_io.h>
 
@@ -11,6 +12,7 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdlib>
 #include <filesystem>
@@ -352,6 +354,26 @@ odometry: {keyframe_policy: fixed, preprocess: {voxel_size: 0.4}}
   EXPECT_NE(r.output.find("drift n/a (short segments)"), std::string::npos) << r.output;
   EXPECT_NE(r.output.find("0 not ok"), std::string::npos) << r.output;
   EXPECT_EQ(partial_count(), 0);
+
+  // scans.csv: one column per entry of the record's table, then the errors against ground truth; rows complete
+  std::string header;
+  for (const kf::ScanColumn& c : kf::scan_record_columns()) header += std::string(c.name) + ",";
+  header += "position_error_m,tilt_error_deg";
+  std::istringstream csv(read_text(dir_ / "run/default/scans.csv"));
+  std::string line;
+  std::getline(csv, line);
+  EXPECT_EQ(line, header);
+  const auto cells = [](const std::string& l) { return std::count(l.begin(), l.end(), ',') + 1; };
+  int rows = 0;
+  for (; std::getline(csv, line); ++rows) EXPECT_EQ(cells(line), cells(header)) << line;
+  EXPECT_EQ(rows, 40);
+  // metrics.json's time split: one entry per timing column, named without "_ms"
+  for (const kf::ScanColumn& c : kf::scan_record_columns()) {
+    const std::string name = c.name;
+    if (std::string(c.unit) == "ms") {
+      EXPECT_TRUE(m["time_ms"].contains(name.substr(0, name.size() - 3))) << name;
+    }
+  }
 
   // the extrinsic is the vehicle's: an odometry key for it cannot take effect and is an error
   write("extrinsic.yaml", "odometry: {imu_sensor_xyz: [0, 0, 1]}\n");

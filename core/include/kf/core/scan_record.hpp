@@ -1,6 +1,9 @@
 #pragma once
 /// @file scan_record.hpp
-/// What the odometry reports for each scan (ScanRecord).
+/// What the odometry reports for each scan (ScanRecord), and the one description of its figures:
+/// scan_record_columns() gives each figure's column name, unit, meaning and accessor. scans.csv is written from
+/// that table and metrics.json's per-scan time statistics are taken from it, so a figure added to ScanRecord and
+/// to the table appears in both without a second list.
 ///
 /// Frames and units as in odometry.hpp: T_world_sensor maps sensor-frame points into the world frame; m, s, rad
 /// inside, degrees in fields named *_deg, time stamps int64 ns, durations in ms.
@@ -8,7 +11,10 @@
 #include <cstddef>
 #include <cstdint>
 #include <limits>
+#include <span>
 #include <string>
+#include <string_view>
+#include <variant>
 #include <vector>
 
 #include "kf/core/geometry.hpp"
@@ -89,5 +95,25 @@ struct ScanRecord {
 
   bool ok() const { return status == ScanStatus::kOk; }
 };
+
+/// A per-scan figure: a count, id, stamp or flag (integer), a measure (double) or a text.
+using ScanValue = std::variant<std::int64_t, double, std::string_view>;
+
+/// One figure of ScanRecord as a column of a per-scan table.
+struct ScanColumn {
+  const char* name;    ///< column name (scans.csv header), unique; timings end in "_ms"
+  const char* unit;    ///< "m", "deg", "ms", "1/m^2" ...; "" for counts, flags and text
+  const char* doc;     ///< what it is, one line
+  const char* format;  ///< printf format of a double value ("%.4f"); unused for integers and text
+  ScanValue (*get)(const ScanRecord& record);  ///< the value in @p record (a text views the record or a literal)
+
+  /// The value as text: a double through format, an integer in full, a text as it is.
+  std::string text(const ScanRecord& record) const;
+};
+
+/// Every scalar figure of ScanRecord, in scans.csv order, the message last. A new figure goes before the message,
+/// after the others, so that a reader counting columns keeps working. Not columns: descriptor (descriptors.bin)
+/// and the poses T_world_sensor and T_world_sensor_predicted (estimate_*.txt holds the former).
+std::span<const ScanColumn> scan_record_columns();
 
 }  // namespace kf

@@ -50,8 +50,10 @@ io::DescriptorFile run_descriptors(const Odometry& odometry);
 /// The comparison table (Markdown) of per-strategy metrics [{name, metrics}, ...] as run_experiment writes them.
 std::string comparison_table(const nlohmann::json& strategies);
 
-/// scans.csv: one row per register_scan call (status, time split, lambda_min per correspondence, degenerate
-/// flag, weakest direction in the world frame, 4-DoF position and tilt error ...).
+/// scans.csv: one row per register_scan call, one column per entry of scan_record_columns() (scan_record.hpp:
+/// status, time split, lambda_min per correspondence, degenerate flag, weakest direction in the world frame,
+/// Alg. 1's descriptor distance and gamma, Alg. 2's evaluations and pruning ...), then the 4-DoF position and tilt
+/// error against ground truth (position_error_m [m], tilt_error_deg [deg]; empty without a matched pose).
 std::string scans_csv(const Odometry& odometry, const std::vector<PoseErrorSample>& pose_errors);
 
 /// Every strategy's odometry over one stream of scans (with the IMU samples since the previous scan) and the
