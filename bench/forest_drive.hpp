@@ -5,7 +5,11 @@
 // Data: the forest scene (make_scene defaults, seed 1), OS1-128 1024x10, vehicle at 5 m/s, motion distortion off
 // so SimulationStep::T_world_sensor is the exact pose of every point. During the first keyframe_seconds a scan
 // becomes a keyframe when it is more than 5 m from the previous one (the paper's fixed spacing); every second scan
-// of the remaining time is a query scan, so every keyframe lies in the query's past.
+// of the remaining time is a query scan, so every keyframe lies in the query's past. What the benchmarks assume is
+// checked once the drive is simulated (it moved: at least kMinKeyframes keyframes; there are query scans; every
+// scan sees at least kMinPoints points after preprocessing); a drive that does not aborts with a message.
+#include <cstdio>
+#include <cstdlib>
 #include <map>
 #include <memory>
 #include <utility>
@@ -24,6 +28,16 @@ inline std::vector<Vec3d> returns_of(const sim::Scan& scan) {
   for (const sim::LidarPoint& p : scan.points)
     if (p.range != 0) out.emplace_back(p.x, p.y, p.z);
   return out;
+}
+
+inline constexpr std::size_t kMinKeyframes = 3;   ///< the paper's submap size N: fewer, and there is no choice
+inline constexpr std::size_t kMinPoints = 1000;   ///< per keyframe and query scan, after preprocessing
+
+/// Aborts with @p what unless @p ok: a benchmark on input that breaks its assumptions measures nothing.
+inline void require(bool ok, const char* what, std::size_t value, std::size_t needed) {
+  if (ok) return;
+  std::fprintf(stderr, "forest_drive: %s: %zu, need at least %zu\n", what, value, needed);
+  std::abort();
 }
 
 /// Keyframes and query scans of one simulated drive.
@@ -70,6 +84,15 @@ inline const ForestDrive& forest_drive(double duration_s, double keyframe_second
       d.T_world_scan.push_back(step.T_world_sensor);
     }
   });
+  // the vehicle moved (keyframes are 5 m apart), there is something to query, every scan sees something
+  require(d.store.size() >= kMinKeyframes, "keyframes in the drive's first part", d.store.size(), kMinKeyframes);
+  require(!d.scans.empty(), "query scans", d.scans.size(), 1);
+  for (int id = 0; id < static_cast<int>(d.store.size()); ++id) {
+    const std::size_t points = d.store[id].cloud.cloud.size();
+    require(points >= kMinPoints, "points in a keyframe", points, kMinPoints);
+  }
+  for (const PointCloud& scan : d.scans) require(scan.size() >= kMinPoints, "points in a query scan", scan.size(),
+                                                 kMinPoints);
   return d;
 }
 

@@ -2,10 +2,16 @@
 // simulated scan pairs, one thread, identical voxelised input and identical correspondence settings.
 //
 // Scan pairs: OS1-128 1024x10 in the campus and forest scenes (make_scene defaults, seed kSeed), scans kScanK and
-// kScanK + kScanGap of a 1 s drive; motion distortion off so SimulationStep::T_world_sensor is the exact truth
-// of every point (noise and dropouts stay on). Source = the later scan, target = the earlier one, both filtered
-// (min range 0.3 m) and voxelised with kf::voxel_downsample, then rounded to float so both libraries see
-// bit-identical points. Initial guess: identity, or the truth perturbed by 0.3 m and 3 deg (four directions).
+// kScanK + kScanGap of a drive that starts with the vehicle standing still (VehicleConfig::still_duration) and
+// then ramps up to its speed, so the pair is taken once it drives; motion distortion off so
+// SimulationStep::T_world_sensor is the exact truth of every point (noise and dropouts stay on). Source = the
+// later scan, target = the earlier one, both filtered (min range 0.3 m) and voxelised with kf::voxel_downsample,
+// then rounded to float so both libraries see bit-identical points. Initial guess: identity, or the truth
+// perturbed by 0.3 m and 3 deg (four directions).
+//
+// What the comparison assumes is checked before any timing: the pair moves (at least kMinMotionM between the two
+// scans, else identity would be the answer) and both scans see something (at least kMinPoints after voxelising).
+// A pair that does not is skipped with an error (state.SkipWithError) and the program exits non-zero.
 //
 // Shared settings: max correspondence distance 1 m, k = 16 covariance neighbours (the point itself included),
 // plane regularisation (eps, 1, 1) with eps = 1e-3, at most 30 outer iterations, convergence at 1e-4 m and
@@ -51,9 +57,13 @@ namespace {
 using namespace kf;
 
 constexpr std::uint64_t kSeed = 7;
-constexpr int kScanK = 5;       // target scan index
+// the vehicle stands for its first 2 s (still_duration) and reaches its 2 m/s (speed) at 1 m/s^2 by 4 s: the pair
+// is taken at full speed, 0.3 s (about 0.6 m) apart
+constexpr int kScanK = 40;      // target scan index (10 Hz: t = 4.0 s)
 constexpr int kScanGap = 3;     // source = scan kScanK + kScanGap
-constexpr double kDuration = 1.0;
+constexpr double kDuration = (kScanK + kScanGap + 1) / 10.0;  // [s]
+constexpr double kMinMotionM = 0.3;     // a pair must move at least this much [m]
+constexpr std::size_t kMinPoints = 2000;  // and each scan keep this many points after voxelising
 const char* kSceneNames[] = {"campus", "forest"};
 
 // ---- settings shared by both libraries ----
@@ -143,6 +153,8 @@ const RawPair& raw_pair(int scene_index) {
   scenario.seed = kSeed;
   scenario.duration = kDuration;
   scenario.scene.type = kSceneNames[scene_index];
+  scenario.vehicle.still_duration = 2.0;
+  scenario.vehicle.speed = 2.0;
   scenario.lidar.model = "os1-128";
   scenario.lidar.columns = 1024;
   scenario.lidar.rate_hz = 10;
@@ -221,6 +233,28 @@ Iso3d initial_guess(const ScanPair& pair, int guess) {
   return delta * pair.T_target_source;
 }
 
+/// Set when a pair fails what the comparison assumes; main then exits non-zero.
+bool& bad_input() {
+  static bool bad = false;
+  return bad;
+}
+
+/// Whether @p pair is what the comparison assumes (it moves, both scans see something); otherwise the benchmark
+/// is skipped with an error saying why.
+bool check_pair(benchmark::State& state, const ScanPair& pair) {
+  char why[256] = "";
+  if (pair.motion_m < kMinMotionM)
+    std::snprintf(why, sizeof why, "%s: the scans are %.3f m apart, less than %.2f m: the vehicle does not move",
+                  pair.label.c_str(), pair.motion_m, kMinMotionM);
+  else if (std::min(pair.source.size(), pair.target.size()) < kMinPoints)
+    std::snprintf(why, sizeof why, "%s: %zu source / %zu target points after voxelising, fewer than %zu",
+                  pair.label.c_str(), pair.source.size(), pair.target.size(), kMinPoints);
+  if (why[0] == 0) return true;
+  bad_input() = true;
+  state.SkipWithError(why);
+  return false;
+}
+
 // ---- errors and the summary table ----
 
 struct PoseError {
@@ -285,6 +319,7 @@ void set_counters(benchmark::State& state, const ScanPair& pair, const Row& row)
 void BM_Ours(benchmark::State& state) {
   const int guess = static_cast<int>(state.range(2));
   const ScanPair& pair = scan_pair(static_cast<int>(state.range(0)), static_cast<int>(state.range(1)));
+  if (!check_pair(state, pair)) return;
   const PreprocessConfig pre = preprocess_config(state.range(1) / 100.0);
   const GicpConfig config = gicp_config();
   const Iso3d T_guess = initial_guess(pair, guess);
@@ -339,6 +374,7 @@ void BM_Ours(benchmark::State& state) {
 void BM_Pcl(benchmark::State& state) {
   const int guess = static_cast<int>(state.range(2));
   const ScanPair& pair = scan_pair(static_cast<int>(state.range(0)), static_cast<int>(state.range(1)));
+  if (!check_pair(state, pair)) return;
   const Eigen::Matrix4f guess_f = initial_guess(pair, guess).matrix().cast<float>();
   PclCloud aligned;
   Eigen::Matrix4f T_f = Eigen::Matrix4f::Identity();
@@ -372,6 +408,7 @@ void BM_Pcl(benchmark::State& state) {
 void BM_PclSplit(benchmark::State& state) {
   const int guess = static_cast<int>(state.range(2));
   const ScanPair& pair = scan_pair(static_cast<int>(state.range(0)), static_cast<int>(state.range(1)));
+  if (!check_pair(state, pair)) return;
   const Eigen::Matrix4f guess_f = initial_guess(pair, guess).matrix().cast<float>();
   PclCloud aligned;
   Eigen::Matrix4f T_f = Eigen::Matrix4f::Identity();
@@ -489,5 +526,9 @@ int main(int argc, char** argv) {
   benchmark::RunSpecifiedBenchmarks();
   print_table();
   benchmark::Shutdown();
+  if (bad_input()) {
+    std::fprintf(stderr, "gicp_bench: a scan pair is not what the comparison assumes (see the errors above)\n");
+    return 1;
+  }
   return 0;
 }
