@@ -16,30 +16,30 @@ constexpr const char* kBagMagic = "#ROSBAG V2.0";
 void check_output_bag(const fs::path& file, bool force, const fs::path& dataset) {
   io::require_bag_support(file);
   io::check_bag_and_folder_apart(file, dataset, "dataset folder");
-  const fs::path target = normalise_output_path(file);
+  const fs::path target = io::normalise_output_path(file);
   std::error_code ec;
   if (force && fs::is_regular_file(target, ec) && fs::file_size(target, ec) > 0 && !io::is_kfsim_bag(target))
-    throw OutputError(target.string() + ": exists and was not written by kfsim; not replaced, even with --force");
-  check_output(target, force, OutputKind::File, kBagMagic);
+    throw io::OutputError(target.string() + ": exists and was not written by kfsim; not replaced, even with --force");
+  io::check_output(target, force, io::OutputKind::File, kBagMagic);
 }
 
 BagDatasetWriter::BagDatasetWriter(const fs::path& file, bool force, const Scenario& scenario,
                                    const SensorIntrinsics& intrinsics)
     // check_output_bag first (the comma operator): StagedOutput's own check sees only the bag magic
-    : staged_((check_output_bag(file, force), file), force, OutputKind::File, kBagMagic),
+    : staged_((check_output_bag(file, force), file), force, io::OutputKind::File, kBagMagic),
       intrinsics_(intrinsics),
       shift_(pixel_shift_by_row(intrinsics)),
       destaggered_nan_(scenario.lidar.cloud_layout == "destaggered_nan") {
   try {
     bag_ = std::make_unique<io::BagWriter>(staged_.staging());
     write_header(scenario, intrinsics);
-  } catch (const OutputError& e) {
+  } catch (const io::OutputError& e) {
     throw named(e);
   }
 }
 
-OutputError BagDatasetWriter::named(const OutputError& e) const {
-  return OutputError(staged_.target().string() + ": the bag could not be written (nothing of it is kept): " +
+io::OutputError BagDatasetWriter::named(const io::OutputError& e) const {
+  return io::OutputError(staged_.target().string() + ": the bag could not be written (nothing of it is kept): " +
                      e.what());
 }
 
@@ -73,10 +73,10 @@ BagDatasetWriter::~BagDatasetWriter() {
 }
 
 void BagDatasetWriter::write(const SimulationStep& step) {
-  throw_if_interrupted();
+  io::throw_if_interrupted();
   try {
     write_step(step);
-  } catch (const OutputError& e) {
+  } catch (const io::OutputError& e) {
     throw named(e);
   }
 }
@@ -121,10 +121,10 @@ void BagDatasetWriter::write_step(const SimulationStep& step) {
 }
 
 void BagDatasetWriter::commit() {
-  throw_if_interrupted();
+  io::throw_if_interrupted();
   try {
     bag_->close();
-  } catch (const OutputError& e) {
+  } catch (const io::OutputError& e) {
     throw named(e);
   }
   staged_.commit();

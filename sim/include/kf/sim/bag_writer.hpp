@@ -19,7 +19,7 @@
 #include <memory>
 
 #include "kf/io/bag.hpp"
-#include "kf/sim/output.hpp"
+#include "kf/io/output.hpp"
 #include "kf/sim/scenario.hpp"
 #include "kf/sim/simulation.hpp"
 
@@ -63,9 +63,9 @@ class BagDatasetWriter {
   void write_header(const Scenario& scenario, const SensorIntrinsics& intrinsics);
   void write_step(const SimulationStep& step);
   /// @p e (naming the staging file) as an error of FILE.
-  OutputError named(const OutputError& e) const;
+  io::OutputError named(const io::OutputError& e) const;
 
-  StagedOutput staged_;
+  io::StagedOutput staged_;
   std::unique_ptr<io::BagWriter> bag_;
   SensorIntrinsics intrinsics_;
   std::vector<int> shift_;        // per row, applied when destaggering
