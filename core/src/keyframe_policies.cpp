@@ -3,7 +3,6 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
-#include <stdexcept>
 
 namespace kf {
 
@@ -122,19 +121,26 @@ double keyframe_objective(const std::vector<std::span<const float>>& descriptors
 // ---------------------------------------------------------------------------------------------------------------
 // the name table
 
-const std::vector<std::string>& keyframe_policy_names() {
-  static const std::vector<std::string> names = {"fixed", "dlio_adaptive", "descriptor"};
-  return names;
+KeyframePolicyRegistry& keyframe_policies() {
+  using R = KeyframePolicyRegistry;
+  using C = KeyframePolicyConfigs;
+  static R table("keyframe_policy",
+                 {R::of<FixedDistanceKeyframePolicy>("a keyframe where the nearest one is farther than a fixed distance",
+                                                     "fixed_keyframes", &C::fixed),
+                  R::of<DlioKeyframePolicy>(
+                      "DLIO's rule: distance above the clamped spaciousness, or rotation with few keyframes nearby",
+                      "dlio_keyframes", &C::dlio),
+                  R::of<DescriptorKeyframePolicy>(
+                      "the paper's Alg. 1: descriptor distance above alpha, or degeneracy at or above beta",
+                      "descriptor_keyframes", &C::descriptor)});
+  return table;
 }
+
+const std::vector<std::string>& keyframe_policy_names() { return keyframe_policies().names(); }
 
 std::unique_ptr<KeyframePolicy> make_keyframe_policy(const std::string& name, const KeyframePolicyConfigs& configs,
                                                      const std::string& key) {
-  if (name == "fixed") return std::make_unique<FixedDistanceKeyframePolicy>(configs.fixed);
-  if (name == "dlio_adaptive") return std::make_unique<DlioKeyframePolicy>(configs.dlio);
-  if (name == "descriptor") return std::make_unique<DescriptorKeyframePolicy>(configs.descriptor);
-  std::string allowed;
-  for (const std::string& n : keyframe_policy_names()) allowed += (allowed.empty() ? "\"" : ", \"") + n + "\"";
-  throw std::invalid_argument(key + ": '" + name + "' is not one of " + allowed);
+  return keyframe_policies().at(name, key).make(configs);
 }
 
 }  // namespace kf

@@ -409,18 +409,26 @@ SubmapSelection SubmodularSubmapPolicy::select(const SubmapQuery& query, const K
 // ---------------------------------------------------------------------------------------------------------------
 // the name table
 
-const std::vector<std::string>& submap_policy_names() {
-  static const std::vector<std::string> names = {"dlio", "submodular"};
-  return names;
+SubmapPolicyRegistry& submap_policies() {
+  using R = SubmapPolicyRegistry;
+  static R table(
+      "submap_policy",
+      {R::of<DlioSubmapPolicy>("DLIO's submap: k nearest, k nearest convex-hull and k nearest concave-hull keyframes",
+                               "dlio_submap", &SubmapPolicyConfigs::dlio),
+       // Alg. 2 matches points as the alignment will, so it reads the GICP options too
+       {SubmodularSubmapPolicy::kName,
+        "the paper's Alg. 2: greedy keyframes maximising the alignment's information (lambda_min of H_tt)",
+        options_of<SubmodularSubmapConfig>("submodular_submap"), [](const SubmapPolicyConfigs& c) {
+          return std::make_unique<SubmodularSubmapPolicy>(c.submodular, c.gicp);
+        }}});
+  return table;
 }
+
+const std::vector<std::string>& submap_policy_names() { return submap_policies().names(); }
 
 std::unique_ptr<SubmapPolicy> make_submap_policy(const std::string& name, const SubmapPolicyConfigs& configs,
                                                  const std::string& key) {
-  if (name == "dlio") return std::make_unique<DlioSubmapPolicy>(configs.dlio);
-  if (name == "submodular") return std::make_unique<SubmodularSubmapPolicy>(configs.submodular, configs.gicp);
-  std::string allowed;
-  for (const std::string& n : submap_policy_names()) allowed += (allowed.empty() ? "\"" : ", \"") + n + "\"";
-  throw std::invalid_argument(key + ": '" + name + "' is not one of " + allowed);
+  return submap_policies().at(name, key).make(configs);
 }
 
 }  // namespace kf

@@ -4,8 +4,10 @@
 #include <gtest/gtest.h>
 #include <nanoflann.hpp>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdint>
+#include <memory>
 #include <numeric>
 #include <random>
 #include <span>
@@ -218,9 +220,40 @@ TEST(Alg1, RulesAndTheSuboptimalityBoundAgainstBruteForce) {
   }
 }
 
-TEST(KeyframePolicyTable, BuildsEveryNameAndRejectsOthers) {
-  for (const std::string& name : keyframe_policy_names())
-    EXPECT_EQ(make_keyframe_policy(name, KeyframePolicyConfigs{})->name(), name);
+// ---------------------------------------------------------------------------------------------------------------
+// the table, every entry swept
+
+// the option blocks KeyframePolicyConfigs::fields lists (OdometryConfig lists them through it)
+struct BlockLister {
+  std::vector<std::string> blocks;
+  template <class S> void sub(const char* key, S&) { blocks.emplace_back(key); }
+};
+
+class KeyframePolicyEntry : public ::testing::TestWithParam<std::string> {};
+
+TEST_P(KeyframePolicyEntry, BuildsItsNameDocumentsItsOptionsAndAddsTheFirstScan) {
+  const KeyframePolicyRegistry::Entry& entry = keyframe_policies().at(GetParam());
+  EXPECT_FALSE(entry.doc.empty());
+  // its options name a block of KeyframePolicyConfigs
+  if (!entry.options.empty()) {
+    BlockLister lister;
+    KeyframePolicyConfigs configs;
+    configs.fields(lister);
+    const std::string block = entry.options.substr(0, entry.options.find(':'));
+    EXPECT_NE(std::find(lister.blocks.begin(), lister.blocks.end(), block), lister.blocks.end()) << entry.options;
+  }
+  // built by name (also through make_keyframe_policy); the first scan is always a keyframe
+  const std::unique_ptr<KeyframePolicy> policy = make_keyframe_policy(GetParam(), KeyframePolicyConfigs{});
+  EXPECT_EQ(policy->name(), GetParam());
+  const KeyframeDecision first = policy->decide(Iso3d::Identity(), ScanStats{}, {});
+  EXPECT_TRUE(first.add);
+  EXPECT_STREQ(first.reason, "first");
+}
+
+INSTANTIATE_TEST_SUITE_P(Table, KeyframePolicyEntry, ::testing::ValuesIn(keyframe_policy_names()),
+                         [](const ::testing::TestParamInfo<std::string>& p) { return p.param; });
+
+TEST(KeyframePolicyTable, UnknownNamesAreErrorsNamingTheKeyAndTheNames) {
   try {
     make_keyframe_policy("every_scan", KeyframePolicyConfigs{}, "odometry.keyframe_policy");
     FAIL() << "no throw";

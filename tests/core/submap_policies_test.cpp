@@ -784,5 +784,35 @@ TEST(DlioSubmap, PlanarDriveSizesDlioVersusLayoutAware) {
   }
 }
 
+// ---------------------------------------------------------------------------------------------------------------
+// the table, every entry swept
+
+class SubmapPolicyEntry : public ::testing::TestWithParam<std::string> {};
+
+TEST_P(SubmapPolicyEntry, BuildsItsNameDocumentsItselfAndSelectsNothingFromAnEmptyStore) {
+  const SubmapPolicyRegistry::Entry& entry = submap_policies().at(GetParam());
+  EXPECT_FALSE(entry.doc.empty());
+  EXPECT_FALSE(entry.options.empty());
+  const std::unique_ptr<SubmapPolicy> policy = make_submap_policy(GetParam(), SubmapPolicyConfigs{});
+  EXPECT_EQ(policy->name(), GetParam());
+  const PointCloud scan;
+  const KeyframeStore store;
+  EXPECT_TRUE(policy->select(SubmapQuery{scan}, store).ids.empty());
+}
+
+INSTANTIATE_TEST_SUITE_P(Table, SubmapPolicyEntry, ::testing::ValuesIn(submap_policy_names()),
+                         [](const ::testing::TestParamInfo<std::string>& p) { return p.param; });
+
+TEST(SubmapPolicyTable, UnknownNamesAreErrorsNamingTheKeyAndTheNames) {
+  EXPECT_THROW(make_submap_policy("nearest_three", SubmapPolicyConfigs{}), std::invalid_argument);
+  std::string what;
+  try {
+    make_submap_policy("nearest_three", SubmapPolicyConfigs{}, "odometry.submap_policy");
+  } catch (const std::invalid_argument& e) {
+    what = e.what();
+  }
+  EXPECT_EQ(what, "odometry.submap_policy: 'nearest_three' is not one of \"dlio\", \"submodular\"");
+}
+
 }  // namespace
 }  // namespace kf

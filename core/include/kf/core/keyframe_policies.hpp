@@ -2,11 +2,14 @@
 /// @file keyframe_policies.hpp
 /// Keyframe policies: whether the current scan (already aligned) becomes a keyframe. The baselines the paper
 /// compares against (DLIO/DLIOM-style, DESIGN.md Sec. 5 "Baselines") and the paper's Alg. 1, behind one
-/// interface, chosen by name from one table (keyframe_policy_names / make_keyframe_policy).
+/// interface, chosen by name from one table (keyframe_policies(), registry.hpp). Adding a policy: its class (here
+/// or in its own file) and its entry in that table; options go in a config struct with fields() and a member of
+/// KeyframePolicyConfigs.
 /// Units: m, rad inside (degrees only in config fields named *_deg).
 
 #include "kf/core/geometry.hpp"
 #include "kf/core/keyframe_store.hpp"
+#include "kf/core/registry.hpp"
 
 #include <cstddef>
 #include <limits>
@@ -53,7 +56,7 @@ class KeyframePolicy {
   bool should_add(const Iso3d& T_world_sensor, const ScanStats& stats, const std::vector<KeyframeInfo>& keyframes) {
     return decide(T_world_sensor, stats, keyframes).add;
   }
-  /// Name for reports and configuration (as in keyframe_policy_names()).
+  /// Name for reports and configuration (its entry's in keyframe_policies()).
   virtual const char* name() const = 0;
   /// The distance threshold in force after the last decide call [m]; 0 when the policy has none. DLIO couples
   /// its concave-hull alpha to it.
@@ -80,7 +83,8 @@ class FixedDistanceKeyframePolicy final : public KeyframePolicy {
   explicit FixedDistanceKeyframePolicy(const FixedDistanceKeyframeConfig& config = {}) : config_(config) {}
   KeyframeDecision decide(const Iso3d& T_world_sensor, const ScanStats& stats,
                           const std::vector<KeyframeInfo>& keyframes) override;
-  const char* name() const override { return "fixed"; }
+  static constexpr const char* kName = "fixed";
+  const char* name() const override { return kName; }
   double distance_threshold_m() const override { return config_.distance_m; }
 
  private:
@@ -118,7 +122,8 @@ class DlioKeyframePolicy final : public KeyframePolicy {
   explicit DlioKeyframePolicy(const DlioKeyframeConfig& config = {}) : config_(config) {}
   KeyframeDecision decide(const Iso3d& T_world_sensor, const ScanStats& stats,
                           const std::vector<KeyframeInfo>& keyframes) override;
-  const char* name() const override { return "dlio_adaptive"; }
+  static constexpr const char* kName = "dlio_adaptive";
+  const char* name() const override { return kName; }
   /// Distance threshold D used by the last decide call [m] (DLIO also sets its concave-hull alpha to it).
   double distance_threshold_m() const override { return threshold_m_; }
 
@@ -153,7 +158,8 @@ class DescriptorKeyframePolicy final : public KeyframePolicy {
   explicit DescriptorKeyframePolicy(const DescriptorKeyframeConfig& config = {}) : config_(config) {}
   KeyframeDecision decide(const Iso3d& T_world_sensor, const ScanStats& stats,
                           const std::vector<KeyframeInfo>& keyframes) override;
-  const char* name() const override { return "descriptor"; }
+  static constexpr const char* kName = "descriptor";
+  const char* name() const override { return kName; }
   /// objective f(K), gamma_sum, optimum_upper_bound, alpha, beta_m3.
   std::vector<std::pair<std::string, double>> figures() const override {
     return {{"objective", objective_}, {"gamma_sum", gamma_sum_}, {"optimum_upper_bound", optimum_upper_bound()},
@@ -179,14 +185,24 @@ double keyframe_objective(const std::vector<std::span<const float>>& descriptors
 // ---------------------------------------------------------------------------------------------------------------
 // the name table
 
-/// Options of every keyframe policy (each policy reads its own).
+/// Options of every keyframe policy (each policy reads its own block; OdometryConfig lists them through fields()).
 struct KeyframePolicyConfigs {
   FixedDistanceKeyframeConfig fixed;
   DlioKeyframeConfig dlio;
   DescriptorKeyframeConfig descriptor;
+
+  template <class V> void fields(V& v) {
+    v.sub("fixed_keyframes", fixed);
+    v.sub("dlio_keyframes", dlio);
+    v.sub("descriptor_keyframes", descriptor);
+  }
 };
 
-/// Names of the keyframe policies, in table order: "fixed", "dlio_adaptive", "descriptor".
+/// The keyframe policy table: name, description, options and factory of each (registry.hpp).
+using KeyframePolicyRegistry = Registry<std::unique_ptr<KeyframePolicy>(const KeyframePolicyConfigs&)>;
+/// The table, in order "fixed", "dlio_adaptive", "descriptor"; add() registers another policy (tests, extensions).
+KeyframePolicyRegistry& keyframe_policies();
+/// keyframe_policies().names().
 const std::vector<std::string>& keyframe_policy_names();
 /// Builds the named policy; throws std::invalid_argument naming @p key and the allowed names otherwise.
 std::unique_ptr<KeyframePolicy> make_keyframe_policy(const std::string& name, const KeyframePolicyConfigs& configs,

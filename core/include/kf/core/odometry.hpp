@@ -124,9 +124,7 @@ struct OdometryConfig {
     v.sub("gicp", gicp);
     v.sub("descriptor", descriptor);
     v.choice("keyframe_policy", keyframe_policy, keyframe_policy_names());
-    v.sub("fixed_keyframes", keyframes.fixed);
-    v.sub("dlio_keyframes", keyframes.dlio);
-    v.sub("descriptor_keyframes", keyframes.descriptor);
+    keyframes.fields(v);  // fixed_keyframes, dlio_keyframes, descriptor_keyframes
     v.choice("submap_policy", submap_policy, submap_policy_names());
     v.sub("dlio_submap", dlio_submap);
     v.sub("submodular_submap", submodular_submap);

@@ -2,11 +2,13 @@
 /// @file submap_policies.hpp
 /// Submap policies: which keyframes the current scan is aligned against. DLIO's submap (k nearest + k nearest
 /// convex-hull + k nearest concave-hull keyframes) and the paper's Alg. 2, behind one interface, chosen by name
-/// from one table (submap_policy_names / make_submap_policy).
+/// from one table (submap_policies(), registry.hpp). Adding a policy: its class (here or in its own file) and its
+/// entry in that table.
 
 #include "kf/core/geometry.hpp"
 #include "kf/core/gicp.hpp"
 #include "kf/core/keyframe_store.hpp"
+#include "kf/core/registry.hpp"
 #include "kf/core/submap_generation.hpp"
 
 #include <array>
@@ -47,7 +49,7 @@ class SubmapPolicy {
   virtual ~SubmapPolicy() = default;
   /// The submap for the scan in @p query from the keyframes in @p store (empty store: empty selection).
   virtual SubmapSelection select(const SubmapQuery& query, const KeyframeStore& store) = 0;
-  /// Name for reports and configuration (as in submap_policy_names()).
+  /// Name for reports and configuration (its entry's in submap_policies()).
   virtual const char* name() const = 0;
 };
 
@@ -137,7 +139,8 @@ class DlioSubmapPolicy final : public SubmapPolicy {
   SubmapSelection select(const SubmapQuery& query, const KeyframeStore& store) override;
   /// The rule itself, from a position and the keyframes' poses (hull_mode "dlio": depends on earlier calls).
   std::vector<int> select(const Iso3d& T_world_sensor, const std::vector<KeyframeInfo>& keyframes);
-  const char* name() const override { return "dlio"; }
+  static constexpr const char* kName = "dlio";
+  const char* name() const override { return kName; }
   /// Sets the concave-hull alpha [m] (DLIO couples it to the adaptive keyframe threshold).
   void set_concave_alpha(double alpha_m) { config_.concave_alpha_m = alpha_m; }
   /// Hull vertices used by the last select call (keyframe ids, ascending, unique), for reports and tests;
@@ -160,7 +163,8 @@ class SubmodularSubmapPolicy final : public SubmapPolicy {
   /// @p gicp gives the correspondence distance (the alignment's own); throws std::invalid_argument on a bad config.
   SubmodularSubmapPolicy(const SubmodularSubmapConfig& config, const GicpConfig& gicp);
   SubmapSelection select(const SubmapQuery& query, const KeyframeStore& store) override;
-  const char* name() const override { return "submodular"; }
+  static constexpr const char* kName = "submodular";
+  const char* name() const override { return kName; }
 
  private:
   SubmodularSubmapConfig config_;
@@ -177,7 +181,11 @@ struct SubmapPolicyConfigs {
   GicpConfig gicp;  ///< the alignment's settings (Alg. 2 matches points as GICP will)
 };
 
-/// Names of the submap policies, in table order: "dlio", "submodular".
+/// The submap policy table: name, description, options and factory of each (registry.hpp).
+using SubmapPolicyRegistry = Registry<std::unique_ptr<SubmapPolicy>(const SubmapPolicyConfigs&)>;
+/// The table, in order "dlio", "submodular"; add() registers another policy (tests, extensions).
+SubmapPolicyRegistry& submap_policies();
+/// submap_policies().names().
 const std::vector<std::string>& submap_policy_names();
 /// Builds the named policy; throws std::invalid_argument naming @p key and the allowed names otherwise.
 std::unique_ptr<SubmapPolicy> make_submap_policy(const std::string& name, const SubmapPolicyConfigs& configs,
