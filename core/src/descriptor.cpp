@@ -1,7 +1,5 @@
 #include "kf/core/descriptor.hpp"
 
-#include "kf/core/learned_descriptor.hpp"
-
 #include <algorithm>
 #include <array>
 #include <bit>
@@ -260,19 +258,6 @@ std::vector<float> PolarHistogramDescriptor::compute(std::span<const Vec3d> poin
   const double inv_norm = 1.0 / std::sqrt(norm);
   for (int i = 0; i < kDimension; ++i) out[i] = static_cast<float>(d[i] * inv_norm);
   return out;
-}
-
-const std::vector<std::string>& descriptor_names() {
-  static const std::vector<std::string> names = {"polar_histogram", "learned"};
-  return names;
-}
-
-std::unique_ptr<ScanDescriptor> make_descriptor(const DescriptorConfig& config) {
-  if (config.type == "polar_histogram") return std::make_unique<PolarHistogramDescriptor>(config);
-  if (config.type == "learned") return std::make_unique<LearnedDescriptor>(config);  // learned_descriptor.hpp
-  std::string allowed;
-  for (const std::string& n : descriptor_names()) allowed += (allowed.empty() ? "\"" : ", \"") + n + "\"";
-  throw std::invalid_argument("descriptor.type: '" + config.type + "' is not one of " + allowed);
 }
 
 }  // namespace kf

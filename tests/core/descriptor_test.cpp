@@ -324,3 +324,29 @@ TEST(DescriptorTable, BadOptionsAreErrorsNamingTheField) {
   config.z_min_m = 6.0;
   EXPECT_THROW(make_descriptor(config), std::invalid_argument);
 }
+
+// ---- the table, every entry swept ----
+
+class DescriptorEntry : public ::testing::TestWithParam<std::string> {};
+
+TEST_P(DescriptorEntry, BuildsItsNameAndComputesUnitDescriptorsThatTellScenesApart) {
+  const DescriptorRegistry::Entry& entry = descriptors().at(GetParam());
+  EXPECT_FALSE(entry.doc.empty());
+  EXPECT_FALSE(entry.options.empty());
+  DescriptorConfig config;
+  config.type = GetParam();
+  if (GetParam() == LearnedDescriptor::kName && !learned_descriptor_available())
+    GTEST_SKIP() << "built without libtorch (DescriptorTable checks the error)";
+  const auto phi = make_descriptor(config);
+  EXPECT_EQ(phi->name(), GetParam());
+  const std::vector<float> room = phi->compute(room_points(1));
+  ASSERT_EQ(room.size(), static_cast<std::size_t>(phi->dimension()));
+  EXPECT_NEAR(norm_of(room), 1.0, 1e-5);
+  // the same room resampled is nearer than a corridor
+  const std::vector<float> resampled = phi->compute(room_points(2));
+  const std::vector<float> corridor = phi->compute(corridor_points(1, true));
+  EXPECT_LT(descriptor_distance(room, resampled), descriptor_distance(room, corridor));
+}
+
+INSTANTIATE_TEST_SUITE_P(Table, DescriptorEntry, ::testing::ValuesIn(descriptor_names()),
+                         [](const ::testing::TestParamInfo<std::string>& p) { return p.param; });

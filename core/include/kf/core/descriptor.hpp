@@ -1,8 +1,9 @@
 #pragma once
 /// @file descriptor.hpp
 /// Scan descriptors phi: scan -> unit vector in R^256 such that more overlap means smaller Euclidean distance
-/// (paper Sec. IV-A; DESIGN.md Sec. 5 "Descriptor"). One interface, one name table (make_descriptor), so a learned
-/// OverlapTransformer-style descriptor can be added beside the training-free default.
+/// (paper Sec. IV-A; DESIGN.md Sec. 5 "Descriptor"). One interface, one name table (descriptors(), registry.hpp;
+/// the list is in descriptor_table.cpp, above every descriptor's file), so a learned OverlapTransformer-style
+/// descriptor (learned_descriptor.hpp) sits beside the training-free default without this file naming it.
 ///
 /// The default, "polar_histogram", is yaw invariant by construction: no feature bins points by azimuth. Rotating
 /// the scan about the sensor z axis only rounds differently (changes below 1e-4). Points are binned by
@@ -36,6 +37,7 @@
 /// (bench/descriptor_bench: 0.4 ms for an OS0-32 1024x10 scan, 1.9 ms for OS1-128 1024x20).
 
 #include "kf/core/geometry.hpp"
+#include "kf/core/registry.hpp"
 
 #include <memory>
 #include <span>
@@ -53,7 +55,7 @@ class ScanDescriptor {
   /// @param points_sensor  the scan's points [m] in the sensor frame, already deskewed; non-finite and all-zero
   ///                       points (no return) are skipped
   virtual std::vector<float> compute(std::span<const Vec3d> points_sensor) const = 0;
-  /// Name in the descriptor table (descriptor_names()), for reports.
+  /// Name in the descriptor table (descriptors()), for reports.
   virtual const char* name() const = 0;
   /// Length of the descriptor (256).
   virtual int dimension() const = 0;
@@ -62,6 +64,9 @@ class ScanDescriptor {
 /// Euclidean distance ||a - b|| between two descriptors (in [0, 2] for unit ones). Throws std::invalid_argument
 /// when the lengths differ.
 float descriptor_distance(std::span<const float> a, std::span<const float> b);
+
+/// Names make_descriptor accepts, in table order (the first is the default): descriptors().names().
+const std::vector<std::string>& descriptor_names();
 
 /// Options of every descriptor in the table; only the chosen type's fields are used.
 struct DescriptorConfig {
@@ -76,7 +81,7 @@ struct DescriptorConfig {
   int columns = 256;            ///< learned: range image columns (azimuth bins); the weights must match both
 
   template <class V> void fields(V& v) {
-    v.choice("type", type, {"polar_histogram", "learned"});  // keep in step with descriptor_names() (a test checks)
+    v.choice("type", type, descriptor_names());
     v.num("min_range", min_range_m, 0.1, 100.0, "m");
     v.num("max_range", max_range_m, 1.0, 1000.0, "m");
     v.num("z_min", z_min_m, -100.0, 100.0, "m");
@@ -103,15 +108,18 @@ class PolarHistogramDescriptor final : public ScanDescriptor {
   /// Throws std::invalid_argument naming the field when min_range_m >= max_range_m or z_min_m >= z_max_m.
   explicit PolarHistogramDescriptor(const DescriptorConfig& config = {});
   std::vector<float> compute(std::span<const Vec3d> points_sensor) const override;
-  const char* name() const override { return "polar_histogram"; }
+  static constexpr const char* kName = "polar_histogram";
+  const char* name() const override { return kName; }
   int dimension() const override { return kDimension; }
 
  private:
   DescriptorConfig config_;
 };
 
-/// Names make_descriptor accepts, in table order (the first is the default).
-const std::vector<std::string>& descriptor_names();
+/// The descriptor table: name, description, options and factory of each (registry.hpp).
+using DescriptorRegistry = Registry<std::unique_ptr<ScanDescriptor>(const DescriptorConfig&)>;
+/// The table, in order "polar_histogram", "learned"; add() registers another descriptor (tests, extensions).
+DescriptorRegistry& descriptors();
 
 /// Builds the descriptor config.type names. Throws std::invalid_argument naming "descriptor.type", the value
 /// and the allowed names for an unknown type, or naming the field for a bad option.

@@ -109,7 +109,8 @@ class LearnedDescriptor final : public ScanDescriptor {
   std::vector<float> compute(std::span<const Vec3d> points_sensor) const override;
   /// The descriptor of a range image made with geometry() (rows * columns floats).
   std::vector<float> compute_image(std::span<const float> image) const;
-  const char* name() const override { return "learned"; }
+  static constexpr const char* kName = "learned";
+  const char* name() const override { return kName; }
   int dimension() const override;
   const RangeImageGeometry& geometry() const { return geometry_; }
   /// The network sizes read from the weights file.
