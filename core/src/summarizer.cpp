@@ -456,9 +456,7 @@ void check_inputs(const DescriptorMatrix& E, std::span<const std::uint64_t> byte
   const auto n = static_cast<long long>(E.cols());
   if (n == 0 || E.rows() == 0) throw std::invalid_argument("summarize: descriptors: no scans");
   if (!E.allFinite()) throw std::invalid_argument("summarize: descriptors: non-finite values");
-  if (std::find(summarizer_names().begin(), summarizer_names().end(), config.method) == summarizer_names().end())
-    throw std::invalid_argument("summarizer.method: unknown '" + config.method +
-                                "' (expected sieve_streaming, lazy_greedy or greedy)");
+  (void)summarizers().at(config.method);  // throws naming summarizer.method and the methods
   if (config.order != "shuffled" && config.order != "stream")
     throw std::invalid_argument("summarizer.order: unknown '" + config.order + "' (expected shuffled or stream)");
   if (!(config.epsilon > 0.0 && config.epsilon < 1.0))
@@ -484,10 +482,31 @@ void check_inputs(const DescriptorMatrix& E, std::span<const std::uint64_t> byte
 
 }  // namespace
 
-const std::vector<std::string>& summarizer_names() {
-  static const std::vector<std::string> names = {"sieve_streaming", "lazy_greedy", "greedy"};
-  return names;
+struct SummaryProblem {
+  const DescriptorMatrix& E;
+  const Ground& g;
+  const Costs& costs;
+  const SummarizerConfig& config;
+  const std::function<void(int, int)>& progress;
+};
+
+const SummarizerRegistry& summarizers() {
+  using P = SummaryProblem;
+  static const SummarizerRegistry table(
+      "summarizer.method",
+      {{"sieve_streaming",
+        "Badanidiyuru et al.'s one pass (the paper's Alg. 3), then filled by lazy greedy; f >= (1/2 - eps) OPT",
+        "SummarizerConfig: {epsilon, order, fill}",
+        [](const P& p) { return sieve_streaming(p.E, p.g, p.costs, p.config, p.progress); }},
+       {"lazy_greedy", "Minoux's lazy evaluation of greedy: the same set, fewer gain evaluations",
+        "SummarizerConfig: {row_cache}",
+        [](const P& p) { return greedy(p.E, p.g, p.costs, p.config.row_cache_mb, true, p.progress, {}); }},
+       {"greedy", "the paper's baseline: every remaining scan evaluated each round", "SummarizerConfig: {row_cache}",
+        [](const P& p) { return greedy(p.E, p.g, p.costs, p.config.row_cache_mb, false, p.progress, {}); }}});
+  return table;
 }
+
+const std::vector<std::string>& summarizer_names() { return summarizers().names(); }
 
 SummaryResult summarize(const DescriptorMatrix& E, std::span<const std::uint64_t> bytes,
                         const SummaryConstraint& constraint, const SummarizerConfig& config,
@@ -497,9 +516,7 @@ SummaryResult summarize(const DescriptorMatrix& E, std::span<const std::uint64_t
   const int n = static_cast<int>(E.cols());
   const Ground g = make_ground(E, config.loss_sample, config.seed);
   const Costs costs = make_costs(n, bytes, constraint);
-  SummaryResult r = config.method == "sieve_streaming"
-                        ? sieve_streaming(E, g, costs, config, progress)
-                        : greedy(E, g, costs, config.row_cache_mb, config.method == "lazy_greedy", progress, {});
+  SummaryResult r = summarizers().at(config.method).make(SummaryProblem{E, g, costs, config, progress});
   r.method = config.method;
   r.ground = g.size();
   for (int e : r.chosen)

@@ -130,8 +130,7 @@ nlohmann::json summarize_folder(const SummarizeOptions& o) {
   const std::uint64_t budget = o.budget.empty() ? 0 : parse_bytes(o.budget);
   if (!(o.voxel_m > 0.0 && o.voxel_m <= 100.0))
     throw std::invalid_argument("--voxel: need 0 < size <= 100 m, got " + std::to_string(o.voxel_m));
-  if (std::find(summarizer_names().begin(), summarizer_names().end(), o.method) == summarizer_names().end())
-    throw std::invalid_argument("--method: unknown '" + o.method + "' (expected sieve_streaming, lazy_greedy or greedy)");
+  (void)summarizers().at(o.method, "--method");  // throws naming the methods
   if (!fs::is_directory(o.in)) throw io::InputError(o.in.string() + ": --in: not a folder");
   const fs::path out = io::normalise_output_path(o.out);
   io::check_output(out, o.force, io::OutputKind::Folder, "summary");

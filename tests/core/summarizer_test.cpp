@@ -229,8 +229,28 @@ TEST(Summarizer, BadInputsNameTheField) {
   EXPECT_NE(message(budget(5000), {}, {}).find("bytes"), std::string::npos);
   SummarizerConfig bad;
   bad.method = "astar";
-  EXPECT_NE(message(count(3), bad, {}).find("summarizer.method"), std::string::npos);
+  EXPECT_NE(message(count(3), bad, {}).find("summarizer.method: 'astar' is not one of \"sieve_streaming\""),
+            std::string::npos);
   DescriptorMatrix nan = E;
   nan(3, 4) = std::nanf("");
   EXPECT_THROW(summarize(nan, {}, count(3), {}), std::invalid_argument);
 }
+
+// ---- the table, every entry swept ----
+
+class SummarizerEntry : public ::testing::TestWithParam<std::string> {};
+
+TEST_P(SummarizerEntry, RunsByNameWithinTheConstraintAndDocumentsItself) {
+  const SummarizerRegistry::Entry& entry = summarizers().at(GetParam());
+  EXPECT_FALSE(entry.doc.empty());
+  EXPECT_FALSE(entry.options.empty());
+  const DescriptorMatrix E = loop_descriptors(200, 10, 2, 3);
+  const SummaryResult r = run(E, GetParam(), count(8));
+  EXPECT_EQ(r.method, GetParam());
+  EXPECT_EQ(r.chosen.size(), 8u);
+  EXPECT_GT(r.value.objective, 0.0);
+  EXPECT_NEAR(r.value.objective, evaluate_summary(E, r.chosen).objective, 1e-5);
+}
+
+INSTANTIATE_TEST_SUITE_P(Table, SummarizerEntry, ::testing::ValuesIn(summarizer_names()),
+                         [](const ::testing::TestParamInfo<std::string>& p) { return p.param; });

@@ -182,5 +182,5 @@ TEST_F(SummarizeTest, BadBudgetsAndInputsExit2NamingTheInput) {
   short_poses.close();
   expect_refused("--in " + ds() + " --keyframes 3 --poses " + at("short.txt"), "40 scans, but");
   expect_refused("--in " + ds() + " --keyframes 3 --poses " + at("none.txt"), "none.txt: --poses: no such file");
-  expect_refused("--in " + ds() + " --keyframes 3 --method astar", "--method: unknown 'astar'");
+  expect_refused("--in " + ds() + " --keyframes 3 --method astar", "--method: 'astar' is not one of \"sieve_streaming\"");
 }

@@ -11,7 +11,7 @@
 /// chosen on the sample has an optimistic sampled value (a sampled scan covers itself with its stratum's weight);
 /// the tests hold it to the same bound for r >= 5 k, and kfsim's auto rule takes r = max(2000, 10 k).
 ///
-/// Methods (one name table, summarizer_names()):
+/// Methods (one name table, summarizers(), registry.hpp; the methods live in summarizer.cpp):
 ///   sieve_streaming  Badanidiyuru et al. 2014: one pass (over a seeded permutation by default); thresholds v = (1+eps)^i with m <= v <= 2 K m, m the
 ///                    largest single-scan value seen so far (sieves open lazily as m grows and close when v falls
 ///                    below m); a scan joins sieve v if it fits and its gain is at least
@@ -39,6 +39,8 @@
 
 #include <Eigen/Core>
 
+#include "kf/core/registry.hpp"
+
 #include <cstdint>
 #include <functional>
 #include <span>
@@ -49,6 +51,9 @@ namespace kf {
 
 /// Descriptors of a ground set: one descriptor per column (dimension x count), single precision.
 using DescriptorMatrix = Eigen::MatrixXf;
+
+/// Names summarize() accepts as config.method, in table order (the first is the default): summarizers().names().
+const std::vector<std::string>& summarizer_names();
 
 /// Summarizer options.
 struct SummarizerConfig {
@@ -67,7 +72,7 @@ struct SummarizerConfig {
                                ///< guarantee holds); false = the paper's Alg. 3 alone
 
   template <class V> void fields(V& v) {
-    v.choice("method", method, {"sieve_streaming", "lazy_greedy", "greedy"});  // = summarizer_names()
+    v.choice("method", method, summarizer_names());
     v.num("epsilon", epsilon, 0.001, 0.5, "");
     v.num("loss_sample", loss_sample, 0, 100000000, "scans");
     v.num("seed", seed, std::uint64_t{0}, std::uint64_t{1} << 62, "");
@@ -105,8 +110,13 @@ struct SummaryResult {
   std::string stop_reason;          ///< why the set is not larger: "k reached", "budget full", "no gain", ...
 };
 
-/// Names summarize() accepts as config.method, in table order (the first is the default).
-const std::vector<std::string>& summarizer_names();
+/// What a summarizer method runs on: the descriptors, the loss ground, the costs, the options and the progress
+/// callback. Defined in summarizer.cpp: the methods share its distance blocks, so the table is read-only here.
+struct SummaryProblem;
+/// The summarizer method table: name, description, options and the method itself (registry.hpp).
+using SummarizerRegistry = Registry<SummaryResult(const SummaryProblem&)>;
+/// The table, in order "sieve_streaming", "lazy_greedy", "greedy".
+const SummarizerRegistry& summarizers();
 
 /// Summarizes the scans whose descriptors are the columns of @p descriptors (finite; unit ones in practice).
 /// @param bytes       per scan [B]: needed for a byte budget; may be empty for a keyframe count
