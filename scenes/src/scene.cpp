@@ -117,14 +117,25 @@ Route custom_route(const std::vector<Vec2d>& corners) {
 
 }  // namespace
 
+SceneRegistry& scene_types() {
+  using Seed = std::uint64_t;
+  static SceneRegistry table(
+      "scene.type",
+      {{"forest", "noise terrain, a trail loop, trees, shrubs and rocks", options_of<ForestConfig>("scene.forest"),
+        [](const SceneConfig& c, Seed seed) { return make_forest(c.forest, seed); }},
+       {"hallway", "a straight corridor, featureless or with doors, pillars and openings; a T junction, a closed end",
+        options_of<HallwayConfig>("scene.hallway"),
+        [](const SceneConfig& c, Seed seed) { return make_hallway(c.hallway, seed); }},
+       {"campus", "buildings around a plaza with a sculpture, a path loop, trees, lamp posts and benches",
+        options_of<CampusConfig>("scene.campus"),
+        [](const SceneConfig& c, Seed seed) { return make_campus(c.campus, seed); }}});
+  return table;
+}
+
+const std::vector<std::string>& scene_type_names() { return scene_types().names(); }
+
 Scene make_scene(const SceneConfig& config, std::uint64_t seed) {
-  Scene scene;
-  if (config.type == "forest") scene = make_forest(config.forest, seed);
-  else if (config.type == "hallway") scene = make_hallway(config.hallway, seed);
-  else if (config.type == "campus") scene = make_campus(config.campus, seed);
-  else
-    throw std::invalid_argument("scene.type: unknown scene type '" + config.type +
-                                "' (expected forest, hallway or campus)");
+  Scene scene = scene_types().at(config.type).make(config, seed);
   if (!config.route.empty()) {
     if (config.route.size() < 2)
       throw std::invalid_argument("scene.route: needs at least 2 waypoints, got " +

@@ -6,9 +6,12 @@
 
 #include <algorithm>
 #include <cmath>
+#include <initializer_list>
 #include <limits>
 #include <set>
+#include <stdexcept>
 #include <string>
+#include <vector>
 
 namespace kf::scenes {
 namespace {
@@ -229,7 +232,40 @@ TEST_P(Generator, WellFormedAndRouteDrivable) {
   }
 }
 
-INSTANTIATE_TEST_SUITE_P(Scenes, Generator, ::testing::Values("forest", "hallway", "campus"));
+// the blocks SceneConfig::fields lists
+struct SceneBlocks {
+  std::vector<std::string> keys;
+  template <class Choices = std::initializer_list<const char*>> void choice(const char*, std::string&, const Choices&) {}
+  template <class S> void sub(const char* key, S&) { keys.emplace_back(key); }
+  void points2(const char*, std::vector<Vec2d>&, const char*) {}
+};
+
+TEST_P(Generator, DocumentedAndItsOptionsAreASceneConfigBlock) {
+  const SceneRegistry::Entry& entry = scene_types().at(GetParam());
+  EXPECT_FALSE(entry.doc.empty());
+  // "scene.NAME: {...}": the block SceneConfig reads for it
+  SceneBlocks blocks;
+  SceneConfig config;
+  config.fields(blocks);
+  const std::string block = entry.options.substr(0, entry.options.find(':'));
+  EXPECT_EQ(block.rfind("scene.", 0), 0u) << entry.options;
+  EXPECT_NE(std::find(blocks.keys.begin(), blocks.keys.end(), block.substr(6)), blocks.keys.end()) << entry.options;
+}
+
+// every entry of the scene-type table
+INSTANTIATE_TEST_SUITE_P(Scenes, Generator, ::testing::ValuesIn(scene_type_names()),
+                         [](const ::testing::TestParamInfo<std::string>& p) { return p.param; });
+
+TEST(SceneTable, UnknownTypeIsAnErrorNamingTheKeyAndTheTypes) {
+  SceneConfig config;
+  config.type = "desert";
+  try {
+    make_scene(config, 1);
+    FAIL() << "no throw";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_STREQ(e.what(), "scene.type: 'desert' is not one of \"forest\", \"hallway\", \"campus\"");
+  }
+}
 
 // ---- forest ----
 

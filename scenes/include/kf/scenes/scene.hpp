@@ -11,6 +11,7 @@
 #include <vector>
 
 #include "kf/core/geometry.hpp"
+#include "kf/core/registry.hpp"
 
 namespace kf::scenes {
 
@@ -76,7 +77,7 @@ struct Route {
 
 /// A generated world.
 struct Scene {
-  std::string type;                          ///< "forest", "hallway" or "campus"
+  std::string type;                          ///< its name in scene_types()
   std::uint64_t seed = 0;
   std::vector<SceneObject> objects;          ///< objects[0] is the terrain/floor mesh
   Heightfield terrain;
@@ -163,9 +164,13 @@ struct CampusConfig {
   }
 };
 
-/// Which scene to build and its parameters (one block per type; only the chosen one is used).
+/// The scene types' names, in table order: scene_types().names().
+const std::vector<std::string>& scene_type_names();
+
+/// Which scene to build and its parameters (one block per type; only the chosen one is used). Adding a scene
+/// type: its generator file, its options struct and block here, and its entry in scene_types() (scene.cpp).
 struct SceneConfig {
-  std::string type = "campus";   ///< "forest", "hallway" or "campus"
+  std::string type = "campus";   ///< one of scene_type_names()
   ForestConfig forest;
   HallwayConfig hallway;
   CampusConfig campus;
@@ -174,7 +179,7 @@ struct SceneConfig {
   std::vector<Vec2d> route;
 
   template <class V> void fields(V& v) {
-    v.choice("type", type, {"forest", "hallway", "campus"});
+    v.choice("type", type, scene_type_names());
     v.sub("forest", forest);
     v.sub("hallway", hallway);
     v.sub("campus", campus);
@@ -185,7 +190,12 @@ struct SceneConfig {
 Scene make_forest(const ForestConfig& config, std::uint64_t seed);
 Scene make_hallway(const HallwayConfig& config, std::uint64_t seed);
 Scene make_campus(const CampusConfig& config, std::uint64_t seed);
-/// Dispatches on config.type.
+/// The scene type table: name, description, options block and generator of each (registry.hpp).
+using SceneRegistry = Registry<Scene(const SceneConfig&, std::uint64_t)>;
+/// The table, in order "forest", "hallway", "campus"; add() registers another type (tests, extensions).
+SceneRegistry& scene_types();
+/// The scene of config.type (throws std::invalid_argument naming scene.type and the types otherwise), with
+/// config.route in place of its own route when given.
 Scene make_scene(const SceneConfig& config, std::uint64_t seed);
 
 }  // namespace kf::scenes
