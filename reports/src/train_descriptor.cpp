@@ -128,8 +128,8 @@ class Reader {
 // the config's fields (lists through the reader's own calls, so to_json and the reader stay in step)
 template <class V> void visit(V& v, TrainDescriptorConfig& c) {
   v.num("seed", c.seed, 0.0, 1.8e19, "");
-  v.strings("scenes", c.scenes, {"forest", "hallway", "campus"});
-  v.strings("lidars", c.lidars, {"os0-32", "os1-128"});
+  v.strings("scenes", c.scenes, scenes::scene_type_names());
+  v.strings("lidars", c.lidars, sim::lidar_model_names());
   v.seeds("seeds", c.seeds, false);
   v.seeds("validation_seeds", c.validation_seeds, true);
   v.seeds("test_seeds", c.test_seeds, true);

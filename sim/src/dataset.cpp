@@ -303,10 +303,9 @@ std::string content_hash(const fs::path& dir) {
 nlohmann::json ouster_metadata(const SensorIntrinsics& in, const Iso3d& T_base_sensor, const std::string& layout) {
   constexpr double kDeg = 180.0 / M_PI;
   nlohmann::json j;
-  const bool os0 = in.model == "os0-32";
   const std::string mode = std::to_string(in.columns) + "x" + std::to_string(in.rate_hz);
   // the seven sections of Ouster's non-legacy metadata; prod_sn and initialization_id are numbers
-  j["sensor_info"] = {{"prod_line", os0 ? "OS-0-32" : "OS-1-128"},
+  j["sensor_info"] = {{"prod_line", in.prod_line},
                       {"prod_pn", "kfsim"},
                       {"prod_sn", 0},
                       {"build_rev", std::string("kfsim-") + KF_VERSION},

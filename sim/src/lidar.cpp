@@ -13,6 +13,7 @@
 #include <mutex>
 #include <numbers>
 #include <stdexcept>
+#include <span>
 #include <string_view>
 #include <thread>
 
@@ -215,35 +216,44 @@ TimeNs column_time_ns(const SensorIntrinsics& intrinsics, int column) {
   return (static_cast<TimeNs>(column) * kNsPerSec + per_second / 2) / per_second;
 }
 
-SensorIntrinsics make_intrinsics(const LidarConfig& config) {
-  SensorIntrinsics in;
-  in.model = config.model;
-  double lidar_to_sensor_z = 0.0;
+namespace {
 
+/// @p in with the beams of its model [deg]: an altitude per beam (first beam highest) and an azimuth per beam or
+/// a pattern repeated over the beams; the lidar frame @p lidar_to_sensor_z [m] above the sensor frame's origin.
+SensorIntrinsics with_beams(SensorIntrinsics in, std::span<const double> altitude, std::span<const double> azimuth,
+                            double lidar_to_sensor_z) {
+  for (double a : altitude) in.altitude_rad.push_back(a * kDeg);
+  for (std::size_t i = 0; i < altitude.size(); ++i) in.azimuth_rad.push_back(azimuth[i % azimuth.size()] * kDeg);
+  in.T_sensor_lidar.translation() = Vec3d(0.0, 0.0, lidar_to_sensor_z);
+  return in;
+}
+
+}  // namespace
+
+LidarModelRegistry& lidar_models() {
+  // the datasheets' figures for 1024x10
+  static LidarModelRegistry table(
+      "lidar.model",
+      {{"os0-32", "Ouster OS0-32: 32 beams from +43.88 to -45.4 deg, 75 m", "",
+        [] {
+          return with_beams({.prod_line = "OS-0-32", .beam_origin_offset = 27.67e-3, .max_range = 75.0,
+                             .range_10pct = 15.0, .range_80pct = 45.0, .sigma_min = 0.01, .sigma_max = 0.05},
+                            kOs0Altitude, kOs0Azimuth, 36.18e-3);
+        }},
+       {"os1-128", "Ouster OS1-128: 128 beams from +20.47 to -21.95 deg, 200 m", "", [] {
+          return with_beams({.prod_line = "OS-1-128", .beam_origin_offset = 16.721e-3, .max_range = 200.0,
+                             .range_10pct = 90.0, .range_80pct = 170.0, .sigma_min = 0.005, .sigma_max = 0.03},
+                            kOs1Altitude, kOs1AzimuthPattern, 38.195e-3);
+        }}});
+  return table;
+}
+
+const std::vector<std::string>& lidar_model_names() { return lidar_models().names(); }
+
+SensorIntrinsics make_intrinsics(const LidarConfig& config) {
   // beam tables and datasheet figures of the model (for 1024x10)
-  if (config.model == "os0-32") {
-    for (double a : kOs0Altitude) in.altitude_rad.push_back(a * kDeg);
-    for (double a : kOs0Azimuth) in.azimuth_rad.push_back(a * kDeg);
-    in.beam_origin_offset = 27.67e-3;
-    lidar_to_sensor_z = 36.18e-3;
-    in.max_range = 75.0;
-    in.range_10pct = 15.0;
-    in.range_80pct = 45.0;
-    in.sigma_min = 0.01;
-    in.sigma_max = 0.05;
-  } else if (config.model == "os1-128") {
-    for (double a : kOs1Altitude) in.altitude_rad.push_back(a * kDeg);
-    for (int i = 0; i < 128; ++i) in.azimuth_rad.push_back(kOs1AzimuthPattern[static_cast<size_t>(i % 4)] * kDeg);
-    in.beam_origin_offset = 16.721e-3;
-    lidar_to_sensor_z = 38.195e-3;
-    in.max_range = 200.0;
-    in.range_10pct = 90.0;
-    in.range_80pct = 170.0;
-    in.sigma_min = 0.005;
-    in.sigma_max = 0.03;
-  } else {
-    throw std::invalid_argument("lidar.model: unknown sensor '" + config.model + "' (expected os0-32 or os1-128)");
-  }
+  SensorIntrinsics in = lidar_models().at(config.model).make();
+  in.model = config.model;
 
   // the mode: both models offer 512x10, 512x20, 1024x10, 1024x20 and 2048x10
   const bool offered = (config.columns == 512 || config.columns == 1024 || config.columns == 2048) &&
@@ -274,12 +284,10 @@ SensorIntrinsics make_intrinsics(const LidarConfig& config) {
     throw std::invalid_argument("lidar.max_range: " + std::to_string(in.max_range) +
                                 " m (expected above lidar.min_range = " + std::to_string(in.min_range) + " m)");
 
-  // lidar frame -> sensor frame: 180 deg about z, raised along z
-  in.T_sensor_lidar = Iso3d::Identity();
+  // lidar frame -> sensor frame: 180 deg about z, raised along z by the model's offset
   in.T_sensor_lidar.linear() = Eigen::AngleAxisd(std::numbers::pi, Vec3d::UnitZ()).toRotationMatrix();
   in.T_sensor_lidar.linear()(0, 1) = 0.0;  // exact -1/0 entries instead of cos(pi) round-off
   in.T_sensor_lidar.linear()(1, 0) = 0.0;
-  in.T_sensor_lidar.translation() = Vec3d(0.0, 0.0, lidar_to_sensor_z);
   return in;
 }
 

@@ -5,11 +5,14 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <bit>
 #include <cmath>
 #include <numbers>
 #include <optional>
 #include <stdexcept>
+#include <string>
+#include <utility>
 
 #include "kf/scenes/primitives.hpp"
 
@@ -149,7 +152,7 @@ void expect_invalid(const LidarConfig& config, const std::string& needle) {
 }
 
 TEST(LidarIntrinsics, RejectsBadModelAndMode) {
-  expect_invalid(clean_config("os2-64", 1024, 10), "lidar.model: unknown sensor 'os2-64'");
+  expect_invalid(clean_config("os2-64", 1024, 10), "lidar.model: 'os2-64' is not one of \"os0-32\", \"os1-128\"");
   expect_invalid(clean_config("os1-128", 2048, 20), "lidar.columns/rate_hz: mode 2048x20 not offered by os1-128");
   expect_invalid(clean_config("os0-32", 2048, 20), "lidar.columns/rate_hz: mode 2048x20 not offered by os0-32");
   expect_invalid(clean_config("os0-32", 1000, 10), "lidar.columns/rate_hz: mode 1000x10");
@@ -161,6 +164,38 @@ TEST(LidarIntrinsics, RejectsBadModelAndMode) {
   config.max_range = 1.0;
   expect_invalid(config, "lidar.max_range");
 }
+
+// ---- the model table, every entry swept ----
+
+class LidarModelEntry : public ::testing::TestWithParam<std::string> {};
+
+TEST_P(LidarModelEntry, GivesConsistentIntrinsicsInEveryMode) {
+  const LidarModelRegistry::Entry& entry = lidar_models().at(GetParam());
+  EXPECT_FALSE(entry.doc.empty());
+  for (auto [w, f] : {std::pair{512, 10}, {1024, 10}, {1024, 20}, {2048, 10}}) {
+    const SensorIntrinsics in = make_intrinsics(clean_config(GetParam(), w, f));
+    EXPECT_EQ(in.model, GetParam());
+    EXPECT_FALSE(in.prod_line.empty());
+    EXPECT_EQ(in.columns, w);
+    ASSERT_GT(in.rows(), 0);
+    EXPECT_EQ(in.azimuth_rad.size(), in.altitude_rad.size());
+    for (int i = 1; i < in.rows(); ++i) EXPECT_LT(in.altitude_rad[i], in.altitude_rad[i - 1]) << "first beam highest";
+    // the lidar frame: 180 deg about z, exactly, above the sensor frame's origin
+    EXPECT_EQ(in.T_sensor_lidar.linear(), Vec3d(-1.0, -1.0, 1.0).asDiagonal().toDenseMatrix());
+    EXPECT_EQ(in.T_sensor_lidar.translation().head<2>(), Vec2d::Zero());
+    EXPECT_GT(in.T_sensor_lidar.translation().z(), 0.0);
+    EXPECT_GT(in.max_range, in.range_80pct);
+    EXPECT_GT(in.range_80pct, in.range_10pct);
+    EXPECT_LT(in.sigma_min, in.sigma_max);
+  }
+}
+
+INSTANTIATE_TEST_SUITE_P(Table, LidarModelEntry, ::testing::ValuesIn(lidar_model_names()),
+                         [](const ::testing::TestParamInfo<std::string>& p) {
+                           std::string name = p.param;
+                           std::replace(name.begin(), name.end(), '-', '_');
+                           return name;
+                         });
 
 TEST(LidarIntrinsics, RangeModelCalibration) {
   for (const char* model : {"os0-32", "os1-128"}) {

@@ -14,13 +14,17 @@
 #include <vector>
 
 #include "kf/core/geometry.hpp"
+#include "kf/core/registry.hpp"
 #include "kf/scenes/scene.hpp"
 
 namespace kf::sim {
 
+/// The LiDAR models' names, in table order: lidar_models().names().
+const std::vector<std::string>& lidar_model_names();
+
 /// Options of the simulated LiDAR (the scenario's `lidar:` block).
 struct LidarConfig {
-  std::string model = "os1-128";  ///< "os0-32" or "os1-128"
+  std::string model = "os1-128";  ///< one of lidar_model_names()
   int columns = 1024;             ///< columns per revolution: 512, 1024 or 2048
   int rate_hz = 20;               ///< revolutions per second: 10 or 20 (columns x rate <= 20480)
   bool motion_distortion = true;  ///< cast each column from the pose at its own time; false: instantaneous scan
@@ -34,7 +38,7 @@ struct LidarConfig {
   std::string cloud_layout = "destaggered_nan";
 
   template <class V> void fields(V& v) {
-    v.choice("model", model, {"os0-32", "os1-128"});
+    v.choice("model", model, lidar_model_names());
     v.num("columns", columns, 512, 2048, "");
     v.num("rate_hz", rate_hz, 10, 20, "Hz");
     v.flag("motion_distortion", motion_distortion);
@@ -48,7 +52,8 @@ struct LidarConfig {
 
 /// Fixed sensor facts (beam tables, geometry, timing) of one model in one mode. Immutable once made.
 struct SensorIntrinsics {
-  std::string model;                 ///< "os0-32" or "os1-128"
+  std::string model;                 ///< its name in lidar_models(), e.g. "os0-32"
+  std::string prod_line;             ///< Ouster's product line, e.g. "OS-0-32" (metadata.json)
   int columns = 1024;                ///< W
   int rate_hz = 10;                  ///< f
   std::vector<double> altitude_rad;  ///< per beam, first beam highest [rad]
@@ -66,6 +71,13 @@ struct SensorIntrinsics {
   TimeNs column_period_ns() const;   ///< 1e9 / (W * f), rounded to ns
   TimeNs scan_period_ns() const;     ///< 1e9 / f
 };
+
+/// The LiDAR model table (registry.hpp): name, description and the model's facts, i.e. its SensorIntrinsics as in
+/// the datasheet's 1024x10 mode (beam tables, beam origin offset, T_sensor_lidar's z offset, range figures,
+/// precision, product line); make_intrinsics applies the mode and the range limits. The table, in order "os0-32",
+/// "os1-128"; add() registers another model (tests, extensions).
+using LidarModelRegistry = Registry<SensorIntrinsics()>;
+LidarModelRegistry& lidar_models();
 
 /// Builds the intrinsics for config.model in mode columns x rate_hz; throws std::invalid_argument naming the
 /// bad field and value (unknown model, mode not offered by the sensor, bad min/max range).
