@@ -22,7 +22,9 @@
 #include <filesystem>
 #include <iostream>
 #include <optional>
+#include <sstream>
 
+#include "kf/core/summarizer.hpp"
 #include "kf/reports/bag_run.hpp"
 #include "kf/reports/check.hpp"
 #include "kf/reports/map_source.hpp"
@@ -62,6 +64,39 @@ class ProgressBar {
  private:
   bool tty_;
 };
+
+/// One name table (registry.hpp) for --help: the key, then per entry its name, description and options (wrapped
+/// at 118 columns).
+template <class Table> std::string choices_help(const std::string& key, const Table& table) {
+  constexpr std::size_t kColumn = 18, kWidth = 118;
+  const std::string indent(4 + kColumn, ' ');
+  std::string out = "  " + key + ":\n";
+  for (const auto& entry : table.entries()) {
+    out += "    " + entry.name + std::string(entry.name.size() < kColumn ? kColumn - entry.name.size() : 1, ' ') +
+           entry.doc + "\n";
+    if (entry.options.empty()) continue;
+    std::string line = indent + "options";
+    std::istringstream words(entry.options);
+    for (std::string word; words >> word;) {
+      if (line.size() + 1 + word.size() > kWidth) out += line + "\n", line = indent + " ";
+      line += " " + word;
+    }
+    out += line + "\n";
+  }
+  return out;
+}
+
+/// The choices a scenario file names, from their tables, for the help of simulate (scene and sensor only), run
+/// and config.
+std::string scenario_choices_help(bool odometry) {
+  std::string out = "\nChoices in scenario files (each from its table in the source):\n" +
+                    choices_help("scene.type", scenes::scene_types()) + choices_help("lidar.model", sim::lidar_models());
+  if (odometry)
+    out += choices_help("odometry.keyframe_policy", keyframe_policies()) +
+           choices_help("odometry.submap_policy", submap_policies()) +
+           choices_help("odometry.descriptor.type", descriptors());
+  return out;
+}
 
 sim::Scenario scenario_from(const std::string& path) {
   return path.empty() ? sim::Scenario{} : sim::load_scenario(path);
@@ -330,6 +365,7 @@ int main(int argc, char** argv) {
   simulate->add_flag("--force", force, "replace an existing dataset folder or bag written by kfsim");
   simulate->add_option("--threads,-j", threads, "LiDAR threads (0 = scenario's value or all cores)")
       ->check(CLI::Range(0, 256));
+  simulate->footer(scenario_choices_help(false));
 
   auto* run = app.add_subcommand("run", "simulate in memory, run the odometry and write trajectories and metrics");
   run->add_option("scenario", scenario_path,
@@ -348,6 +384,7 @@ int main(int argc, char** argv) {
                   "/tf_static)")->needs(run_bag);
   run->add_option("--threads,-j", threads, "LiDAR threads (0 = scenario's value or all cores)")
       ->check(CLI::Range(0, 256));
+  run->footer(scenario_choices_help(true));
 
   auto* scene = app.add_subcommand("scene", "export the scene's triangles and route as PLY");
   scene->add_option("scenario", scenario_path, "scenario YAML file (default: built-in default scenario)")
@@ -357,6 +394,7 @@ int main(int argc, char** argv) {
 
   auto* config = app.add_subcommand("config", "print the resolved scenario (defaults filled in) as JSON");
   config->add_option("scenario", scenario_path, "scenario YAML file")->check(CLI::ExistingFile);
+  config->footer(scenario_choices_help(true));
 
   RenderArgs ra;
   auto* render = app.add_subcommand("render", "off-screen snapshot (OSMesa) of a run's or a dataset's map as PNG");
@@ -408,7 +446,7 @@ int main(int argc, char** argv) {
   summarize->add_option("--budget,-b", summary.budget, "byte budget, e.g. 100MB or 1.5GiB (12 B per point)")
       ->excludes(keyframes);
   summarize->add_option("--poses", summary_poses, "TUM pose file (default: DIR/poses_tum.txt, DIR/estimate_tum.txt)");
-  summarize->add_option("--method", summary.method, "sieve_streaming (default), lazy_greedy or greedy");
+  summarize->add_option("--method", summary.method, "summarizer method (default " + summarizer_names().front() + ")");
   summarize->add_option("--epsilon", summary.epsilon, "sieve spacing (1+eps)^i, guarantee 1/2 - eps")
       ->check(CLI::Range(0.001, 0.5));
   summarize->add_option("--sample", summary.sample, "loss sample: auto, exact or a scan count");
@@ -416,6 +454,7 @@ int main(int argc, char** argv) {
   summarize->add_option("--voxel", summary.voxel_m, "voxel edge of the summary map [m] (default 0.2)");
   summarize->add_flag("--compare-greedy", summary.compare_greedy, "also run greedy on the same loss");
   summarize->add_flag("--force", summary.force, "replace an existing summary folder written by kfsim");
+  summarize->footer("\nMethods (each from its table in the source):\n" + choices_help("--method", summarizers()));
 
   // kfsim report: report.md and its figures for a finished run folder (reports/include/kf/reports/report.hpp)
   std::string report_run;
