@@ -19,8 +19,13 @@ set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
 
 # the sanitizer build: every target, with frame pointers for readable stacks; any UBSan report aborts the test
 # that caused it (-fno-sanitize-recover), and tests/sanitizer.supp lists the leaks that are not ours (OSMesa)
+# Eigen switches to its own aligned allocator under ASan (Memory.h, __SANITIZE_ADDRESS__), while Debian's PCL was
+# built with malloc's alignment: a cloud that PCL's library grows and our code frees would then be freed by the
+# wrong allocator (ASan: bad free in handmade_aligned_free). glibc's and ASan's malloc both align to 16 bytes, so
+# the sanitizer build keeps malloc's alignment, like the libraries it links.
 if(KF_SANITIZE)
   add_compile_options(-fsanitize=address,undefined -fno-sanitize-recover=undefined -fno-omit-frame-pointer)
+  add_compile_definitions(EIGEN_MALLOC_ALREADY_ALIGNED=1)
   add_link_options(-fsanitize=address,undefined)
 endif()
 
