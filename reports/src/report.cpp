@@ -22,7 +22,7 @@
 #include "kf/reports/map_source.hpp"
 #include "kf/reports/plot.hpp"
 #include "kf/reports/render.hpp"
-#include "kf/reports/run.hpp"
+#include "kf/reports/comparison.hpp"
 #include "kf/scenes/scene.hpp"
 #include "kf/sim/output.hpp"
 #include "kf/sim/scenario.hpp"

@@ -13,6 +13,7 @@
 #include "kf/core/odometry.hpp"
 #include "kf/io/bag.hpp"
 #include "kf/io/descriptor_file.hpp"
+#include "kf/reports/comparison.hpp"
 #include "kf/reports/report.hpp"
 #include "kf/sim/dataset.hpp"
 #include "kf/sim/output.hpp"
@@ -22,68 +23,11 @@ namespace kf::reports {
 namespace fs = std::filesystem;
 namespace {
 
-// an estimate whose path is shorter than this share of the true path (over at least kFrozenMinPath) is frozen
-constexpr double kFrozenPathRatio = 0.5;
-constexpr double kFrozenMinPathM = 1.0;
-
-nlohmann::json to_json(const TimeStats& s) {
-  return {{"count", s.count}, {"mean", s.mean}, {"median", s.median}, {"p95", s.p95}, {"max", s.max}};
-}
-
-nlohmann::json to_json(const AteResult& a) {
-  return {{"matched", a.num_matched},
-          {"rmse_m", a.rmse_m},
-          {"mean_m", a.mean_m},
-          {"median_m", a.median_m},
-          {"max_m", a.max_m},
-          {"rotation_rmse_deg", a.rotation_rmse_deg},
-          {"tilt_rmse_deg", a.tilt_rmse_deg},
-          {"tilt_max_deg", a.tilt_max_deg}};
-}
-
-// no segment means no number: null, never 0
-nlohmann::json or_null(std::size_t segments, double value) { return segments > 0 ? nlohmann::json(value) : nullptr; }
-
-nlohmann::json to_json(const RpeResult& r) {
-  nlohmann::json lengths = nlohmann::json::array();
-  for (const auto& l : r.per_length)
-    lengths.push_back({{"length_m", l.length_m},
-                       {"segments", l.num_segments},
-                       {"translation_percent", or_null(l.num_segments, l.translation_percent)},
-                       {"rotation_deg_per_m", or_null(l.num_segments, l.rotation_deg_per_m)}});
-  return {{"segments", r.num_segments},
-          {"translation_percent", or_null(r.num_segments, r.translation_percent)},
-          {"rotation_deg_per_m", or_null(r.num_segments, r.rotation_deg_per_m)},
-          {"per_length", lengths}};
-}
-
-// a mean over the scans that were aligned, with the count of those that were not beside it
-nlohmann::json scan_mean(double sum, int used, int not_ok) {
-  return {{"mean", used > 0 ? nlohmann::json(sum / used) : nlohmann::json(nullptr)},
-          {"scans", used},
-          {"scans_not_ok", not_ok}};
-}
-
 void write_trajectory(const fs::path& dir, const std::string& stem, const std::vector<StampedPose>& poses) {
   std::string error;
   if (!write_tum_file((dir / (stem + "_tum.txt")).string(), poses, &error) ||
       !write_kitti_file((dir / (stem + "_kitti.txt")).string(), poses, &error))
     throw std::runtime_error(error);
-}
-
-double path_length(const std::vector<StampedPose>& poses) {
-  double length = 0.0;
-  for (std::size_t i = 1; i < poses.size(); ++i)
-    length += (poses[i].T.translation() - poses[i - 1].T.translation()).norm();
-  return length;
-}
-
-// the ground truth at the estimate's stamps (the odometry drops scans it cannot process)
-std::vector<StampedPose> at_stamps(const std::vector<StampedPose>& ground_truth,
-                                   const std::vector<StampedPose>& estimate) {
-  std::vector<StampedPose> out;
-  for (const auto& [i_est, i_gt] : associate_by_time(estimate, ground_truth)) out.push_back(ground_truth[i_gt]);
-  return out;
 }
 
 }  // namespace
@@ -92,133 +36,6 @@ std::size_t peak_rss_bytes() {
   rusage usage{};
   getrusage(RUSAGE_SELF, &usage);
   return static_cast<std::size_t>(usage.ru_maxrss) * 1024;  // Linux reports KiB
-}
-
-// ---------------------------------------------------------------------------------------------------------------
-// scoring
-
-RunScore score_run(const Odometry& odometry, const std::vector<StampedPose>& ground_truth) {
-  RunScore score;
-  const std::vector<StampedPose>& estimate = odometry.trajectory();
-  const std::vector<ScanRecord>& records = odometry.records();
-
-  // ate three ways: SE(3)-aligned, position + yaw aligned (4-DoF), and with only the first poses coinciding;
-  // rpe over the KITTI lengths and short segments; none of them without ground truth
-  const bool has_truth = !ground_truth.empty();
-  AteConfig se3, four_dof, none;
-  four_dof.alignment = AteAlignment::kPositionYaw;
-  none.alignment = AteAlignment::kNone;
-  AteResult ate, ate_4dof, ate_origin;
-  RpeResult rpe_kitti, rpe_short;
-  if (has_truth) {
-    ate = absolute_trajectory_error(estimate, ground_truth, se3);
-    ate_4dof = absolute_trajectory_error(estimate, ground_truth, four_dof, &score.pose_errors);
-    std::vector<StampedPose> ground_truth_at_origin = ground_truth;
-    if (!estimate.empty()) {
-      const std::vector<StampedPose> gt_matched = at_stamps(ground_truth, estimate);
-      if (!gt_matched.empty()) {
-        const Iso3d T_est_gt = estimate.front().T * gt_matched.front().T.inverse();
-        for (StampedPose& p : ground_truth_at_origin) p.T = T_est_gt * p.T;
-      }
-    }
-    ate_origin = absolute_trajectory_error(estimate, ground_truth_at_origin, none);
-    rpe_kitti = relative_pose_error(estimate, ground_truth, RpeConfig{});
-    rpe_short = relative_pose_error(estimate, ground_truth, RpeConfig::short_segments());
-  }
-
-  // per-scan statistics; means are over aligned scans (not the first keyframe), with the others counted
-  std::vector<double> total, total_cpu, deskew, preprocess, descriptor, submap, submap_select, alignment, keyframe;
-  std::map<std::string, int> statuses, stop_reasons, keyframe_reasons;
-  double lambda_sum = 0.0, submap_sum = 0.0;
-  std::size_t evaluations = 0, pruned = 0;
-  int aligned = 0, not_ok = 0, calibrating = 0, degenerate = 0;
-  for (const ScanRecord& r : records) {
-    ++statuses[to_string(r.status)];
-    if (r.status == ScanStatus::kImuCalibrating) {
-      ++calibrating;
-      continue;
-    }
-    total.push_back(r.time.total_ms);
-    total_cpu.push_back(r.time.total_cpu_ms);
-    deskew.push_back(r.time.deskew_ms);
-    preprocess.push_back(r.time.preprocess_ms);
-    descriptor.push_back(r.time.descriptor_ms);
-    submap.push_back(r.time.submap_ms);
-    submap_select.push_back(r.time.submap_select_ms);
-    alignment.push_back(r.time.alignment_ms);
-    keyframe.push_back(r.time.keyframe_ms);
-    if (r.keyframe_added) ++keyframe_reasons[r.keyframe_reason];
-    if (!r.submap_stop_reason.empty()) ++stop_reasons[r.submap_stop_reason];
-    evaluations += r.submap_evaluations;
-    pruned += r.submap_evaluations_pruned;
-    if (!r.ok()) {
-      ++not_ok;
-      continue;
-    }
-    if (r.correspondences == 0) continue;  // the first keyframe: nothing to align against
-    lambda_sum += r.lambda_min_tt;
-    submap_sum += r.submap_keyframes;
-    degenerate += r.degenerate ? 1 : 0;
-    ++aligned;
-  }
-  score.scans_not_ok = not_ok;
-  score.scans_calibrating = calibrating;
-  score.scans_degenerate = degenerate;
-  score.scans_aligned = aligned;
-
-  // a frozen estimate: it barely moved while the vehicle drove
-  const double gt_path = has_truth ? path_length(at_stamps(ground_truth, estimate)) : 0.0;
-  const double est_path = path_length(estimate);
-  score.frozen = has_truth && gt_path > kFrozenMinPathM && est_path < kFrozenPathRatio * gt_path;
-
-  nlohmann::json& m = score.metrics;
-  m["scans"] = records.size();
-  m["status_counts"] = statuses;
-  m["scans_not_ok"] = not_ok;
-  m["scans_imu_calibrating"] = calibrating;
-  m["path_length_m"] = has_truth ? nlohmann::json(path_length(ground_truth)) : nlohmann::json(nullptr);
-  m["estimate_path_length_m"] = est_path;
-  m["estimate_frozen"] = score.frozen;
-  m["ate"] = nullptr;
-  m["rpe"] = nullptr;
-  if (has_truth) {
-    m["ate"] = {{"se3_aligned", to_json(ate)}, {"position_yaw_aligned", to_json(ate_4dof)},
-                {"origin_aligned", to_json(ate_origin)}};
-    m["rpe"] = {{"kitti", to_json(rpe_kitti)}, {"short", to_json(rpe_short)}};
-  }
-  nlohmann::json policy_figures = nlohmann::json::object();
-  for (const auto& [name, value] : odometry.keyframe_policy().figures()) policy_figures[name] = value;
-  m["odometry_map_bytes"] = odometry.map_bytes();  // the odometry's own map, apart from the simulator's memory
-  m["keyframes"] = {{"count", odometry.keyframes().size()},
-                    {"bytes", odometry.keyframe_bytes()},
-                    {"policy", odometry.keyframe_policy().name()},
-                    {"reasons", keyframe_reasons},
-                    {"policy_figures", policy_figures}};
-  m["submap"] = {{"policy", odometry.submap_policy().name()},
-                 {"stop_reasons", stop_reasons},
-                 {"evaluations", evaluations},
-                 {"evaluations_pruned", pruned},
-                 {"pruned_share", evaluations + pruned > 0
-                                      ? nlohmann::json(static_cast<double>(pruned) / (evaluations + pruned))
-                                      : nlohmann::json(nullptr)}};
-  m["time_ms"] = {{"total", to_json(time_stats(total))},
-                  {"total_cpu", to_json(time_stats(total_cpu))},
-                  {"deskew", to_json(time_stats(deskew))},
-                  {"preprocess", to_json(time_stats(preprocess))},
-                  {"descriptor", to_json(time_stats(descriptor))},
-                  {"submap", to_json(time_stats(submap))},
-                  {"submap_select", to_json(time_stats(submap_select))},
-                  {"alignment", to_json(time_stats(alignment))},
-                  {"keyframe", to_json(time_stats(keyframe))}};
-  m["submap_keyframes"] = scan_mean(submap_sum, aligned, not_ok);
-  m["lambda_min_tt_per_correspondence"] = scan_mean(lambda_sum, aligned, not_ok);
-  m["degenerate"] = {{"scans", degenerate},
-                     {"share", aligned > 0 ? nlohmann::json(static_cast<double>(degenerate) / aligned)
-                                           : nlohmann::json(nullptr)},
-                     {"scans_aligned", aligned},
-                     {"scans_not_ok", not_ok},
-                     {"flag_lambda", odometry.config().degeneracy.flag_lambda}};
-  return score;
 }
 
 io::DescriptorFile run_descriptors(const Odometry& odometry) {
@@ -271,67 +88,6 @@ std::string scans_csv(const Odometry& odometry, const std::vector<PoseErrorSampl
 
 // ---------------------------------------------------------------------------------------------------------------
 // the experiment
-
-namespace {
-
-// one comparison row, from a strategy's metrics; "n/a" for a figure without data
-std::string table_cell(const nlohmann::json& value, const char* format, double scale = 1.0) {
-  if (value.is_null()) return "n/a";
-  char buf[64];
-  std::snprintf(buf, sizeof(buf), format, value.get<double>() * scale);
-  return buf;
-}
-
-struct Column {
-  const char* title;
-  const char* pointer;  // JSON pointer into a strategy's metrics
-  const char* format;
-  double scale;
-};
-
-const std::vector<Column>& comparison_columns() {
-  static const std::vector<Column> columns = {
-      {"keyframes", "/keyframes/count", "%.0f", 1.0},
-      {"keyframe MB", "/keyframes/bytes", "%.2f", 1e-6},
-      {"ATE 4-DoF [m]", "/ate/position_yaw_aligned/rmse_m", "%.3f", 1.0},
-      {"ATE SE(3) [m]", "/ate/se3_aligned/rmse_m", "%.3f", 1.0},
-      {"tilt rms [deg]", "/ate/position_yaw_aligned/tilt_rmse_deg", "%.2f", 1.0},
-      {"RPE 10-50 m [%]", "/rpe/short/translation_percent", "%.2f", 1.0},
-      {"keyframes/submap", "/submap_keyframes/mean", "%.2f", 1.0},
-      {"lambda_min [1/m^2]", "/lambda_min_tt_per_correspondence/mean", "%.1f", 1.0},
-      {"ms/scan", "/time_ms/total/mean", "%.1f", 1.0},
-      {"ms/scan p95", "/time_ms/total/p95", "%.1f", 1.0},
-      {"submap ms", "/time_ms/submap/mean", "%.2f", 1.0},
-      {"align ms", "/time_ms/alignment/mean", "%.1f", 1.0},
-      {"not ok", "/scans_not_ok", "%.0f", 1.0},
-      {"degenerate", "/degenerate/scans", "%.0f", 1.0},
-  };
-  return columns;
-}
-
-}  // namespace
-
-std::string comparison_table(const nlohmann::json& strategies) {
-  // appended piece by piece (GCC 12 warns falsely about chains of operator+ on strings)
-  std::string md = "| strategy | keyframe policy | submap policy |", rule = "|---|---|---|";
-  for (const Column& c : comparison_columns()) {
-    md.append(" ").append(c.title).append(" |");
-    rule.append("---|");
-  }
-  md.append("\n").append(rule).append("\n");
-  for (const auto& s : strategies) {
-    const nlohmann::json& m = s["metrics"];
-    md.append("| ").append(s["name"].get<std::string>());
-    md.append(" | ").append(m["keyframes"]["policy"].get<std::string>());
-    md.append(" | ").append(m["submap"]["policy"].get<std::string>()).append(" |");
-    for (const Column& c : comparison_columns()) {
-      const nlohmann::json::json_pointer ptr(c.pointer);
-      md.append(" ").append(m.contains(ptr) ? table_cell(m[ptr], c.format, c.scale) : "n/a").append(" |");
-    }
-    md.append("\n");
-  }
-  return md;
-}
 
 StrategyRun::StrategyRun(std::vector<sim::Strategy> strategies) : strategies_(std::move(strategies)) {
   for (const sim::Strategy& s : strategies_) odometries_.push_back(std::make_unique<Odometry>(s.odometry));

@@ -3,6 +3,7 @@
 //   1. keyframe selection: Alg. 1 (descriptor) against DLIO's adaptive rule, both with DLIO's submap;
 //   2. submap generation with identical keyframes (every 5 m): Alg. 2 (submodular) against DLIO's submap.
 // The directions the paper reports are asserted with margins; the measured table is printed.
+#include "kf/reports/comparison.hpp"
 #include "kf/reports/run.hpp"
 
 #include <gtest/gtest.h>

@@ -9,7 +9,8 @@
 ///   DIR/NAME/scans.csv                              one row per scan: status, time split, lambda_min, flags ...
 ///   DIR/NAME/descriptors.bin                        per estimated pose its descriptor (kfsim summarize --in DIR/NAME)
 ///   DIR/NAME/metrics.json                           ATE (SE(3), 4-DoF, origin), RPE, keyframes, bytes, times ...
-/// Written under DIR.partial-PID and renamed when complete (metrics.json marks a complete run).
+/// Written under DIR.partial-PID and swapped into place when complete (metrics.json marks a complete run).
+/// DIR/comparison.md is comparison.hpp's table; report.md (report.hpp) is written into the staging before the swap.
 
 #include <nlohmann/json.hpp>
 
@@ -44,11 +45,11 @@ struct RunScore {
 /// null and the estimate is not judged frozen; everything else is reported.
 RunScore score_run(const Odometry& odometry, const std::vector<StampedPose>& ground_truth);
 
+/// Length of the path through @p poses' positions [m].
+double path_length(const std::vector<StampedPose>& poses);
+
 /// Per estimated pose its descriptor, stamp and scan bytes (DIR/NAME/descriptors.bin, read by kfsim summarize).
 io::DescriptorFile run_descriptors(const Odometry& odometry);
-
-/// The comparison table (Markdown) of per-strategy metrics [{name, metrics}, ...] as run_experiment writes them.
-std::string comparison_table(const nlohmann::json& strategies);
 
 /// scans.csv: one row per register_scan call (status, time split, lambda_min per correspondence, degenerate
 /// flag, weakest direction in the world frame, 4-DoF position and tilt error ...).

@@ -1,0 +1,18 @@
+#pragma once
+/// @file comparison.hpp
+/// The comparison table of a run: one row per strategy with the paper's end-to-end figures (keyframes and their
+/// bytes, ATE, tilt, RPE, keyframes per submap, lambda_min, time per scan and its main parts, failed and
+/// degenerate scans). The runner writes it as DIR/comparison.md and report.md shows it; it reads only the
+/// per-strategy metrics, so neither depends on the other through it.
+
+#include <nlohmann/json.hpp>
+
+#include <string>
+
+namespace kf::reports {
+
+/// The comparison table (Markdown) of per-strategy metrics [{name, metrics}, ...] as run_experiment writes them;
+/// "n/a" for a figure without data.
+std::string comparison_table(const nlohmann::json& strategies);
+
+}  // namespace kf::reports

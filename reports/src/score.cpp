@@ -1,0 +1,212 @@
+// Scoring one strategy's run against ground truth (run.hpp score_run): trajectory errors, per-scan statistics,
+// and the metrics.json block that holds them.
+#include <map>
+#include <string>
+#include <vector>
+
+#include "kf/core/metrics.hpp"
+#include "kf/core/odometry.hpp"
+#include "kf/reports/run.hpp"
+
+namespace kf::reports {
+namespace {
+
+// an estimate whose path is shorter than this share of the true path (over at least kFrozenMinPath) is frozen
+constexpr double kFrozenPathRatio = 0.5;
+constexpr double kFrozenMinPathM = 1.0;
+
+nlohmann::json to_json(const TimeStats& s) {
+  return {{"count", s.count}, {"mean", s.mean}, {"median", s.median}, {"p95", s.p95}, {"max", s.max}};
+}
+
+nlohmann::json to_json(const AteResult& a) {
+  return {{"matched", a.num_matched},
+          {"rmse_m", a.rmse_m},
+          {"mean_m", a.mean_m},
+          {"median_m", a.median_m},
+          {"max_m", a.max_m},
+          {"rotation_rmse_deg", a.rotation_rmse_deg},
+          {"tilt_rmse_deg", a.tilt_rmse_deg},
+          {"tilt_max_deg", a.tilt_max_deg}};
+}
+
+// no segment means no number: null, never 0
+nlohmann::json or_null(std::size_t segments, double value) { return segments > 0 ? nlohmann::json(value) : nullptr; }
+
+nlohmann::json to_json(const RpeResult& r) {
+  nlohmann::json lengths = nlohmann::json::array();
+  for (const auto& l : r.per_length)
+    lengths.push_back({{"length_m", l.length_m},
+                       {"segments", l.num_segments},
+                       {"translation_percent", or_null(l.num_segments, l.translation_percent)},
+                       {"rotation_deg_per_m", or_null(l.num_segments, l.rotation_deg_per_m)}});
+  return {{"segments", r.num_segments},
+          {"translation_percent", or_null(r.num_segments, r.translation_percent)},
+          {"rotation_deg_per_m", or_null(r.num_segments, r.rotation_deg_per_m)},
+          {"per_length", lengths}};
+}
+
+// a mean over the scans that were aligned, with the count of those that were not beside it
+nlohmann::json scan_mean(double sum, int used, int not_ok) {
+  return {{"mean", used > 0 ? nlohmann::json(sum / used) : nlohmann::json(nullptr)},
+          {"scans", used},
+          {"scans_not_ok", not_ok}};
+}
+
+// the ground truth at the estimate's stamps (the odometry drops scans it cannot process)
+std::vector<StampedPose> at_stamps(const std::vector<StampedPose>& ground_truth,
+                                   const std::vector<StampedPose>& estimate) {
+  std::vector<StampedPose> out;
+  for (const auto& [i_est, i_gt] : associate_by_time(estimate, ground_truth)) out.push_back(ground_truth[i_gt]);
+  return out;
+}
+
+/// ATE three ways (SE(3)-aligned, position + yaw aligned, first poses coinciding) and RPE over the KITTI
+/// lengths and short segments, as metrics.json's "ate" and "rpe"; @p pose_errors gets the 4-DoF samples.
+void score_trajectory(const std::vector<StampedPose>& estimate, const std::vector<StampedPose>& ground_truth,
+                      nlohmann::json& m, std::vector<PoseErrorSample>* pose_errors) {
+  AteConfig se3, four_dof, none;
+  four_dof.alignment = AteAlignment::kPositionYaw;
+  none.alignment = AteAlignment::kNone;
+  const AteResult ate = absolute_trajectory_error(estimate, ground_truth, se3);
+  const AteResult ate_4dof = absolute_trajectory_error(estimate, ground_truth, four_dof, pose_errors);
+  // the origin-aligned ATE: ground truth moved so that its pose at the first estimate's stamp coincides with it
+  std::vector<StampedPose> ground_truth_at_origin = ground_truth;
+  if (!estimate.empty()) {
+    const std::vector<StampedPose> gt_matched = at_stamps(ground_truth, estimate);
+    if (!gt_matched.empty()) {
+      const Iso3d T_est_gt = estimate.front().T * gt_matched.front().T.inverse();
+      for (StampedPose& p : ground_truth_at_origin) p.T = T_est_gt * p.T;
+    }
+  }
+  const AteResult ate_origin = absolute_trajectory_error(estimate, ground_truth_at_origin, none);
+  const RpeResult rpe_kitti = relative_pose_error(estimate, ground_truth, RpeConfig{});
+  const RpeResult rpe_short = relative_pose_error(estimate, ground_truth, RpeConfig::short_segments());
+  m["ate"] = {{"se3_aligned", to_json(ate)}, {"position_yaw_aligned", to_json(ate_4dof)},
+              {"origin_aligned", to_json(ate_origin)}};
+  m["rpe"] = {{"kitti", to_json(rpe_kitti)}, {"short", to_json(rpe_short)}};
+}
+
+/// What the per-scan records add up to; means are over aligned scans (not the first keyframe).
+struct ScanTally {
+  std::vector<double> total, total_cpu, deskew, preprocess, descriptor, submap, submap_select, alignment, keyframe;
+  std::map<std::string, int> statuses, stop_reasons, keyframe_reasons;
+  double lambda_sum = 0.0, submap_sum = 0.0;
+  std::size_t evaluations = 0, pruned = 0;
+  int aligned = 0, not_ok = 0, calibrating = 0, degenerate = 0;
+};
+
+ScanTally tally_scans(const std::vector<ScanRecord>& records) {
+  ScanTally s;
+  for (const ScanRecord& r : records) {
+    ++s.statuses[to_string(r.status)];
+    if (r.status == ScanStatus::kImuCalibrating) {
+      ++s.calibrating;
+      continue;
+    }
+    s.total.push_back(r.time.total_ms);
+    s.total_cpu.push_back(r.time.total_cpu_ms);
+    s.deskew.push_back(r.time.deskew_ms);
+    s.preprocess.push_back(r.time.preprocess_ms);
+    s.descriptor.push_back(r.time.descriptor_ms);
+    s.submap.push_back(r.time.submap_ms);
+    s.submap_select.push_back(r.time.submap_select_ms);
+    s.alignment.push_back(r.time.alignment_ms);
+    s.keyframe.push_back(r.time.keyframe_ms);
+    if (r.keyframe_added) ++s.keyframe_reasons[r.keyframe_reason];
+    if (!r.submap_stop_reason.empty()) ++s.stop_reasons[r.submap_stop_reason];
+    s.evaluations += r.submap_evaluations;
+    s.pruned += r.submap_evaluations_pruned;
+    if (!r.ok()) {
+      ++s.not_ok;
+      continue;
+    }
+    if (r.correspondences == 0) continue;  // the first keyframe: nothing to align against
+    s.lambda_sum += r.lambda_min_tt;
+    s.submap_sum += r.submap_keyframes;
+    s.degenerate += r.degenerate ? 1 : 0;
+    ++s.aligned;
+  }
+  return s;
+}
+
+/// The keyframe, submap, time and per-scan blocks of metrics.json.
+void tally_metrics(const Odometry& odometry, const ScanTally& s, nlohmann::json& m) {
+  nlohmann::json policy_figures = nlohmann::json::object();
+  for (const auto& [name, value] : odometry.keyframe_policy().figures()) policy_figures[name] = value;
+  m["odometry_map_bytes"] = odometry.map_bytes();  // the odometry's own map, apart from the simulator's memory
+  m["keyframes"] = {{"count", odometry.keyframes().size()},
+                    {"bytes", odometry.keyframe_bytes()},
+                    {"policy", odometry.keyframe_policy().name()},
+                    {"reasons", s.keyframe_reasons},
+                    {"policy_figures", policy_figures}};
+  m["submap"] = {{"policy", odometry.submap_policy().name()},
+                 {"stop_reasons", s.stop_reasons},
+                 {"evaluations", s.evaluations},
+                 {"evaluations_pruned", s.pruned},
+                 {"pruned_share", s.evaluations + s.pruned > 0
+                                      ? nlohmann::json(static_cast<double>(s.pruned) / (s.evaluations + s.pruned))
+                                      : nlohmann::json(nullptr)}};
+  m["time_ms"] = {{"total", to_json(time_stats(s.total))},
+                  {"total_cpu", to_json(time_stats(s.total_cpu))},
+                  {"deskew", to_json(time_stats(s.deskew))},
+                  {"preprocess", to_json(time_stats(s.preprocess))},
+                  {"descriptor", to_json(time_stats(s.descriptor))},
+                  {"submap", to_json(time_stats(s.submap))},
+                  {"submap_select", to_json(time_stats(s.submap_select))},
+                  {"alignment", to_json(time_stats(s.alignment))},
+                  {"keyframe", to_json(time_stats(s.keyframe))}};
+  m["submap_keyframes"] = scan_mean(s.submap_sum, s.aligned, s.not_ok);
+  m["lambda_min_tt_per_correspondence"] = scan_mean(s.lambda_sum, s.aligned, s.not_ok);
+  m["degenerate"] = {{"scans", s.degenerate},
+                     {"share", s.aligned > 0 ? nlohmann::json(static_cast<double>(s.degenerate) / s.aligned)
+                                             : nlohmann::json(nullptr)},
+                     {"scans_aligned", s.aligned},
+                     {"scans_not_ok", s.not_ok},
+                     {"flag_lambda", odometry.config().degeneracy.flag_lambda}};
+}
+
+}  // namespace
+
+double path_length(const std::vector<StampedPose>& poses) {
+  double length = 0.0;
+  for (std::size_t i = 1; i < poses.size(); ++i)
+    length += (poses[i].T.translation() - poses[i - 1].T.translation()).norm();
+  return length;
+}
+
+RunScore score_run(const Odometry& odometry, const std::vector<StampedPose>& ground_truth) {
+  RunScore score;
+  const std::vector<StampedPose>& estimate = odometry.trajectory();
+  const bool has_truth = !ground_truth.empty();
+  nlohmann::json& m = score.metrics;
+
+  // trajectory errors, none of them without ground truth
+  m["ate"] = nullptr;
+  m["rpe"] = nullptr;
+  if (has_truth) score_trajectory(estimate, ground_truth, m, &score.pose_errors);
+
+  // per-scan statistics; means are over aligned scans, with the others counted
+  const ScanTally tally = tally_scans(odometry.records());
+  score.scans_not_ok = tally.not_ok;
+  score.scans_calibrating = tally.calibrating;
+  score.scans_degenerate = tally.degenerate;
+  score.scans_aligned = tally.aligned;
+
+  // a frozen estimate: it barely moved while the vehicle drove
+  const double gt_path = has_truth ? path_length(at_stamps(ground_truth, estimate)) : 0.0;
+  const double est_path = path_length(estimate);
+  score.frozen = has_truth && gt_path > kFrozenMinPathM && est_path < kFrozenPathRatio * gt_path;
+
+  m["scans"] = odometry.records().size();
+  m["status_counts"] = tally.statuses;
+  m["scans_not_ok"] = tally.not_ok;
+  m["scans_imu_calibrating"] = tally.calibrating;
+  m["path_length_m"] = has_truth ? nlohmann::json(path_length(ground_truth)) : nlohmann::json(nullptr);
+  m["estimate_path_length_m"] = est_path;
+  m["estimate_frozen"] = score.frozen;
+  tally_metrics(odometry, tally, m);
+  return score;
+}
+
+}  // namespace kf::reports
