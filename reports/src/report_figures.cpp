@@ -1,0 +1,230 @@
+// report.md's figures (report_parts.hpp): three gnuplot figures over the run and one OSMesa snapshot per strategy.
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <map>
+
+#include "kf/core/point_cloud.hpp"
+#include "kf/reports/map_source.hpp"
+#include "kf/reports/render.hpp"
+#include "kf/scenes/scene.hpp"
+#include "kf/sim/scenario.hpp"
+#include "report_parts.hpp"
+
+namespace kf::reports::report_parts {
+namespace fs = std::filesystem;
+namespace {
+
+const char* const kGroundTruthColor = "#000000";
+
+// the union of @p intervals as sorted, disjoint intervals
+std::vector<Interval> merged(std::vector<Interval> intervals) {
+  std::sort(intervals.begin(), intervals.end(), [](const Interval& a, const Interval& b) { return a.begin < b.begin; });
+  std::vector<Interval> out;
+  for (const Interval& iv : intervals) {
+    if (!out.empty() && iv.begin <= out.back().end)
+      out.back().end = std::max(out.back().end, iv.end);
+    else
+      out.push_back(iv);
+  }
+  return out;
+}
+
+// the scene's surfaces sampled about every @p spacing metres inside @p box (xy), canopy and ceilings left out;
+// deterministic: a fixed low-discrepancy pattern per triangle, the sample count carried over from triangle to
+// triangle so small triangles get their share
+std::vector<Vec3d> sample_scene(const scenes::Scene& scene, const Eigen::AlignedBox2d& box, double spacing) {
+  std::vector<Vec3d> out;
+  const double per_m2 = 1.0 / (spacing * spacing);
+  const double a1 = 0.7548776662466927, a2 = 0.5698402909980532;  // the R2 sequence (plastic number)
+  double carry = 0.0;
+  for (const scenes::SceneObject& object : scene.objects) {
+    if (object.kind == scenes::SurfaceKind::Canopy || object.kind == scenes::SurfaceKind::Ceiling) continue;
+    const TriangleMesh& mesh = object.mesh;
+    for (const Eigen::Vector3i& tri : mesh.triangles) {
+      const Vec3d a = mesh.vertices[tri[0]].cast<double>(), b = mesh.vertices[tri[1]].cast<double>(),
+                  c = mesh.vertices[tri[2]].cast<double>();
+      const Eigen::Vector2d lo = a.head<2>().cwiseMin(b.head<2>()).cwiseMin(c.head<2>());
+      const Eigen::Vector2d hi = a.head<2>().cwiseMax(b.head<2>()).cwiseMax(c.head<2>());
+      if (!box.intersects(Eigen::AlignedBox2d(lo, hi))) continue;
+      carry += 0.5 * (b - a).cross(c - a).norm() * per_m2;
+      const int n = static_cast<int>(std::floor(carry));
+      carry -= n;
+      for (int k = 0; k < n; ++k) {
+        double u = std::fmod(0.5 + a1 * (k + 1), 1.0), v = std::fmod(0.5 + a2 * (k + 1), 1.0);
+        if (u + v > 1.0) {
+          u = 1.0 - u;
+          v = 1.0 - v;
+        }
+        const Vec3d p = a + u * (b - a) + v * (c - a);
+        if (box.contains(p.head<2>())) out.push_back(p);
+      }
+    }
+  }
+  return voxel_downsample(out, spacing);
+}
+
+/// The snapshot map all strategies share when they have no keyframe clouds: the scene, or why there is none.
+struct SceneMap {
+  std::vector<Vec3d> points;
+  std::string note;  ///< what the map is, in words
+};
+
+SceneMap scene_map(const nlohmann::json& scenario_json, const Eigen::AlignedBox2d& box, double spacing) {
+  SceneMap out;
+  try {
+    const sim::Scenario scenario = sim::parse_scenario(scenario_json.dump(), "metrics.json scenario");
+    const scenes::Scene scene = scenes::make_scene(scenario.scene, scenario.seed);
+    out.points = sample_scene(scene, box, spacing);
+    out.note = "the " + scene.type + " scene rebuilt from metrics.json's scenario (seed " +
+               std::to_string(scenario.seed) + "), its surfaces sampled every " + format("%.2f", spacing) +
+               " m, canopy and ceilings left out";
+  } catch (const std::exception& e) {
+    out.note = std::string("no map: the scene could not be rebuilt from metrics.json's scenario (") + e.what() + ")";
+  }
+  return out;
+}
+
+// the strategy's keyframe clouds in the ground-truth frame, when the run kept them (DIR/NAME/keyframes/*.pcd)
+std::vector<Vec3d> keyframe_map(const fs::path& dir, const Iso3d& T_gt_est, double voxel, int* clouds) {
+  std::vector<fs::path> files;
+  std::error_code ec;
+  if (fs::is_directory(dir / "keyframes", ec))
+    for (const auto& e : fs::directory_iterator(dir / "keyframes", ec))
+      if (e.path().extension() == ".pcd") files.push_back(e.path());
+  std::sort(files.begin(), files.end());
+  std::vector<Vec3d> map;
+  for (const fs::path& file : files) {
+    Iso3d T_viewpoint;
+    for (const Vec3d& p : read_pcd_points(file, &T_viewpoint)) map.push_back(T_gt_est * (T_viewpoint * p));
+  }
+  *clouds = static_cast<int>(files.size());
+  return voxel_downsample(map, voxel);
+}
+
+
+// what strategy @p d's snapshot draws, in the ground-truth frame: ground truth, the aligned estimate and its
+// keyframes (the scans.csv rows that added one, matched to the estimate by stamp)
+RenderInput snapshot_tracks(const RunData& run, const StrategyData& d) {
+  RenderInput input;
+  for (const StampedPose& g : run.ground_truth) input.ground_truth.push_back(g.T.translation());
+  std::map<TimeNs, Iso3d> estimate_at;
+  for (const StampedPose& e : d.estimate) {
+    input.estimate.push_back(d.T_gt_est * e.T.translation());
+    estimate_at[e.t] = e.T;
+  }
+  for (std::size_t k = 0; k < d.scans.stamp_ns.size(); ++k)
+    if (d.scans.keyframe_added[k])
+      if (const auto it = estimate_at.find(d.scans.stamp_ns[k]); it != estimate_at.end())
+        input.keyframes_T_world_sensor.push_back(d.T_gt_est * it->second);
+  return input;
+}
+
+// a top view framing @p box (xy); z from everything drawn
+RenderOptions snapshot_view(const RenderInput& input, const ReportOptions& options, const Eigen::AlignedBox2d& box,
+                            double spacing) {
+  RenderOptions r;
+  r.width = options.snapshot_width;
+  r.height = options.snapshot_height;
+  r.view = "top";
+  r.point_size_m = 1.6 * spacing;  // samples are about a spacing apart, not on a grid: no gaps
+  r.axis_length_m = 0.025 * box.sizes().norm();  // keyframe axes visible at this scale
+  double z_lo = std::numeric_limits<double>::infinity(), z_hi = -z_lo;
+  for (const Vec3d& p : input.points_world) z_lo = std::min(z_lo, p.z()), z_hi = std::max(z_hi, p.z());
+  for (const Vec3d& p : input.ground_truth) z_lo = std::min(z_lo, p.z()), z_hi = std::max(z_hi, p.z());
+  for (const Vec3d& p : input.estimate) z_lo = std::min(z_lo, p.z()), z_hi = std::max(z_hi, p.z());
+  if (std::isfinite(z_lo)) {
+    r.bounds_min = Vec3d(box.min().x(), box.min().y(), z_lo - 1.0);
+    r.bounds_max = Vec3d(box.max().x(), box.max().y(), z_hi + 1.0);
+  }
+  return r;
+}
+
+}  // namespace
+
+void draw_submap_figure(const RunData& run, const PlotOptions& plot, const ReportFiles& files) {
+  Panel kf{"keyframes per submap", "", "keyframes", {}, {}, false};
+  Panel lambda{"lambda_min of H_tt per correspondence", "", "lambda_min [1/m^2]", {}, {}, true};
+  Panel time{"time per scan", "time since the first scan [s]", "ms", {}, {}, false};
+  for (const StrategyData& d : run.strategies) {
+    kf.series.push_back({d.name, d.scans.t_s, on_aligned(d.scans, d.scans.submap_keyframes), d.color});
+    lambda.series.push_back({d.name, d.scans.t_s, on_aligned(d.scans, d.scans.lambda_min_tt), d.color});
+    time.series.push_back({d.name, d.scans.t_s, processed_total_ms(d.scans), d.color});
+  }
+  PlotOptions o = plot;
+  o.title = "submaps over the run";
+  plot_panels(files.path("report_submap.png"), {kf, lambda, time}, o);
+}
+
+Eigen::AlignedBox2d draw_trajectory_figure(const RunData& run, const PlotOptions& plot, const ReportFiles& files) {
+  // each estimate aligned by position + yaw
+  Eigen::AlignedBox2d xy_box;
+  Panel p{"trajectory from above (estimates aligned by position + yaw)", "x [m]", "y [m]", {}, {}, false};
+  Series gt{"ground truth", {}, {}, kGroundTruthColor};
+  for (const StampedPose& g : run.ground_truth) {
+    gt.x.push_back(g.T.translation().x());
+    gt.y.push_back(g.T.translation().y());
+    xy_box.extend(g.T.translation().head<2>());
+  }
+  p.series.push_back(gt);
+  for (const StrategyData& d : run.strategies) {
+    Series s{d.name, {}, {}, d.color};
+    for (const StampedPose& e : d.estimate) {
+      const Vec3d q = d.T_gt_est * e.T.translation();
+      s.x.push_back(q.x());
+      s.y.push_back(q.y());
+      xy_box.extend(q.head<2>());
+    }
+    p.series.push_back(s);
+  }
+  plot_xy(files.path("report_trajectory.png"), p, plot);
+  return xy_box;
+}
+
+void draw_error_figure(const RunData& run, const PlotOptions& plot, const ReportFiles& files) {
+  // every strategy on one axis; shaded where any strategy flagged its scan degenerate (the flag depends mostly on
+  // the scene; the text gives each strategy's own count)
+  Panel p{"4-DoF position error (shaded: scans a strategy flagged degenerate)", "time since the first scan [s]",
+          "error [m]", {}, {}, false};
+  for (const StrategyData& d : run.strategies) {
+    p.series.push_back({d.name, d.scans.t_s, d.scans.position_error_m, d.color});
+    for (const Interval& iv : degenerate_stretches(d.scans)) p.shaded.push_back(iv);
+  }
+  p.shaded = merged(p.shaded);
+  PlotOptions o = plot;
+  o.title = "position error along the run";
+  plot_lines(files.path("report_error.png"), p, o);
+}
+
+std::vector<std::string> draw_snapshots(const fs::path& run_dir, const RunData& run, const ReportOptions& options,
+                                        const Eigen::AlignedBox2d& xy_box, const ReportFiles& files) {
+  // the trajectories' box with a margin, sampled at about 1.5 px per sample
+  const Vec2d size = xy_box.sizes();
+  const double margin = std::max(5.0, 0.08 * size.maxCoeff());
+  const Eigen::AlignedBox2d box(xy_box.min() - Vec2d::Constant(margin), xy_box.max() + Vec2d::Constant(margin));
+  const double spacing = std::max(0.05, box.sizes().maxCoeff() / (options.snapshot_width / 1.5));
+  // the map: the strategy's keyframe clouds, else the scene (built once, for the first strategy that needs it)
+  std::vector<std::string> notes(run.strategies.size());
+  SceneMap scene;
+  bool scene_built = false;
+  for (std::size_t i = 0; i < run.strategies.size(); ++i) {
+    const StrategyData& d = run.strategies[i];
+    RenderInput input = snapshot_tracks(run, d);
+    int clouds = 0;
+    input.points_world = keyframe_map(run_dir / d.name, d.T_gt_est, spacing, &clouds);
+    if (clouds > 0) {
+      notes[i] = "the map is the strategy's " + std::to_string(clouds) + " keyframe clouds, aligned";
+    } else if (options.scene_map) {
+      if (!scene_built) scene = scene_map(run.scenario, box, spacing);
+      scene_built = true;
+      input.points_world = scene.points;
+      notes[i] = "the map is " + scene.note;
+    } else {
+      notes[i] = "no map drawn";
+    }
+    write_png(files.path(fs::path(d.name) / "snapshot.png"), render_map(input, snapshot_view(input, options, box, spacing)));
+  }
+  return notes;
+}
+
+}  // namespace kf::reports::report_parts
