@@ -1,12 +1,10 @@
 // The files and names of a sweep folder (sweep_parts.hpp), shared by expansion, executors and collect.
-#include <unistd.h>
-
 #include <cctype>
 #include <cstdio>
 #include <fstream>
 #include <sstream>
 
-#include "kf/sim/output.hpp"
+#include "kf/io/output.hpp"
 #include "sweep_parts.hpp"
 
 namespace kf::reports::sweep_parts {
@@ -28,13 +26,17 @@ nlohmann::json read_json_file(const fs::path& file) {
   }
 }
 
+void stage_sweep_file(const fs::path& file, const std::function<void(const fs::path&)>& write) {
+  // no marker asked of the file: the folder is a sweep folder (new, empty or holding this sweep's plan.json,
+  // checked by prepare_folder and load_plan before anything is written in it), so every file in it is the
+  // sweep's own; several (status.json, sweep.json) hold nothing in their first bytes that could mark them
+  io::StagedOutput staged(file, true, io::OutputKind::File, "");
+  write(staged.staging());
+  staged.commit();
+}
+
 void write_sweep_file(const fs::path& file, const std::string& text) {
-  // written beside it, then renamed
-  const fs::path tmp = file.string() + ".partial-" + std::to_string(::getpid());
-  sim::write_file(tmp, text);
-  std::error_code ec;
-  fs::rename(tmp, file, ec);
-  if (ec) throw sim::OutputError(file.string() + ": cannot rename into place: " + ec.message());
+  stage_sweep_file(file, [&](const fs::path& staging) { io::write_file(staging, text); });
 }
 
 nlohmann::json load_plan(const fs::path& dir) {

@@ -10,6 +10,7 @@
 #include <nlohmann/json.hpp>
 
 #include <filesystem>
+#include <functional>
 #include <map>
 #include <string>
 #include <vector>
@@ -28,7 +29,11 @@ inline constexpr const char* kSweepFormat = "kfsim-sweep-1";
 std::string read_text(const std::filesystem::path& file);
 /// @p file parsed as JSON; throws SweepError naming it.
 nlohmann::json read_json_file(const std::filesystem::path& file);
-/// Replaces @p file, a file of a sweep folder, whole. Throws io::OutputError.
+/// Writes @p file, a file of a sweep folder, as a staged single file (io::StagedOutput, OutputKind::File):
+/// @p write fills the staging path, and the file is swapped into place whole. Throws io::OutputError, or what
+/// @p write throws (the old file stays then).
+void stage_sweep_file(const std::filesystem::path& file, const std::function<void(const std::filesystem::path&)>& write);
+/// stage_sweep_file() with @p text as the file's bytes.
 void write_sweep_file(const std::filesystem::path& file, const std::string& text);
 /// DIR/plan.json, checked to be a sweep plan; throws SweepError for a folder that is not a sweep folder.
 nlohmann::json load_plan(const std::filesystem::path& dir);

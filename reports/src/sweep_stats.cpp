@@ -164,7 +164,7 @@ void draw_figure_pair(const fs::path& dir, const FigureAxis& fx, const std::vect
     po.height = 210 * static_cast<int>(panels.size()) + 40;
     po.title = fx.title + " (mean over seeds, bars: 95% bootstrap CI)";
     const std::string file = "plot_" + fx.stem + "_" + names[g] + ".png";
-    plot_panels(dir / file, panels, po);
+    stage_sweep_file(dir / file, [&](const fs::path& staging) { plot_panels(staging, panels, po); });
     figures.push_back(file);
   }
 }

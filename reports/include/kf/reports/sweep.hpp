@@ -28,6 +28,9 @@
 ///   DIR/runs/NNNN/status.json      the last attempt: exit code, log, wall time
 ///   DIR/slurm/sweep-K.sbatch       the K-th job array script; DIR/slurm/task-JOB_TASK.log its tasks' output
 ///   DIR/sweep.json, DIR/report.md, DIR/plot_*.png    written by collect
+/// Every file the sweep writes whole (plan.json, scenario.yaml, status.json, the sbatch scripts, sweep.json,
+/// report.md, the figures) is staged as one file (io::StagedOutput) and swapped into place complete; the logs
+/// (attempts.log, attempt-K.log, slurm/jobs.txt, the sbatch and task logs) grow as they are written.
 /// A run is done once its run/metrics.json exists (kfsim run writes the folder staged, so it is complete); a
 /// rerun of the sweep skips done runs and runs the others again (one lock per run makes a run execute once
 /// even when two executors meet). A done run whose kfsim exited 3 (vehicle) or 4 (odometry) is kept: its
