@@ -20,8 +20,10 @@
 #include <chrono>
 #include <cstdio>
 #include <filesystem>
+#include <functional>
 #include <iostream>
 #include <optional>
+#include <vector>
 
 #include "kf/reports/bag_run.hpp"
 #include "kf/reports/check.hpp"
@@ -311,26 +313,51 @@ int cmd_summarize(const reports::SummarizeOptions& options) {
 constexpr const char* kSubcommands[] = {"simulate", "run",    "scene",  "config",           "render",
                                         "check",    "summarize", "report", "sweep", "train-descriptor"};
 
-}  // namespace
+// ---------------------------------------------------------------------------------------------------------------
+// the subcommands: each declares its options (declare) and runs once they are parsed (execute)
 
-int main(int argc, char** argv) {
-  sim::install_interrupt_handlers();
-  CLI::App app{"kfsim: deterministic LiDAR simulation and keyframe test harness"};
-  app.require_subcommand(1);
-  std::string scenario_path, out;
+/// A declared subcommand: its CLI11 app, how to run it, and the scenario file it was given (an error message
+/// names it for context; empty for subcommands without one).
+struct Command {
+  CLI::App* app = nullptr;
+  std::function<int()> execute;
+  const std::string* scenario_path = nullptr;
+};
+
+/// kfsim simulate: a dataset folder, a bag, or both.
+struct SimulateCommand {
+  std::string scenario_path, out, bag;
   bool force = false;
   int threads = 0;
+  Command declare(CLI::App& app);
+  int execute() const { return cmd_simulate(scenario_path, out, bag, force, threads); }
+};
 
+Command SimulateCommand::declare(CLI::App& app) {
   auto* simulate = app.add_subcommand("simulate", "simulate a scenario and write a dataset folder");
   simulate->add_option("scenario", scenario_path, "scenario YAML file (default: built-in default scenario)")
       ->check(CLI::ExistingFile);
-  std::string bag;
   simulate->add_option("--out,-o", out, "output dataset folder");
   simulate->add_option("--bag", bag, "output ROS 1 bag (Ouster driver topics and frames; beside or instead of --out)");
   simulate->add_flag("--force", force, "replace an existing dataset folder or bag written by kfsim");
   simulate->add_option("--threads,-j", threads, "LiDAR threads (0 = scenario's value or all cores)")
       ->check(CLI::Range(0, 256));
+  return {simulate, [this] { return execute(); }, &scenario_path};
+}
 
+/// kfsim run: the strategies on a simulation in memory, or on a bag (--bag).
+struct RunCommand {
+  std::string scenario_path, out;
+  bool force = false;
+  int threads = 0;
+  reports::BagRunOptions bag_run;
+  std::string bag_topics, bag_extrinsic;
+  CLI::Option* run_bag = nullptr;
+  Command declare(CLI::App& app);
+  int execute();
+};
+
+Command RunCommand::declare(CLI::App& app) {
   auto* run = app.add_subcommand("run", "simulate in memory, run the odometry and write trajectories and metrics");
   run->add_option("scenario", scenario_path,
                   "scenario YAML file (default: the built-in comparison, a 40 s campus drive with the paper's "
@@ -338,27 +365,72 @@ int main(int argc, char** argv) {
       ->check(CLI::ExistingFile);
   run->add_option("--out,-o", out, "output folder")->required();
   run->add_flag("--force", force, "replace an existing run folder");
-  reports::BagRunOptions bag_run;
-  std::string bag_topics, bag_extrinsic;
-  auto* run_bag = run->add_option("--bag", bag_run.bag, "run on this ROS 1 bag instead of simulating (the scenario "
-                                  "file, if given, supplies the strategies)");
+  run_bag = run->add_option("--bag", bag_run.bag, "run on this ROS 1 bag instead of simulating (the scenario "
+                            "file, if given, supplies the strategies)");
   run->add_option("--topics", bag_topics, "with --bag: points=TOPIC,imu=TOPIC,truth=TOPIC (truth= : no scoring), "
                   "metadata=TOPIC,tf_static=TOPIC")->needs(run_bag);
   run->add_option("--extrinsic", bag_extrinsic, "with --bag: T_imu_sensor as x,y,z,qx,qy,qz,qw (default: from "
                   "/tf_static)")->needs(run_bag);
   run->add_option("--threads,-j", threads, "LiDAR threads (0 = scenario's value or all cores)")
       ->check(CLI::Range(0, 256));
+  return {run, [this] { return execute(); }, &scenario_path};
+}
 
+int RunCommand::execute() {
+  if (run_bag->count() == 0) return cmd_run(scenario_path, out, force, threads);
+  bag_run.out = out;
+  bag_run.force = force;
+  return cmd_run_bag(scenario_path, bag_run, bag_topics, bag_extrinsic);
+}
+
+/// kfsim scene: the scene's triangles and route as PLY.
+struct SceneCommand {
+  std::string scenario_path, out;
+  bool force = false;
+  Command declare(CLI::App& app);
+  int execute() const { return cmd_scene(scenario_path, out, force); }
+};
+
+Command SceneCommand::declare(CLI::App& app) {
   auto* scene = app.add_subcommand("scene", "export the scene's triangles and route as PLY");
   scene->add_option("scenario", scenario_path, "scenario YAML file (default: built-in default scenario)")
       ->check(CLI::ExistingFile);
   scene->add_option("--out,-o", out, "output .ply file")->required();
   scene->add_flag("--force", force, "replace an existing file written by kfsim");
+  return {scene, [this] { return execute(); }, &scenario_path};
+}
 
+/// kfsim config: the resolved scenario as JSON, after the checks simulate and run make before any work.
+struct ConfigCommand {
+  std::string scenario_path;
+  Command declare(CLI::App& app);
+  int execute() const;
+};
+
+Command ConfigCommand::declare(CLI::App& app) {
   auto* config = app.add_subcommand("config", "print the resolved scenario (defaults filled in) as JSON");
   config->add_option("scenario", scenario_path, "scenario YAML file")->check(CLI::ExistingFile);
+  return {config, [this] { return execute(); }, &scenario_path};
+}
 
+int ConfigCommand::execute() const {
+  // scene, route, sensor mode, vehicle
+  const sim::Scenario scenario = scenario_from(scenario_path);
+  const scenes::Scene world = checked_scene(scenario, scenario_path);
+  (void)sim::make_intrinsics(scenario.lidar);
+  const sim::Vehicle vehicle(world, scenario.vehicle, scenario.imu, scenario.seed);
+  std::cout << sim::to_json(scenario).dump(2) << "\n";
+  return 0;
+}
+
+/// kfsim render: an off-screen snapshot of a run's or a dataset's map.
+struct RenderCommand {
   RenderArgs ra;
+  Command declare(CLI::App& app);
+  int execute() const { return cmd_render(ra); }
+};
+
+Command RenderCommand::declare(CLI::App& app) {
   auto* render = app.add_subcommand("render", "off-screen snapshot (OSMesa) of a run's or a dataset's map as PNG");
   render->add_option("input", ra.input, "run folder (kfsim run) or dataset folder (kfsim simulate)")->required();
   render->add_option("--out,-o", ra.out, "output .png file")->required();
@@ -390,21 +462,41 @@ int main(int argc, char** argv) {
                      "run: align the estimate to ground truth as the 4-DoF ATE (yaw), the SE(3) ATE (se3), or none")
       ->check(CLI::IsMember({"yaw", "se3", "none"}))
       ->capture_default_str();
+  return {render, [this] { return execute(); }, nullptr};
+}
 
+/// kfsim check: a run's metrics against a baseline.
+struct CheckCommand {
   std::string check_run, check_baseline;
   bool check_update = false;
+  Command declare(CLI::App& app);
+  int execute() const { return cmd_check(check_run, check_baseline, check_update); }
+};
+
+Command CheckCommand::declare(CLI::App& app) {
   auto* check = app.add_subcommand("check", "compare a run's metrics.json with a baseline; exit 1 on a regression");
   check->add_option("run", check_run, "run folder holding metrics.json")->required();
   check->add_option("--baseline,-b", check_baseline, "baseline JSON file (see reports/baselines/)")->required();
   check->add_flag("--update", check_update, "rewrite the baseline's values from this run and print what changed");
+  return {check, [this] { return execute(); }, nullptr};
+}
+
+/// kfsim summarize: the summary map of a folder of scans (paper Alg. 3).
+struct SummarizeCommand {
   reports::SummarizeOptions summary;
   std::string summary_in, summary_out, summary_poses;
+  CLI::Option* keyframes = nullptr;
+  Command declare(CLI::App& app);
+  int execute();
+};
+
+Command SummarizeCommand::declare(CLI::App& app) {
   auto* summarize = app.add_subcommand("summarize", "summary map of a dataset, run or PCD folder (paper Alg. 3)");
   summarize->add_option("--in,-i", summary_in, "input folder: kfsim dataset, kfsim run folder, or PCD scans")
       ->required();
   summarize->add_option("--out,-o", summary_out, "output folder (summary_map.pcd, keyframes.csv, summary.json)")
       ->required();
-  auto* keyframes = summarize->add_option("--keyframes,-k", summary.keyframes, "number of keyframes K");
+  keyframes = summarize->add_option("--keyframes,-k", summary.keyframes, "number of keyframes K");
   summarize->add_option("--budget,-b", summary.budget, "byte budget, e.g. 100MB or 1.5GiB (12 B per point)")
       ->excludes(keyframes);
   summarize->add_option("--poses", summary_poses, "TUM pose file (default: DIR/poses_tum.txt, DIR/estimate_tum.txt)");
@@ -416,11 +508,28 @@ int main(int argc, char** argv) {
   summarize->add_option("--voxel", summary.voxel_m, "voxel edge of the summary map [m] (default 0.2)");
   summarize->add_flag("--compare-greedy", summary.compare_greedy, "also run greedy on the same loss");
   summarize->add_flag("--force", summary.force, "replace an existing summary folder written by kfsim");
+  return {summarize, [this] { return execute(); }, nullptr};
+}
 
-  // kfsim report: report.md and its figures for a finished run folder (reports/include/kf/reports/report.hpp)
+int SummarizeCommand::execute() {
+  if (keyframes->count() > 0 && summary.keyframes < 1)
+    throw std::invalid_argument("--keyframes: need K >= 1, got " + std::to_string(summary.keyframes));
+  summary.in = summary_in;
+  summary.out = summary_out;
+  summary.poses = summary_poses;
+  return cmd_summarize(summary);
+}
+
+/// kfsim report: report.md and its figures for a finished run folder (reports/include/kf/reports/report.hpp).
+struct ReportCommand {
   std::string report_run;
   reports::ReportOptions report_options;
   bool report_no_snapshots = false;
+  Command declare(CLI::App& app);
+  int execute();
+};
+
+Command ReportCommand::declare(CLI::App& app) {
   auto* report = app.add_subcommand("report", "(re)write report.md and its figures for a finished run folder");
   report->add_option("run", report_run, "run folder written by kfsim run (holds metrics.json)")->required();
   report->add_option("--threads,-j", report_options.threads, "LiDAR threads the run used, for the manifest")
@@ -428,44 +537,101 @@ int main(int argc, char** argv) {
   report->add_option("--commit", report_options.git_commit, "git commit to name in the manifest (default: the "
                      "commit the build was configured at)");
   report->add_flag("--no-snapshots", report_no_snapshots, "skip the OSMesa snapshots");
+  return {report, [this] { return execute(); }, nullptr};
+}
 
-  // kfsim sweep: a grid of runs, locally or as a Slurm job array (reports/include/kf/reports/sweep.hpp)
+int ReportCommand::execute() {
+  report_options.snapshots = !report_no_snapshots;
+  reports::update_report(report_run, report_options);
+  std::printf("%s/report.md: the report\n", report_run.c_str());
+  return 0;
+}
+
+/// kfsim sweep: a grid of runs, locally or as a Slurm job array, and its collect and task subcommands
+/// (reports/include/kf/reports/sweep.hpp).
+struct SweepCommand {
   std::string sweep_file, sweep_dir;
   int sweep_index = -1;
   bool sweep_local = false;
   reports::SweepOptions sweep_options;
+  CLI::Option* sweep_jobs = nullptr;
+  CLI::App* sweep_collect = nullptr;
+  CLI::App* sweep_task = nullptr;
+  Command declare(CLI::App& app);
+  int execute();
+};
+
+Command SweepCommand::declare(CLI::App& app) {
   auto* sweep = app.add_subcommand("sweep", "run a grid of scenarios (seeds x fields x strategies) locally or on Slurm");
   sweep->add_option("sweep_file", sweep_file, "sweep YAML file")->check(CLI::ExistingFile);
   sweep->add_option("--out,-o", sweep_options.out, "sweep folder (new, empty, or the same sweep to continue)");
   auto* sweep_local_flag = sweep->add_flag("--local", sweep_local, "run here, -j runs at once (the default)");
   auto* sweep_slurm_flag = sweep->add_flag("--slurm", sweep_options.slurm, "submit one Slurm job array via sbatch");
   sweep_local_flag->excludes(sweep_slurm_flag);
-  auto* sweep_jobs = sweep->add_option("--jobs,-j", sweep_options.jobs,
-                                       "local: runs at once (default 1); slurm: most array tasks at once (default: "
-                                       "no limit)")
-                        ->check(CLI::Range(0, 1024));
+  sweep_jobs = sweep->add_option("--jobs,-j", sweep_options.jobs,
+                                 "local: runs at once (default 1); slurm: most array tasks at once (default: "
+                                 "no limit)")
+                  ->check(CLI::Range(0, 1024));
   sweep->add_flag("--wait", sweep_options.wait, "slurm: follow the job to its end, then collect")->needs(sweep_slurm_flag);
   sweep->add_flag("--yes", sweep_options.yes, "allow more runs than --max-runs");
   sweep->add_option("--max-runs", sweep_options.max_runs, "refuse bigger sweeps without --yes")
       ->check(CLI::Range(1, 10000000))
       ->capture_default_str();
   sweep->add_option("--sbatch", sweep_options.sbatch, "the submit program")->capture_default_str();
-  auto* sweep_collect = sweep->add_subcommand("collect", "statistics of a sweep folder: sweep.json, report.md, plots");
+  sweep_collect = sweep->add_subcommand("collect", "statistics of a sweep folder: sweep.json, report.md, plots");
   sweep_collect->add_option("dir", sweep_dir, "sweep folder")->required();
-  auto* sweep_task = sweep->add_subcommand("task", "execute one run of a sweep folder (what each Slurm task runs)");
+  sweep_task = sweep->add_subcommand("task", "execute one run of a sweep folder (what each Slurm task runs)");
   sweep_task->group("");  // hidden
   sweep_task->add_option("dir", sweep_dir, "sweep folder")->required();
   sweep_task->add_option("index", sweep_index, "run index")->required()->check(CLI::Range(0, 100000000));
-  // kfsim train-descriptor: the learned descriptor (reports/include/kf/reports/train_descriptor.hpp)
+  return {sweep, [this] { return execute(); }, nullptr};
+}
+
+int SweepCommand::execute() {
+  if (sweep_collect->parsed()) {
+    const nlohmann::json j = reports::collect_sweep(sweep_dir);
+    const auto& c = j["counts"];
+    std::printf("%s/report.md: %d runs, %d ok, %d failed, %d not done\n", sweep_dir.c_str(), c["runs"].get<int>(),
+                c["ok"].get<int>(), c["failed"].get<int>(), c["not_done"].get<int>());
+    return 0;
+  }
+  if (sweep_task->parsed()) return reports::run_sweep_task(sweep_dir, sweep_index);
+  if (sweep_file.empty() || sweep_options.out.empty())
+    throw std::invalid_argument("sweep: give SWEEP.yaml and --out DIR (or: kfsim sweep collect DIR)");
+  if (sweep_options.slurm && sweep_jobs->count() == 0) sweep_options.jobs = 0;  // no throttle
+  return reports::run_sweep(sweep_file, sweep_options);
+}
+
+/// kfsim train-descriptor: the learned descriptor (reports/include/kf/reports/train_descriptor.hpp).
+struct TrainCommand {
   std::string train_config, train_out;
   bool train_force = false;
+  Command declare(CLI::App& app);
+  int execute() const;
+};
+
+Command TrainCommand::declare(CLI::App& app) {
   auto* train = app.add_subcommand("train-descriptor", "train the learned descriptor on simulated scans (libtorch)");
   train->add_option("config", train_config, "training config YAML")->required()->check(CLI::ExistingFile);
   train->add_option("--out,-o", train_out, "output folder (weights, training log, loss plot)")->required();
   train->add_flag("--force", train_force, "replace an existing training folder written by kfsim");
+  return {train, [this] { return execute(); }, nullptr};
+}
 
-  // usage errors exit 2 with CLI11's message; help exits 0; the first word that is not an option must name a
-  // subcommand, also when --help follows it
+int TrainCommand::execute() const {
+  const nlohmann::json t = reports::train_descriptor(reports::load_train_config(train_config), train_out, train_force);
+  std::printf("%s: weights, training_log.csv, loss.png (%d epochs, %.1f s per epoch, final validation Spearman "
+              "%.3f)\n", train_out.c_str(), t["epochs"].get<int>(), t["epoch_seconds_mean"].get<double>(),
+              t["final"]["validation_spearman"].get<double>());
+  return 0;
+}
+
+// ---------------------------------------------------------------------------------------------------------------
+// parsing and errors
+
+/// The first word that is not an option must name a subcommand, also when --help follows it: else exit 2 with
+/// the main help (0: it does, or there is none).
+int refuse_unknown_subcommand(int argc, char** argv, CLI::App& app) {
   for (int i = 1; i < argc; ++i) {
     const std::string word = argv[i];
     if (word.empty() || word[0] == '-') continue;
@@ -478,6 +644,12 @@ int main(int argc, char** argv) {
     }
     break;
   }
+  return 0;
+}
+
+/// Parses the command line: none when a subcommand is to run, else the exit code (help 0, usage errors 2 with
+/// CLI11's message).
+std::optional<int> parse(CLI::App& app, int argc, char** argv) {
   try {
     app.parse(argc, argv);
   } catch (const CLI::CallForHelp& e) {
@@ -488,62 +660,14 @@ int main(int argc, char** argv) {
     app.exit(e);  // prints CLI11's message
     return 2;
   }
+  return std::nullopt;
+}
 
+/// Runs @p command; an interrupted run exits 128 + signal, any other error 2 with its message on stderr.
+int execute_reporting_errors(const Command& command) {
+  const std::string scenario_path = command.scenario_path != nullptr ? *command.scenario_path : std::string();
   try {
-    if (simulate->parsed()) return cmd_simulate(scenario_path, out, bag, force, threads);
-    if (run->parsed() && run_bag->count() > 0) {
-      bag_run.out = out;
-      bag_run.force = force;
-      return cmd_run_bag(scenario_path, bag_run, bag_topics, bag_extrinsic);
-    }
-    if (run->parsed()) return cmd_run(scenario_path, out, force, threads);
-    if (scene->parsed()) return cmd_scene(scenario_path, out, force);
-    if (render->parsed()) return cmd_render(ra);
-    if (check->parsed()) return cmd_check(check_run, check_baseline, check_update);
-    if (report->parsed()) {
-      report_options.snapshots = !report_no_snapshots;
-      reports::update_report(report_run, report_options);
-      std::printf("%s/report.md: the report\n", report_run.c_str());
-      return 0;
-    }
-    if (sweep_collect->parsed()) {
-      const nlohmann::json j = reports::collect_sweep(sweep_dir);
-      const auto& c = j["counts"];
-      std::printf("%s/report.md: %d runs, %d ok, %d failed, %d not done\n", sweep_dir.c_str(), c["runs"].get<int>(),
-                  c["ok"].get<int>(), c["failed"].get<int>(), c["not_done"].get<int>());
-      return 0;
-    }
-    if (sweep_task->parsed()) return reports::run_sweep_task(sweep_dir, sweep_index);
-    if (sweep->parsed()) {
-      if (sweep_file.empty() || sweep_options.out.empty())
-        throw std::invalid_argument("sweep: give SWEEP.yaml and --out DIR (or: kfsim sweep collect DIR)");
-      if (sweep_options.slurm && sweep_jobs->count() == 0) sweep_options.jobs = 0;  // no throttle
-      return reports::run_sweep(sweep_file, sweep_options);
-    }
-    if (summarize->parsed()) {
-      if (keyframes->count() > 0 && summary.keyframes < 1)
-        throw std::invalid_argument("--keyframes: need K >= 1, got " + std::to_string(summary.keyframes));
-      summary.in = summary_in;
-      summary.out = summary_out;
-      summary.poses = summary_poses;
-      return cmd_summarize(summary);
-    }
-    if (train->parsed()) {
-      const nlohmann::json t = reports::train_descriptor(reports::load_train_config(train_config), train_out, train_force);
-      std::printf("%s: weights, training_log.csv, loss.png (%d epochs, %.1f s per epoch, final validation Spearman "
-                  "%.3f)\n", train_out.c_str(), t["epochs"].get<int>(), t["epoch_seconds_mean"].get<double>(),
-                  t["final"]["validation_spearman"].get<double>());
-      return 0;
-    }
-    if (config->parsed()) {
-      // the checks simulate and run make before any work: scene, route, sensor mode, vehicle
-      const sim::Scenario scenario = scenario_from(scenario_path);
-      const scenes::Scene world = checked_scene(scenario, scenario_path);
-      (void)sim::make_intrinsics(scenario.lidar);
-      const sim::Vehicle vehicle(world, scenario.vehicle, scenario.imu, scenario.seed);
-      std::cout << sim::to_json(scenario).dump(2) << "\n";
-      return 0;
-    }
+    return command.execute();
   } catch (const sim::Interrupted& e) {
     // the staged output was removed while the exception unwound
     std::fprintf(stderr, "kfsim: %s; unfinished output removed\n", e.what());
@@ -558,5 +682,33 @@ int main(int argc, char** argv) {
                  e.what());
     return 2;
   }
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  sim::install_interrupt_handlers();
+  CLI::App app{"kfsim: deterministic LiDAR simulation and keyframe test harness"};
+  app.require_subcommand(1);
+  // declared in this order, which --help shows (a braced list is evaluated from left to right)
+  SimulateCommand simulate;
+  RunCommand run;
+  SceneCommand scene;
+  ConfigCommand config;
+  RenderCommand render;
+  CheckCommand check;
+  SummarizeCommand summarize;
+  ReportCommand report;
+  SweepCommand sweep;
+  TrainCommand train;
+  const std::vector<Command> commands = {simulate.declare(app), run.declare(app),    scene.declare(app),
+                                         config.declare(app),   render.declare(app), check.declare(app),
+                                         summarize.declare(app), report.declare(app), sweep.declare(app),
+                                         train.declare(app)};
+
+  if (const int code = refuse_unknown_subcommand(argc, argv, app); code != 0) return code;
+  if (const std::optional<int> code = parse(app, argc, argv)) return *code;
+  for (const Command& command : commands)
+    if (command.app->parsed()) return execute_reporting_errors(command);
   return 1;
 }
