@@ -90,44 +90,37 @@ Iso3d parse_extrinsic(const std::string& text) {
   return io::pose_from_quaternion(Vec3d(v[0], v[1], v[2]), Eigen::Vector4d(v[3], v[4], v[5], v[6]));
 }
 
-nlohmann::json run_bag(const sim::Scenario& scenario, const BagRunOptions& o) {
-  io::require_bag_support(o.bag);
-  // fail before any work is done: the run folder must not be (or hold) the bag it replaces, and must be writable
-  io::check_bag_and_folder_apart(o.bag, o.out, "run folder");
-  sim::check_output_dir(o.out, o.force, "run");
-  const auto wall_start = std::chrono::steady_clock::now();
+namespace {
 
-  // what the bag holds: topics (checked), static transforms, metadata, frames
-  const io::BagInfo info = io::inspect_bag(o.bag, o.topics);
-  std::string origin_source;
-  const TimeNs origin = time_origin(info, origin_source);
-
-  // the extrinsic: the command line's, else the static transform from the cloud frame to the imu frame
+// the extrinsic: the command line's, else the static transform from the cloud frame to the imu frame
+Iso3d bag_extrinsic(const BagRunOptions& o, const io::BagInfo& info, std::string& source) {
   Iso3d T_imu_sensor = Iso3d::Identity();
-  std::string extrinsic_source;
   if (o.T_imu_sensor) {
     T_imu_sensor = *o.T_imu_sensor;
-    extrinsic_source = "--extrinsic";
+    source = "--extrinsic";
   } else if (info.imu_frame == info.points_frame) {
-    extrinsic_source = "identity (clouds and IMU in frame " + info.points_frame + ")";
+    source = "identity (clouds and IMU in frame " + info.points_frame + ")";
   } else if (io::find_transform(info.static_transforms, info.imu_frame, info.points_frame, T_imu_sensor)) {
-    extrinsic_source = o.topics.tf_static + " " + info.imu_frame + " <- " + info.points_frame;
+    source = o.topics.tf_static + " " + info.imu_frame + " <- " + info.points_frame;
   } else {
     throw io::BagError(o.bag.string() + ": topic " + o.topics.tf_static + ": no transform between the IMU frame '" +
                        info.imu_frame + "' and the cloud frame '" + info.points_frame +
                        "'; give the extrinsic with --extrinsic x,y,z,qx,qy,qz,qw (T_imu_sensor)");
   }
+  return T_imu_sensor;
+}
 
-  // every strategy with the bag's extrinsic
-  std::vector<sim::Strategy> strategies = sim::run_strategies(scenario);
-  for (sim::Strategy& s : strategies) s.odometry.T_imu_sensor = T_imu_sensor;
-  StrategyRun run(std::move(strategies));
+/// What streaming a bag fed the odometry.
+struct StreamCounts {
+  std::size_t scans = 0, imu = 0;
+};
 
-  // stream the bag: a cloud waits for the next one, then goes with the imu samples stamped up to its stamp
+// stream the bag: a cloud waits for the next one, then goes with the imu samples stamped up to its stamp
+StreamCounts stream_bag(const BagRunOptions& o, TimeNs origin, StrategyRun& run) {
   std::deque<ImuSample> imu;
   std::vector<ImuSample> batch;
   std::optional<OdometryScan> pending;
-  std::size_t scans = 0, imu_count = 0;
+  StreamCounts counts;
   const auto release = [&](TimeNs until) {
     batch.clear();
     while (!imu.empty() && imu.front().t <= until) {
@@ -139,7 +132,7 @@ nlohmann::json run_bag(const sim::Scenario& scenario, const BagRunOptions& o) {
   io::BagCallbacks callbacks;
   callbacks.on_imu = [&](const io::BagImu& m) {
     imu.push_back(ImuSample{m.stamp - origin, m.acc, m.gyro});
-    ++imu_count;
+    ++counts.imu;
   };
   callbacks.on_truth = [&](const StampedPose& p) { run.add_truth(StampedPose{p.t - origin, p.T}); };
   callbacks.on_scan = [&](const io::BagScan& cloud) {
@@ -150,10 +143,34 @@ nlohmann::json run_bag(const sim::Scenario& scenario, const BagRunOptions& o) {
     for (const Vec3f& p : cloud.points) scan.points_sensor.push_back(p.cast<double>());
     scan.t_offset_ns = cloud.t_offset_ns;
     pending = std::move(scan);
-    ++scans;
+    ++counts.scans;
   };
   io::read_bag(o.bag, o.topics, callbacks);
   if (pending) release(std::numeric_limits<TimeNs>::max());
+  return counts;
+}
+
+}  // namespace
+
+nlohmann::json run_bag(const sim::Scenario& scenario, const BagRunOptions& o) {
+  io::require_bag_support(o.bag);
+  // fail before any work is done: the run folder must not be (or hold) the bag it replaces, and must be writable
+  io::check_bag_and_folder_apart(o.bag, o.out, "run folder");
+  sim::check_output_dir(o.out, o.force, "run");
+  const auto wall_start = std::chrono::steady_clock::now();
+
+  // what the bag holds: topics (checked), static transforms, metadata, frames
+  const io::BagInfo info = io::inspect_bag(o.bag, o.topics);
+  std::string origin_source;
+  const TimeNs origin = time_origin(info, origin_source);
+  std::string extrinsic_source;
+  const Iso3d T_imu_sensor = bag_extrinsic(o, info, extrinsic_source);
+
+  // every strategy with the bag's extrinsic, on the bag's clouds
+  std::vector<sim::Strategy> strategies = sim::run_strategies(scenario);
+  for (sim::Strategy& s : strategies) s.odometry.T_imu_sensor = T_imu_sensor;
+  StrategyRun run(std::move(strategies));
+  const StreamCounts counts = stream_bag(o, origin, run);
 
   // what the bag adds to metrics.json
   nlohmann::json m;
@@ -164,8 +181,8 @@ nlohmann::json run_bag(const sim::Scenario& scenario, const BagRunOptions& o) {
                 {"bag", o.bag.string()},
                 {"topics", {{"points", o.topics.points}, {"imu", o.topics.imu}, {"truth", o.topics.truth},
                             {"metadata", o.topics.metadata}, {"tf_static", o.topics.tf_static}}},
-                {"scans", scans},
-                {"imu_samples", imu_count},
+                {"scans", counts.scans},
+                {"imu_samples", counts.imu},
                 {"ground_truth_poses", run.ground_truth().size()},
                 {"time_origin_ns", origin},
                 {"time_origin_source", origin_source},

@@ -178,119 +178,128 @@ Vec2d Camera::project(const Vec3d& p_world) const {
   return {0.5 * (x_ndc + 1.0) * width, 0.5 * (1.0 - y_ndc) * height};
 }
 
-Camera make_camera(const RenderInput& input, const RenderOptions& options) {
-  check_options(options);
-  const Box box = framed_box(input, options);
+namespace {
+
+// the top view: one scale for both axes, the box's xy extent fitted and centred; the eye above the box looking down
+Camera top_camera(const Box& box, const RenderOptions& options) {
   const Vec3d c = box.centre(), size = box.size();
   Camera cam;
   cam.width = options.width;
   cam.height = options.height;
-  if (options.view == "top") {
-    // one scale for both axes, the box's xy extent fitted and centred; the eye above the box looking down
-    const double dx = std::max(size.x(), 1e-6), dy = std::max(size.y(), 1e-6);
-    const double px_per_m = std::min(options.width / dx, options.height / dy);
-    const double hw = 0.5 * options.width / px_per_m, hh = 0.5 * options.height / px_per_m;
-    const double lift = 1.0 + 0.1 * size.z();
-    cam.T_eye_world = translation(Vec3d(-c.x(), -c.y(), -(box.max.z() + lift)));
-    cam.projection = ortho(-hw, hw, -hh, hh, 0.5 * lift, size.z() + 2.0 * lift);
-    cam.px_per_m = px_per_m;
-    return cam;
-  }
-  // oblique: look at the centre from azimuth / elevation
+  const double dx = std::max(size.x(), 1e-6), dy = std::max(size.y(), 1e-6);
+  const double px_per_m = std::min(options.width / dx, options.height / dy);
+  const double hw = 0.5 * options.width / px_per_m, hh = 0.5 * options.height / px_per_m;
+  const double lift = 1.0 + 0.1 * size.z();
+  cam.T_eye_world = translation(Vec3d(-c.x(), -c.y(), -(box.max.z() + lift)));
+  cam.projection = ortho(-hw, hw, -hh, hh, 0.5 * lift, size.z() + 2.0 * lift);
+  cam.px_per_m = px_per_m;
+  return cam;
+}
+
+/// An oblique view's directions: toward the camera, forward (f), side (s) and up (u), and the half-angle tangents.
+struct ViewAxes {
+  Vec3d to_camera, f, s, u;
+  double tan_v = 0.0, tan_h = 0.0;
+};
+
+ViewAxes view_axes(const RenderOptions& options) {
   const double az = options.azimuth_deg * kPi / 180.0, el = options.elevation_deg * kPi / 180.0;
   const double fovy = options.fov_deg * kPi / 180.0;
   const double aspect = static_cast<double>(options.width) / options.height;
-  const double tan_v = std::tan(0.5 * fovy), tan_h = tan_v * aspect;
-  const Vec3d to_camera(std::cos(el) * std::cos(az), std::cos(el) * std::sin(az), std::sin(el));
-  const Vec3d f = -to_camera;
-  const Vec3d up = std::abs(f.z()) > 0.999 ? Vec3d(std::cos(az + kPi), std::sin(az + kPi), 0.0) : Vec3d::UnitZ();
-  const Vec3d s = f.cross(up).normalized();
-  const Vec3d u = s.cross(f);
-  // what to frame: the box's corners for explicit bounds, else the content (a fixed subsample of the points)
-  const bool fit_box = explicit_bounds(options);
+  ViewAxes a;
+  a.tan_v = std::tan(0.5 * fovy);
+  a.tan_h = a.tan_v * aspect;
+  a.to_camera = Vec3d(std::cos(el) * std::cos(az), std::cos(el) * std::sin(az), std::sin(el));
+  a.f = -a.to_camera;
+  const Vec3d up = std::abs(a.f.z()) > 0.999 ? Vec3d(std::cos(az + kPi), std::sin(az + kPi), 0.0) : Vec3d::UnitZ();
+  a.s = a.f.cross(up).normalized();
+  a.u = a.s.cross(a.f);
+  return a;
+}
+
+// what to frame: the box's corners for explicit bounds, else the content (a fixed subsample of the points)
+std::vector<Vec3d> framed_points(const RenderInput& input, const Box& box, bool fit_box) {
   std::vector<Vec3d> frame;
   if (fit_box) {
     for (int k = 0; k < 8; ++k)
       frame.emplace_back((k & 1) ? box.max.x() : box.min.x(), (k & 2) ? box.max.y() : box.min.y(),
                          (k & 4) ? box.max.z() : box.min.z());
-  } else {
-    const std::size_t step = std::max<std::size_t>(1, input.points_world.size() / 50000);
-    const Eigen::AlignedBox3d inside(box.min, box.max);
-    for (std::size_t i = 0; i < input.points_world.size(); i += step)
-      if (inside.contains(input.points_world[i])) frame.push_back(input.points_world[i]);
-    frame.insert(frame.end(), input.ground_truth.begin(), input.ground_truth.end());
-    frame.insert(frame.end(), input.estimate.begin(), input.estimate.end());
-    for (const Iso3d& T : input.keyframes_T_world_sensor) frame.push_back(T.translation());
-    std::erase_if(frame, [](const Vec3d& p) { return !p.allFinite(); });
+    return frame;
   }
-  // the nearest distance from @p target at which every framed point is in view
-  const auto fit_distance = [&](const Vec3d& target) {
-    double d = 0.0;
+  const std::size_t step = std::max<std::size_t>(1, input.points_world.size() / 50000);
+  const Eigen::AlignedBox3d inside(box.min, box.max);
+  for (std::size_t i = 0; i < input.points_world.size(); i += step)
+    if (inside.contains(input.points_world[i])) frame.push_back(input.points_world[i]);
+  frame.insert(frame.end(), input.ground_truth.begin(), input.ground_truth.end());
+  frame.insert(frame.end(), input.estimate.begin(), input.estimate.end());
+  for (const Iso3d& T : input.keyframes_T_world_sensor) frame.push_back(T.translation());
+  std::erase_if(frame, [](const Vec3d& p) { return !p.allFinite(); });
+  return frame;
+}
+
+// the nearest distance from @p target at which every framed point is in view
+double fit_distance(const std::vector<Vec3d>& frame, const Vec3d& target, const ViewAxes& a) {
+  double d = 0.0;
+  for (const Vec3d& p : frame) {
+    const Vec3d o = p - target;
+    const double toward = o.dot(a.to_camera);
+    d = std::max({d, toward + std::abs(o.dot(a.s)) / a.tan_h, toward + std::abs(o.dot(a.u)) / a.tan_v});
+  }
+  return d;
+}
+
+// content: the target moved to the middle of the content's image, twice, then fitted again; @p dist updated
+Vec3d centre_on_content(const std::vector<Vec3d>& frame, Vec3d target, const ViewAxes& a, double& dist) {
+  for (int pass = 0; pass < 2 && !frame.empty(); ++pass) {
+    const Vec3d eye = target + dist * a.to_camera;
+    double x0 = 1e300, x1 = -1e300, y0 = 1e300, y1 = -1e300;
     for (const Vec3d& p : frame) {
-      const Vec3d o = p - target;
-      const double toward = o.dot(to_camera);
-      d = std::max({d, toward + std::abs(o.dot(s)) / tan_h, toward + std::abs(o.dot(u)) / tan_v});
+      const Vec3d o = p - eye;
+      const double depth = o.dot(a.f);
+      if (!(depth > 1e-6 * dist)) continue;
+      x0 = std::min(x0, o.dot(a.s) / depth), x1 = std::max(x1, o.dot(a.s) / depth);
+      y0 = std::min(y0, o.dot(a.u) / depth), y1 = std::max(y1, o.dot(a.u) / depth);
     }
-    return d;
-  };
+    if (x0 > x1) break;
+    target += dist * (0.5 * (x0 + x1) * a.s + 0.5 * (y0 + y1) * a.u);
+    dist = fit_distance(frame, target, a);
+  }
+  return target;
+}
+
+// the oblique view: look at the centre from azimuth / elevation, as near as the framed points allow
+Camera oblique_camera(const RenderInput& input, const RenderOptions& options, const Box& box) {
+  const Vec3d c = box.centre(), size = box.size();
+  const ViewAxes a = view_axes(options);
+  const bool fit_box = explicit_bounds(options);
+  const std::vector<Vec3d> frame = framed_points(input, box, fit_box);
   Vec3d target = c;
-  double dist = fit_distance(target);
+  double dist = fit_distance(frame, target, a);
   if (!fit_box) {
-    // content: move the target to the middle of the content's image, twice, then fit again
-    for (int pass = 0; pass < 2 && !frame.empty(); ++pass) {
-      const Vec3d eye = target + dist * to_camera;
-      double x0 = 1e300, x1 = -1e300, y0 = 1e300, y1 = -1e300;
-      for (const Vec3d& p : frame) {
-        const Vec3d o = p - eye;
-        const double depth = o.dot(f);
-        if (!(depth > 1e-6 * dist)) continue;
-        x0 = std::min(x0, o.dot(s) / depth), x1 = std::max(x1, o.dot(s) / depth);
-        y0 = std::min(y0, o.dot(u) / depth), y1 = std::max(y1, o.dot(u) / depth);
-      }
-      if (x0 > x1) break;
-      target += dist * (0.5 * (x0 + x1) * s + 0.5 * (y0 + y1) * u);
-      dist = fit_distance(target);
-    }
+    target = centre_on_content(frame, target, a, dist);
     dist *= 1.0 + 2.0 * options.margin;
   }
   const double radius = std::max(0.5 * size.norm(), 1e-3) + (target - c).norm();
   dist = std::max(dist, 0.1 * radius);  // degenerate content still gets a viewpoint
-  const Vec3d eye = target + dist * to_camera;
+  const Vec3d eye = target + dist * a.to_camera;
+  Camera cam;
+  cam.width = options.width;
+  cam.height = options.height;
   Eigen::Matrix4d R = Eigen::Matrix4d::Identity();
-  R.block<1, 3>(0, 0) = s.transpose();
-  R.block<1, 3>(1, 0) = u.transpose();
-  R.block<1, 3>(2, 0) = -f.transpose();
+  R.block<1, 3>(0, 0) = a.s.transpose();
+  R.block<1, 3>(1, 0) = a.u.transpose();
+  R.block<1, 3>(2, 0) = -a.f.transpose();
   cam.T_eye_world = R * translation(-eye);
-  cam.px_per_m = options.height / (2.0 * dist * tan_v);
+  cam.px_per_m = options.height / (2.0 * dist * a.tan_v);
   // depth range over the whole box (points nearer than 1 % of the distance are clipped)
+  const double fovy = options.fov_deg * kPi / 180.0;
+  const double aspect = static_cast<double>(options.width) / options.height;
   cam.projection = perspective(fovy, aspect, std::max(dist - 1.05 * radius, 0.01 * dist), dist + 1.05 * radius);
   return cam;
 }
 
-Image render_map(const RenderInput& input, const RenderOptions& options) {
-  const Camera cam = make_camera(input, options);
-  const Box box = framed_box(input, options);
-  // coordinates go to OpenGL relative to the box centre (floats keep millimetres over kilometres)
-  const Vec3d origin = box.centre();
-  const int w = options.width, h = options.height;
-  OffscreenContext context(w, h);
-
-  // fixed state: no dithering, smoothing, blending or lighting, so every pixel is exactly one colour
-  glViewport(0, 0, w, h);
-  for (GLenum cap : {GL_DITHER, GL_BLEND, GL_LIGHTING, GL_POINT_SMOOTH, GL_LINE_SMOOTH, GL_MULTISAMPLE})
-    glDisable(cap);
-  glShadeModel(GL_FLAT);
-  glClearColor(options.background[0] / 255.0f, options.background[1] / 255.0f, options.background[2] / 255.0f,
-               1.0f);
-  glClearDepth(1.0);
-  glClear(GL_COLOR_BUFFER_BIT | GL_DEPTH_BUFFER_BIT);
-  glMatrixMode(GL_PROJECTION);
-  glLoadMatrixd(cam.projection.data());
-  glMatrixMode(GL_MODELVIEW);
-  const Eigen::Matrix4d modelview = cam.T_eye_world * translation(origin);
-  glLoadMatrixd(modelview.data());
-
-  // points, coloured by height, nearest wins
+// the map's points, coloured by height, nearest wins
+void draw_points(const RenderInput& input, const RenderOptions& options, const Camera& cam, const Vec3d& origin) {
   const auto [z_lo, z_hi] = height_range(input.points_world);
   std::vector<float> xyz, rgb;
   xyz.reserve(input.points_world.size() * 3);
@@ -317,8 +326,10 @@ Image render_map(const RenderInput& input, const RenderOptions& options) {
     glDisableClientState(GL_COLOR_ARRAY);
     glDisableClientState(GL_VERTEX_ARRAY);
   }
+}
 
-  // overlays drawn over the map: keyframe axes, then ground truth, then the estimate on top
+// overlays drawn over the map: keyframe axes, then ground truth, then the estimate on top
+void draw_overlays(const RenderInput& input, const RenderOptions& options, const Box& box, const Vec3d& origin) {
   glDisable(GL_DEPTH_TEST);
   glLineWidth(static_cast<float>(std::max(1.0, options.line_width_px - 1.0)));
   const Vec3d size = box.size();
@@ -338,6 +349,41 @@ Image render_map(const RenderInput& input, const RenderOptions& options) {
   glLineWidth(static_cast<float>(options.line_width_px));
   draw_strip(input.ground_truth, origin, kGroundTruthColor);
   draw_strip(input.estimate, origin, kEstimateColor);
+}
+
+}  // namespace
+
+Camera make_camera(const RenderInput& input, const RenderOptions& options) {
+  check_options(options);
+  const Box box = framed_box(input, options);
+  return options.view == "top" ? top_camera(box, options) : oblique_camera(input, options, box);
+}
+
+Image render_map(const RenderInput& input, const RenderOptions& options) {
+  const Camera cam = make_camera(input, options);
+  const Box box = framed_box(input, options);
+  // coordinates go to OpenGL relative to the box centre (floats keep millimetres over kilometres)
+  const Vec3d origin = box.centre();
+  const int w = options.width, h = options.height;
+  OffscreenContext context(w, h);
+
+  // fixed state: no dithering, smoothing, blending or lighting, so every pixel is exactly one colour
+  glViewport(0, 0, w, h);
+  for (GLenum cap : {GL_DITHER, GL_BLEND, GL_LIGHTING, GL_POINT_SMOOTH, GL_LINE_SMOOTH, GL_MULTISAMPLE})
+    glDisable(cap);
+  glShadeModel(GL_FLAT);
+  glClearColor(options.background[0] / 255.0f, options.background[1] / 255.0f, options.background[2] / 255.0f,
+               1.0f);
+  glClearDepth(1.0);
+  glClear(GL_COLOR_BUFFER_BIT | GL_DEPTH_BUFFER_BIT);
+  glMatrixMode(GL_PROJECTION);
+  glLoadMatrixd(cam.projection.data());
+  glMatrixMode(GL_MODELVIEW);
+  const Eigen::Matrix4d modelview = cam.T_eye_world * translation(origin);
+  glLoadMatrixd(modelview.data());
+
+  draw_points(input, options, cam, origin);
+  draw_overlays(input, options, box, origin);
   glFinish();
   if (const GLenum err = glGetError(); err != GL_NO_ERROR)
     throw RenderError("OpenGL error " + std::to_string(err) + " while rendering");

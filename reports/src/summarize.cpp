@@ -121,33 +121,60 @@ std::uint64_t parse_bytes(const std::string& text) {
   return static_cast<std::uint64_t>(bytes);
 }
 
-nlohmann::json summarize_folder(const SummarizeOptions& o) {
-  const auto start = std::chrono::steady_clock::now();
-  // the request itself: one constraint, sane options, an output that may be written
+namespace {
+
+/// What was asked, checked: the output folder (normalised, may be written) and the byte budget (0: none).
+struct Request {
+  fs::path out;
+  std::uint64_t budget = 0;
+};
+
+// the request itself: one constraint, sane options, an output that may be written
+Request check_request(const SummarizeOptions& o) {
   if ((o.keyframes > 0) == !o.budget.empty())
     throw std::invalid_argument("summarize: give exactly one of --keyframes K and --budget SIZE");
   if (o.keyframes < 0) throw std::invalid_argument("--keyframes: need K >= 1, got " + std::to_string(o.keyframes));
-  const std::uint64_t budget = o.budget.empty() ? 0 : parse_bytes(o.budget);
+  Request request;
+  request.budget = o.budget.empty() ? 0 : parse_bytes(o.budget);
   if (!(o.voxel_m > 0.0 && o.voxel_m <= 100.0))
     throw std::invalid_argument("--voxel: need 0 < size <= 100 m, got " + std::to_string(o.voxel_m));
   if (std::find(summarizer_names().begin(), summarizer_names().end(), o.method) == summarizer_names().end())
     throw std::invalid_argument("--method: unknown '" + o.method + "' (expected sieve_streaming, lazy_greedy or greedy)");
   if (!fs::is_directory(o.in)) throw io::InputError(o.in.string() + ": --in: not a folder");
-  const fs::path out = io::normalise_output_path(o.out);
-  io::check_output(out, o.force, io::OutputKind::Folder, "summary");
+  request.out = io::normalise_output_path(o.out);
+  io::check_output(request.out, o.force, io::OutputKind::Folder, "summary");
+  return request;
+}
 
-  // the input: scans, poses, descriptors (from descriptors.bin, or computed from the scans)
-  const std::vector<fs::path> scans = io::list_scans(o.in);
+/// The input folder as read: scans, poses, and per scan its descriptor, stamp and bytes.
+struct Input {
+  std::vector<fs::path> scans;   ///< the scan files (none: descriptors.bin only)
+  fs::path poses_path;
+  std::vector<StampedPose> poses;
+  io::DescriptorFile table;
+  bool from_file = false;        ///< the descriptors came from descriptors.bin
+  std::string descriptor_source = io::kDescriptorFileName;
+  double descriptor_seconds = 0.0;
+  std::uint64_t total = 0;       ///< bytes of all scans
+};
+
+// the scans, the poses and descriptors.bin when there is one, checked against each other
+Input read_scans_and_poses(const SummarizeOptions& o) {
+  Input in;
+  in.scans = io::list_scans(o.in);
   const fs::path descriptor_path = o.in / io::kDescriptorFileName;
   const bool have_file = fs::is_regular_file(descriptor_path);
-  if (scans.empty() && !have_file)
+  in.from_file = have_file;
+  if (in.scans.empty() && !have_file)
     throw io::InputError(o.in.string() + ": no scans (scans/*.pcd or *.pcd) and no " +
                          std::string(io::kDescriptorFileName));
-  const fs::path poses_path = pose_file(o);
-  const std::vector<StampedPose> poses = io::read_tum(poses_path);
-  io::DescriptorFile table;
+  in.poses_path = pose_file(o);
+  in.poses = io::read_tum(in.poses_path);
+  const std::vector<StampedPose>& poses = in.poses;
+  const fs::path& poses_path = in.poses_path;
   if (have_file) {
-    table = io::read_descriptors(descriptor_path);
+    in.table = io::read_descriptors(descriptor_path);
+    const io::DescriptorFile& table = in.table;
     if (table.count() != static_cast<int>(poses.size()))
       throw io::InputError(descriptor_path.string() + ": " + std::to_string(table.count()) + " scans, but " +
                            poses_path.string() + " has " + std::to_string(poses.size()) + " poses");
@@ -158,44 +185,52 @@ nlohmann::json summarize_folder(const SummarizeOptions& o) {
                              " line " + std::to_string(i + 1) + " has " +
                              std::to_string(poses[static_cast<std::size_t>(i)].t) + " ns");
   }
-  if (!scans.empty() && scans.size() != poses.size())
-    throw io::InputError(o.in.string() + ": " + std::to_string(scans.size()) + " scans, but " + poses_path.string() +
+  if (!in.scans.empty() && in.scans.size() != poses.size())
+    throw io::InputError(o.in.string() + ": " + std::to_string(in.scans.size()) + " scans, but " + poses_path.string() +
                          " has " + std::to_string(poses.size()) + " poses");
   const int n = static_cast<int>(poses.size());
   if (n == 0) throw io::InputError(poses_path.string() + ": no poses");
   if (o.keyframes > n)
     throw std::invalid_argument("--keyframes: " + std::to_string(o.keyframes) + " is more than the " +
                                 std::to_string(n) + " scans in " + o.in.string());
-  double descriptor_seconds = 0.0;
-  std::string descriptor_source = io::kDescriptorFileName;
-  if (!have_file) {
-    const auto t0 = std::chrono::steady_clock::now();
-    const auto descriptor = make_descriptor();
-    descriptor_source = std::string("computed from the scans (") + descriptor->name() + ")";
-    Progress bar("descriptors");
-    for (int i = 0; i < n; ++i) {
-      io::throw_if_interrupted();
-      const std::vector<Vec3d> points = io::read_pcd_points(scans[static_cast<std::size_t>(i)]);
-      table.append(poses[static_cast<std::size_t>(i)].t, io::scan_bytes(points.size()), descriptor->compute(points));
-      bar.update(i + 1, n);
-    }
-    descriptor_seconds = seconds_since(t0);
-  }
-  const std::uint64_t total = std::accumulate(table.bytes.begin(), table.bytes.end(), std::uint64_t{0});
-  if (budget > 0) {
-    const std::uint64_t smallest = *std::min_element(table.bytes.begin(), table.bytes.end());
-    if (budget > total)
-      throw std::invalid_argument("--budget: " + o.budget + " (" + std::to_string(budget) +
-                                  " B) is more than all scans of " + o.in.string() + " hold (" +
-                                  std::to_string(total) + " B)");
-    if (budget < smallest)
-      throw std::invalid_argument("--budget: " + o.budget + " (" + std::to_string(budget) +
-                                  " B) is less than the smallest scan of " + o.in.string() + " (" +
-                                  std::to_string(smallest) + " B)");
-  }
+  return in;
+}
 
-  // the summary, and greedy beside it when asked, on the same loss ground
-  const DescriptorMatrix E = table.matrix();
+// without descriptors.bin: every scan's descriptor computed from its points
+void compute_descriptors(Input& in) {
+  const auto t0 = std::chrono::steady_clock::now();
+  const auto descriptor = make_descriptor();
+  in.descriptor_source = std::string("computed from the scans (") + descriptor->name() + ")";
+  Progress bar("descriptors");
+  const int n = static_cast<int>(in.poses.size());
+  for (int i = 0; i < n; ++i) {
+    io::throw_if_interrupted();
+    const std::vector<Vec3d> points = io::read_pcd_points(in.scans[static_cast<std::size_t>(i)]);
+    in.table.append(in.poses[static_cast<std::size_t>(i)].t, io::scan_bytes(points.size()), descriptor->compute(points));
+    bar.update(i + 1, n);
+  }
+  in.descriptor_seconds = seconds_since(t0);
+}
+
+// a budget must lie between the smallest scan and all of them
+void check_budget(const SummarizeOptions& o, std::uint64_t budget, const Input& in) {
+  if (budget == 0) return;
+  const std::uint64_t smallest = *std::min_element(in.table.bytes.begin(), in.table.bytes.end());
+  if (budget > in.total)
+    throw std::invalid_argument("--budget: " + o.budget + " (" + std::to_string(budget) +
+                                " B) is more than all scans of " + o.in.string() + " hold (" +
+                                std::to_string(in.total) + " B)");
+  if (budget < smallest)
+    throw std::invalid_argument("--budget: " + o.budget + " (" + std::to_string(budget) +
+                                " B) is less than the smallest scan of " + o.in.string() + " (" +
+                                std::to_string(smallest) + " B)");
+}
+
+// the summary, and greedy beside it when asked, on the same loss ground; summary.json's content so far
+nlohmann::json run_summary(const SummarizeOptions& o, const Input& in, std::uint64_t budget, SummaryResult* result) {
+  const int n = static_cast<int>(in.poses.size());
+  const std::uint64_t total = in.total;
+  const DescriptorMatrix E = in.table.matrix();
   const int k_about = o.keyframes > 0 ? o.keyframes
                                       : static_cast<int>(std::min<std::uint64_t>(
                                             static_cast<std::uint64_t>(n), budget / std::max<std::uint64_t>(1, total / static_cast<std::uint64_t>(n))));
@@ -206,17 +241,17 @@ nlohmann::json summarize_folder(const SummarizeOptions& o) {
   config.seed = o.seed;
   const SummaryConstraint constraint{o.keyframes, budget};
   Progress bar("summary");
-  const SummaryResult r = summarize(E, table.bytes, constraint, config, [&](int d, int t) { bar.update(d, t); });
+  const SummaryResult r = summarize(E, in.table.bytes, constraint, config, [&](int d, int t) { bar.update(d, t); });
   const bool sampled = config.loss_sample > 0;
   const SummaryValue exact = sampled ? evaluate_summary(E, r.chosen) : r.value;
   nlohmann::json j;
   j["format"] = "kfsim-summary-1";
   j["input"] = {{"dir", fs::absolute(o.in).lexically_normal().string()},
                 {"scans", n},
-                {"scan_files", scans.size()},
-                {"poses", poses_path.string()},
-                {"descriptors", descriptor_source},
-                {"descriptor_seconds", descriptor_seconds},
+                {"scan_files", in.scans.size()},
+                {"poses", in.poses_path.string()},
+                {"descriptors", in.descriptor_source},
+                {"descriptor_seconds", in.descriptor_seconds},
                 {"bytes_all_scans", total}};
   j["constraint"] = o.keyframes > 0 ? nlohmann::json{{"keyframes", o.keyframes}}
                                     : nlohmann::json{{"budget", o.budget}, {"budget_bytes", budget}};
@@ -230,34 +265,44 @@ nlohmann::json summarize_folder(const SummarizeOptions& o) {
   if (o.compare_greedy) {
     SummarizerConfig g = config;
     g.method = "lazy_greedy";  // plain greedy's set, with lazy evaluation
-    const SummaryResult rg = summarize(E, table.bytes, constraint, g);
+    const SummaryResult rg = summarize(E, in.table.bytes, constraint, g);
     const SummaryValue eg = sampled ? evaluate_summary(E, rg.chosen) : rg.value;
     j["greedy"] = result_json(rg, sampled ? &eg : nullptr);
     j["greedy"]["note"] = "lazy greedy: the same set as plain greedy, fewer evaluations";
   }
+  *result = r;
+  return j;
+}
 
-  // the output: chosen list, summary map from the chosen scans only, summary.json last
-  io::StagedOutput staged(out, o.force, io::OutputKind::Folder, "summary");
+// keyframes.csv: the chosen scans in the order chosen, with their poses
+std::string keyframes_csv(const Input& in, const SummaryResult& r) {
   std::string csv = "rank,scan,file,stamp_ns,bytes,tx,ty,tz,qx,qy,qz,qw\n";
   for (std::size_t rank = 0; rank < r.chosen.size(); ++rank) {
     const auto e = static_cast<std::size_t>(r.chosen[rank]);
-    const Iso3d& T = poses[e].T;
+    const Iso3d& T = in.poses[e].T;
     Eigen::Quaterniond q(T.linear());
     if (q.w() < 0) q.coeffs() = -q.coeffs();
     char line[512];
     std::snprintf(line, sizeof(line), "%zu,%zu,%s,%lld,%llu,%.9f,%.9f,%.9f,%.9f,%.9f,%.9f,%.9f\n", rank, e,
-                  scans.empty() ? "" : scans[e].filename().c_str(), static_cast<long long>(poses[e].t),
-                  static_cast<unsigned long long>(table.bytes[e]), T.translation().x(), T.translation().y(),
+                  in.scans.empty() ? "" : in.scans[e].filename().c_str(), static_cast<long long>(in.poses[e].t),
+                  static_cast<unsigned long long>(in.table.bytes[e]), T.translation().x(), T.translation().y(),
                   T.translation().z(), q.x(), q.y(), q.z(), q.w());
     csv += line;
   }
-  io::write_file(staged.staging() / "keyframes.csv", csv);
-  if (!scans.empty()) {
+  return csv;
+}
+
+// the output: chosen list, summary map from the chosen scans only, summary.json last
+void write_summary(const fs::path& out, const SummarizeOptions& o, const Input& in, const SummaryResult& r,
+                   nlohmann::json& j, std::chrono::steady_clock::time_point start) {
+  io::StagedOutput staged(out, o.force, io::OutputKind::Folder, "summary");
+  io::write_file(staged.staging() / "keyframes.csv", keyframes_csv(in, r));
+  if (!in.scans.empty()) {
     std::vector<Vec3d> world;
     for (int e : r.chosen) {
       io::throw_if_interrupted();
-      const Iso3d& T_world_sensor = poses[static_cast<std::size_t>(e)].T;
-      for (const Vec3d& p : io::read_pcd_points(scans[static_cast<std::size_t>(e)])) world.push_back(T_world_sensor * p);
+      const Iso3d& T_world_sensor = in.poses[static_cast<std::size_t>(e)].T;
+      for (const Vec3d& p : io::read_pcd_points(in.scans[static_cast<std::size_t>(e)])) world.push_back(T_world_sensor * p);
     }
     const std::size_t merged = world.size();
     const std::vector<Vec3d> map = voxel_downsample(world, o.voxel_m);
@@ -272,6 +317,22 @@ nlohmann::json summarize_folder(const SummarizeOptions& o) {
   j["seconds_total"] = seconds_since(start);
   io::write_file(staged.staging() / "summary.json", j.dump(2) + "\n");
   staged.commit();
+}
+
+}  // namespace
+
+nlohmann::json summarize_folder(const SummarizeOptions& o) {
+  const auto start = std::chrono::steady_clock::now();
+  // every input problem before the output is staged
+  const Request request = check_request(o);
+  Input in = read_scans_and_poses(o);
+  if (!in.from_file) compute_descriptors(in);
+  in.total = std::accumulate(in.table.bytes.begin(), in.table.bytes.end(), std::uint64_t{0});
+  check_budget(o, request.budget, in);
+
+  SummaryResult r;
+  nlohmann::json j = run_summary(o, in, request.budget, &r);
+  write_summary(request.out, o, in, r, j, start);
   return j;
 }
 

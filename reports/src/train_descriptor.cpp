@@ -408,6 +408,129 @@ nlohmann::json grade_descriptors(const std::vector<const ScanDescriptor*>& descr
   return {{"seed", seed}, {"rows", rows}, {"mean", mean}};
 }
 
+namespace {
+
+/// The drives simulated for training and validation.
+struct Drives {
+  std::vector<Drive> train, validation;
+  int train_scans = 0;
+  double seconds = 0.0;  ///< time to simulate them
+};
+
+// one drive per (scene, lidar, seed) of the config, simulated in memory
+Drives simulate_drives(const TrainDescriptorConfig& c, const RangeImageGeometry& geometry,
+                       std::chrono::steady_clock::time_point t_start) {
+  Drives d;
+  for (const std::string& scene : c.scenes)
+    for (const std::string& lidar : c.lidars) {
+      for (std::uint64_t seed : c.seeds) d.train.push_back(make_drive(c, scene, lidar, seed, geometry));
+      for (std::uint64_t seed : c.validation_seeds) d.validation.push_back(make_drive(c, scene, lidar, seed, geometry));
+      sim::throw_if_interrupted();
+      std::fprintf(stderr, "train-descriptor: simulated %s %s (%.0f s)\n", scene.c_str(), lidar.c_str(),
+                   seconds_since(t_start));
+    }
+  d.seconds = seconds_since(t_start);
+  for (const Drive& drive : d.train) d.train_scans += drive.size();
+  return d;
+}
+
+/// The fixed validation batches (one per validation drive and anchor step) and the default descriptor's Spearman.
+struct Validation {
+  std::vector<std::vector<std::vector<float>>> images;
+  std::vector<std::vector<float>> overlap;
+  double default_rho = 0.0;
+};
+
+Validation validation_set(const TrainDescriptorConfig& c, const std::vector<Drive>& validation) {
+  Validation v;
+  for (std::size_t k = 0; k < validation.size(); ++k) {
+    CounterRng rng(c.seed, stream_id("validation_batches"), k);
+    for (int a = 0; a < validation[k].size(); a += std::max(1, c.batch / 2)) {
+      v.images.emplace_back();
+      v.overlap.emplace_back();
+      make_batch(validation[k], a, c.batch, rng, v.images.back(), v.overlap.back());
+    }
+  }
+  for (const Drive& d : validation) v.default_rho += drive_spearman(d, d.baseline) / static_cast<double>(validation.size());
+  return v;
+}
+
+/// Per epoch its losses, validation figures and time, and the training log's lines.
+struct History {
+  std::ostringstream csv;
+  std::vector<double> epochs_x, train_loss, val_loss, val_rho, epoch_seconds;
+};
+
+// one epoch: batches around anchors drawn from the training drives (by scan count); sums of the loss terms
+LearnedStepLoss train_epoch(LearnedTrainer& trainer, const TrainDescriptorConfig& c, const Drives& drives,
+                            int epoch, int steps_per_epoch) {
+  LearnedStepLoss sum{};
+  std::vector<std::vector<float>> images;
+  std::vector<float> overlap;
+  for (int s = 0; s < steps_per_epoch; ++s) {
+    sim::throw_if_interrupted();
+    CounterRng rng(c.seed, stream_id("train_batches"), static_cast<std::uint64_t>(epoch), static_cast<std::uint64_t>(s));
+    int pick = static_cast<int>(rng.bits() % static_cast<std::uint64_t>(drives.train_scans));
+    std::size_t d = 0;
+    while (pick >= drives.train[d].size()) pick -= drives.train[d].size(), ++d;
+    make_batch(drives.train[d], pick, c.batch, rng, images, overlap);
+    const LearnedStepLoss l = trainer.step(images, overlap);
+    sum.total += l.total, sum.ranking += l.ranking, sum.calibration += l.calibration;
+  }
+  return sum;
+}
+
+// after an epoch: the fixed batches' loss and Spearman over all pairs of each validation drive, logged
+void validate_epoch(LearnedTrainer& trainer, const Drives& drives, const Validation& v, int epoch,
+                    int steps_per_epoch, const LearnedStepLoss& sum, double seconds, History& h) {
+  double vt = 0.0, vr = 0.0;
+  for (std::size_t b = 0; b < v.images.size(); ++b) vt += trainer.evaluate(v.images[b], v.overlap[b]).total;
+  for (const Drive& d : drives.validation) vr += drive_spearman(d, trainer.embed(d.images));
+  if (!v.images.empty()) vt /= static_cast<double>(v.images.size());
+  if (!drives.validation.empty()) vr /= static_cast<double>(drives.validation.size());
+  const double n = steps_per_epoch;
+  char line[256];
+  std::snprintf(line, sizeof(line), "%d,%.6f,%.6f,%.6f,%.6f,%.4f,%.1f\n", epoch, sum.total / n, sum.ranking / n,
+                sum.calibration / n, vt, vr, seconds);
+  h.csv << line;
+  std::fprintf(stderr, "train-descriptor: epoch %s", line);
+  h.epoch_seconds.push_back(seconds);
+  h.epochs_x.push_back(epoch);
+  h.train_loss.push_back(sum.total / n);
+  h.val_loss.push_back(drives.validation.empty() ? NAN : vt);
+  h.val_rho.push_back(drives.validation.empty() ? NAN : vr);
+}
+
+// loss.png: the losses and the validation Spearman per epoch, the default descriptor's as a line
+void plot_history(const fs::path& png, const History& h, double default_rho) {
+  Panel losses{"loss per epoch", "", "loss", {{"train", h.epochs_x, h.train_loss, ""}, {"validation", h.epochs_x, h.val_loss, ""}}, {}, false};
+  Panel rho{"validation: Spearman(descriptor distance, true Jaccard)", "epoch", "Spearman rho",
+            {{"learned", h.epochs_x, h.val_rho, ""},
+             {"polar_histogram (default)", h.epochs_x, std::vector<double>(h.epochs_x.size(), default_rho), ""}},
+            {},
+            false};
+  PlotOptions po;
+  po.title = "learned descriptor training";
+  po.height = 640;
+  plot_panels(png, {losses, rho}, po);
+}
+
+// grading on unseen seeds: learned (the weights just written to @p weights) vs the default
+nlohmann::json grade_weights(const TrainDescriptorConfig& c, const fs::path& weights) {
+  DescriptorConfig learned_config;
+  learned_config.type = "learned";
+  learned_config.weights = weights.string();
+  learned_config.rows = c.rows;
+  learned_config.columns = c.columns;
+  const auto learned = make_descriptor(learned_config);
+  const auto fallback = make_descriptor();
+  nlohmann::json grading = nlohmann::json::array();
+  for (std::uint64_t seed : c.test_seeds) grading.push_back(grade_descriptors({learned.get(), fallback.get()}, seed, c.scenes, c.lidars));
+  return grading;
+}
+
+}  // namespace
+
 nlohmann::json train_descriptor(const TrainDescriptorConfig& c, const fs::path& out, bool force) {
   if (!learned_descriptor_available())
     throw std::invalid_argument("train-descriptor: kfsim was built without libtorch (install libtorch-dev and "
@@ -418,119 +541,47 @@ nlohmann::json train_descriptor(const TrainDescriptorConfig& c, const fs::path& 
   geometry.rows = c.rows;
   geometry.columns = c.columns;
 
-  // the drives, simulated in memory
-  std::vector<Drive> train, validation;
-  for (const std::string& scene : c.scenes)
-    for (const std::string& lidar : c.lidars) {
-      for (std::uint64_t seed : c.seeds) train.push_back(make_drive(c, scene, lidar, seed, geometry));
-      for (std::uint64_t seed : c.validation_seeds) validation.push_back(make_drive(c, scene, lidar, seed, geometry));
-      sim::throw_if_interrupted();
-      std::fprintf(stderr, "train-descriptor: simulated %s %s (%.0f s)\n", scene.c_str(), lidar.c_str(),
-                   seconds_since(t_start));
-    }
-  const double data_seconds = seconds_since(t_start);
-  int train_scans = 0;
-  for (const Drive& d : train) train_scans += d.size();
-
-  // the epochs: batches around anchors drawn from the training drives (by scan count)
+  // the drives, simulated in memory, and the fixed validation batches
+  const Drives drives = simulate_drives(c, geometry, t_start);
   LearnedTrainerOptions options = c.trainer;
   options.seed = c.seed;
   LearnedTrainer trainer(c.net, geometry, options);
-  const int steps_per_epoch = std::max(1, train_scans / c.batch);
-  std::ostringstream csv;
-  csv << "epoch,train_total,train_ranking,train_calibration,validation_total,validation_spearman,seconds\n";
-  std::vector<double> epochs_x, train_loss, val_loss, val_rho;
-  std::vector<double> epoch_seconds;
-  // validation batches: fixed, one per validation drive and anchor step
-  std::vector<std::vector<std::vector<float>>> val_images;
-  std::vector<std::vector<float>> val_overlap;
-  for (std::size_t v = 0; v < validation.size(); ++v) {
-    CounterRng rng(c.seed, stream_id("validation_batches"), v);
-    for (int a = 0; a < validation[v].size(); a += std::max(1, c.batch / 2)) {
-      val_images.emplace_back();
-      val_overlap.emplace_back();
-      make_batch(validation[v], a, c.batch, rng, val_images.back(), val_overlap.back());
-    }
-  }
-  double default_rho = 0.0;
-  for (const Drive& d : validation) default_rho += drive_spearman(d, d.baseline) / static_cast<double>(validation.size());
+  const int steps_per_epoch = std::max(1, drives.train_scans / c.batch);
+  const Validation validation = validation_set(c, drives.validation);
   std::fprintf(stderr, "train-descriptor: %d training scans, %d steps per epoch; validation Spearman of the default "
-               "descriptor %.4f\n", train_scans, steps_per_epoch, default_rho);
+               "descriptor %.4f\n", drives.train_scans, steps_per_epoch, validation.default_rho);
+
+  // the epochs
+  History h;
+  h.csv << "epoch,train_total,train_ranking,train_calibration,validation_total,validation_spearman,seconds\n";
   for (int epoch = 1; epoch <= c.epochs; ++epoch) {
     const auto t_epoch = std::chrono::steady_clock::now();
-    double sum_total = 0, sum_ranking = 0, sum_calib = 0;
-    std::vector<std::vector<float>> images;
-    std::vector<float> overlap;
-    for (int s = 0; s < steps_per_epoch; ++s) {
-      sim::throw_if_interrupted();
-      CounterRng rng(c.seed, stream_id("train_batches"), static_cast<std::uint64_t>(epoch), static_cast<std::uint64_t>(s));
-      int pick = static_cast<int>(rng.bits() % static_cast<std::uint64_t>(train_scans));
-      std::size_t d = 0;
-      while (pick >= train[d].size()) pick -= train[d].size(), ++d;
-      make_batch(train[d], pick, c.batch, rng, images, overlap);
-      const LearnedStepLoss l = trainer.step(images, overlap);
-      sum_total += l.total, sum_ranking += l.ranking, sum_calib += l.calibration;
-    }
-    epoch_seconds.push_back(seconds_since(t_epoch));
-    // validation: the fixed batches' loss, and Spearman over all pairs of each validation drive
-    double vt = 0.0, vr = 0.0;
-    for (std::size_t b = 0; b < val_images.size(); ++b) vt += trainer.evaluate(val_images[b], val_overlap[b]).total;
-    for (const Drive& d : validation) vr += drive_spearman(d, trainer.embed(d.images));
-    if (!val_images.empty()) vt /= static_cast<double>(val_images.size());
-    if (!validation.empty()) vr /= static_cast<double>(validation.size());
-    const double n = steps_per_epoch;
-    char line[256];
-    std::snprintf(line, sizeof(line), "%d,%.6f,%.6f,%.6f,%.6f,%.4f,%.1f\n", epoch, sum_total / n, sum_ranking / n,
-                  sum_calib / n, vt, vr, epoch_seconds.back());
-    csv << line;
-    std::fprintf(stderr, "train-descriptor: epoch %s", line);
-    epochs_x.push_back(epoch);
-    train_loss.push_back(sum_total / n);
-    val_loss.push_back(validation.empty() ? NAN : vt);
-    val_rho.push_back(validation.empty() ? NAN : vr);
+    const LearnedStepLoss sum = train_epoch(trainer, c, drives, epoch, steps_per_epoch);
+    validate_epoch(trainer, drives, validation, epoch, steps_per_epoch, sum, seconds_since(t_epoch), h);
   }
-  const double train_seconds = seconds_since(t_start) - data_seconds;
+  const double train_seconds = seconds_since(t_start) - drives.seconds;
 
   // outputs: weights, log, plot
   const fs::path dir = staged.staging();
   trainer.save((dir / "learned_descriptor.pt").string());
-  write_text(dir / "training_log.csv", csv.str());
-  Panel losses{"loss per epoch", "", "loss", {{"train", epochs_x, train_loss, ""}, {"validation", epochs_x, val_loss, ""}}, {}, false};
-  Panel rho{"validation: Spearman(descriptor distance, true Jaccard)", "epoch", "Spearman rho",
-            {{"learned", epochs_x, val_rho, ""},
-             {"polar_histogram (default)", epochs_x, std::vector<double>(epochs_x.size(), default_rho), ""}},
-            {},
-            false};
-  PlotOptions po;
-  po.title = "learned descriptor training";
-  po.height = 640;
-  plot_panels(dir / "loss.png", {losses, rho}, po);
+  write_text(dir / "training_log.csv", h.csv.str());
+  plot_history(dir / "loss.png", h, validation.default_rho);
 
   nlohmann::json j;
   j["config"] = to_json(c);
   j["command"] = "kfsim train-descriptor CONFIG --out DIR";
-  j["data"] = {{"train_drives", train.size()}, {"train_scans", train_scans}, {"validation_drives", validation.size()},
-               {"seconds", data_seconds}};
+  j["data"] = {{"train_drives", drives.train.size()}, {"train_scans", drives.train_scans},
+               {"validation_drives", drives.validation.size()}, {"seconds", drives.seconds}};
   j["parameters"] = trainer.parameter_count();
   j["blas"] = learned_blas_info();
   j["epochs"] = c.epochs;
   j["steps_per_epoch"] = steps_per_epoch;
-  j["epoch_seconds_mean"] = std::accumulate(epoch_seconds.begin(), epoch_seconds.end(), 0.0) / c.epochs;
+  j["epoch_seconds_mean"] = std::accumulate(h.epoch_seconds.begin(), h.epoch_seconds.end(), 0.0) / c.epochs;
   j["train_seconds"] = train_seconds;
-  j["final"] = {{"train_loss", train_loss.back()}, {"validation_loss", val_loss.back()},
-                {"validation_spearman", val_rho.back()}, {"validation_spearman_default", default_rho}};
-
-  // grading on unseen seeds: learned (the weights just written) vs the default
+  j["final"] = {{"train_loss", h.train_loss.back()}, {"validation_loss", h.val_loss.back()},
+                {"validation_spearman", h.val_rho.back()}, {"validation_spearman_default", validation.default_rho}};
   if (!c.test_seeds.empty()) {
-    DescriptorConfig learned_config;
-    learned_config.type = "learned";
-    learned_config.weights = (dir / "learned_descriptor.pt").string();
-    learned_config.rows = c.rows;
-    learned_config.columns = c.columns;
-    const auto learned = make_descriptor(learned_config);
-    const auto fallback = make_descriptor();
-    nlohmann::json grading = nlohmann::json::array();
-    for (std::uint64_t seed : c.test_seeds) grading.push_back(grade_descriptors({learned.get(), fallback.get()}, seed, c.scenes, c.lidars));
+    const nlohmann::json grading = grade_weights(c, dir / "learned_descriptor.pt");
     write_text(dir / "grading.json", grading.dump(2) + "\n");
     j["grading"] = grading;
   }
