@@ -23,11 +23,13 @@ namespace kf::reports {
 namespace fs = std::filesystem;
 namespace {
 
+// DIR/STEM_tum.txt and DIR/STEM_kitti.txt, written into the run's staging with checked writes
 void write_trajectory(const fs::path& dir, const std::string& stem, const std::vector<StampedPose>& poses) {
-  std::string error;
-  if (!write_tum_file((dir / (stem + "_tum.txt")).string(), poses, &error) ||
-      !write_kitti_file((dir / (stem + "_kitti.txt")).string(), poses, &error))
-    throw std::runtime_error(error);
+  std::ostringstream tum, kitti;
+  write_tum(tum, poses);
+  write_kitti(kitti, poses);
+  io::write_file(dir / (stem + "_tum.txt"), tum.str());
+  io::write_file(dir / (stem + "_kitti.txt"), kitti.str());
 }
 
 }  // namespace
