@@ -198,7 +198,7 @@ int run_kfsim(const fs::path& kfsim, const fs::path& folder, int threads, const 
   return status;
 }
 
-// a signal that reached kfsim run after its folder was complete (metrics.json is renamed in last) did not cut
+// a signal that reached kfsim run after its folder was complete (it is swapped into place whole) did not cut
 // the run short: it counts as finished, with the status its metrics give; returns the note for attempts.log
 std::string settle_completed(const fs::path& dir, int index, TaskResult& result) {
   std::string after_signal;

@@ -276,7 +276,7 @@ strategies:
 }
 
 // a vehicle that cannot follow its route (an octagon of 0.6 m radius, smaller than the vehicle) circles without
-// progress: kfsim run reports it as stuck and exits 3 (it used to exit 0)
+// progress: kfsim run reports it as stuck and exits 3
 TEST_F(KfsimTest, RunExitsThreeWhenTheVehicleIsStuck) {
   write("stuck.yaml", R"(duration: 14
 scene: {type: hallway, route: [[5.6, 0.0], [5.424, 0.424], [5.0, 0.6], [4.576, 0.424], [4.4, 0.0], [4.576, -0.424],
@@ -368,7 +368,7 @@ odometry: {keyframe_policy: fixed, preprocess: {voxel_size: 0.4}}
 }
 
 TEST_F(KfsimTest, ADriveInsideTheImuCalibrationIsRefusedNotAGnuplotError) {
-  // no scan after the 1 s calibration: the run said "y range must be greater than 0 for log scale" before
+  // no scan after the 1 s calibration: refused before any work with the key to change, not left to fail in a figure
   write("short.yaml", "name: short\nduration: 0.8\nscene: {type: campus}\nlidar: {model: os0-32, columns: 512}\n");
   const Result r = kfsim("run " + path("short.yaml") + " --out " + path("short"));
   EXPECT_EQ(r.code, 2) << r.output;
@@ -383,7 +383,7 @@ TEST_F(KfsimTest, ADriveInsideTheImuCalibrationIsRefusedNotAGnuplotError) {
 
 TEST_F(KfsimTest, TrailingSlashAndDotOutputsNeverLoseADataset) {
   ASSERT_EQ(kfsim("simulate " + path("small.yaml") + " --out " + path("ds")).code, 0);
-  // "ds/" used to stage inside the old dataset and lose both
+  // "ds/" is the folder ds: staged beside it, never inside the old dataset
   const Result slash = kfsim("simulate " + path("small.yaml") + " --out " + path("ds") + "/ --force");
   ASSERT_EQ(slash.code, 0) << slash.output;
   EXPECT_TRUE(fs::exists(dir_ / "ds/manifest.json"));

@@ -16,10 +16,10 @@
 /// surfaces (canopy and ceilings left out so the top view shows the ground plan); the report says which.
 ///
 /// Inputs: DIR/metrics.json ("strategies": [{name, metrics}], "failures", "scenario", "vehicle", ...),
-/// DIR/groundtruth_tum.txt, DIR/NAME/{estimate_tum.txt, scans.csv}. Every figure and the report are written
-/// under DIR/.report.partial-PID first and moved into place when all are done (report.md last), so a failure
-/// leaves the folder as it was. Works on a staging folder of its own name (the runner calls it before the swap).
-/// The same run folder gives the same report.md and PNG bytes on one machine (no time stamps).
+/// DIR/groundtruth_tum.txt, DIR/NAME/{estimate_tum.txt, scans.csv}; all are read before anything is written.
+/// The report is written into a staged folder and appears with it: kfsim run writes it into the run's staging
+/// before the swap; kfsim report (update_report) stages the whole run folder, so a failure leaves the folder as
+/// it was. The same run folder gives the same report.md and PNG bytes on one machine (no time stamps).
 
 #include <filesystem>
 #include <string>
