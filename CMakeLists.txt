@@ -49,13 +49,13 @@ find_path(RANDOM123_INCLUDE_DIR Random123/philox.h REQUIRED)
 # bench/gicp_bench compares against pcl::GeneralizedIterativeClosestPoint (registration, kdtree)
 find_package(PCL 1.13 REQUIRED COMPONENTS common search surface io registration kdtree)
 
-find_package(yaml-cpp REQUIRED)  # config files, read by kf_io (yaml_document.hpp)
+find_package(yaml-cpp REQUIRED)  # config files, read by kf_io (yaml_document.hpp, config_io.hpp)
+find_package(nlohmann_json 3 REQUIRED)  # config and metrics JSON, written by kf_io (config_io.hpp) and above
 add_subdirectory(core)
-add_subdirectory(io)  # kf_io: dataset and output I/O without Embree or MuJoCo
+add_subdirectory(io)  # kf_io: config, dataset and output I/O without Embree or MuJoCo
 if(KF_BUILD_SIM)
   find_package(embree 3 REQUIRED)
   find_package(mujoco REQUIRED)
-  find_package(nlohmann_json 3 REQUIRED)
   find_package(CLI11 REQUIRED)
   add_subdirectory(scenes)
   add_subdirectory(sim)

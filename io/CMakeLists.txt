@@ -1,4 +1,5 @@
-# io: reading and writing datasets without the simulator: staged output (output.hpp), folders of PCD scans, TUM
+# io: reading and writing datasets and configs without the simulator: config YAML/JSON over fields()
+# (config_io.hpp), staged output (output.hpp), folders of PCD scans, TUM
 # pose files, descriptors.bin, ROS 1 bags (bag.hpp). Depends on core (geometry types) and PCL's io module (reading
 # PCDs, any encoding); links neither Embree nor MuJoCo, so summarizing or replaying recorded data does not pull in
 # the simulator.
@@ -55,7 +56,7 @@ endif()
 add_library(kf_io STATIC ${KF_IO_SOURCES})
 target_include_directories(kf_io PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_include_directories(kf_io SYSTEM PRIVATE ${PCL_INCLUDE_DIRS})
-target_link_libraries(kf_io PUBLIC kf_core yaml-cpp PRIVATE ${PCL_IO_LIBRARIES} ${PCL_COMMON_LIBRARIES})
+target_link_libraries(kf_io PUBLIC kf_core yaml-cpp nlohmann_json::nlohmann_json PRIVATE ${PCL_IO_LIBRARIES} ${PCL_COMMON_LIBRARIES})
 if(KF_ROSBAG_FOUND)
   target_sources(kf_io PRIVATE $<TARGET_OBJECTS:kf_io_bag>)
   target_link_libraries(kf_io PRIVATE ${KF_ROSBAG_STORAGE_LIB} ${KF_ROSCPP_SERIALIZATION_LIB} ${KF_ROSTIME_LIB}

@@ -15,6 +15,7 @@
 
 #include "kf/core/metrics.hpp"
 #include "kf/core/random.hpp"
+#include "kf/io/config_io.hpp"
 #include "kf/io/yaml_document.hpp"
 #include "kf/reports/plot.hpp"
 #include "kf/reports/stats.hpp"
@@ -34,96 +35,7 @@ double seconds_since(std::chrono::steady_clock::time_point t0) {
 }
 
 // ---------------------------------------------------------------------------------------------------------------
-// config: a strict YAML reader over fields() (unknown keys are errors naming file and key)
-
-class Reader {
- public:
-  Reader(const YAML::Node& node, std::string source, std::string prefix)
-      : node_(node), source_(std::move(source)), prefix_(std::move(prefix)) {}
-
-  template <class T> void num(const char* key, T& value, double lo, double hi, const char* unit) {
-    const YAML::Node n = take(key);
-    if (!n) return;
-    double v = 0.0;
-    bool ok = n.IsScalar();
-    try {
-      if (ok) v = n.as<double>();
-    } catch (const YAML::Exception&) {
-      ok = false;
-    }
-    if (ok && std::is_integral_v<T>) ok = v == std::floor(v);
-    if (!ok || !std::isfinite(v) || v < lo || v > hi) {
-      std::ostringstream range;
-      range << (std::is_integral_v<T> ? "an integer" : "a number") << " in [" << lo << ", " << hi << "]"
-            << (*unit ? std::string(" ") + unit : std::string());
-      fail(key, n, range.str());
-    }
-    value = static_cast<T>(v);
-  }
-  void text(const char* key, std::string& value) {
-    const YAML::Node n = take(key);
-    if (!n) return;
-    if (!n.IsScalar()) fail(key, n, "a string");
-    value = n.Scalar();
-  }
-  template <class S> void sub(const char* key, S& value) {
-    const YAML::Node n = take(key);
-    if (!n || n.IsNull()) return;
-    if (!n.IsMap()) fail(key, n, "a mapping of keys");
-    Reader r(n, source_, prefix_ + key + ".");
-    value.fields(r);
-    r.finish();
-  }
-  /// A list of choices (strings) or of unsigned integers.
-  void strings(const char* key, std::vector<std::string>& value, const std::vector<std::string>& allowed) {
-    const YAML::Node n = take(key);
-    if (!n) return;
-    std::string expected = "a list of";
-    for (const auto& a : allowed) expected += " " + a;
-    if (!n.IsSequence() || n.size() == 0) fail(key, n, expected);
-    value.clear();
-    for (const auto& e : n) {
-      if (!e.IsScalar() || std::find(allowed.begin(), allowed.end(), e.Scalar()) == allowed.end())
-        fail(key, e, expected);
-      value.push_back(e.Scalar());
-    }
-  }
-  void seeds(const char* key, std::vector<std::uint64_t>& value, bool may_be_empty) {
-    const YAML::Node n = take(key);
-    if (!n) return;
-    if (!n.IsSequence() || (!may_be_empty && n.size() == 0)) fail(key, n, "a list of seeds (integers >= 0)");
-    value.clear();
-    for (const auto& e : n) {
-      try {
-        if (!e.IsScalar() || e.Scalar().empty() || e.Scalar()[0] == '-') throw YAML::Exception({}, "");
-        value.push_back(e.as<std::uint64_t>());
-      } catch (const YAML::Exception&) {
-        fail(key, e, "a list of seeds (integers >= 0)");
-      }
-    }
-  }
-  /// Every key of the mapping must have been read.
-  void finish() const {
-    for (const auto& kv : node_) {
-      const std::string key = kv.first.Scalar();
-      if (!taken_.count(key))
-        throw sim::ConfigError(source_ + ": " + prefix_ + key + ": unknown key");
-    }
-  }
-
- private:
-  YAML::Node take(const char* key) {
-    taken_.insert(key);
-    return node_[key];
-  }
-  [[noreturn]] void fail(const char* key, const YAML::Node& n, const std::string& expected) const {
-    throw sim::ConfigError(source_ + ":" + std::to_string(n.Mark().line + 1) + ": " + prefix_ + key + ": '" +
-                           YAML::Dump(n) + "': expected " + expected);
-  }
-  YAML::Node node_;
-  std::string source_, prefix_;
-  std::set<std::string> taken_;
-};
+// config: kf_io's YamlReader / JsonWriter over the fields below (unknown keys are errors naming file and key)
 
 // the config's fields (lists through the reader's own calls, so to_json and the reader stay in step)
 template <class V> void visit(V& v, TrainDescriptorConfig& c) {
@@ -145,17 +57,10 @@ template <class V> void visit(V& v, TrainDescriptorConfig& c) {
   v.num("columns", c.columns, 8, 4096, "");
 }
 
-struct JsonWriter {
-  nlohmann::json out = nlohmann::json::object();
-  template <class T> void num(const char* key, T& value, double, double, const char*) { out[key] = value; }
-  void text(const char* key, std::string& value) { out[key] = value; }
-  template <class S> void sub(const char* key, S& value) {
-    JsonWriter w;
-    value.fields(w);
-    out[key] = w.out;
-  }
-  void strings(const char* key, std::vector<std::string>& value, const std::vector<std::string>&) { out[key] = value; }
-  void seeds(const char* key, std::vector<std::uint64_t>& value, bool) { out[key] = value; }
+/// The training config as a fields() struct, for kf_io's visitors.
+struct ConfigFields {
+  TrainDescriptorConfig& config;
+  template <class V> void fields(V& v) { visit(v, config); }
 };
 
 // ---------------------------------------------------------------------------------------------------------------
@@ -294,9 +199,8 @@ TrainDescriptorConfig load_train_config(const std::string& path) {
   TrainDescriptorConfig c;
   if (root.IsNull()) return c;
   if (!root.IsMap()) throw sim::ConfigError(path + ": expected a mapping of keys at the top level");
-  Reader r(root, path, "");
-  visit(r, c);
-  r.finish();
+  ConfigFields fields{c};
+  io::YamlReader::read_struct(root, path, "", fields);
   if (c.net.d_model % c.net.heads != 0)
     throw sim::ConfigError(path + ": net.d_model: " + std::to_string(c.net.d_model) +
                            " is not a multiple of net.heads (" + std::to_string(c.net.heads) + ")");
@@ -312,9 +216,8 @@ TrainDescriptorConfig load_train_config(const std::string& path) {
 
 nlohmann::json to_json(const TrainDescriptorConfig& config) {
   TrainDescriptorConfig c = config;
-  JsonWriter w;
-  visit(w, c);
-  return w.out;
+  ConfigFields fields{c};
+  return io::JsonWriter::write_struct(fields);
 }
 
 sim::Scenario descriptor_drive(const std::string& scene, const std::string& lidar, std::uint64_t seed,

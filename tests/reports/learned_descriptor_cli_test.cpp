@@ -50,7 +50,7 @@ TEST(LearnedDescriptorCli, BadTrainingConfigExit2NamingTheKey) {
   std::ofstream(config) << "epochs: 3\nlerning_rate: 0.1\n";
   auto r = kfsim("train-descriptor " + config.string() + " --out " + (dir / "out").string());
   EXPECT_EQ(r.code, 2) << r.output;
-  EXPECT_NE(r.output.find("lerning_rate: unknown key"), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("unknown key 'lerning_rate'"), std::string::npos) << r.output;
   std::ofstream(config) << "seeds: [101]\ntest_seeds: [101]\n";
   r = kfsim("train-descriptor " + config.string() + " --out " + (dir / "out").string());
   EXPECT_EQ(r.code, 2) << r.output;

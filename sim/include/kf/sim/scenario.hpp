@@ -13,6 +13,7 @@
 #include <vector>
 
 #include "kf/core/odometry.hpp"
+#include "kf/io/config_io.hpp"
 #include "kf/scenes/scene.hpp"
 #include "kf/sim/lidar.hpp"
 #include "kf/sim/vehicle.hpp"
@@ -58,11 +59,8 @@ struct Scenario {
   }
 };
 
-/// A configuration problem, with the message ready for the user ("file: key: value: expected ...").
-class ConfigError : public std::runtime_error {
- public:
-  using std::runtime_error::runtime_error;
-};
+/// A configuration problem, with the message ready for the user (kf_io's, so every config reader throws one type).
+using ConfigError = io::ConfigError;
 
 /// The built-in comparison `kfsim run` uses without a scenario file: a 40 s campus drive with an OS0-32 1024x10
 /// and the paper's two experiments as strategies: dlio (dlio_adaptive + dlio), alg1 (descriptor + dlio),

@@ -1,0 +1,185 @@
+#pragma once
+/// @file config_io.hpp
+/// Config I/O over a struct's fields(v) visitor, written once for every config (scenario, training): YamlReader
+/// maps one YAML mapping onto the struct field by field (unknown and duplicate keys are errors naming the file,
+/// line and key path), JsonWriter writes the same fields into JSON. A config struct lists its fields once:
+///   template <class V> void fields(V& v) { v.num("rate_hz", rate_hz, 1.0, 100.0, "Hz"); v.sub("imu", imu); ... }
+/// Visitor calls: num, flag, text, choice, vec3, points2, strings, seeds, sub, list.
+
+#include <yaml-cpp/yaml.h>
+
+#include <nlohmann/json.hpp>
+
+#include <cmath>
+#include <cstdint>
+#include <initializer_list>
+#include <set>
+#include <stdexcept>
+#include <string>
+#include <type_traits>
+#include <vector>
+
+#include "kf/core/geometry.hpp"
+
+namespace kf::io {
+
+/// A configuration problem, with the message ready for the user ("file:line:column: key: got 'value', expected ...").
+class ConfigError : public std::runtime_error {
+ public:
+  using std::runtime_error::runtime_error;
+};
+
+/// Reads one YAML mapping into a struct through its fields(); remembers which keys it consumed.
+class YamlReader {
+ public:
+  YamlReader(const YAML::Node& node, std::string source, std::string prefix)
+      : node_(node), source_(std::move(source)), prefix_(std::move(prefix)) {}
+
+  /// Reads the mapping @p node (from @p source; keys named under @p prefix, "" at the top) into @p value: refuses
+  /// duplicate keys, reads every field, then refuses keys no field consumed.
+  template <class S>
+  static void read_struct(const YAML::Node& node, const std::string& source, const std::string& prefix, S& value) {
+    YamlReader reader(node, source, prefix);
+    reader.refuse_duplicates();
+    value.fields(reader);
+    reader.finish();
+  }
+
+  /// A number in [lo, hi]; integers are parsed strictly and range-checked as 64-bit before narrowing.
+  template <class T>
+  void num(const char* key, T& value, double lo, double hi, const char* unit) {
+    const YAML::Node n = take(key);
+    if (!n) return;
+    const std::string text = scalar(key, n, "a number");
+    bool ok = false;
+    if constexpr (std::is_unsigned_v<T>) {
+      unsigned long long v = 0;
+      ok = parse_unsigned(text, lo, hi, v);
+      if (ok) value = static_cast<T>(v);
+    } else if constexpr (std::is_integral_v<T>) {
+      long long v = 0;
+      ok = parse_signed(text, lo, hi, v);
+      if (ok) value = static_cast<T>(v);
+    } else {
+      double v = 0.0;
+      ok = parse_double(text, lo, hi, v);
+      if (ok) value = static_cast<T>(v);
+    }
+    if (!ok)
+      fail(n, key, text, std::string(std::is_integral_v<T> ? "an integer" : "a number") + range_text(lo, hi, unit));
+  }
+
+  void flag(const char* key, bool& value);
+  void text(const char* key, std::string& value);
+
+  /// One of @p choices (a string); anything else is an error listing them.
+  template <class Choices = std::initializer_list<const char*>>
+  void choice(const char* key, std::string& value, const Choices& choices) {
+    const YAML::Node n = take(key);
+    if (!n) return;
+    const std::string text = utf8(key, n, scalar(key, n, "a string"));
+    std::string expected = "one of";
+    for (const auto& c : choices) {
+      if (text == c) {
+        value = text;
+        return;
+      }
+      expected += std::string(" ") + c;
+    }
+    fail(n, key, text, expected);
+  }
+
+  void vec3(const char* key, Vec3d& value, const char* unit);
+  void points2(const char* key, std::vector<Vec2d>& value, const char* unit);
+  /// A non-empty list, each item one of @p allowed.
+  void strings(const char* key, std::vector<std::string>& value, const std::vector<std::string>& allowed);
+  /// A list of seeds (integers >= 0), empty only if @p may_be_empty.
+  void seeds(const char* key, std::vector<std::uint64_t>& value, bool may_be_empty);
+
+  template <class S>
+  void sub(const char* key, S& value) {
+    const YAML::Node n = take(key);
+    if (!n || n.IsNull()) return;
+    if (!n.IsMap()) fail(n, key, YAML::Dump(n), "a mapping of keys");
+    read_struct(n, source_, path(key), value);
+  }
+
+  /// A list of mappings, each read into a copy of @p prototype (so an item gives only what differs).
+  template <class S>
+  void list(const char* key, std::vector<S>& value, const S& prototype) {
+    const YAML::Node n = take(key);
+    if (!n || n.IsNull()) return;
+    if (!n.IsSequence()) fail(n, key, YAML::Dump(n), "a list of mappings");
+    value.clear();
+    for (std::size_t i = 0; i < n.size(); ++i) {
+      const std::string item = std::string(key) + "[" + std::to_string(i) + "]";
+      if (!n[i].IsMap()) fail(n[i], item.c_str(), YAML::Dump(n[i]), "a mapping of keys");
+      S element = prototype;
+      read_struct(n[i], source_, path(item.c_str()), element);
+      value.push_back(std::move(element));
+    }
+  }
+
+  /// Fails on the first key that no field consumed.
+  void finish() const;
+
+ private:
+  void refuse_duplicates() const;
+  std::string utf8(const char* key, const YAML::Node& n, const std::string& text) const;
+  YAML::Node take(const char* key);
+  std::string scalar(const char* key, const YAML::Node& n, const char* want) const;
+  std::string path(const char* key) const;
+  std::string where(const YAML::Node& n) const;
+  static std::string range_text(double lo, double hi, const char* unit);
+  static bool parse_unsigned(const std::string& text, double lo, double hi, unsigned long long& v);
+  static bool parse_signed(const std::string& text, double lo, double hi, long long& v);
+  static bool parse_double(const std::string& text, double lo, double hi, double& v);
+  [[noreturn]] void fail(const YAML::Node& n, const char* key, const std::string& value,
+                         const std::string& expected) const;
+
+  const YAML::Node node_;
+  std::string source_, prefix_;
+  std::set<std::string> seen_;
+  std::vector<std::string> order_;
+};
+
+/// Writes a struct's fields into JSON (the same fields() the reader reads).
+class JsonWriter {
+ public:
+  explicit JsonWriter(nlohmann::json& out) : out_(out) {}
+
+  /// @p value's fields as one JSON object.
+  template <class S>
+  static nlohmann::json write_struct(S& value) {
+    nlohmann::json out = nlohmann::json::object();
+    JsonWriter w(out);
+    value.fields(w);
+    return out;
+  }
+
+  template <class T>
+  void num(const char* key, T& value, double, double, const char*) { out_[key] = value; }
+  void flag(const char* key, bool& value) { out_[key] = value; }
+  void text(const char* key, std::string& value) { out_[key] = value; }
+  template <class Choices = std::initializer_list<const char*>>
+  void choice(const char* key, std::string& value, const Choices&) { out_[key] = value; }
+  void vec3(const char* key, Vec3d& value, const char*) { out_[key] = {value.x(), value.y(), value.z()}; }
+  void points2(const char* key, std::vector<Vec2d>& value, const char*) {
+    out_[key] = nlohmann::json::array();
+    for (const Vec2d& p : value) out_[key].push_back({p.x(), p.y()});
+  }
+  void strings(const char* key, std::vector<std::string>& value, const std::vector<std::string>&) { out_[key] = value; }
+  void seeds(const char* key, std::vector<std::uint64_t>& value, bool) { out_[key] = value; }
+  template <class S>
+  void sub(const char* key, S& value) { out_[key] = write_struct(value); }
+  template <class S>
+  void list(const char* key, std::vector<S>& value, const S&) {
+    out_[key] = nlohmann::json::array();
+    for (S& element : value) out_[key].push_back(write_struct(element));
+  }
+
+ private:
+  nlohmann::json& out_;
+};
+
+}  // namespace kf::io
