@@ -350,7 +350,16 @@ StagedOutput::StagedOutput(const fs::path& target, bool force, OutputKind kind, 
 
   // the staging folder, marked as this process's before anything else goes in
   folder_ = staging_path(target_, static_cast<long>(::getpid()));
-  fs::remove_all(folder_, ec);
+  // a folder of that name left by an earlier kfsim process with our id is ours to remove; anything else is not
+  if (fs::exists(fs::symlink_status(folder_, ec))) {
+    if (!fs::is_directory(fs::symlink_status(folder_, ec)) || !read_output_marker(folder_, nullptr)) {
+      const fs::path mine = folder_;
+      folder_.clear();
+      throw OutputError(mine.string() + ": exists and is not kfsim's staging; move it away (kfsim stages " +
+                        target_.string() + " there)");
+    }
+    fs::remove_all(folder_, ec);
+  }
   ++g_staged;
   counted_ = true;
   try {

@@ -155,6 +155,16 @@ TEST_F(OutputTest, OnlyStagingThatKfsimMarkedIsSwept) {
   EXPECT_TRUE(fs::exists(dir_ / "res/metrics.json"));
 }
 
+TEST_F(OutputTest, AUserFolderWithThisProcesssStagingNameIsNeverRemoved) {
+  // the staging name this process would use is taken by a folder kfsim did not mark: refused, kept
+  const fs::path taken = staging_path(dir_ / "res", ::getpid());
+  fs::create_directories(taken);
+  write_file(taken / "notes.txt", "precious");
+  EXPECT_THROW(StagedOutput(dir_ / "res", false, OutputKind::Folder, "run"), OutputError);
+  EXPECT_EQ(read(taken / "notes.txt"), "precious");
+  EXPECT_FALSE(fs::exists(dir_ / "res"));
+}
+
 TEST_F(OutputTest, ForceReplacesOnlyFoldersKfsimMarked) {
   // a web app (manifest.json) and an ML experiment (metrics.json): common names prove nothing
   fs::create_directories(dir_ / "webapp");
