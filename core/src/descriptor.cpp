@@ -44,7 +44,8 @@ inline double fast_log2(double x) {
 
 // the binning constants of a config
 struct Binning {
-  double r_min, r_max, log2_r_min, ring_scale, z_min, height_scale, inv_r_max;
+  double r_min, r_max, log2_r_min, ring_scale, z_min, height_scale;
+  double w_per_m, w_const;  // a point's A/B weight: clamp(r) * w_per_m + w_const
   explicit Binning(const DescriptorConfig& c)
       : r_min(c.min_range_m),
         r_max(c.max_range_m),
@@ -52,7 +53,8 @@ struct Binning {
         ring_scale(PolarHistogramDescriptor::kRings / (fast_log2(c.max_range_m) - log2_r_min)),
         z_min(c.z_min_m),
         height_scale(PolarHistogramDescriptor::kHeightBands / (c.z_max_m - c.z_min_m)),
-        inv_r_max(1.0 / c.max_range_m) {}
+        w_per_m(c.weight == "unit" ? 0.0 : 1.0 / c.max_range_m),
+        w_const(c.weight == "unit" ? 1.0 : 0.0) {}
 };
 
 // every point's bins and weights, for one chunk of points
@@ -74,7 +76,7 @@ struct Chunk {
   const double inv_r = 1.0 / std::max(r, 1e-12);  // a point on the z axis: no azimuth, elevation +-90 deg
   const double rc = std::clamp(r, b.r_min, b.r_max);
   chunk.valid[i] = ok ? 1.0 : 0.0;
-  chunk.w[i] = ok ? rc * b.inv_r_max : 0.0;
+  chunk.w[i] = ok ? rc * b.w_per_m + b.w_const : 0.0;
   soft_bin((fast_log2(rc) - b.log2_r_min) * b.ring_scale, R, chunk.ring[i], chunk.ring_f[i]);
   soft_bin((zs - b.z_min) * b.height_scale, H, chunk.band[i], chunk.band_f[i]);
   soft_bin((std::clamp(zs * inv_r, -1.0, 1.0) + 1.0) * (0.5 * E), E, chunk.elev[i], chunk.elev_f[i]);
@@ -134,7 +136,8 @@ inline void first_pass_sse2(const Vec3d& p0, const Vec3d& p1, const Binning& b, 
   const __m128d inv_r = _mm_div_pd(one, _mm_max_pd(_mm_set1_pd(1e-12), r));
   const __m128d rc = clamp_pd(r, b.r_min, b.r_max);
   _mm_storeu_pd(chunk.valid + i, _mm_and_pd(ok, one));
-  _mm_storeu_pd(chunk.w + i, _mm_and_pd(ok, _mm_mul_pd(rc, _mm_set1_pd(b.inv_r_max))));
+  _mm_storeu_pd(chunk.w + i,
+                _mm_and_pd(ok, _mm_add_pd(_mm_mul_pd(rc, _mm_set1_pd(b.w_per_m)), _mm_set1_pd(b.w_const))));
   soft_bin_pd(_mm_mul_pd(_mm_sub_pd(fast_log2_pd(rc), _mm_set1_pd(b.log2_r_min)), _mm_set1_pd(b.ring_scale)), R,
               chunk.ring + i, chunk.ring_f + i);
   soft_bin_pd(_mm_mul_pd(_mm_sub_pd(zs, _mm_set1_pd(b.z_min)), _mm_set1_pd(b.height_scale)), H, chunk.band + i,

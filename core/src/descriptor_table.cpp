@@ -12,7 +12,7 @@ DescriptorRegistry& descriptors() {
       "descriptor.type",
       {{PolarHistogramDescriptor::kName,
         "training-free and yaw invariant: range x height histogram, azimuthal harmonics, elevation profile",
-        "descriptor: {min_range, max_range, z_min, z_max}",
+        "descriptor: {min_range, max_range, z_min, z_max, weight}",
         [](const DescriptorConfig& c) { return std::make_unique<PolarHistogramDescriptor>(c); }},
        {LearnedDescriptor::kName, "a slim OverlapTransformer on a range image (libtorch; shipped weights)",
         "descriptor: {weights, rows, columns}",

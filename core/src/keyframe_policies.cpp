@@ -156,6 +156,14 @@ KeyframeDecision DescriptorKeyframePolicy::decide(const Iso3d& T_world_sensor, c
   const bool has_novelty = config_.novelty == "overlap" || !stats.descriptor.empty();
   if (std::isfinite(d_min)) out.descriptor_distance = d_min;
 
+  // a keyframe that is not novel enough counts at its marginal value alpha - gamma = d_min
+  auto add_with_gamma = [&](const char* reason) {
+    out.add = true, out.reason = reason;
+    const double d = std::isfinite(d_min) ? d_min : 0.0;
+    out.gamma = std::max(0.0, config_.alpha - d);
+    objective_ += d;
+    gamma_sum_ += out.gamma;
+  };
   // lines 2-3: the first keyframe, or far in descriptor space: add with no suboptimality
   if (keyframes.empty()) {
     out.add = true, out.reason = "first";
@@ -163,12 +171,10 @@ KeyframeDecision DescriptorKeyframePolicy::decide(const Iso3d& T_world_sensor, c
     out.add = true, out.reason = "descriptor";
     objective_ += d_min;
   } else if (stats.degeneracy >= config_.beta && degeneracy_keyframe_allowed(T_world_sensor, stats, keyframes)) {
-    // lines 5-8: degenerate alignment: add, at a marginal value alpha - gamma = d_min
-    out.add = true, out.reason = "degeneracy";
-    const double d = std::isfinite(d_min) ? d_min : 0.0;
-    out.gamma = std::max(0.0, config_.alpha - d);
-    objective_ += d;
-    gamma_sum_ += out.gamma;
+    add_with_gamma("degeneracy");  // lines 5-8: degenerate alignment
+  } else if (config_.max_gap_m > 0.0 &&
+             nearest_keyframe(T_world_sensor.translation(), keyframes, 0.0).distance_m > config_.max_gap_m) {
+    add_with_gamma("gap");  // beyond the paper: farther than max_gap from every keyframe
   }
   if (out.add && config_.novelty == "overlap") keyframe_voxels_.push_back(std::move(voxels));
   return out;

@@ -87,7 +87,8 @@ std::vector<float> reference_descriptor(const std::vector<Vec3d>& points, const 
     const double r = std::sqrt(xs * xs + ys * ys);
     const double inv_r = 1.0 / std::max(r, 1e-12);
     const double rc = std::clamp(r, r_min, r_max);
-    const double valid = ok ? 1.0 : 0.0, w = ok ? rc * (1.0 / r_max) : 0.0;
+    const double w_point = config.weight == "unit" ? 1.0 : rc * (1.0 / r_max);
+    const double valid = ok ? 1.0 : 0.0, w = ok ? w_point : 0.0;
     int ring = 0, band = 0, elev = 0;
     double ring_f = 0.0, band_f = 0.0, elev_f = 0.0;
     reference_bin((reference_log2(rc) - log2_r_min) * ring_scale, R, ring, ring_f);
@@ -167,8 +168,10 @@ TEST(Descriptor, ComputeIsBitIdenticalToTheOnePassReference) {
   other.max_range_m = 40.0;
   other.z_min_m = -2.0;
   other.z_max_m = 3.0;
+  DescriptorConfig unit;
+  unit.weight = "unit";
   int cases = 0;
-  for (const DescriptorConfig& config : {DescriptorConfig{}, other}) {
+  for (const DescriptorConfig& config : {DescriptorConfig{}, other, unit}) {
     const PolarHistogramDescriptor desc(config);
     auto check = [&](const std::vector<Vec3d>& points, const char* what) {
       const std::vector<float> got = desc.compute(points), want = reference_descriptor(points, config);
@@ -185,7 +188,37 @@ TEST(Descriptor, ComputeIsBitIdenticalToTheOnePassReference) {
       check(mixed, "random with odd points");
     }
   }
-  EXPECT_EQ(cases, 28);
+  EXPECT_EQ(cases, 42);
+}
+
+// The point weight in A: two rings at their centres (log-spaced, so no point splits between rings) with equal point
+// counts hold equal mass with unit weights, and mass in the ratio of their ranges with range weights
+TEST(Descriptor, UnitWeightsCountPointsRangeWeightsScaleThemByRange) {
+  using D = PolarHistogramDescriptor;
+  const DescriptorConfig range_weights;
+  DescriptorConfig unit = range_weights;
+  unit.weight = "unit";
+  const double log2_span = std::log2(range_weights.max_range_m / range_weights.min_range_m);
+  auto ring_centre = [&](int j) { return range_weights.min_range_m * std::exp2((j + 0.5) * log2_span / D::kRings); };
+  const int near = 3, far = 11;
+  const double z = 0.5;  // the centre of height band 3 (bands of 1 m from -3 m)
+  std::vector<Vec3d> cloud;
+  for (int ring : {near, far})
+    for (int k = 0; k < 360; ++k) {
+      const double a = k * M_PI / 180.0;
+      cloud.emplace_back(ring_centre(ring) * std::cos(a), ring_centre(ring) * std::sin(a), z);
+    }
+  auto ring_mass = [](const std::vector<float>& d, int ring) {
+    double s = 0.0;
+    for (int b = 0; b < D::kHeightBands; ++b) s += static_cast<double>(d[D::kOffsetA + ring * D::kHeightBands + b]) *
+                                                   d[D::kOffsetA + ring * D::kHeightBands + b];
+    return s;
+  };
+  const std::vector<float> du = make_descriptor(unit)->compute(cloud);
+  const std::vector<float> dr = make_descriptor(range_weights)->compute(cloud);
+  EXPECT_NEAR(ring_mass(du, far) / ring_mass(du, near), 1.0, 1e-3);
+  EXPECT_NEAR(ring_mass(dr, far) / ring_mass(dr, near), ring_centre(far) / ring_centre(near), 1e-3 * 8);
+  EXPECT_NEAR(norm_of(du), 1.0, 1e-6);
 }
 
 TEST(Descriptor, UnitNormAndDimension) {

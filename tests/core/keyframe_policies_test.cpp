@@ -195,6 +195,44 @@ TEST(Alg1, SpacedDegeneracyRuleKeepsDliosAdaptiveDistance) {
   }
 }
 
+// max_gap (beyond the paper): with one descriptor for every scan (a saturated descriptor: nothing looks novel) the
+// paper's rule adds only the first scan; max_gap 3 m adds the first scan farther than 3 m from every keyframe, at
+// gamma = alpha - d_min = alpha, and an earlier keyframe nearby (a revisit) counts as near
+TEST(Alg1, MaxGapAddsWhereEveryKeyframeIsFartherThanIt) {
+  const std::vector<float> same(8, 0.5f);
+  for (double max_gap : {0.0, 3.0}) {
+    DescriptorKeyframeConfig config;
+    config.max_gap_m = max_gap;
+    DescriptorKeyframePolicy policy(config);
+    std::vector<KeyframeInfo> keyframes;
+    std::vector<double> added_at;
+    std::vector<std::string> reasons;
+    // out along x every 0.5 m to 10 m, then back: the way back is near the keyframes of the way out
+    for (int i = 0; i <= 40; ++i) {
+      const double x = 0.5 * (i <= 20 ? i : 40 - i);
+      ScanStats stats;
+      stats.descriptor = same;
+      Iso3d T = Iso3d::Identity();
+      T.translation() = Vec3d(x, 0.0, 0.0);
+      const KeyframeDecision d = policy.decide(T, stats, keyframes);
+      if (!d.add) continue;
+      if (!keyframes.empty()) {
+        EXPECT_DOUBLE_EQ(d.gamma, config.alpha);
+      }
+      keyframes.push_back(KeyframeInfo{static_cast<int>(keyframes.size()), 0, T, same});
+      added_at.push_back(x);
+      reasons.emplace_back(d.reason);
+    }
+    if (max_gap == 0.0) {
+      EXPECT_EQ(added_at, (std::vector<double>{0.0}));
+    } else {
+      EXPECT_EQ(added_at, (std::vector<double>{0.0, 3.5, 7.0}));
+      EXPECT_EQ(reasons, (std::vector<std::string>{"first", "gap", "gap"}));
+      EXPECT_DOUBLE_EQ(policy.gamma_sum(), 2 * config.alpha);
+    }
+  }
+}
+
 // the rules, the gamma bookkeeping, and the proposition f(K) >= (alpha / 2) f(K*) - sum gamma against the
 // brute-force optimum over every keyframe set of the same size drawn from the same scans
 TEST(Alg1, RulesAndTheSuboptimalityBoundAgainstBruteForce) {

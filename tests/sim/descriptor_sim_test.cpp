@@ -1,7 +1,8 @@
 // The default descriptor graded against ground truth on simulated drives: over scan pairs, descriptor distance
 // falls as the true voxel Jaccard overlap (0.5 m voxels, ground-truth poses) rises (Spearman rank correlation), in
 // every scene with both sensors; and on the second lap of a loop the nearest first-lap descriptor was taken within
-// 5 m of the query (recall@1).
+// 5 m of the query (recall@1); and the distance against true displacement is the same for both sensors with
+// unit point weights (the sensor-agnostic property Alg. 1's alpha needs).
 #include "kf/core/descriptor.hpp"
 #include "kf/core/keyframe_policies.hpp"
 
@@ -147,4 +148,68 @@ TEST(DescriptorRecall, SecondLapFindsFirstLapPlace) {
       EXPECT_GT(queries, 10);
       EXPECT_GT(recall, 0.9);
     }
+}
+
+namespace {
+
+// median of @p v (copied)
+double median_of(std::vector<double> v) {
+  std::nth_element(v.begin(), v.begin() + static_cast<std::ptrdiff_t>(v.size() / 2), v.end());
+  return v[v.size() / 2];
+}
+
+// the median descriptor distance between scans whose true positions are lo..hi metres apart (lo = 0: the scans
+// of the 2 s standstill, i.e. the noise floor)
+double distance_at(const std::vector<Sample>& samples, const std::vector<std::vector<float>>& d, double lo,
+                   double hi) {
+  std::vector<double> out;
+  for (std::size_t i = 0; i < samples.size(); ++i)
+    for (std::size_t j = i + 1; j < samples.size(); ++j) {
+      const double m = (samples[i].T_world_sensor.translation() - samples[j].T_world_sensor.translation()).norm();
+      if ((lo == 0.0 && m < 1e-3) || (lo > 0.0 && m >= lo && m < hi)) out.push_back(descriptor_distance(d[i], d[j]));
+    }
+  return out.empty() ? -1.0 : median_of(out);
+}
+
+}  // namespace
+
+// Alg. 1 compares the descriptor distance with one alpha for every sensor, so the distance a given displacement
+// produces must not depend on the sensor. With unit point weights it does not: the OS0-32 / OS1-128 ratio of the
+// median distance 1-2 m and 2-4 m apart stays within 1.15 (measured 1.09) in the forest and on the campus, while
+// the range weights give the OS0-32 1.29x the OS1-128's distance here (1.7x at 1024 columns on 45 m loops,
+// reports/tradeoffs/unit_weight): the OS0-32's short reach puts its weight in few sparse far returns, which the
+// dropouts thin anew every scan. The standstill floor falls with unit weights too.
+TEST(DescriptorAgnostic, DistanceAgainstDisplacementIsTheSameForBothSensorsWithUnitWeights) {
+  DescriptorConfig unit;
+  unit.weight = "unit";
+  const auto by_range = make_descriptor(), by_unit = make_descriptor(unit);
+  double worst_unit = 1.0, worst_range = 1.0;
+  for (const char* scene : {"forest", "campus"}) {
+    // [sensor][weight] -> distance at 1-2 m and 2-4 m, floor
+    double at[2][2][3] = {};
+    for (int m = 0; m < 2; ++m) {
+      const char* model = m == 0 ? "os0-32" : "os1-128";
+      const std::vector<Sample> samples = simulate(drive(scene, model, 6.0, 3.0), 2, true);
+      for (int w = 0; w < 2; ++w) {
+        std::vector<std::vector<float>> d;
+        for (const Sample& s : samples) d.push_back((w == 0 ? by_range : by_unit)->compute(s.points));
+        at[m][w][0] = distance_at(samples, d, 1.0, 2.0);
+        at[m][w][1] = distance_at(samples, d, 2.0, 4.0);
+        at[m][w][2] = distance_at(samples, d, 0.0, 0.0);
+        std::printf("agnostic %-7s %-8s %-5s 1-2 m %.3f  2-4 m %.3f  standstill %.4f\n", scene, model,
+                    w == 0 ? "range" : "unit", at[m][w][0], at[m][w][1], at[m][w][2]);
+        for (double v : at[m][w]) EXPECT_GT(v, 0.0) << "no pairs";
+      }
+    }
+    for (int k = 0; k < 2; ++k) {
+      const double ratio_range = at[0][0][k] / at[1][0][k], ratio_unit = at[0][1][k] / at[1][1][k];
+      worst_range = std::max({worst_range, ratio_range, 1.0 / ratio_range});
+      worst_unit = std::max({worst_unit, ratio_unit, 1.0 / ratio_unit});
+    }
+    for (int m = 0; m < 2; ++m) EXPECT_LT(at[m][1][2], at[m][0][2]) << scene << ": unit weights lower the floor";
+  }
+  std::printf("agnostic worst OS0-32 / OS1-128 ratio: range weights %.2f, unit weights %.2f\n", worst_range,
+              worst_unit);
+  EXPECT_LT(worst_unit, 1.15);
+  EXPECT_GT(worst_range, 1.2);  // the test tells the two weightings apart
 }

@@ -1,10 +1,12 @@
 #!/usr/bin/python3
 """Keyframes and accuracy against dlio's, calibration seeds apart from held-out ones (see README.md).
 
-usage: split.py SWEEP_FOLDER_OR_RUNS_CSV CALIBRATION_SEEDS [FIGURE]
+usage: split.py SOURCE[,SOURCE...] CALIBRATION_SEEDS [FIGURE]
 
-SWEEP_FOLDER: a finished `kfsim sweep` folder; its per-run, per-strategy figures are written next to FIGURE (or
-to ./runs.csv) as runs.csv, one line per (scenario, seed, strategy). RUNS_CSV: such a file, read back.
+SOURCE: a finished `kfsim sweep` folder, or a runs CSV written by this script; several (comma-separated) are
+joined by (scenario, seed), so sweeps of other strategies on the same scenarios and seeds add columns. The rows
+of the sweep folders are written next to FIGURE (or to ./runs.csv) as FIGURE_runs.csv, one line per (scenario,
+seed, strategy). One source must hold the strategy dlio.
 CALIBRATION_SEEDS: comma-separated seeds; the other seeds are the held-out ones. Prints per scene and part the
 median over seeds of each strategy's keyframes, keyframe MB, 4-DoF and SE(3) ATE with the median ratio to dlio
 of the same seed, and each seed's 4-DoF ratio. FIGURE: also FIGURE.png, the median ratios (gnuplot, pngcairo).
@@ -34,15 +36,19 @@ def from_sweep(root):
 def main():
     source, cal = sys.argv[1], set(int(x) for x in sys.argv[2].split(','))
     figure = sys.argv[3] if len(sys.argv) > 3 else None
-    if os.path.isdir(source):
-        rows = from_sweep(source)
+    rows, swept = [], []
+    for src in source.split(','):
+        if os.path.isdir(src):
+            swept += from_sweep(src)
+        else:
+            rows += list(csv.DictReader(open(src)))
+    if swept:
         out = (figure + '_runs.csv') if figure else 'runs.csv'
         with open(out, 'w', newline='') as f:
             w = csv.DictWriter(f, ['scenario', 'seed', 'strategy'] + FIELDS, lineterminator='\n')
             w.writeheader()
-            w.writerows(rows)
-    else:
-        rows = list(csv.DictReader(open(source)))
+            w.writerows(swept)
+    rows += swept
     data = collections.defaultdict(dict)
     for r in rows:
         data[(r['scenario'], int(r['seed']))][r['strategy']] = [float(r[k]) for k in FIELDS]

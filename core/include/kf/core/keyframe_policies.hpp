@@ -39,7 +39,8 @@ struct ScanStats {
 /// A keyframe policy's answer for one scan.
 struct KeyframeDecision {
   bool add = false;
-  const char* reason = "";  ///< why it was added: "first", "distance", "rotation", "descriptor", "degeneracy"
+  const char* reason = "";  ///< why it was added: "first", "distance", "rotation", "descriptor", "degeneracy",
+                             ///< "gap"
   /// Alg. 1: distance in descriptor space to the nearest keyframe (NaN for other policies / no keyframes)
   double descriptor_distance = std::numeric_limits<double>::quiet_NaN();
   double gamma = 0.0;       ///< Alg. 1: the suboptimality this keyframe adds, alpha - descriptor distance
@@ -155,6 +156,10 @@ struct DescriptorKeyframeConfig {
   std::string novelty = "descriptor";
   double overlap_voxel_m = 0.5;    ///< "overlap": voxel edge of the Jaccard overlap [m]
   double overlap_radius_m = 100.0; ///< "overlap": keyframes farther than this count as overlap 0 [m]
+  /// Beyond the paper: a scan is also a keyframe where the nearest keyframe is farther than this [m] (0: off, the
+  /// paper). A global descriptor saturates where a scene looks alike everywhere (a homogeneous forest: the distance
+  /// stops growing beyond about 6 m of travel, reports/tradeoffs/unit_weight), so without it the gaps reach 30 m.
+  double max_gap_m = 0.0;
 
   template <class V> void fields(V& v) {
     v.num("alpha", alpha, 1e-6, 2.0, "");
@@ -163,6 +168,7 @@ struct DescriptorKeyframeConfig {
     v.choice("novelty", novelty, {"descriptor", "overlap"});
     v.num("overlap_voxel", overlap_voxel_m, 0.01, 100.0, "m");
     v.num("overlap_radius", overlap_radius_m, 0.0, 1e6, "m");
+    v.num("max_gap", max_gap_m, 0.0, 1e6, "m");
   }
 };
 
@@ -176,7 +182,9 @@ double jaccard(const std::vector<std::uint64_t>& a, const std::vector<std::uint6
 /// The paper's Alg. 1 (DESIGN.md Sec. 5): with d_min the descriptor distance to the nearest keyframe,
 ///   no keyframes yet: add, gamma = 0;  d_min > alpha: add, gamma = 0;
 ///   else d = degeneracy >= beta (and, with degeneracy_rule "spaced", no keyframe within DLIO's adaptive
-///   distance clamp(m, 0.5, 5) m): add, gamma = alpha - d_min;  else: do not add.
+///   distance clamp(m, 0.5, 5) m): add, gamma = alpha - d_min;
+///   else (max_gap > 0, beyond the paper) the nearest keyframe farther than max_gap: add, gamma = alpha - d_min;
+///   else: do not add.
 /// It keeps f(K) = sum over keyframes of the descriptor distance to the nearest earlier one (the first counts 0,
 /// f of one keyframe being 0) and sum gamma, so that f(K) >= (alpha / 2) f(K*) - sum gamma (the paper's
 /// proposition) gives f(K*) <= 2 (f(K) + sum gamma) / alpha.
