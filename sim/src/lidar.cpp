@@ -20,6 +20,7 @@
 #include <immintrin.h>
 
 #include "kf/core/random.hpp"
+#include "kf/sim/footprint.hpp"
 #include "kf/sim/porous_crowns.hpp"
 
 namespace kf::sim {
@@ -63,6 +64,9 @@ constexpr double kAmbientSky = 200.0;
 // 32 bits decide the dropout, its high 32 bits the range noise. Signal and ambient carry no shot noise: that would
 // take two more gaussians per pixel, for fields nothing downstream grades.
 constexpr std::uint64_t kStreamPixel = stream_id("lidar_pixel");
+// rng stream of the second returns' words (LidarConfig::footprint with dual returns), keyed further by (scan, column,
+// row): one 64-bit word per second return, used as the first return's pixel word is
+constexpr std::uint64_t kStreamSecondReturn = stream_id("lidar_return2");
 
 // 8-wide packets: the native width of the AVX2 kernels pinned below
 constexpr int kPacket = 8;
@@ -140,8 +144,10 @@ double gaussian(std::uint32_t word, CounterRng& more) {
 // the 64-bit word of pixel (column, row): word row % 4 of the Philox block keyed by (seed, kStreamPixel, scan,
 // column, row / 4), so four pixels of a column share one block
 constexpr int kRowsPerBlock = 4;
-// extra draws of a pixel (ziggurat rejections) come from its own key, above every block key
+// extra draws of a pixel (ziggurat rejections) come from its own key, above every block key; a second return's
+// from the key above those
 constexpr std::uint64_t kExtraKey = std::uint64_t{1} << 32;
+constexpr std::uint64_t kExtraKeySecondReturn = std::uint64_t{2} << 32;
 
 /// The pixel words of rows 4 block .. 4 block + 3 for columns begin .. end - 1: the Philox4x64-10 block
 /// CounterRng(seed, kStreamPixel, scan, column, block) draws first, written to words[(column - begin) * 4 + w].
@@ -286,13 +292,13 @@ LidarModelRegistry& lidar_models() {
         [] {
           return with_beams({.prod_line = "OS-0-32", .beam_origin_offset = 27.67e-3, .max_range = 75.0,
                              .range_10pct = 15.0, .range_80pct = 45.0, .sigma_min = 0.01, .sigma_max = 0.05,
-                             .range_10pct_50 = 20.0},
+                             .range_10pct_50 = 20.0, .beam_divergence = 0.35 * kDeg},
                             kOs0Altitude, kOs0Azimuth, 36.18e-3);
         }},
        {"os1-128", "Ouster OS1-128: 128 beams from +20.47 to -21.95 deg, 200 m", "", [] {
           return with_beams({.prod_line = "OS-1-128", .beam_origin_offset = 16.721e-3, .max_range = 200.0,
                              .range_10pct = 90.0, .range_80pct = 170.0, .sigma_min = 0.005, .sigma_max = 0.03,
-                             .range_10pct_50 = 120.0},
+                             .range_10pct_50 = 120.0, .beam_divergence = 0.18 * kDeg},
                             kOs1Altitude, kOs1AzimuthPattern, 38.195e-3);
         }}});
   return table;
@@ -346,6 +352,29 @@ SensorIntrinsics make_intrinsics(const LidarConfig& config) {
                                   "the minimum range)");
     in.ambient_klx = block->ambient_klx;
     in.min_range_threshold_cm = threshold;
+  }
+
+  // the beam footprint: its pattern, the beam's widths (the model's divergence unless given: the datasheets' 0.18 deg
+  // FWHM for the OS1, 0.35 deg for the OS0, issue 23), dual returns and their separation
+  if (const auto& block = config.footprint) {
+    if (block->sub_rays != 7 && block->sub_rays != 19)
+      throw std::invalid_argument("lidar.footprint.sub_rays: " + std::to_string(block->sub_rays) +
+                                  " (expected 7 or 19)");
+    if (!(block->beam_divergence_fwhm_deg >= 0.0 && block->beam_divergence_fwhm_deg <= 5.0))
+      throw std::invalid_argument("lidar.footprint.beam_divergence_fwhm_deg: " +
+                                  std::to_string(block->beam_divergence_fwhm_deg) +
+                                  " deg (expected 0 to 5; 0 = the model's)");
+    if (!(block->aperture_mm >= 0.0 && block->aperture_mm <= 100.0))
+      throw std::invalid_argument("lidar.footprint.aperture_mm: " + std::to_string(block->aperture_mm) +
+                                  " mm (expected 0 to 100)");
+    if (!(block->min_separation_m >= 0.0 && block->min_separation_m <= 100.0))
+      throw std::invalid_argument("lidar.footprint.min_separation_m: " + std::to_string(block->min_separation_m) +
+                                  " m (expected 0 to 100)");
+    in.footprint_sub_rays = block->sub_rays;
+    if (block->beam_divergence_fwhm_deg > 0.0) in.beam_divergence = block->beam_divergence_fwhm_deg * kDeg;
+    in.aperture = 1e-3 * block->aperture_mm;
+    in.dual_returns = block->dual_returns;
+    in.min_separation = block->min_separation_m;
   }
 
   // range limits
@@ -609,6 +638,34 @@ LidarSimulator::LidarSimulator(const RayCaster& caster, const SensorIntrinsics& 
     object_shade_.push_back(static_cast<float>(std::clamp(std::round(rho), 0.0, 255.0)));  // an integer, exact
     object_snr_.push_back(snr_one_metre_of(intrinsics_, rho, intrinsics_.ambient_klx));
   }
+
+  // the beam footprint: each beam's sub-rays (footprint.hpp), turned from the beam by sigma_d p and displaced by
+  // sigma_a p along its horizontal axis e_h = [-sin theta_a, cos theta_a, 0] and vertical axis
+  // e_v = [-cos theta_a sin phi, -sin theta_a sin phi, cos phi]; sub-ray 0, the centre, is the beam's own ray
+  if (const int S = intrinsics_.footprint_sub_rays; S > 0) {
+    const std::vector<SubRay>& pattern = footprint_pattern(S);
+    const double sigma_a = intrinsics_.aperture * kSigmaPerFwhm, sigma_d = intrinsics_.beam_divergence * kSigmaPerFwhm;
+    for (int i = 0; i < intrinsics_.rows(); ++i) {
+      const auto ii = static_cast<size_t>(i);
+      const double theta_a = -intrinsics_.azimuth_rad[ii], phi = intrinsics_.altitude_rad[ii];
+      const Vec3d d(beam_direction_[0][ii], beam_direction_[1][ii], beam_direction_[2][ii]);
+      const Vec3d e_h(-std::sin(theta_a), std::cos(theta_a), 0.0);
+      const Vec3d e_v(-std::cos(theta_a) * std::sin(phi), -std::sin(theta_a) * std::sin(phi), std::cos(phi));
+      for (int s = 0; s < S; ++s) {
+        const SubRay& p = pattern[static_cast<size_t>(s)];
+        const Vec3d across = p.x * e_h + p.y * e_v;
+        const Vec3d direction = s == 0 ? d : Vec3d((d + sigma_d * across).normalized());
+        const Vec3d offset = s == 0 ? Vec3d::Zero() : Vec3d(sigma_a * across);
+        for (int a = 0; a < 3; ++a) {
+          sub_ray_direction_.push_back(direction[a]);
+          sub_ray_offset_.push_back(offset[a]);
+        }
+      }
+    }
+    for (const SubRay& p : pattern) sub_ray_weight_.push_back(static_cast<float>(p.weight));
+    for (size_t id = 0; id < caster_.object_count(); ++id)
+      object_reflectivity_.push_back(caster_.reflectivity(static_cast<std::uint32_t>(id)));
+  }
 }
 
 namespace {
@@ -622,6 +679,9 @@ struct ShadeContext {
   const double* object_snr;
   std::int32_t min_range_mm;
   std::uint64_t seed, scan;
+  // the key above which a pixel's extra draws (ziggurat rejections) lie: kExtraKey, or kExtraKeySecondReturn for
+  // second returns
+  std::uint64_t extra_key;
   // the intrinsics the model reads, in float as it uses them: beam origin offset n [m], min range [m], sigma_min
   // and sigma_max - sigma_min [m]
   float n, min_range, sigma_min, sigma_span;
@@ -852,6 +912,22 @@ using vu = std::uint32_t __attribute__((vector_size(32)));
 
 constexpr int kPackets = kChunkColumns / kPacket;
 
+/// What the footprint path reads (LidarConfig::footprint; LidarSimulator's tables): per (row, sub-ray) the sub-ray's
+/// direction and origin offset at theta_e = 0 (3 doubles each, lidar frame), per sub-ray its weight, per object id
+/// its reflectivity [%], and what the per-lane object rows are made from.
+struct FootprintTables {
+  int sub_rays;
+  const double* direction;
+  const double* offset;
+  const float* weight;
+  const float* reflectivity;
+  double min_separation;  // [m]
+  bool dual;
+  const SensorIntrinsics* intrinsics;
+  double gamma;           // the simple model's R90 exponent
+  double photons;         // signal photons per (rho cos(a) / m^2)
+};
+
 /// One chunk of columns traced row by row: packets of one beam across kPacket consecutive columns, so each beam's
 /// output row is written sequentially. A row is traced packet by packet first and shaded after, so the model
 /// runs back to back over Embree's long-written results, its latency overlapped across packets.
@@ -871,6 +947,11 @@ struct ChunkTracer {
   std::array<std::uint64_t, static_cast<size_t>(kChunkColumns + kPacket) * kRowsPerBlock> words;
   // per packet: whether its columns' words of the current block are drawn yet
   std::array<bool, kPackets> drawn;
+  // the beam footprint (null: one centre ray per pixel) and its sub-rays' hits in the current row, at
+  // s * kChunkColumns + column - begin: ray parameter, geometry and primitive ids, Embree's normal
+  const FootprintTables* footprint;
+  std::vector<float> sub_t, sub_ng;  // sub_ng: 3 floats per hit
+  std::vector<unsigned> sub_geom, sub_prim;
 
   /// Sets the ray fields Embree never writes, once.
   void reset_packets() {
@@ -904,6 +985,157 @@ struct ChunkTracer {
       context->row = static_cast<std::uint32_t>(i);
       context->column0 = static_cast<std::uint32_t>(m0);
       rtcIntersect8(valid, scene, &context->context, &packet);
+    }
+  }
+
+  /// Traces every sub-ray of row @p i (LidarConfig::footprint; @p beam: the centre's direction) and keeps its hits:
+  /// sub-ray s of pixel (i, m) starts at the beam origin plus B_m offset_s and runs along B_m direction_s, its
+  /// crown draws keyed by (pixel, s) (sub-ray 0 is the centre: the ray of the path without a footprint).
+  void trace_footprint_row(int i) {
+    const int S = footprint->sub_rays;
+    alignas(32) int valid[kPacket];
+    for (int s = 0; s < S; ++s) {
+      const double* direction = footprint->direction + 3 * static_cast<size_t>(i * S + s);
+      const double* offset = footprint->offset + 3 * static_cast<size_t>(i * S + s);
+      context->sub_ray = static_cast<std::uint32_t>(s);
+      for (int m0 = begin; m0 < end; m0 += kPacket) {
+        const int count = std::min(kPacket, end - m0);
+        RTCRayHit8& packet = packets[static_cast<size_t>((m0 - begin) / kPacket)];
+        fill(tables, static_cast<size_t>(m0), direction, packet);
+        // the origin's offset turned into the world (the frames are padded by a packet, as fill reads them)
+        if (s > 0)
+          for (int k = 0; k < kPacket; ++k) {
+            const auto m = static_cast<size_t>(m0 + k);
+            float* origin[3] = {packet.ray.org_x, packet.ray.org_y, packet.ray.org_z};
+            for (int a = 0; a < 3; ++a)
+              origin[a][k] += static_cast<float>(tables.rotation[3 * a][m] * offset[0] +
+                                                 tables.rotation[3 * a + 1][m] * offset[1] +
+                                                 tables.rotation[3 * a + 2][m] * offset[2]);
+          }
+        for (int k = 0; k < kPacket; ++k) valid[k] = k < count ? -1 : 0;
+        context->row = static_cast<std::uint32_t>(i);
+        context->column0 = static_cast<std::uint32_t>(m0);
+        rtcIntersect8(valid, scene, &context->context, &packet);
+        for (int k = 0; k < count; ++k) {
+          const auto h = static_cast<size_t>(s * kChunkColumns + m0 - begin + k);
+          sub_t[h] = packet.ray.tfar[k];
+          sub_geom[h] = packet.hit.geomID[k];
+          sub_prim[h] = packet.hit.primID[k];
+          sub_ng[3 * h] = packet.hit.Ng_x[k];
+          sub_ng[3 * h + 1] = packet.hit.Ng_y[k];
+          sub_ng[3 * h + 2] = packet.hit.Ng_z[k];
+        }
+      }
+    }
+    context->sub_ray = 0;
+  }
+
+  /// Lane @p k of @p packet (a copy of the centre rays) made the return @p r of its pixel (column m0 + k), formed from
+  /// @p hits: the return's range, its dominant sub-ray's geometry and normal, and geometry id k, so that the model
+  /// reads the lane's own object row k + 1 of @p object / @p snr (its effective reflectivity sum(w rho) in place of
+  /// the object's); the true object id goes to @p object_id.
+  void set_return_lane(RTCRayHit8& packet, int k, int m0, const FootprintReturn& r, const SubRayHit* hits,
+                       float* object, double* snr, std::uint32_t* object_id) const {
+    const auto h = static_cast<size_t>(hits[r.dominant].sub_ray * kChunkColumns + m0 - begin + k);
+    const std::uint32_t id = sub_geom[h] + 1;
+    const double rho = r.reflectivity;
+    const auto row = static_cast<size_t>(4 * (k + 1));
+    object[row] = static_cast<float>(range90_of(footprint->intrinsics->range_10pct, footprint->gamma, rho));
+    object[row + 1] = static_cast<float>(footprint->photons * rho);
+    object[row + 2] = ctx.object[4 * size_t{id} + 2];  // the dominant surface's ambient
+    object[row + 3] = static_cast<float>(std::clamp(std::round(rho), 0.0, 255.0));
+    snr[k + 1] = snr_one_metre_of(*footprint->intrinsics, rho, footprint->intrinsics->ambient_klx);
+    object_id[k] = id;
+    packet.ray.tfar[k] = static_cast<float>(r.range - static_cast<double>(ctx.n));
+    packet.hit.geomID[k] = static_cast<unsigned>(k);
+    packet.hit.primID[k] = sub_prim[h];
+    packet.hit.Ng_x[k] = sub_ng[3 * h];
+    packet.hit.Ng_y[k] = sub_ng[3 * h + 1];
+    packet.hit.Ng_z[k] = sub_ng[3 * h + 2];
+  }
+
+  /// The sensor model over row @p i's footprint (trace_footprint_row first): per pixel, the returns formed from its
+  /// sub-ray hits (form_returns), the first through the model with the pixel's own words (the words it has without a
+  /// footprint), the second, with dual returns, with a word keyed by (seed, "lidar_return2", scan, column, row).
+  void shade_footprint_row(int i, const double* beam) {
+    const int S = footprint->sub_rays;
+    for (int m0 = begin; m0 < end; m0 += kPacket) {
+      const auto p = static_cast<size_t>((m0 - begin) / kPacket);
+      const int count = std::min(kPacket, end - m0);
+      // the returns, as packets of the centre rays with each lane's return in place of its hit
+      RTCRayHit8 first{}, second;
+      fill(tables, static_cast<size_t>(m0), beam, first);
+      second = first;
+      // per lane its object row (row 0: the miss entry, as in the simulator's table), SNR at 1 m and object id
+      alignas(16) float object1[4 * (kPacket + 1)], object2[4 * (kPacket + 1)];
+      double snr1[kPacket + 1], snr2[kPacket + 1];
+      std::uint32_t id1[kPacket] = {}, id2[kPacket] = {};
+      for (int a = 0; a < 4; ++a) object1[a] = object2[a] = ctx.object[a];
+      snr1[0] = snr2[0] = ctx.object_snr[0];
+      bool any_second = false;
+      for (int k = 0; k < count; ++k) {
+        // the pixel's sub-ray hits: range from the lidar origin, weight, reflectivity, incidence along the centre ray
+        SubRayHit hits[19];
+        std::size_t n_hits = 0;
+        const float dx = first.ray.dir_x[k], dy = first.ray.dir_y[k], dz = first.ray.dir_z[k];
+        for (int s = 0; s < S; ++s) {
+          const auto h = static_cast<size_t>(s * kChunkColumns + m0 - begin + k);
+          if (sub_geom[h] == RTC_INVALID_GEOMETRY_ID) continue;
+          const float gx = sub_ng[3 * h], gy = sub_ng[3 * h + 1], gz = sub_ng[3 * h + 2];
+          const float cos_a = std::abs(gx * dx + gy * dy + gz * dz) / std::sqrt(gx * gx + gy * gy + gz * gz);
+          hits[n_hits++] = {sub_t[h] + ctx.n, footprint->weight[s], footprint->reflectivity[sub_geom[h] + 1],
+                            std::max(cos_a, static_cast<float>(kMinCos)), s};
+        }
+        FootprintReturn r[2];
+        const int n_returns = form_returns(std::span<SubRayHit>(hits, n_hits), footprint->min_separation, r);
+        if (n_returns >= 1) set_return_lane(first, k, m0, r[0], hits, object1, snr1, id1);
+        if (n_returns == 2 && footprint->dual) {
+          set_return_lane(second, k, m0, r[1], hits, object2, snr2, id2);
+          any_second = true;
+        }
+      }
+
+      // the first returns: the pixel words drawn as shade_row draws them (where any lane returns)
+      if (draws_needed && !drawn[p]) {
+        bool any_hit = false;
+        for (int k = 0; k < kPacket; ++k) any_hit |= first.hit.geomID[k] != RTC_INVALID_GEOMETRY_ID;
+        if (any_hit) {
+          pixel_words(ctx.seed, ctx.scan, static_cast<std::uint64_t>(i / kRowsPerBlock), m0,
+                      std::min(end, m0 + kPacket), words.data() + static_cast<size_t>(m0 - begin) * kRowsPerBlock);
+          drawn[p] = true;
+        }
+      }
+      const size_t first_pixel = static_cast<size_t>(i) * static_cast<size_t>(W) + static_cast<size_t>(m0);
+      const size_t slot = static_cast<size_t>((m0 - begin) * kRowsPerBlock + i % kRowsPerBlock);
+      ShadeContext lane_ctx = ctx;
+      lane_ctx.object = object1;
+      lane_ctx.object_snr = snr1;
+      shade(lane_ctx, first, i, m0, count, words.data() + slot, out.points.data() + first_pixel,
+            out.truth.data() + first_pixel);
+      for (int k = 0; k < count; ++k)
+        if (first.hit.geomID[k] != RTC_INVALID_GEOMETRY_ID) out.truth[first_pixel + static_cast<size_t>(k)].object_id = id1[k];
+      if (!footprint->dual) continue;
+
+      // the second returns, with their own words (a column's kRowsPerBlock apart, as the kernels read them)
+      std::array<std::uint64_t, static_cast<size_t>(kPacket) * kRowsPerBlock> words2{};
+      if (draws_needed && any_second)
+        for (int k = 0; k < count; ++k)
+          if (second.hit.geomID[k] != RTC_INVALID_GEOMETRY_ID)
+            words2[static_cast<size_t>(k * kRowsPerBlock)] =
+                CounterRng(ctx.seed, kStreamSecondReturn, ctx.scan, static_cast<std::uint64_t>(m0 + k),
+                           static_cast<std::uint64_t>(i))
+                    .bits();
+      lane_ctx.object = object2;
+      lane_ctx.object_snr = snr2;
+      lane_ctx.extra_key = kExtraKeySecondReturn;
+      shade(lane_ctx, second, i, m0, count, words2.data(), out.points2.data() + first_pixel,
+            out.truth2.data() + first_pixel);
+      // one near-IR value per pixel (Ouster's NEAR_IR has no second return): the first's
+      for (int k = 0; k < count; ++k) {
+        const size_t px = first_pixel + static_cast<size_t>(k);
+        if (second.hit.geomID[k] != RTC_INVALID_GEOMETRY_ID) out.truth2[px].object_id = id2[k];
+        out.points2[px].ambient = out.points[px].ambient;
+      }
     }
   }
 
@@ -946,6 +1178,7 @@ void LidarSimulator::trace_columns(int begin, int end, int index, const ColumnFr
   ctx.min_range_mm = static_cast<std::int32_t>(std::lround(1000.0 * intrinsics_.min_range));
   ctx.seed = seed_;
   ctx.scan = static_cast<std::uint64_t>(index);
+  ctx.extra_key = kExtraKey;
   ctx.n = static_cast<float>(intrinsics_.beam_origin_offset);
   ctx.min_range = static_cast<float>(intrinsics_.min_range);
   ctx.sigma_min = static_cast<float>(intrinsics_.sigma_min);
@@ -980,8 +1213,34 @@ void LidarSimulator::trace_columns(int begin, int end, int index, const ColumnFr
                      out,
                      {},
                      {},
+                     {},
+                     nullptr,
+                     {},
+                     {},
+                     {},
                      {}};
   tracer.reset_packets();
+
+  // the beam footprint's tables and the room for one row's sub-ray hits
+  FootprintTables footprint{};
+  if (const int S = intrinsics_.footprint_sub_rays; S > 0) {
+    footprint = {S,
+                 sub_ray_direction_.data(),
+                 sub_ray_offset_.data(),
+                 sub_ray_weight_.data(),
+                 object_reflectivity_.data(),
+                 intrinsics_.min_separation,
+                 intrinsics_.dual_returns,
+                 &intrinsics_,
+                 gamma_of(intrinsics_),
+                 100.0 * intrinsics_.range_10pct * intrinsics_.range_10pct / 10.0};
+    tracer.footprint = &footprint;
+    const auto hits = static_cast<size_t>(S * kChunkColumns);
+    tracer.sub_t.resize(hits);
+    tracer.sub_ng.resize(3 * hits);
+    tracer.sub_geom.resize(hits);
+    tracer.sub_prim.resize(hits);
+  }
 
   // row by row: traced, then shaded; the pixel words drawn anew at each block of kRowsPerBlock rows
   for (int i = 0; i < intrinsics_.rows(); ++i) {
@@ -989,6 +1248,11 @@ void LidarSimulator::trace_columns(int begin, int end, int index, const ColumnFr
     const double beam[3] = {beam_direction_[0][static_cast<size_t>(i)], beam_direction_[1][static_cast<size_t>(i)],
                             beam_direction_[2][static_cast<size_t>(i)]};
     for (size_t k = 0; k < 3; ++k) ctx.beam_direction[k] = static_cast<float>(beam[k]);
+    if (tracer.footprint) {
+      tracer.trace_footprint_row(i);
+      tracer.shade_footprint_row(i, beam);
+      continue;
+    }
     tracer.trace_row(i, beam);
     tracer.shade_row(i);
   }
@@ -1004,6 +1268,9 @@ void LidarSimulator::simulate(int index, TimeNs stamp, const PoseAt& T_world_sen
   out.columns = W;
   out.points.resize(static_cast<size_t>(rows) * static_cast<size_t>(W));
   out.truth.resize(out.points.size());
+  // second returns only with a footprint's dual returns; every pixel written below
+  out.points2.resize(intrinsics_.dual_returns && intrinsics_.footprint_sub_rays > 0 ? out.points.size() : 0);
+  out.truth2.resize(out.points2.size());
   out.T_world_sensor.resize(static_cast<size_t>(W));
 
   // column poses, on this thread (pose_fn need not be thread-safe): each column's own time, or the scan stamp

@@ -116,7 +116,7 @@ template <class V, class T>
     for (int k = 0; k < count; ++k)
       if (slow[k]) {
         CounterRng more(ctx.seed, kStreamPixel, ctx.scan, static_cast<std::uint64_t>(m0 + l0 + k),
-                        kExtraKey + static_cast<std::uint64_t>(i));
+                        ctx.extra_key + static_cast<std::uint64_t>(i));
         noise[k] = static_cast<float>(gaussian(high[k], more));
       }
 

@@ -159,7 +159,8 @@ std::optional<PorousCrowns::Crossing> lane_crossing(const PorousCrowns::Crown& c
   const Vec3d o(RTCRayN_org_x(ray, N, i), RTCRayN_org_y(ray, N, i), RTCRayN_org_z(ray, N, i));
   const Vec3d d(RTCRayN_dir_x(ray, N, i), RTCRayN_dir_y(ray, N, i), RTCRayN_dir_z(ray, N, i));
   const float tnear = RTCRayN_tnear(ray, N, i);
-  const std::uint64_t pixel = std::uint64_t{ctx->row} * ctx->columns + ctx->column0 + RTCRayN_id(ray, N, i);
+  const std::uint64_t pixel = std::uint64_t{ctx->row} * ctx->columns + ctx->column0 + RTCRayN_id(ray, N, i) +
+                               (std::uint64_t{ctx->sub_ray} << 32);
   const PorousCrowns::Crossing c =
       PorousCrowns::cross(crown, o, d, tnear, RTCRayN_tfar(ray, N, i), ctx->seed, ctx->scan, pixel);
   const auto t = static_cast<float>(c.t);

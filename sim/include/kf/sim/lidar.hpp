@@ -43,6 +43,27 @@ struct RangeModelConfig {
   bool datasheet() const { return model == "datasheet"; }
 };
 
+/// The `lidar.footprint` block: each pixel cast as a fixed pattern of sub-rays over the beam's Gaussian footprint
+/// (footprint.hpp), its returns formed from the sub-ray hits, with up to two returns per pixel as Ouster's
+/// dual-return profile RNG19_RFL8_SIG16_NIR16_DUAL reports them (strongest first, Ouster's default return_order).
+struct FootprintConfig {
+  int sub_rays = 7;  ///< sub-rays per pixel: 7 (centre + hexagon) or 19 (three hexagonal rings); footprint.hpp
+  /// full width at half maximum of the beam's divergence [deg]; 0 = the model's (OS1-128 0.18, OS0-32 0.35)
+  double beam_divergence_fwhm_deg = 0.0;
+  double aperture_mm = 10.0;       ///< [mm] the beam's FWHM width at the exit aperture
+  bool dual_returns = true;        ///< report the second-strongest return too (Scan::points2; dual-return profile)
+  /// [m] two peaks closer than this merge into one mixed return at their signal-weighted range
+  double min_separation_m = 1.0;
+
+  template <class V> void fields(V& v) {
+    v.num("sub_rays", sub_rays, 7, 19, "");
+    v.num("beam_divergence_fwhm_deg", beam_divergence_fwhm_deg, 0.0, 5.0, "deg");
+    v.num("aperture_mm", aperture_mm, 0.0, 100.0, "mm");
+    v.flag("dual_returns", dual_returns);
+    v.num("min_separation_m", min_separation_m, 0.0, 100.0, "m");
+  }
+};
+
 /// Options of the simulated LiDAR (the scenario's `lidar:` block).
 struct LidarConfig {
   std::string model = "os1-128";  ///< one of lidar_model_names()
@@ -56,6 +77,9 @@ struct LidarConfig {
   /// The detection and range-noise model and Ouster's firmware range settings (RangeModelConfig); left out: the
   /// simple model with lidar.min_range, every output as before the option existed.
   std::optional<RangeModelConfig> range_model;
+  /// The beam footprint and dual returns (FootprintConfig); left out: one centre ray per pixel and one return,
+  /// every output as before the option existed.
+  std::optional<FootprintConfig> footprint;
   /// How dataset scans are laid out (kfsim simulate only; scans in memory are always staggered):
   /// "destaggered_nan": columns aligned in azimuth, NaN x y z for no return, as Ouster's ROS driver since 0.13;
   /// "staggered_zero": measurement order, zeros for no return, as Ouster's ROS driver up to 0.9.
@@ -71,6 +95,7 @@ struct LidarConfig {
     v.num("min_range", min_range, 0.0, 5.0, "m");
     v.num("max_range", max_range, 0.0, 500.0, "m");
     v.opt_block("range_model", range_model);
+    v.opt_block("footprint", footprint);
     v.choice("cloud_layout", cloud_layout, {"destaggered_nan", "staggered_zero"});
   }
 };
@@ -92,9 +117,14 @@ struct SensorIntrinsics {
   double sigma_min = 0.01;           ///< 1-sigma range precision near, bright, head-on [m]
   double sigma_max = 0.05;           ///< 1-sigma precision far, dark, grazing [m]
   double range_10pct_50 = 20.0;      ///< 50% detection range on 10% targets [m] (the datasheet model's slope)
+  double beam_divergence = 0.0;      ///< the beam's divergence, full width at half maximum [rad]
   bool datasheet = false;            ///< the datasheet range model (LidarConfig::range_model); else the simple one
   int min_range_threshold_cm = -1;   ///< the firmware setting min_range came from (0, 30, 50); -1 = none
   double ambient_klx = 100.0;        ///< [klx] sunlight (datasheet model)
+  int footprint_sub_rays = 0;        ///< sub-rays per pixel (LidarConfig::footprint: 7 or 19); 0 = one centre ray
+  double aperture = 0.0;             ///< the beam's FWHM width at the exit aperture [m] (footprint only)
+  bool dual_returns = false;         ///< second returns reported (footprint only; Scan::points2)
+  double min_separation = 0.0;       ///< [m] peaks closer than this merge (footprint only)
 
   int rows() const { return static_cast<int>(altitude_rad.size()); }
   TimeNs column_period_ns() const;   ///< 1e9 / (W * f), rounded to ns
@@ -196,7 +226,11 @@ struct Scan {
   TimeNs stamp = 0;                    ///< time of column 0 [ns]
   int rows = 0, columns = 0;
   std::vector<LidarPoint> points;      ///< rows * columns
-  std::vector<PointTruth> truth;       ///< rows * columns
+  std::vector<PointTruth> truth;       ///< rows * columns; with a footprint: the first return's
+  /// The second returns (LidarConfig::footprint with dual_returns; empty otherwise), rows * columns: range 0 where a
+  /// pixel has one return or none; t, ring and ambient as in points (Ouster has one near-IR value per pixel)
+  std::vector<LidarPoint> points2;
+  std::vector<PointTruth> truth2;      ///< the second returns' truth (range 0 = no second return)
   std::vector<Iso3d> T_world_sensor;   ///< pose each column was cast from (columns): T_world_sensor(stamp + t_m),
                                        ///< or T_world_sensor(stamp) for every column without motion distortion
   std::size_t valid_count() const;     ///< pixels with a return
@@ -298,6 +332,12 @@ class LidarSimulator {
   std::vector<float> object_shade_;
   // per object id: SNR at 1 m head-on under the intrinsics' ambient (the datasheet model; snr_at_one_metre)
   std::vector<double> object_snr_;
+  // the beam footprint (intrinsics_.footprint_sub_rays = S > 0; empty otherwise): per beam i and sub-ray s, at
+  // index 3 (i S + s), the sub-ray's unit direction at theta_e = 0 and its origin's offset from the beam origin, lidar
+  // frame [m]; per sub-ray its weight; per object id its reflectivity [%]
+  std::vector<double> sub_ray_direction_, sub_ray_offset_;
+  std::vector<float> sub_ray_weight_;
+  std::vector<float> object_reflectivity_;
 };
 
 }  // namespace kf::sim

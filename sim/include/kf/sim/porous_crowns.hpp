@@ -45,6 +45,9 @@ struct CrownRayContext {
   std::uint32_t columns = 0;    ///< W
   std::uint32_t row = 0;        ///< beam of the packet being traced
   std::uint32_t column0 = 0;    ///< column of the packet's lane 0 (ray id 0)
+  /// sub-ray of the beam footprint being traced (LidarConfig::footprint; 0 = the centre ray, the only one without a
+  /// footprint): its draws are keyed by pixel + sub_ray * 2^32, so the centre's keys are those without a footprint
+  std::uint32_t sub_ray = 0;
 };
 
 /// Ross's projection function G(theta) of a leaf angle distribution: the mean projection of unit leaf area onto
