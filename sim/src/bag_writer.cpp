@@ -106,18 +106,25 @@ void BagDatasetWriter::write_step(const SimulationStep& step) {
   const float none = destaggered_nan_ ? std::numeric_limits<float>::quiet_NaN() : 0.0f;
   cloud_.stamp = scan.stamp + offset;
   cloud_.points.resize(static_cast<std::size_t>(scan.rows) * static_cast<std::size_t>(W));
-  std::size_t k = 0;
-  for (int i = 0; i < scan.rows; ++i)
-    for (int c = 0; c < W; ++c, ++k) {
-      const int m = destaggered_nan_ ? ((c - shift_[static_cast<std::size_t>(i)]) % W + W) % W : c;
-      const LidarPoint& q =
-          scan.points[static_cast<std::size_t>(i) * static_cast<std::size_t>(W) + static_cast<std::size_t>(m)];
-      const bool ok = q.range != 0;
-      cloud_.points[k] = io::OusterPoint{ok ? q.x : none, ok ? q.y : none, ok ? q.z : none, q.intensity, q.t,
-                                         q.reflectivity, q.ring, q.ambient, q.range};
-    }
-  // recorded when the sweep ends, as a driver publishes it
+  auto compose = [&](const std::vector<LidarPoint>& points) {
+    std::size_t k = 0;
+    for (int i = 0; i < scan.rows; ++i)
+      for (int c = 0; c < W; ++c, ++k) {
+        const int m = destaggered_nan_ ? ((c - shift_[static_cast<std::size_t>(i)]) % W + W) % W : c;
+        const LidarPoint& q =
+            points[static_cast<std::size_t>(i) * static_cast<std::size_t>(W) + static_cast<std::size_t>(m)];
+        const bool ok = q.range != 0;
+        cloud_.points[k] = io::OusterPoint{ok ? q.x : none, ok ? q.y : none, ok ? q.z : none, q.intensity, q.t,
+                                           q.reflectivity, q.ring, q.ambient, q.range};
+      }
+  };
+  // recorded when the sweep ends, as a driver publishes it; the second returns (dual returns) on their own topic
+  compose(scan.points);
   bag_->write_cloud(kBagPointsTopic, cloud_, cloud_.stamp + intrinsics_.scan_period_ns());
+  if (!scan.points2.empty()) {
+    compose(scan.points2);
+    bag_->write_cloud(kBagPoints2Topic, cloud_, cloud_.stamp + intrinsics_.scan_period_ns());
+  }
 }
 
 void BagDatasetWriter::commit() {

@@ -198,10 +198,17 @@ void DatasetWriter::write(const SimulationStep& step) {
   };
   const float none = destaggered_nan_ ? std::numeric_limits<float>::quiet_NaN() : 0.0f;
 
-  // the scan, laid out as Ouster's ROS driver does (sensor frame, organised)
-  PcdBuffer cloud({{"x", 'F', 4}, {"y", 'F', 4}, {"z", 'F', 4}, {"intensity", 'F', 4}, {"t", 'U', 4},
-                   {"reflectivity", 'U', 2}, {"ring", 'U', 2}, {"ambient", 'U', 2}, {"range", 'U', 4}},
-                  scan.columns, scan.rows);
+  // the scan, laid out as Ouster's ROS driver does (sensor frame, organised); with dual returns (scan.points2) the
+  // second return's fields after them, named as the first's with a 2 (intensity2, reflectivity2, range2: ouster-sdk's
+  // SIGNAL2, REFLECTIVITY2, RANGE2) and its point x2 y2 z2
+  const bool dual = !scan.points2.empty();
+  std::vector<PcdField> fields = {{"x", 'F', 4},         {"y", 'F', 4},    {"z", 'F', 4},
+                                  {"intensity", 'F', 4}, {"t", 'U', 4},    {"reflectivity", 'U', 2},
+                                  {"ring", 'U', 2},      {"ambient", 'U', 2}, {"range", 'U', 4}};
+  if (dual)
+    fields.insert(fields.end(), {{"x2", 'F', 4}, {"y2", 'F', 4}, {"z2", 'F', 4}, {"intensity2", 'F', 4},
+                                 {"reflectivity2", 'U', 2}, {"range2", 'U', 4}});
+  PcdBuffer cloud(fields, scan.columns, scan.rows);
   std::uint8_t* p = cloud.data();
   for (int i = 0; i < scan.rows; ++i)
     for (int c = 0; c < W; ++c) {
@@ -209,14 +216,22 @@ void DatasetWriter::write(const SimulationStep& step) {
       const bool ok = q.range != 0;
       put(p, ok ? q.x : none), put(p, ok ? q.y : none), put(p, ok ? q.z : none), put(p, q.intensity), put(p, q.t);
       put(p, q.reflectivity), put(p, q.ring), put(p, q.ambient), put(p, q.range);
+      if (!dual) continue;
+      const LidarPoint& q2 = scan.points2[source(i, c)];
+      const bool ok2 = q2.range != 0;
+      put(p, ok2 ? q2.x : none), put(p, ok2 ? q2.y : none), put(p, ok2 ? q2.z : none), put(p, q2.intensity);
+      put(p, q2.reflectivity), put(p, q2.range);
     }
   cloud.write(tmp / "scans" / (std::string(name) + ".pcd"));
 
   // per-pixel ground truth in the same layout: the noiseless hit point o + (range_true - n) d in the sensor
-  // frame, range, world normal, ids
-  PcdBuffer truth({{"x", 'F', 4}, {"y", 'F', 4}, {"z", 'F', 4}, {"range_true", 'F', 4}, {"normal_x", 'F', 4},
-                   {"normal_y", 'F', 4}, {"normal_z", 'F', 4}, {"object_id", 'U', 4}, {"primitive_id", 'U', 4}},
-                  scan.columns, scan.rows);
+  // frame, range, world normal, ids (with a footprint: of the first return); with dual returns the second return's
+  // noiseless range and ids after them (range_true2 0: none)
+  std::vector<PcdField> truth_fields = {{"x", 'F', 4},          {"y", 'F', 4},        {"z", 'F', 4},
+                                        {"range_true", 'F', 4}, {"normal_x", 'F', 4}, {"normal_y", 'F', 4},
+                                        {"normal_z", 'F', 4},   {"object_id", 'U', 4}, {"primitive_id", 'U', 4}};
+  if (dual) truth_fields.insert(truth_fields.end(), {{"range_true2", 'F', 4}, {"object_id2", 'U', 4}, {"primitive_id2", 'U', 4}});
+  PcdBuffer truth(truth_fields, scan.columns, scan.rows);
   p = truth.data();
   const auto n = static_cast<float>(intrinsics_.beam_origin_offset);
   for (int i = 0; i < scan.rows; ++i)
@@ -229,6 +244,7 @@ void DatasetWriter::write(const SimulationStep& step) {
                            : none);
       put(p, g.range), put(p, g.normal_world.x()), put(p, g.normal_world.y()), put(p, g.normal_world.z());
       put(p, g.object_id), put(p, g.primitive_id);
+      if (dual) put(p, scan.truth2[k].range), put(p, scan.truth2[k].object_id), put(p, scan.truth2[k].primitive_id);
     }
   truth.write(tmp / "truth" / (std::string(name) + ".pcd"));
 
@@ -261,7 +277,8 @@ std::string DatasetWriter::commit(const SimulationSummary& summary) {
   // the manifest goes last: its presence marks a complete dataset
   const std::string hash = content_hash(staged_.staging());
   nlohmann::json m;
-  m["format"] = "kfsim-dataset-1";
+  // version 2 only for the dual-return layout (extra PCD fields); every other dataset stays version 1, as before
+  m["format"] = intrinsics_.dual_returns && intrinsics_.footprint_sub_rays > 0 ? "kfsim-dataset-2" : "kfsim-dataset-1";
   m["scenario"] = scenario_json_;
   m["seed"] = scenario_json_["seed"];
   m["versions"] = {{"kfsim", KF_VERSION},
@@ -331,10 +348,16 @@ nlohmann::json ouster_metadata(const SensorIntrinsics& in, const Iso3d& T_base_s
                       {"build_date", "1970-01-01T00:00:00Z"},
                       {"initialization_id", 0},
                       {"status", "RUNNING"}};
+  // the lidar profile: LEGACY, or with a footprint's dual returns Ouster's dual-return profile (ouster-sdk at
+  // 46b7bce, ouster_core/src/data_format.cpp l.31; read from $.config_params and $.lidar_data_format,
+  // ouster_core/src/metadata.cpp l.316 and l.538) with its default return order (l.332; sensor_config.cpp l.66)
+  const bool dual = in.dual_returns && in.footprint_sub_rays > 0;
+  const char* profile = dual ? "RNG19_RFL8_SIG16_NIR16_DUAL" : "LEGACY";
   j["config_params"] = {{"lidar_mode", mode},
                         {"azimuth_window", {0, 360000}},
-                        {"udp_profile_lidar", "LEGACY"},
+                        {"udp_profile_lidar", profile},
                         {"udp_profile_imu", "LEGACY"}};
+  if (dual) j["config_params"]["return_order"] = "STRONGEST_TO_WEAKEST";
   // the firmware's minimum range threshold where lidar.range_model sets one (the key newer firmware writes and
   // ouster-sdk reads, $.config_params.min_range_threshold_cm: ouster_client/src/metadata.cpp at 019a931,
   // parse_and_validate_config_params); left out otherwise, as before the option
@@ -359,7 +382,7 @@ nlohmann::json ouster_metadata(const SensorIntrinsics& in, const Iso3d& T_base_s
                             {"pixels_per_column", in.rows()},
                             {"column_window", {0, in.columns - 1}},
                             {"pixel_shift_by_row", pixel_shift_by_row(in)},
-                            {"udp_profile_lidar", "LEGACY"},
+                            {"udp_profile_lidar", profile},
                             {"udp_profile_imu", "LEGACY"},
                             {"fps", in.rate_hz}};
   j["calibration_status"] = {{"reflectivity", {{"valid", true}, {"timestamp", "1970-01-01T00:00:00"}}}};
@@ -380,6 +403,13 @@ nlohmann::json ouster_metadata(const SensorIntrinsics& in, const Iso3d& T_base_s
     j["kfsim"]["range_model"] = in.datasheet ? "datasheet" : "simple";
     if (in.datasheet) j["kfsim"]["ambient_klx"] = in.ambient_klx;
   }
+  // the beam footprint where lidar.footprint is given (left out: one centre ray per pixel, as before the option)
+  if (in.footprint_sub_rays > 0)
+    j["kfsim"]["footprint"] = {{"sub_rays", in.footprint_sub_rays},
+                               {"beam_divergence_fwhm_deg", in.beam_divergence * kDeg},
+                               {"aperture_mm", in.aperture * 1000.0},
+                               {"dual_returns", in.dual_returns},
+                               {"min_separation_m", in.min_separation}};
   return j;
 }
 

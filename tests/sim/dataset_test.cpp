@@ -12,6 +12,7 @@
 #include <numbers>
 #include <sstream>
 
+#include "kf/io/scan_folder.hpp"
 #include "kf/sim/dataset.hpp"
 
 namespace fs = std::filesystem;
@@ -296,4 +297,68 @@ TEST(OusterMetadata, RecordsTheRangeModelOnlyWhereGiven) {
   EXPECT_EQ(j["kfsim"]["range_model"], "datasheet");
   EXPECT_EQ(j["kfsim"]["ambient_klx"], 20.0);
   EXPECT_EQ(j["kfsim"]["min_range_m"], 0.3);
+}
+
+TEST_F(DatasetTest, DualReturnsAddTheSecondReturnsFieldsTheProfileAndFormatTwo) {
+  // lidar.footprint with dual returns: the second return's fields after the first's, ouster-sdk's dual profile
+  Fixture f("destaggered_nan");
+  f.scenario.lidar.footprint = FootprintConfig{};
+  f.in = make_intrinsics(f.scenario.lidar);
+  f.scan.points2 = f.scan.points;
+  f.scan.truth2 = f.scan.truth;
+  for (std::size_t k = 0; k < f.scan.points2.size(); ++k) {
+    LidarPoint& q = f.scan.points2[k];
+    q.range = k % 3 == 0 ? static_cast<std::uint32_t>(k + 20000) : 0u;
+    q.x = q.range ? 2.0f * static_cast<float>(k) : 0.0f;
+    q.intensity = 3.0f, q.reflectivity = 7;
+    f.scan.truth2[k].range = q.range ? 20.0f : 0.0f;
+    f.scan.truth2[k].object_id = q.range ? 2u : 0u;
+  }
+  const fs::path ds = f.write(dir_ / "ds");
+  const Pcd scan = read_pcd(ds / "scans/000000.pcd");
+  const Pcd truth = read_pcd(ds / "truth/000000.pcd");
+  const std::vector<int> shift = pixel_shift_by_row(f.in);
+  const int W = scan.width;
+  for (int i = 0; i < scan.height; ++i)
+    for (int c = 0; c < W; ++c) {
+      const std::size_t k = static_cast<std::size_t>(i * W + c);
+      const auto m = static_cast<std::size_t>(i * W + ((c - shift[static_cast<size_t>(i)]) % W + W) % W);
+      ASSERT_EQ(scan.fields.at("range")[k], f.scan.points[m].range);
+      ASSERT_EQ(scan.fields.at("range2")[k], f.scan.points2[m].range);
+      ASSERT_EQ(scan.fields.at("reflectivity2")[k], f.scan.points2[m].reflectivity);
+      ASSERT_EQ(scan.fields.at("intensity2")[k], 3.0);
+      if (f.scan.points2[m].range == 0) {
+        ASSERT_TRUE(std::isnan(scan.fields.at("x2")[k]));
+      } else {
+        ASSERT_EQ(scan.fields.at("x2")[k], f.scan.points2[m].x);
+      }
+      ASSERT_EQ(truth.fields.at("range_true2")[k], f.scan.truth2[m].range);
+      ASSERT_EQ(truth.fields.at("object_id2")[k], f.scan.truth2[m].object_id);
+    }
+  // the first return's x y z are what a reader of x y z sees (kfsim's own reader, through PCL)
+  std::size_t first = 0;
+  for (const LidarPoint& q : f.scan.points) first += q.range != 0;
+  EXPECT_EQ(io::read_pcd_points(ds / "scans/000000.pcd").size(), first);
+  const auto meta = read_json(ds / "metadata.json");
+  EXPECT_EQ(meta["config_params"]["udp_profile_lidar"], "RNG19_RFL8_SIG16_NIR16_DUAL");
+  EXPECT_EQ(meta["lidar_data_format"]["udp_profile_lidar"], "RNG19_RFL8_SIG16_NIR16_DUAL");
+  EXPECT_EQ(meta["config_params"]["return_order"], "STRONGEST_TO_WEAKEST");
+  EXPECT_EQ(meta["kfsim"]["footprint"]["sub_rays"], 7);
+  EXPECT_NEAR(meta["kfsim"]["footprint"]["beam_divergence_fwhm_deg"].get<double>(), 0.35, 1e-12);  // the OS0's
+  EXPECT_EQ(read_json(ds / "manifest.json")["format"], "kfsim-dataset-2");
+}
+
+TEST(OusterMetadata, RecordsTheFootprintAndTheDualProfileOnlyWhereGiven) {
+  // no lidar.footprint: the LEGACY profile and no footprint key, as before the option
+  LidarConfig c;
+  const nlohmann::json plain = ouster_metadata(make_intrinsics(c), Iso3d::Identity(), c.cloud_layout);
+  EXPECT_EQ(plain["config_params"]["udp_profile_lidar"], "LEGACY");
+  EXPECT_FALSE(plain["config_params"].contains("return_order"));
+  EXPECT_FALSE(plain["kfsim"].contains("footprint"));
+  // a footprint with one return: the profile stays LEGACY (one return per pixel)
+  c.footprint = FootprintConfig{.dual_returns = false};
+  const nlohmann::json single = ouster_metadata(make_intrinsics(c), Iso3d::Identity(), c.cloud_layout);
+  EXPECT_EQ(single["lidar_data_format"]["udp_profile_lidar"], "LEGACY");
+  EXPECT_EQ(single["kfsim"]["footprint"]["dual_returns"], false);
+  EXPECT_NEAR(single["kfsim"]["footprint"]["beam_divergence_fwhm_deg"].get<double>(), 0.18, 1e-12);  // the OS1's
 }

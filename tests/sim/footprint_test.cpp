@@ -2,6 +2,8 @@
 // the pattern's weights against the Gaussian's energy in its cells, the share of two-return pixels at a step edge
 // against the footprint's width, a flat wall against the scan without a footprint, merging closer than
 // min_separation, and bit-identical scans for 1 and 2 threads and both kernels.
+#include "kf/io/bag.hpp"
+#include "kf/sim/bag_writer.hpp"
 #include "kf/sim/footprint.hpp"
 #include "kf/sim/lidar.hpp"
 #include "kf/sim/scenario.hpp"
@@ -9,10 +11,12 @@
 #include "lidar_fixture.hpp"
 
 #include <gtest/gtest.h>
+#include <unistd.h>
 
 #include <cmath>
 #include <cstdio>
 #include <cstring>
+#include <filesystem>
 #include <numbers>
 #include <stdexcept>
 #include <string>
@@ -287,6 +291,43 @@ TEST(Footprint, ForestScansAreBitIdenticalForOneAndTwoThreadsAndBothKernelsAndRe
   }
   std::printf("forest: %zu pixels with a second return (%zu of them from a porous crown)\n", dual, crown);
   EXPECT_GT(dual, 1000u);
+}
+
+TEST(Footprint, ABagCarriesTheSecondReturnsOnTheDriversPoints2Topic) {
+  if (!io::bag_support()) GTEST_SKIP() << "built without ROS bag support";
+  // one step-edge scan with dual returns, written as a bag and read back from /ouster/points2
+  const scenes::Scene scene = step_edge(10.0, 20.0);
+  const RayCaster caster(scene);
+  Scenario scenario;
+  scenario.lidar = quiet_os1();
+  scenario.lidar.footprint = FootprintConfig{};
+  const SensorIntrinsics in = make_intrinsics(scenario.lidar);
+  const LidarSimulator sim(caster, in, scenario.lidar, 5);
+  Scan scan;
+  sim.simulate(0, 0, yawed(0.0), 2, scan);
+  std::size_t second = 0;
+  for (const LidarPoint& q : scan.points2) second += q.range != 0;
+  ASSERT_GT(second, 100u);
+  const std::filesystem::path file =
+      std::filesystem::temp_directory_path() / ("footprint_" + std::to_string(::getpid()) + ".bag");
+  const std::vector<ImuSample> imu = {ImuSample{0, Vec3d(0, 0, 9.81), Vec3d::Zero()},
+                                      ImuSample{5'000'000, Vec3d(0, 0, 9.81), Vec3d::Zero()}};
+  const std::vector<StampedPose> base;
+  const VehicleStatus status;
+  const Iso3d T = Iso3d::Identity();
+  {
+    BagDatasetWriter writer(file, false, scenario, in);
+    writer.write(SimulationStep{scan, T, imu, base, status, 1});
+    writer.commit();
+  }
+  io::BagTopics topics;
+  topics.points = kBagPoints2Topic;
+  topics.truth.clear();
+  std::size_t read = 0, clouds = 0;
+  io::read_bag(file, topics, {[&](const io::BagScan& s) { read += s.points.size(), ++clouds; }, {}, {}});
+  std::filesystem::remove(file);
+  EXPECT_EQ(clouds, 1u);
+  EXPECT_EQ(read, second);
 }
 
 TEST(Footprint, OffLeavesNoSecondReturnsAndTheScenarioOptionParses) {

@@ -6,6 +6,9 @@
 ///   /ouster/points        sensor_msgs/PointCloud2, one per scan, organised rows x columns in lidar.cloud_layout,
 ///                         frame os_sensor (the driver's point_cloud_frame:=os_sensor: our points are in the
 ///                         sensor frame), stamp = the first column's time, t = ns since the stamp
+///   /ouster/points2       the second returns (lidar.footprint with dual_returns only), laid out as /ouster/points:
+///                         ouster-ros publishes return i on topic_for_return("points", i), "points2" for the
+///                         second (src/os_ros.cpp l.47-49, src/os_cloud_nodelet.cpp l.134 at 8cd6278)
 ///   /ouster/imu           sensor_msgs/Imu, one per sample at imu.rate_hz, frame os_imu (the vehicle's base: our
 ///                         IMU sits at the base origin), covariances from the IMU model's noise densities
 ///   /ouster/metadata      std_msgs/String, the metadata.json text (latched), with kfsim.bag_time_offset_ns
@@ -31,6 +34,7 @@ inline constexpr TimeNs kBagTimeOffsetNs = 1'700'000'000LL * kNsPerSec;
 
 /// The topics a simulated bag carries (README "ROS bags"); io::BagTopics' defaults are the same.
 inline constexpr const char* kBagPointsTopic = "/ouster/points";
+inline constexpr const char* kBagPoints2Topic = "/ouster/points2";  ///< second returns (dual returns only)
 inline constexpr const char* kBagImuTopic = "/ouster/imu";
 inline constexpr const char* kBagMetadataTopic = "/ouster/metadata";
 inline constexpr const char* kBagTruthSensorTopic = "/ground_truth/sensor";
