@@ -692,6 +692,21 @@ void BM_RangeModel(benchmark::State& state) {
   state.SetLabel(kSceneNames[which]);
 }
 
+// the beam footprint (lidar.footprint: 7 or 19 sub-rays per pixel, dual returns) against one centre ray per pixel;
+// its returns counter counts first returns
+void BM_Footprint(benchmark::State& state) {
+  const int which = static_cast<int>(state.range(0));
+  const scenes::Scene& s = scene(which);
+  const RayCaster caster(s);
+  const LidarConfig plain_config = config_of("os1-128", 1024, 20);
+  LidarConfig footprint_config = plain_config;
+  footprint_config.footprint = FootprintConfig{.sub_rays = static_cast<int>(state.range(1))};
+  const LidarSimulator plain(caster, make_intrinsics(plain_config), plain_config, 1);
+  const LidarSimulator footprint(caster, make_intrinsics(footprint_config), footprint_config, 1);
+  time_side_by_side(state, route_pose(s), plain, "centre_ray", footprint, "footprint");
+  state.SetLabel(std::string(kSceneNames[which]) + ", " + std::to_string(state.range(1)) + " sub-rays, dual returns");
+}
+
 }  // namespace
 
 BENCHMARK(BM_FullVsRaw)
@@ -729,6 +744,11 @@ BENCHMARK(BM_RealTime)
     ->UseRealTime()
     ->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_PorousCrowns)->Arg(0)->Arg(2)->ArgName("scene")->MinWarmUpTime(0.2)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_Footprint)
+    ->ArgsProduct({{0, 2}, {7, 19}})
+    ->ArgNames({"scene", "sub_rays"})
+    ->MinWarmUpTime(0.2)
+    ->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_RangeModel)->Arg(0)->Arg(2)->ArgName("scene")->MinWarmUpTime(0.2)->Unit(benchmark::kMillisecond);
 
 BENCHMARK_MAIN();
