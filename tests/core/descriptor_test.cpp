@@ -168,10 +168,11 @@ TEST(Descriptor, ComputeIsBitIdenticalToTheOnePassReference) {
   other.max_range_m = 40.0;
   other.z_min_m = -2.0;
   other.z_max_m = 3.0;
-  DescriptorConfig unit;
-  unit.weight = "unit";
+  other.weight = "range";
+  DescriptorConfig range_weights;
+  range_weights.weight = "range";
   int cases = 0;
-  for (const DescriptorConfig& config : {DescriptorConfig{}, other, unit}) {
+  for (const DescriptorConfig& config : {DescriptorConfig{}, other, range_weights}) {
     const PolarHistogramDescriptor desc(config);
     auto check = [&](const std::vector<Vec3d>& points, const char* what) {
       const std::vector<float> got = desc.compute(points), want = reference_descriptor(points, config);
@@ -195,7 +196,8 @@ TEST(Descriptor, ComputeIsBitIdenticalToTheOnePassReference) {
 // counts hold equal mass with unit weights, and mass in the ratio of their ranges with range weights
 TEST(Descriptor, UnitWeightsCountPointsRangeWeightsScaleThemByRange) {
   using D = PolarHistogramDescriptor;
-  const DescriptorConfig range_weights;
+  DescriptorConfig range_weights;
+  range_weights.weight = "range";
   DescriptorConfig unit = range_weights;
   unit.weight = "unit";
   const double log2_span = std::log2(range_weights.max_range_m / range_weights.min_range_m);

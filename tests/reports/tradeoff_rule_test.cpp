@@ -1,57 +1,116 @@
-// Alg. 1's default alpha is the one reports/tradeoffs/README.md's rule picks from the committed calibration runs:
-// the largest alpha of the grid whose 4-DoF ATE is within 1.1x of DLIO's on every calibration drive.
+// Alg. 1's defaults (descriptor weight, alpha, max_gap) are the ones reports/tradeoffs/unit_weight/README.md's rule
+// picks from the committed calibration runs (reports/tradeoffs/unit_weight/runs_os0.csv, seeds 1-3 of the forest
+// and campus loops, OS0-32): of the candidates whose geometric-mean 4-DoF ATE ratio to dlio over the calibration
+// seeds is at most 1.1 in every scene, the one with the smallest geometric-mean keyframe ratio over all calibration
+// drives. (One drive's ratio spreads 0.3-2.5x between seeds, reports/tradeoffs/overlap: hence means over seeds.)
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <filesystem>
+#include <fstream>
 #include <map>
-#include <set>
+#include <sstream>
 #include <string>
+#include <vector>
 
+#include "kf/core/descriptor.hpp"
 #include "kf/core/keyframe_policies.hpp"
-#include "kf/io/run_metrics.hpp"
 
 namespace fs = std::filesystem;
 
 namespace {
 
-// alpha -> whether its ATE is within 1.1x of dlio's, for one run (strategies dlio and alg1_aALPHA)
-std::set<double> accurate_alphas(const fs::path& run) {
-  const kf::io::RunMetrics m = kf::io::read_run_metrics(run / "metrics.json");
-  double dlio_ate = -1.0;
-  std::map<double, double> alg1_ate;
-  for (const auto& s : m.strategies) {
-    EXPECT_TRUE(s.metrics.ate.has_value()) << run << " " << s.name;
-    if (!s.metrics.ate) continue;
-    const double ate = s.metrics.ate->position_yaw_aligned.rmse_m;
-    if (s.name == "dlio") dlio_ate = ate;
-    if (s.name.rfind("alg1_a", 0) == 0) alg1_ate[std::stod(s.name.substr(6))] = ate;
+/// A candidate's settings, from its strategy name: "alg1" (range weights, alpha 0.14, no gap), "uA" (unit
+/// weights, alpha A), "uAgG" (unit weights, alpha A, max_gap G m).
+struct Candidate {
+  std::string weight;
+  double alpha = 0.0, max_gap_m = 0.0;
+};
+bool parse(const std::string& name, Candidate& c) {
+  if (name == "alg1") {
+    c = {"range", 0.14, 0.0};
+    return true;
   }
-  EXPECT_GT(dlio_ate, 0.0) << run;
-  EXPECT_GE(alg1_ate.size(), 5u) << run;
-  std::set<double> out;
-  for (const auto& [alpha, ate] : alg1_ate)
-    if (ate <= 1.1 * dlio_ate) out.insert(alpha);
-  return out;
+  if (name.size() < 2 || name[0] != 'u') return false;
+  const std::size_t g = name.find('g');
+  c.weight = "unit";
+  c.alpha = std::stod(name.substr(1, g == std::string::npos ? std::string::npos : g - 1));
+  c.max_gap_m = g == std::string::npos ? 0.0 : std::stod(name.substr(g + 1));
+  return true;
+}
+
+/// One row of runs_os0.csv: scenario, seed, strategy, keyframes, keyframe_mb, ate_4dof_m, ate_se3_m.
+struct Row {
+  std::string scenario, strategy;
+  int seed = 0;
+  double keyframes = 0.0, ate = 0.0;
+};
+std::vector<Row> read_runs(const fs::path& file) {
+  std::ifstream in(file);
+  EXPECT_TRUE(in) << file;
+  std::vector<Row> rows;
+  std::string line;
+  std::getline(in, line);
+  EXPECT_EQ(line, "scenario,seed,strategy,keyframes,keyframe_mb,ate_4dof_m,ate_se3_m") << file;
+  while (std::getline(in, line)) {
+    std::stringstream s(line);
+    std::vector<std::string> f;
+    for (std::string cell; std::getline(s, cell, ',');) f.push_back(cell);
+    EXPECT_EQ(f.size(), 7u) << file << ": " << line;
+    if (f.size() != 7) continue;
+    rows.push_back({f[0], f[2], std::stoi(f[1]), std::stod(f[3]), std::stod(f[5])});
+  }
+  return rows;
 }
 
 }  // namespace
 
-TEST(TradeoffRule, DefaultAlphaIsTheRulesChoiceOnTheCalibrationRuns) {
-  const fs::path runs = fs::path(KF_SOURCE_DIR) / "reports" / "tradeoffs" / "runs";
-  std::set<double> ok;
-  bool first = true;
-  for (const char* run : {"forest_alpha_s3", "campus_alpha_s3"}) {
-    const std::set<double> accurate = accurate_alphas(runs / run);
-    if (first) {
-      ok = accurate;
-    } else {
-      std::set<double> both;
-      for (double a : accurate)
-        if (ok.count(a)) both.insert(a);
-      ok = both;
-    }
-    first = false;
+TEST(TradeoffRule, DefaultsAreTheRulesChoiceOnTheCalibrationRuns) {
+  const fs::path file = fs::path(KF_SOURCE_DIR) / "reports" / "tradeoffs" / "unit_weight" / "runs_os0.csv";
+  const std::vector<Row> rows = read_runs(file);
+  // dlio's figures per calibration drive (scenario, seed)
+  std::map<std::pair<std::string, int>, Row> dlio;
+  for (const Row& r : rows)
+    if (r.strategy == "dlio" && r.seed <= 3) dlio[{r.scenario, r.seed}] = r;
+  ASSERT_EQ(dlio.size(), 6u) << "two scenes x seeds 1-3";
+  // per candidate: the sums of log ratios over the calibration drives, per scene for the ATE
+  struct Sums {
+    double log_kf = 0.0;
+    std::map<std::string, std::pair<double, int>> log_ate;  // scene -> (sum, drives)
+    int n = 0;
+  };
+  std::map<std::string, Sums> sums;
+  for (const Row& r : rows) {
+    Candidate c;
+    if (r.seed > 3 || !parse(r.strategy, c)) continue;
+    const Row& d = dlio.at({r.scenario, r.seed});
+    Sums& s = sums[r.strategy];
+    s.log_kf += std::log(r.keyframes / d.keyframes);
+    s.log_ate[r.scenario].first += std::log(r.ate / d.ate);
+    ++s.log_ate[r.scenario].second;
+    ++s.n;
   }
-  ASSERT_FALSE(ok.empty());
-  EXPECT_DOUBLE_EQ(kf::DescriptorKeyframeConfig{}.alpha, *ok.rbegin());
+  ASSERT_GE(sums.size(), 5u);
+  std::string best;
+  double best_kf = 1e9;
+  for (const auto& [name, s] : sums) {
+    ASSERT_EQ(s.n, 6) << name << " lacks a calibration drive";
+    const double kf = std::exp(s.log_kf / s.n);
+    bool accurate = true;
+    std::string ates;
+    for (const auto& [scene, sum] : s.log_ate) {
+      const double ate = std::exp(sum.first / sum.second);
+      accurate = accurate && ate <= 1.1;
+      ates += " " + scene + " x" + std::to_string(ate).substr(0, 4);
+    }
+    std::printf("rule %-10s keyframes x%.2f  ATE%s%s\n", name.c_str(), kf, ates.c_str(), accurate ? "" : "  (> 1.1)");
+    if (accurate && kf < best_kf) best = name, best_kf = kf;
+  }
+  ASSERT_FALSE(best.empty()) << "no candidate within 1.1x of dlio's ATE";
+  Candidate choice;
+  ASSERT_TRUE(parse(best, choice));
+  std::printf("rule picks %s\n", best.c_str());
+  EXPECT_EQ(kf::DescriptorConfig{}.weight, choice.weight);
+  EXPECT_DOUBLE_EQ(kf::DescriptorKeyframeConfig{}.alpha, choice.alpha);
+  EXPECT_DOUBLE_EQ(kf::DescriptorKeyframeConfig{}.max_gap_m, choice.max_gap_m);
 }

@@ -70,29 +70,39 @@ sim::Scenario drive(const std::string& scene, const std::string& model, double d
 }  // namespace
 
 // What Alg. 1's alpha means in overlap: per scene and sensor, the median descriptor distance between scans that
-// share a third of their voxels (true Jaccard overlap 0.30-0.45; measured 0.108 .. 0.311, median 0.196). The
-// default (0.14) is chosen from the accuracy trade-off (reports/tradeoffs/README.md) and lies in that range: a
-// keyframe is taken where the nearest keyframe shares about a third of the scan in one of the scenes.
+// share a third of their voxels (true Jaccard overlap 0.30-0.45; measured 0.115 .. 0.295). The default (0.16) is
+// chosen from the accuracy trade-off (reports/tradeoffs/unit_weight) and lies in that range: a keyframe is taken
+// where the nearest keyframe shares about a third of the scan in one of the scenes. Both weightings are graded:
+// the default unit weights follow the voxel overlap less closely (rho -0.69 .. -0.84) than the range weights
+// (-0.81 .. -0.92), whose r / 80 m weight evens out the thinning with range as voxel counting does, but they give
+// the same distance for the same displacement with both sensors (DescriptorAgnostic below), which one alpha needs.
 constexpr double kAlphaOverlapLow = 0.3, kAlphaOverlapHigh = 0.45;
 TEST(DescriptorSpearman, DistanceFallsAsTrueOverlapRises) {
+  DescriptorConfig range_weights;
+  range_weights.weight = "range";
+  const auto by_range = make_descriptor(range_weights);
   std::vector<double> half_overlap_distance;
   for (const char* model : {"os0-32", "os1-128"})
     for (const char* scene : {"forest", "hallway", "campus"}) {
       SCOPED_TRACE(std::string(scene) + " " + model);
       // 10 s at 3 m/s (2 s of it standing still): pairs from 0 to about 20 m apart, every 5th scan (190 pairs)
       const std::vector<Sample> samples = simulate(drive(scene, model, 10.0, 3.0), 5, true);
-      std::vector<double> overlap, distance;
+      std::vector<std::vector<float>> ranged;
+      for (const Sample& s : samples) ranged.push_back(by_range->compute(s.points));
+      std::vector<double> overlap, distance, distance_range;
       for (std::size_t i = 0; i < samples.size(); ++i)
         for (std::size_t j = i + 1; j < samples.size(); ++j) {
           overlap.push_back(jaccard_overlap(samples[i].points, samples[i].T_world_sensor, samples[j].points,
                                             samples[j].T_world_sensor, 0.5));
           distance.push_back(descriptor_distance(samples[i].descriptor, samples[j].descriptor));
+          distance_range.push_back(descriptor_distance(ranged[i], ranged[j]));
         }
-      const double rho = reports::spearman(overlap, distance);
+      const double rho = reports::spearman(overlap, distance), rho_range = reports::spearman(overlap, distance_range);
       const auto [jmin, jmax] = std::minmax_element(overlap.begin(), overlap.end());
-      std::printf("spearman %-8s %-8s rho %.3f over %zu pairs (overlap %.2f..%.2f)\n", scene, model, rho,
-                  overlap.size(), *jmin, *jmax);
-      EXPECT_LT(rho, -0.7);  // measured -0.86 .. -0.99
+      std::printf("spearman %-8s %-8s rho %.3f (range weights %.3f) over %zu pairs (overlap %.2f..%.2f)\n", scene,
+                  model, rho, rho_range, overlap.size(), *jmin, *jmax);
+      EXPECT_LT(rho, -0.6);
+      EXPECT_LT(rho_range, -0.6);
       std::vector<double> at_half;
       for (std::size_t k = 0; k < overlap.size(); ++k)
         if (overlap[k] >= kAlphaOverlapLow && overlap[k] <= kAlphaOverlapHigh) at_half.push_back(distance[k]);
@@ -180,9 +190,10 @@ double distance_at(const std::vector<Sample>& samples, const std::vector<std::ve
 // reports/tradeoffs/unit_weight): the OS0-32's short reach puts its weight in few sparse far returns, which the
 // dropouts thin anew every scan. The standstill floor falls with unit weights too.
 TEST(DescriptorAgnostic, DistanceAgainstDisplacementIsTheSameForBothSensorsWithUnitWeights) {
-  DescriptorConfig unit;
+  DescriptorConfig unit, range_weights;
   unit.weight = "unit";
-  const auto by_range = make_descriptor(), by_unit = make_descriptor(unit);
+  range_weights.weight = "range";
+  const auto by_range = make_descriptor(range_weights), by_unit = make_descriptor(unit);
   double worst_unit = 1.0, worst_range = 1.0;
   for (const char* scene : {"forest", "campus"}) {
     // [sensor][weight] -> distance at 1-2 m and 2-4 m, floor

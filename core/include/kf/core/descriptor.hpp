@@ -22,9 +22,10 @@
 ///                 OS1-128 (42 deg) fill the same bands where their fields of view overlap.
 ///   [255]      E  empty flag: 0 for any scan with a valid point; 1 for a scan without any.
 /// Binning is linear ("soft"): a point splits its weight between the two nearest bin centres along each axis, so
-/// the descriptor changes continuously with the points. Each point weighs w = clamp(r, min_range_m,
-/// max_range_m) / max_range_m in A and B (ground returns thin out as 1/r; this evens them out over the rings), or
-/// 1 with DescriptorConfig::weight "unit", and 1 in C. With W the total weight, W_j the weight of ring j (its row of A) and n the number of valid points:
+/// the descriptor changes continuously with the points. Each point weighs w = 1 in A and B (DescriptorConfig::weight
+/// "unit", the default) or w = clamp(r, min_range_m, max_range_m) / max_range_m ("range": ground returns thin out
+/// as 1/r and this evens them out over the rings, but it leans on the few far returns that a short-range sensor's
+/// dropouts thin anew every scan), and 1 in C. With W the total weight, W_j the weight of ring j (its row of A) and n the number of valid points:
 ///   A = sqrt(0.60 * a / W)            for the weight a of each (ring, band) bin (Hellinger; squares sum to 0.60)
 ///   B = sqrt(0.30 / 7) * |c_jk| / sqrt(W_j * W), c_jk = sum over ring j of w e^{i k theta}: the ring's
 ///       anisotropy |c_jk| / W_j in [0, 1] weighted by sqrt(W_j / W) (squares sum to at most 0.30; linear in
@@ -75,10 +76,11 @@ struct DescriptorConfig {
   double max_range_m = 80.0;    ///< polar_histogram: outer edge of the rings [m]; also the weight scale
   double z_min_m = -3.0;        ///< polar_histogram: lower edge of the height bands, sensor frame [m]
   double z_max_m = 5.0;         ///< polar_histogram: upper edge of the height bands, sensor frame [m]
-  /// polar_histogram: a point's weight in A and B: "range", clamp(r, min_range, max_range) / max_range (the
-  /// original), or "unit", 1 (sensor-agnostic: the distance against displacement is within 15 % between OS0-32
-  /// and OS1-128, and the standstill noise floor is 2.5x lower; reports/tradeoffs/unit_weight/README.md)
-  std::string weight = "range";
+  /// polar_histogram: a point's weight in A and B: "unit", 1 (the default: sensor-agnostic, its distance against
+  /// true displacement is within 1.1x between OS0-32 and OS1-128 and its standstill noise floor 2-2.5x lower), or
+  /// "range", clamp(r, min_range, max_range) / max_range (the original weighting, up to 1.7x the OS1-128's
+  /// distance on the OS0-32; reports/tradeoffs/unit_weight/README.md)
+  std::string weight = "unit";
   std::string weights;          ///< learned: weights file (relative to the working directory); empty = the
                                 ///< shipped core/models/learned_descriptor.pt (learned_descriptor.hpp)
   int rows = 32;                ///< learned: range image rows (elevation bins over [-45, 45] deg)

@@ -138,12 +138,14 @@ class DlioKeyframePolicy final : public KeyframePolicy {
 // ---------------------------------------------------------------------------------------------------------------
 // the paper's Alg. 1
 
-/// Alg. 1 options. alpha and beta were chosen on simulated data by stated rules (reports/tradeoffs/README.md,
+/// Alg. 1 options. alpha and beta were chosen on simulated data by stated rules (reports/tradeoffs/unit_weight,
 /// reports/degeneracy/README.md).
 struct DescriptorKeyframeConfig {
-  /// descriptor distance above which a scan is a keyframe [-] (unit descriptors: 0..2); the largest alpha of the
-  /// grid 0.08 .. 0.20 whose 4-DoF ATE is within 1.1x of DLIO's on every calibration drive (reports/tradeoffs)
-  double alpha = 0.14;
+  /// descriptor distance above which a scan is a keyframe [-] (unit descriptors: 0..2); the rule of
+  /// reports/tradeoffs/unit_weight/README.md: of the candidates (descriptor weight, alpha, max_gap) whose
+  /// geometric-mean 4-DoF ATE ratio to DLIO over the calibration seeds is at most 1.1 in every calibration scene,
+  /// the one with the fewest keyframes (tests/reports/tradeoff_rule_test.cpp)
+  double alpha = 0.16;
   double beta = 7.0;        ///< degeneracy d at or above which a scan is a keyframe (degeneracy.hpp) [-]
   /// "spaced" (default, beyond the paper): a degenerate scan is a keyframe only where the nearest keyframe is
   /// farther than DLIO's adaptive distance clamp(m, 0.5, 5) m; "paper": every degenerate scan is one (Alg. 1 as
