@@ -66,6 +66,8 @@ def main():
                 continue
             block = []
             for n in names:
+                if any(n not in data[(sc, s)] for s in seeds):
+                    continue  # not run on this scene
                 v = np.array([data[(sc, s)][n] for s in seeds])
                 d = np.array([data[(sc, s)]['dlio'] for s in seeds])
                 med, ratio = np.median(v, axis=0), np.median(v / d, axis=0)
