@@ -59,8 +59,8 @@ class RunMetricsTest : public ::testing::Test {
 };
 
 TEST_F(RunMetricsTest, AKfsimRunsMetricsReadAndWrittenAgainAreTheSameBytes) {
-  // the committed paper runs (kfsim run's output), top level and one strategy's file
-  for (const char* run : {"reports/paper_campus", "reports/paper_forest"}) {
+  // committed runs (kfsim run's output; kfsim-run-4 and, the last, kfsim-run-3), top level and one strategy's file
+  for (const char* run : {"reports/paper_campus", "reports/paper_forest", "reports/tradeoffs/runs/campus_long_s11"}) {
     const fs::path file = fs::path(KF_SOURCE_DIR) / run / "metrics.json";
     const RunMetrics m = read_run_metrics(file);
     ASSERT_FALSE(m.strategies.empty()) << file;
@@ -76,7 +76,8 @@ TEST_F(RunMetricsTest, AKfsimRunsMetricsReadAndWrittenAgainAreTheSameBytes) {
 }
 
 TEST_F(RunMetricsTest, ARun3FileReadsWithTheRun4BlocksNullAndARun4FileMustHaveThem) {
-  const fs::path file = fs::path(KF_SOURCE_DIR) / "reports/paper_campus/metrics.json";
+  // a committed kfsim-run-3 file (the trade-off study's runs were made before kfsim-run-4)
+  const fs::path file = fs::path(KF_SOURCE_DIR) / "reports/tradeoffs/runs/campus_long_s11/metrics.json";
   nlohmann::json j = nlohmann::json::parse(read(file));
   ASSERT_EQ(j["format"], "kfsim-run-3");
   const RunMetrics m = run_metrics_from_json(j, "old");
