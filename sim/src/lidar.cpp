@@ -953,6 +953,18 @@ struct ChunkTracer {
   std::vector<float> sub_t, sub_ng;  // sub_ng: 3 floats per hit
   std::vector<unsigned> sub_geom, sub_prim;
 
+  /// Draws the pixel words of packet @p p (columns m0 ..) for row @p i's block of rows, once per block, where the
+  /// packet @p hits anything and the model reads words at all.
+  void draw_words_if_hit(const RTCRayHit8& hits, int i, int m0, size_t p) {
+    if (!draws_needed || drawn[p]) return;
+    bool any_hit = false;
+    for (int k = 0; k < kPacket; ++k) any_hit |= hits.hit.geomID[k] != RTC_INVALID_GEOMETRY_ID;
+    if (!any_hit) return;
+    pixel_words(ctx.seed, ctx.scan, static_cast<std::uint64_t>(i / kRowsPerBlock), m0, std::min(end, m0 + kPacket),
+                words.data() + static_cast<size_t>(m0 - begin) * kRowsPerBlock);
+    drawn[p] = true;
+  }
+
   /// Sets the ray fields Embree never writes, once.
   void reset_packets() {
     for (RTCRayHit8& packet : packets)
@@ -1096,15 +1108,7 @@ struct ChunkTracer {
       }
 
       // the first returns: the pixel words drawn as shade_row draws them (where any lane returns)
-      if (draws_needed && !drawn[p]) {
-        bool any_hit = false;
-        for (int k = 0; k < kPacket; ++k) any_hit |= first.hit.geomID[k] != RTC_INVALID_GEOMETRY_ID;
-        if (any_hit) {
-          pixel_words(ctx.seed, ctx.scan, static_cast<std::uint64_t>(i / kRowsPerBlock), m0,
-                      std::min(end, m0 + kPacket), words.data() + static_cast<size_t>(m0 - begin) * kRowsPerBlock);
-          drawn[p] = true;
-        }
-      }
+      draw_words_if_hit(first, i, m0, p);
       const size_t first_pixel = static_cast<size_t>(i) * static_cast<size_t>(W) + static_cast<size_t>(m0);
       const size_t slot = static_cast<size_t>((m0 - begin) * kRowsPerBlock + i % kRowsPerBlock);
       ShadeContext lane_ctx = ctx;
@@ -1148,15 +1152,7 @@ struct ChunkTracer {
       // column, drawn at the block's first row where the packet hits anything: the model reads no word of a miss,
       // and a word depends only on (seed, scan, column, block), so skipping blocks of sky leaves every other word
       // as it was
-      if (draws_needed && !drawn[p]) {
-        bool any_hit = false;
-        for (int k = 0; k < kPacket; ++k) any_hit |= packet.hit.geomID[k] != RTC_INVALID_GEOMETRY_ID;
-        if (any_hit) {
-          pixel_words(ctx.seed, ctx.scan, static_cast<std::uint64_t>(i / kRowsPerBlock), m0,
-                      std::min(end, m0 + kPacket), words.data() + static_cast<size_t>(m0 - begin) * kRowsPerBlock);
-          drawn[p] = true;
-        }
-      }
+      draw_words_if_hit(packet, i, m0, p);
       const size_t first = static_cast<size_t>(i) * static_cast<size_t>(W) + static_cast<size_t>(m0);
       const size_t slot = static_cast<size_t>((m0 - begin) * kRowsPerBlock + i % kRowsPerBlock);
       shade(ctx, packet, i, m0, std::min(kPacket, end - m0), words.data() + slot, out.points.data() + first,
