@@ -125,10 +125,11 @@ double jaccard(const std::vector<std::uint64_t>& a, const std::vector<std::uint6
   return all == 0 ? 0.0 : static_cast<double>(common) / static_cast<double>(all);
 }
 
-double DescriptorKeyframePolicy::novelty(const Iso3d& T_world_sensor, const ScanStats& stats,
-                                         const std::vector<KeyframeInfo>& keyframes,
-                                         std::vector<std::uint64_t>& voxels) const {
-  double d_min = std::numeric_limits<double>::infinity();
+DescriptorKeyframePolicy::Novelty DescriptorKeyframePolicy::novelty(const Iso3d& T_world_sensor,
+                                                                   const ScanStats& stats,
+                                                                   const std::vector<KeyframeInfo>& keyframes,
+                                                                   std::vector<std::uint64_t>& voxels) const {
+  Novelty d;
   if (config_.novelty == "overlap") {
     // 1 - the best Jaccard overlap with a keyframe within the radius (none: 1)
     if (keyframe_voxels_.size() != keyframes.size())
@@ -138,13 +139,19 @@ double DescriptorKeyframePolicy::novelty(const Iso3d& T_world_sensor, const Scan
     for (std::size_t i = 0; i < keyframes.size(); ++i)
       if ((keyframes[i].T_world_sensor.translation() - T_world_sensor.translation()).norm() <= config_.overlap_radius_m)
         best = std::max(best, jaccard(voxels, keyframe_voxels_[i]));
-    return keyframes.empty() ? d_min : 1.0 - best;
+    if (!keyframes.empty()) d.all = d.local = 1.0 - best;
+    return d;
   }
-  // the nearest keyframe in descriptor space (keyframes of another descriptor size are skipped)
+  // the nearest keyframe in descriptor space, of all and of those within local_radius (keyframes of another
+  // descriptor size are skipped)
   for (const KeyframeInfo& k : keyframes)
-    if (!stats.descriptor.empty() && k.descriptor.size() == stats.descriptor.size())
-      d_min = std::min(d_min, distance(stats.descriptor, k.descriptor));
-  return d_min;
+    if (!stats.descriptor.empty() && k.descriptor.size() == stats.descriptor.size()) {
+      const double dk = distance(stats.descriptor, k.descriptor);
+      d.all = std::min(d.all, dk);
+      if ((k.T_world_sensor.translation() - T_world_sensor.translation()).norm() <= config_.local_radius_m)
+        d.local = std::min(d.local, dk);
+    }
+  return d;
 }
 
 KeyframeDecision DescriptorKeyframePolicy::decide(const Iso3d& T_world_sensor, const ScanStats& stats,
@@ -152,7 +159,8 @@ KeyframeDecision DescriptorKeyframePolicy::decide(const Iso3d& T_world_sensor, c
   KeyframeDecision out;
   // line 1: the novelty of the scan, d_min (descriptor distance to the nearest keyframe, or 1 - overlap)
   std::vector<std::uint64_t> voxels;
-  const double d_min = novelty(T_world_sensor, stats, keyframes, voxels);
+  const Novelty nov = novelty(T_world_sensor, stats, keyframes, voxels);
+  const double d_min = nov.all;
   const bool has_novelty = config_.novelty == "overlap" || !stats.descriptor.empty();
   if (std::isfinite(d_min)) out.descriptor_distance = d_min;
 
@@ -172,6 +180,8 @@ KeyframeDecision DescriptorKeyframePolicy::decide(const Iso3d& T_world_sensor, c
     objective_ += d_min;
   } else if (stats.degeneracy >= config_.beta && degeneracy_keyframe_allowed(T_world_sensor, stats, keyframes)) {
     add_with_gamma("degeneracy");  // lines 5-8: degenerate alignment
+  } else if (config_.local_radius_m > 0.0 && has_novelty && nov.local > config_.alpha) {
+    add_with_gamma("aliased");  // beyond the paper: alike only to keyframes beyond local_radius
   } else if (config_.max_gap_m > 0.0 &&
              nearest_keyframe(T_world_sensor.translation(), keyframes, 0.0).distance_m > config_.max_gap_m) {
     add_with_gamma("gap");  // beyond the paper: farther than max_gap from every keyframe

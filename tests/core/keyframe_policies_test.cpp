@@ -1,5 +1,6 @@
 // tests for core/src/keyframe_policies.cpp: the keyframe baselines and Alg. 1
 #include "kf/core/keyframe_policies.hpp"
+#include "kf/core/descriptor.hpp"
 
 #include <gtest/gtest.h>
 #include <nanoflann.hpp>
@@ -7,6 +8,8 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
+#include <deque>
+#include <limits>
 #include <memory>
 #include <numeric>
 #include <random>
@@ -229,6 +232,70 @@ TEST(Alg1, MaxGapAddsWhereEveryKeyframeIsFartherThanIt) {
       EXPECT_EQ(added_at, (std::vector<double>{0.0, 3.5, 7.0}));
       EXPECT_EQ(reasons, (std::vector<std::string>{"first", "gap", "gap"}));
       EXPECT_DOUBLE_EQ(policy.gamma_sum(), 2 * config.alpha);
+    }
+  }
+}
+
+// local_radius (beyond the paper): a drive along x every 0.5 m whose descriptor repeats every 6 m (a place that
+// looks like one 6 m back: aliasing) and otherwise moves 0.1 per metre. The paper's rule takes the first scan
+// and the next 0.1-per-metre novel ones up to 1.6 m, then nothing, because every later scan looks like a keyframe
+// 6 m or 12 m back. With local_radius 4 m those keyframes are too far to count: a scan is added where no
+// keyframe within 4 m is within alpha in descriptor space, at gamma = alpha - d_min (d_min over all keyframes)
+TEST(Alg1, LocalRadiusIgnoresLookAlikeKeyframesFartherThanIt) {
+  // descriptor of position x: e0 cos + e1 sin of an angle that advances 0.1 rad per metre and wraps every 6 m
+  auto descriptor_at = [](double x) {
+    const double a = 0.1 * std::fmod(x, 6.0);
+    std::vector<float> v(8, 0.0f);
+    v[0] = static_cast<float>(std::cos(a));
+    v[1] = static_cast<float>(std::sin(a));
+    return v;
+  };
+  for (double radius : {0.0, 4.0}) {
+    DescriptorKeyframeConfig config;
+    config.local_radius_m = radius;
+    DescriptorKeyframePolicy policy(config);
+    std::vector<KeyframeInfo> keyframes;
+    std::vector<double> added_at;
+    std::vector<std::string> reasons;
+    double gamma_sum = 0.0;
+    std::deque<std::vector<float>> descriptors;  // KeyframeInfo and ScanStats hold spans: the vectors stay here
+    for (int i = 0; i <= 48; ++i) {
+      const double x = 0.5 * i;
+      const std::vector<float>& desc = descriptors.emplace_back(descriptor_at(x));
+      ScanStats stats;
+      stats.descriptor = desc;
+      Iso3d T = Iso3d::Identity();
+      T.translation() = Vec3d(x, 0.0, 0.0);
+      const KeyframeDecision d = policy.decide(T, stats, keyframes);
+      // a transcription of the rule: d_min over all keyframes, d_local over those within the radius
+      double d_all = std::numeric_limits<double>::infinity(), d_local = d_all;
+      for (const KeyframeInfo& k : keyframes) {
+        const double dk = descriptor_distance(stats.descriptor, k.descriptor);
+        d_all = std::min(d_all, dk);
+        if (std::abs(k.T_world_sensor.translation().x() - x) <= radius) d_local = std::min(d_local, dk);
+      }
+      const bool expect = keyframes.empty() || d_all > config.alpha || (radius > 0.0 && d_local > config.alpha);
+      EXPECT_EQ(d.add, expect) << "x " << x;
+      if (!d.add) continue;
+      if (!keyframes.empty() && d_all <= config.alpha) {
+        EXPECT_NEAR(d.gamma, config.alpha - d_all, 1e-12) << "x " << x;
+      }
+      gamma_sum += d.gamma;
+      keyframes.push_back(KeyframeInfo{static_cast<int>(keyframes.size()), 0, T, desc});
+      added_at.push_back(x);
+      reasons.emplace_back(d.reason);
+    }
+    EXPECT_NEAR(policy.gamma_sum(), gamma_sum, 1e-12);
+    if (radius == 0.0) {
+      // alpha 0.16: the chord 2 sin(0.05 x) passes 0.16 after 1.6 m of angle; nothing after the first wrap
+      EXPECT_EQ(added_at, (std::vector<double>{0.0, 2.0, 4.0}));
+    } else {
+      // the same keyframes in the first 6 m, then every scan where the keyframes within 4 m all look different
+      EXPECT_GT(added_at.size(), 3u);
+      EXPECT_EQ(std::count(reasons.begin(), reasons.end(), "aliased"), static_cast<long>(added_at.size()) - 3);
+      for (std::size_t i = 1; i < added_at.size(); ++i) {
+        EXPECT_LE(added_at[i] - added_at[i - 1], 4.5) << "a hole after x " << added_at[i - 1];
+      }
     }
   }
 }

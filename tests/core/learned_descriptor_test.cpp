@@ -43,9 +43,23 @@ std::vector<Vec3d> rotated(const std::vector<Vec3d>& points, double yaw) {
   return out;
 }
 
+// this process's folder for weight files, removed when the process ends (ctest runs each test in its own
+// process, so a folder left behind per process would pile up in /tmp)
+const fs::path& weights_dir() {
+  struct Dir {
+    fs::path path = fs::temp_directory_path() / ("kf_learned_test_" + std::to_string(::getpid()));
+    ~Dir() {
+      std::error_code ec;
+      fs::remove_all(path, ec);
+    }
+  };
+  static const Dir dir;
+  return dir.path;
+}
+
 // weights of an initialised (untrained) network for @p rows x @p columns, written once per size
 std::string weights_for(int rows, int columns, std::uint64_t seed = 7) {
-  const fs::path dir = fs::temp_directory_path() / ("kf_learned_test_" + std::to_string(::getpid()));
+  const fs::path& dir = weights_dir();
   fs::create_directories(dir);
   const fs::path file = dir / ("w_" + std::to_string(rows) + "x" + std::to_string(columns) + "_" +
                                std::to_string(seed) + ".pt");

@@ -66,7 +66,7 @@ TEST(Registry, AddAppendsAndRefusesDuplicatesAndEmptyEntries) {
 }
 
 TEST(Registry, OptionsOfListsTheFieldsOfAConfigStruct) {
-  EXPECT_EQ(options_of<DescriptorKeyframeConfig>("descriptor_keyframes"), "descriptor_keyframes: {alpha, beta, degeneracy_rule, novelty, overlap_voxel, overlap_radius, max_gap}");
+  EXPECT_EQ(options_of<DescriptorKeyframeConfig>("descriptor_keyframes"), "descriptor_keyframes: {alpha, beta, degeneracy_rule, novelty, overlap_voxel, overlap_radius, max_gap, local_radius}");
   EXPECT_EQ(options_of<FixedDistanceKeyframeConfig>("fixed_keyframes"), "fixed_keyframes: {distance}");
 }
 

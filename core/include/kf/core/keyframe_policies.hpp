@@ -162,6 +162,12 @@ struct DescriptorKeyframeConfig {
   /// paper). A global descriptor saturates where a scene looks alike everywhere (a homogeneous forest: the distance
   /// stops growing beyond about 6 m of travel, reports/tradeoffs/unit_weight), so without it the gaps reach 30 m.
   double max_gap_m = 0.0;
+  /// Beyond the paper: a scan is also a keyframe where its descriptor is farther than alpha from every keyframe
+  /// within this distance of it [m] (none within it counts as far), even if a keyframe beyond it looks alike
+  /// (0: off, the paper). A keyframe that looks alike but lies farther away than any submap reaches covers the
+  /// scan only in descriptor space: in a homogeneous forest such aliasing left holes of 11.8 m between the route
+  /// and its nearest keyframe (reports/tradeoffs/local_radius). Subsumes max_gap = local_radius.
+  double local_radius_m = 0.0;
 
   template <class V> void fields(V& v) {
     v.num("alpha", alpha, 1e-6, 2.0, "");
@@ -171,6 +177,7 @@ struct DescriptorKeyframeConfig {
     v.num("overlap_voxel", overlap_voxel_m, 0.01, 100.0, "m");
     v.num("overlap_radius", overlap_radius_m, 0.0, 1e6, "m");
     v.num("max_gap", max_gap_m, 0.0, 1e6, "m");
+    v.num("local_radius", local_radius_m, 0.0, 1e6, "m");
   }
 };
 
@@ -185,6 +192,8 @@ double jaccard(const std::vector<std::uint64_t>& a, const std::vector<std::uint6
 ///   no keyframes yet: add, gamma = 0;  d_min > alpha: add, gamma = 0;
 ///   else d = degeneracy >= beta (and, with degeneracy_rule "spaced", no keyframe within DLIO's adaptive
 ///   distance clamp(m, 0.5, 5) m): add, gamma = alpha - d_min;
+///   else (local_radius > 0, beyond the paper) d_local > alpha, with d_local the descriptor distance to the nearest
+///   keyframe within local_radius (infinite if none): add ("aliased"), gamma = alpha - d_min;
 ///   else (max_gap > 0, beyond the paper) the nearest keyframe farther than max_gap: add, gamma = alpha - d_min;
 ///   else: do not add.
 /// It keeps f(K) = sum over keyframes of the descriptor distance to the nearest earlier one (the first counts 0,
@@ -214,8 +223,13 @@ class DescriptorKeyframePolicy final : public KeyframePolicy {
  private:
   bool degeneracy_keyframe_allowed(const Iso3d& T_world_sensor, const ScanStats& stats,
                                    const std::vector<KeyframeInfo>& keyframes) const;
-  double novelty(const Iso3d& T_world_sensor, const ScanStats& stats, const std::vector<KeyframeInfo>& keyframes,
-                 std::vector<std::uint64_t>& voxels) const;
+  // d_min over all keyframes, and over those within local_radius (infinite where none is)
+  struct Novelty {
+    double all = std::numeric_limits<double>::infinity();
+    double local = std::numeric_limits<double>::infinity();
+  };
+  Novelty novelty(const Iso3d& T_world_sensor, const ScanStats& stats, const std::vector<KeyframeInfo>& keyframes,
+                  std::vector<std::uint64_t>& voxels) const;
 
   DescriptorKeyframeConfig config_;
   std::vector<std::vector<std::uint64_t>> keyframe_voxels_;  // "overlap": per keyframe, in keyframe order
