@@ -2,7 +2,8 @@
 # (config_io.hpp), a run's metrics.json as types (run_metrics.hpp), staged output (output.hpp), folders of PCD
 # scans, TUM pose files, descriptors.bin, ROS 1 bags (bag.hpp). Depends on core (geometry types) and PCL's io module (reading
 # PCDs, any encoding); links neither Embree nor MuJoCo, so summarizing or replaying recorded data does not pull in
-# the simulator.
+# the simulator. ROS 2 bags (FILE.mcap: mcap.hpp, src/bag_mcap.cpp) are written and read from the MCAP
+# specification with Debian's libzstd (chunks) and zlib (CRC-32): always built, no ROS library needed.
 file(GLOB KF_IO_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/*.cpp)
 list(FILTER KF_IO_SOURCES EXCLUDE REGEX "/bag(_unavailable)?\\.cpp$")
 
@@ -53,10 +54,16 @@ else()
   list(APPEND KF_IO_SOURCES ${CMAKE_CURRENT_SOURCE_DIR}/src/bag_unavailable.cpp)
 endif()
 
+find_path(KF_ZSTD_INCLUDE_DIR zstd.h REQUIRED)
+find_library(KF_ZSTD_LIB zstd REQUIRED)
+find_package(ZLIB REQUIRED)
+
 add_library(kf_io STATIC ${KF_IO_SOURCES})
 target_include_directories(kf_io PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_include_directories(kf_io SYSTEM PRIVATE ${PCL_INCLUDE_DIRS})
-target_link_libraries(kf_io PUBLIC kf_core yaml-cpp nlohmann_json::nlohmann_json PRIVATE ${PCL_IO_LIBRARIES} ${PCL_COMMON_LIBRARIES})
+target_link_libraries(kf_io PUBLIC kf_core yaml-cpp nlohmann_json::nlohmann_json PRIVATE ${PCL_IO_LIBRARIES} ${PCL_COMMON_LIBRARIES}
+                      ${KF_ZSTD_LIB} ZLIB::ZLIB)
+target_include_directories(kf_io SYSTEM PRIVATE ${KF_ZSTD_INCLUDE_DIR})
 if(KF_ROSBAG_FOUND)
   target_sources(kf_io PRIVATE $<TARGET_OBJECTS:kf_io_bag>)
   target_link_libraries(kf_io PRIVATE ${KF_ROSBAG_STORAGE_LIB} ${KF_ROSCPP_SERIALIZATION_LIB} ${KF_ROSTIME_LIB}

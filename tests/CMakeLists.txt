@@ -20,6 +20,9 @@ endfunction()
 
 kf_add_tests(core kf_core)
 kf_add_tests(io kf_io)
+# the independent MCAP reader (tests/io/mcap_read.mjs) finds its npm packages here unless KF_MCAP_NPM_PREFIX is set
+# (.ci/run installs them there)
+target_compile_definitions(mcap_test PRIVATE KF_MCAP_NPM_PREFIX="${CMAKE_BINARY_DIR}/npm")
 # submap_policies_test holds a transcription of DLIO's submap rule that calls PCL's hulls itself, as DLIO does
 target_include_directories(submap_policies_test SYSTEM PRIVATE ${PCL_SURFACE_INCLUDE_DIR})
 target_link_libraries(submap_policies_test PRIVATE ${PCL_SURFACE_LIBRARY} ${PCL_SEARCH_LIBRARY} ${PCL_KDTREE_LIBRARY}

@@ -27,21 +27,14 @@
 #include <map>
 #include <optional>
 
+#include "bag_internal.hpp"
 #include "kf/io/bag.hpp"
 #include "kf/io/output.hpp"
 
 namespace kf::io {
 namespace fs = std::filesystem;
+using namespace detail;
 namespace {
-
-constexpr const char* kCallerId = "/kfsim";
-
-std::string seconds_text(TimeNs t) {
-  char buf[48];
-  std::snprintf(buf, sizeof(buf), "%lld.%09lld s", static_cast<long long>(t / kNsPerSec),
-                static_cast<long long>(t % kNsPerSec));
-  return buf;
-}
 
 ros::Time to_ros(TimeNs t, const fs::path& file) {
   constexpr TimeNs kMax = static_cast<TimeNs>(std::numeric_limits<std::uint32_t>::max()) * kNsPerSec;
@@ -84,22 +77,10 @@ sensor_msgs::PointField point_field(const char* name, std::uint32_t offset, std:
   return f;
 }
 
-// ouster_ros::Point's layout (include/ouster_ros/os_point.h:20-41): PCL_ADD_POINT4D puts x y z and a pad float
-// in the first 16 bytes; EIGEN_ALIGN16 rounds the 36 bytes of fields up to 48
-constexpr std::uint32_t kPointStep = 48;
-constexpr std::uint32_t kOffX = 0, kOffY = 4, kOffZ = 8, kOffIntensity = 16, kOffT = 20, kOffReflectivity = 24,
-                        kOffRing = 26, kOffAmbient = 28, kOffRange = 32;
-
 /// Checks that @p file can be a bag before rosbag opens it: opening a FIFO would block, and rosbag says "no such
 /// file" or "Error reading version line" for a folder, a device or a text file. Throws BagError naming it.
 void check_bag_file(const fs::path& file) {
-  std::error_code ec;
-  const fs::file_status st = fs::status(file, ec);
-  if (st.type() == fs::file_type::not_found) throw BagError(file.string() + ": no such bag file");
-  if (ec) throw BagError(file.string() + ": cannot look at it: " + ec.message());
-  if (fs::is_directory(st)) throw BagError(file.string() + ": is a folder, not a bag file");
-  if (!fs::is_regular_file(st))
-    throw BagError(file.string() + ": is not a regular file (a device, FIFO or socket), not a bag file");
+  check_regular_bag_file(file);
 
   // the version line rosbag reads first: V2.0, or V1.2 (which rosbag reads too)
   char head[16] = {};
@@ -123,18 +104,6 @@ rosbag::Bag open_for_reading(const fs::path& file) {
   return bag;
 }
 
-/// "FILE: topic T: message I (0-based within the topic)", @p at_topic being "FILE: topic T".
-std::string message_where(const std::string& at_topic, std::size_t index) {
-  return at_topic + ": message " + std::to_string(index) + " (0-based within the topic)";
-}
-
-/// "x, y, z" of a vector, non-finite values as nan, inf, -inf.
-std::string vector_text(const Vec3d& v) {
-  char buf[96];
-  std::snprintf(buf, sizeof(buf), "%.9g, %.9g, %.9g", v.x(), v.y(), v.z());
-  return buf;
-}
-
 std::vector<BagTopicInfo> list_topics(const rosbag::Bag& bag) {
   std::vector<BagTopicInfo> topics;
   rosbag::View all(bag);
@@ -146,168 +115,6 @@ std::vector<BagTopicInfo> list_topics(const rosbag::Bag& bag) {
   std::sort(topics.begin(), topics.end(), [](const auto& a, const auto& b) { return a.topic < b.topic; });
   return topics;
 }
-
-std::string topics_text(const std::vector<BagTopicInfo>& topics) {
-  if (topics.empty()) return "the bag has no topics";
-  std::string s = "the bag has";
-  for (const BagTopicInfo& t : topics)
-    s.append(" ").append(t.topic).append(" (").append(t.type).append(", ").append(std::to_string(t.messages))
-        .append(")");
-  return s;
-}
-
-const BagTopicInfo* find_topic(const std::vector<BagTopicInfo>& topics, const std::string& name) {
-  for (const BagTopicInfo& t : topics)
-    if (t.topic == name) return &t;
-  return nullptr;
-}
-
-/// Checks that @p name has messages of one of @p types; false if it is absent and @p optional.
-bool check_topic(const fs::path& file, const std::vector<BagTopicInfo>& topics, const std::string& role,
-                 const std::string& name, const std::vector<std::string>& types, bool optional) {
-  const BagTopicInfo* t = find_topic(topics, name);
-  std::string expected;
-  for (const std::string& type : types) expected.append(expected.empty() ? "" : " or ").append(type);
-  if (t == nullptr || t->messages == 0) {
-    if (optional) return false;
-    throw BagError(file.string() + ": topic " + name + " (" + role + ", " + expected + "): no messages; " +
-                   topics_text(topics) + "; choose the topic with --topics " + role + "=TOPIC");
-  }
-  if (std::find(types.begin(), types.end(), t->type) == types.end())
-    throw BagError(file.string() + ": topic " + name + " (" + role + "): type " + t->type + ", expected " + expected);
-  return true;
-}
-
-// ---------------------------------------------------------------------------------------------------------------
-// clouds
-
-/// Reads one value of PointField datatype @p type at @p p as double.
-double field_value(const std::uint8_t* p, std::uint8_t type) {
-  switch (type) {
-    case sensor_msgs::PointField::INT8: return *reinterpret_cast<const std::int8_t*>(p);
-    case sensor_msgs::PointField::UINT8: return *p;
-    case sensor_msgs::PointField::INT16: { std::int16_t v; std::memcpy(&v, p, 2); return v; }
-    case sensor_msgs::PointField::UINT16: { std::uint16_t v; std::memcpy(&v, p, 2); return v; }
-    case sensor_msgs::PointField::INT32: { std::int32_t v; std::memcpy(&v, p, 4); return v; }
-    case sensor_msgs::PointField::UINT32: { std::uint32_t v; std::memcpy(&v, p, 4); return v; }
-    case sensor_msgs::PointField::FLOAT32: { float v; std::memcpy(&v, p, 4); return v; }
-    case sensor_msgs::PointField::FLOAT64: { double v; std::memcpy(&v, p, 8); return v; }
-  }
-  return std::numeric_limits<double>::quiet_NaN();
-}
-
-std::size_t field_size(std::uint8_t type) {
-  switch (type) {
-    case sensor_msgs::PointField::INT8: case sensor_msgs::PointField::UINT8: return 1;
-    case sensor_msgs::PointField::INT16: case sensor_msgs::PointField::UINT16: return 2;
-    case sensor_msgs::PointField::INT32: case sensor_msgs::PointField::UINT32:
-    case sensor_msgs::PointField::FLOAT32: return 4;
-    case sensor_msgs::PointField::FLOAT64: return 8;
-  }
-  return 0;
-}
-
-/// The returns of @p cloud, message @p index on its topic (see read_bag); @p at_topic ("FILE: topic T") and the
-/// index name it in errors.
-BagScan to_scan(const sensor_msgs::PointCloud2& cloud, const std::string& at_topic, std::size_t index) {
-  const auto where = [&] { return message_where(at_topic, index); };
-  // the fields: x y z and one per-point time
-  const sensor_msgs::PointField *fx = nullptr, *fy = nullptr, *fz = nullptr, *ft = nullptr;
-  std::string names;
-  for (const sensor_msgs::PointField& f : cloud.fields) {
-    names.append(names.empty() ? "" : " ").append(f.name);
-    if (f.name == "x") fx = &f;
-    if (f.name == "y") fy = &f;
-    if (f.name == "z") fz = &f;
-    if ((f.name == "t" && f.datatype == sensor_msgs::PointField::UINT32) ||
-        (f.name == "time" && (f.datatype == sensor_msgs::PointField::FLOAT32 ||
-                              f.datatype == sensor_msgs::PointField::FLOAT64)) ||
-        (f.name == "timestamp" && f.datatype == sensor_msgs::PointField::FLOAT64))
-      ft = &f;
-  }
-  if (fx == nullptr || fy == nullptr || fz == nullptr)
-    throw BagError(where() + ": cloud without x y z (fields: " + names + ")");
-  if (ft == nullptr)
-    throw BagError(where() + ": cloud without a per-point time field (fields: " + names +
-                   "); expected t (uint32, ns since the stamp: Ouster), time (float32, s since the stamp: Velodyne) "
-                   "or timestamp (float64, s since the epoch: Hesai)");
-  if (cloud.is_bigendian) throw BagError(where() + ": big-endian clouds are not supported");
-  for (const sensor_msgs::PointField* f : {fx, fy, fz, ft})
-    if (f->offset + field_size(f->datatype) > cloud.point_step)
-      throw BagError(where() + ": field " + f->name + " lies outside point_step " + std::to_string(cloud.point_step));
-  if (static_cast<std::size_t>(cloud.point_step) * cloud.width > cloud.row_step ||
-      static_cast<std::size_t>(cloud.row_step) * cloud.height > cloud.data.size())
-    throw BagError(where() + ": cloud data (" + std::to_string(cloud.data.size()) + " bytes) shorter than height " +
-                   std::to_string(cloud.height) + " x row_step " + std::to_string(cloud.row_step));
-
-  // per point its time relative to the stamp [ns]
-  const TimeNs stamp = from_ros(cloud.header.stamp);
-  const auto time_ns = [&](const std::uint8_t* p) -> TimeNs {
-    const double v = field_value(p + ft->offset, ft->datatype);
-    if (ft->name == "t") return static_cast<TimeNs>(v);
-    if (ft->name == "time") return static_cast<TimeNs>(std::llround(v * 1e9));
-    return static_cast<TimeNs>(std::llround((v - to_sec(stamp)) * 1e9));  // absolute seconds
-  };
-
-  // returns row by row; an organised cloud's rows in time order (stable, so a staggered row keeps its order)
-  struct Return {
-    TimeNs t;
-    Vec3f p;
-  };
-  std::vector<Return> all, row;
-  all.reserve(static_cast<std::size_t>(cloud.width) * cloud.height);
-  for (std::uint32_t r = 0; r < cloud.height; ++r) {
-    row.clear();
-    for (std::uint32_t c = 0; c < cloud.width; ++c) {
-      const std::uint8_t* p = cloud.data.data() + static_cast<std::size_t>(r) * cloud.row_step +
-                              static_cast<std::size_t>(c) * cloud.point_step;
-      const Vec3f xyz(static_cast<float>(field_value(p + fx->offset, fx->datatype)),
-                      static_cast<float>(field_value(p + fy->offset, fy->datatype)),
-                      static_cast<float>(field_value(p + fz->offset, fz->datatype)));
-      if (!xyz.allFinite() || (xyz.array() == 0.0f).all()) continue;  // no return
-      row.push_back({time_ns(p), xyz});
-    }
-    if (cloud.height > 1)
-      std::stable_sort(row.begin(), row.end(), [](const Return& a, const Return& b) { return a.t < b.t; });
-    all.insert(all.end(), row.begin(), row.end());
-  }
-
-  // points before the stamp move the stamp back to the earliest one
-  TimeNs first = 0;
-  for (const Return& q : all) first = std::min(first, q.t);
-  BagScan scan;
-  scan.stamp = stamp + first;
-  scan.frame_id = cloud.header.frame_id;
-  scan.points.reserve(all.size());
-  scan.t_offset_ns.reserve(all.size());
-  for (const Return& q : all) {
-    const TimeNs dt = q.t - first;
-    if (dt > static_cast<TimeNs>(std::numeric_limits<std::uint32_t>::max()))
-      throw BagError(where() + ": a point " + seconds_text(dt) + " after the stamp (at most 4.29 s)");
-    scan.points.push_back(q.p);
-    scan.t_offset_ns.push_back(static_cast<std::uint32_t>(dt));
-  }
-  return scan;
-}
-
-/// Fails unless stamps on one topic increase (strictly when @p strict).
-class StampOrder {
- public:
-  StampOrder(std::string where, bool strict) : where_(std::move(where)), strict_(strict) {}
-  void check(TimeNs t) {
-    if (count_ > 0 && (t < last_ || (strict_ && t == last_)))
-      throw BagError(message_where(where_, count_) + " is stamped " + seconds_text(t) +
-                     ", not after the previous one (" + seconds_text(last_) + "): stamps must increase");
-    last_ = t;
-    ++count_;
-  }
-
- private:
-  std::string where_;
-  bool strict_;
-  TimeNs last_ = 0;
-  std::size_t count_ = 0;
-};
 
 /// A pose message (nav_msgs/Odometry or geometry_msgs/PoseStamped) as a stamped pose; another type is an error
 /// naming @p at_topic.
@@ -331,16 +138,16 @@ BagScan scan_message(const rosbag::MessageInstance& mi, const std::string& at_to
                      StampOrder& order) {
   const auto cloud = mi.instantiate<sensor_msgs::PointCloud2>();
   if (!cloud) throw BagError(message_where(at_topic, index) + ": not a sensor_msgs/PointCloud2");
-  order.check(from_ros(cloud->header.stamp));
-  if (static_cast<std::uint64_t>(cloud->height) * cloud->width == 0)
-    throw BagError(message_where(at_topic, index) + ": the cloud is empty (height " + std::to_string(cloud->height) +
-                   " x width " + std::to_string(cloud->width) + " points)");
-  BagScan scan = to_scan(*cloud, at_topic, index);
-  if (scan.points.empty())
-    throw BagError(message_where(at_topic, index) + ": no return among its " +
-                   std::to_string(static_cast<std::uint64_t>(cloud->height) * cloud->width) +
-                   " points (every x y z is NaN, infinite or zero): an empty cloud");
-  return scan;
+  CloudView view;
+  view.stamp = from_ros(cloud->header.stamp);
+  view.frame_id = cloud->header.frame_id;
+  view.height = cloud->height, view.width = cloud->width;
+  view.point_step = cloud->point_step, view.row_step = cloud->row_step;
+  view.is_bigendian = cloud->is_bigendian != 0;
+  for (const sensor_msgs::PointField& f : cloud->fields) view.fields.push_back({f.name, f.offset, f.datatype});
+  view.data = cloud->data.data();
+  view.size = cloud->data.size();
+  return checked_scan(view, at_topic, index, order);
 }
 
 /// Message @p index of an IMU topic, checked: a sensor_msgs/Imu stamped no earlier than the previous one, with
@@ -351,19 +158,12 @@ BagImu imu_message(const rosbag::MessageInstance& mi, const std::string& at_topi
   if (!m) throw BagError(message_where(at_topic, index) + ": not a sensor_msgs/Imu");
   BagImu s;
   s.stamp = from_ros(m->header.stamp);
-  order.check(s.stamp);
   s.frame_id = m->header.frame_id;
   s.acc = Vec3d(m->linear_acceleration.x, m->linear_acceleration.y, m->linear_acceleration.z);
   s.gyro = Vec3d(m->angular_velocity.x, m->angular_velocity.y, m->angular_velocity.z);
   s.acc_variance = m->linear_acceleration_covariance[0];
   s.gyro_variance = m->angular_velocity_covariance[0];
-  if (!s.acc.allFinite())
-    throw BagError(message_where(at_topic, index) + ": linear_acceleration is not finite (" + vector_text(s.acc) +
-                   " m/s^2)");
-  if (!s.gyro.allFinite())
-    throw BagError(message_where(at_topic, index) + ": angular_velocity is not finite (" + vector_text(s.gyro) +
-                   " rad/s)");
-  return s;
+  return checked_imu(s, at_topic, index, order);
 }
 
 /// Runs @p read over an open bag, rosbag's and ROS's exceptions turned into BagErrors naming @p file.
@@ -422,10 +222,31 @@ std::vector<rosbag::Bag*>& abandoned_bags() {
 /// " (the system's reason)" for @p error, "" for none.
 std::string system_reason(int error) { return error == 0 ? "" : std::string(" (") + std::strerror(error) + ")"; }
 
+/// BagWriter for ROS 1 bags.
+class Ros1Writer : public FormatWriter {
+ public:
+  explicit Ros1Writer(const fs::path& file);
+  ~Ros1Writer() override;
+  void write_cloud(const std::string& topic, const OusterCloud& cloud, TimeNs record_time) override;
+  void write_raw_cloud(const std::string& topic, const RawCloud& cloud, TimeNs record_time) override;
+  void write_imu(const std::string& topic, const BagImu& imu) override;
+  void write_odometry(const std::string& topic, TimeNs stamp, const std::string& frame, const std::string& child,
+                      const Iso3d& T_frame_child) override;
+  void write_static_tf(TimeNs stamp, const std::vector<BagTransform>& transforms) override;
+  void write_string(const std::string& topic, TimeNs record_time, const std::string& text, bool latched) override;
+  void close() override;
+  void discard() noexcept override;
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+  fs::path file_;
+};
+
 }  // namespace
 
-bool bag_support() { return true; }
-void require_bag_support(const fs::path&) {}
+bool detail::ros1_support() { return true; }
+std::unique_ptr<FormatWriter> detail::ros1_writer(const fs::path& file) { return std::make_unique<Ros1Writer>(file); }
 
 // ---------------------------------------------------------------------------------------------------------------
 // writing
@@ -435,7 +256,7 @@ void require_bag_support(const fs::path&) {}
 // freed FILE. So the Bag is held by pointer and, after any error, abandoned: its descriptor is pointed at
 // /dev/null and the Bag closed there (nothing reaches the disk, the FILE is freed, the file's space is released
 // once its name is removed), or, when the descriptor is no longer rosbag's, the Bag is never touched again.
-struct BagWriter::Impl {
+struct Ros1Writer::Impl {
   std::unique_ptr<rosbag::Bag> bag = std::make_unique<rosbag::Bag>();
   OpenedFile opened;
   std::string failure;             // the first error; the bag has been abandoned ("" = none)
@@ -501,7 +322,7 @@ struct BagWriter::Impl {
   }
 };
 
-BagWriter::BagWriter(const fs::path& file) : impl_(std::make_unique<Impl>()), file_(file) {
+Ros1Writer::Ros1Writer(const fs::path& file) : impl_(std::make_unique<Impl>()), file_(file) {
   errno = 0;
   try {
     impl_->bag->open(file.string(), rosbag::bagmode::Write);
@@ -513,7 +334,7 @@ BagWriter::BagWriter(const fs::path& file) : impl_(std::make_unique<Impl>()), fi
   impl_->opened = find_descriptor(file);
 }
 
-BagWriter::~BagWriter() {
+Ros1Writer::~Ros1Writer() {
   if (!impl_ || !impl_->bag) return;
   try {
     if (impl_->bag->isOpen()) impl_->bag->close();
@@ -523,13 +344,13 @@ BagWriter::~BagWriter() {
   }
 }
 
-void BagWriter::discard() noexcept {
+void Ros1Writer::discard() noexcept {
   if (!impl_) return;
   if (impl_->failure.empty()) impl_->failure = "discarded";
   impl_->abandon();
 }
 
-void BagWriter::write_cloud(const std::string& topic, const OusterCloud& in, TimeNs record_time) {
+void Ros1Writer::write_cloud(const std::string& topic, const OusterCloud& in, TimeNs record_time) {
   // header and layout as the driver sets them: the stamp is the first column's time (lidar_packet_handler.h
   // compute_scan_ts_0/_n), t is each column's time minus that stamp (point_cloud_compose.h, scan_to_cloud_f),
   // the frame is the cloud's (point_cloud_processor.h process(): header.stamp = msg_ts, header.frame_id = frame)
@@ -538,14 +359,9 @@ void BagWriter::write_cloud(const std::string& topic, const OusterCloud& in, Tim
   m.header.frame_id = in.frame_id;
   m.height = static_cast<std::uint32_t>(in.rows);
   m.width = static_cast<std::uint32_t>(in.columns);
-  if (m.fields.empty()) {
-    using F = sensor_msgs::PointField;
-    m.fields = {point_field("x", kOffX, F::FLOAT32),        point_field("y", kOffY, F::FLOAT32),
-                point_field("z", kOffZ, F::FLOAT32),        point_field("intensity", kOffIntensity, F::FLOAT32),
-                point_field("t", kOffT, F::UINT32),         point_field("reflectivity", kOffReflectivity, F::UINT16),
-                point_field("ring", kOffRing, F::UINT16),   point_field("ambient", kOffAmbient, F::UINT16),
-                point_field("range", kOffRange, F::UINT32)};
-  }
+  if (m.fields.empty())
+    for (const RawCloud::Field& f : ouster_fields())
+      m.fields.push_back(point_field(f.name.c_str(), f.offset, f.datatype));
   m.is_bigendian = false;
   m.point_step = kPointStep;
   m.row_step = kPointStep * m.width;
@@ -553,19 +369,11 @@ void BagWriter::write_cloud(const std::string& topic, const OusterCloud& in, Tim
   if (in.points.size() != static_cast<std::size_t>(in.rows) * static_cast<std::size_t>(in.columns))
     throw BagError(file_.string() + ": topic " + topic + ": cloud of " + std::to_string(in.points.size()) +
                    " points is not rows x columns");
-  m.data.assign(in.points.size() * kPointStep, 0);
-  std::uint8_t* base = m.data.data();
-  for (const OusterPoint& p : in.points) {
-    std::memcpy(base + kOffX, &p.x, 4), std::memcpy(base + kOffY, &p.y, 4), std::memcpy(base + kOffZ, &p.z, 4);
-    std::memcpy(base + kOffIntensity, &p.intensity, 4), std::memcpy(base + kOffT, &p.t, 4);
-    std::memcpy(base + kOffReflectivity, &p.reflectivity, 2), std::memcpy(base + kOffRing, &p.ring, 2);
-    std::memcpy(base + kOffAmbient, &p.ambient, 2), std::memcpy(base + kOffRange, &p.range, 4);
-    base += kPointStep;
-  }
+  pack_ouster_points(in, m.data);
   impl_->write(file_, topic, record_time, m, false);
 }
 
-void BagWriter::write_raw_cloud(const std::string& topic, const RawCloud& in, TimeNs record_time) {
+void Ros1Writer::write_raw_cloud(const std::string& topic, const RawCloud& in, TimeNs record_time) {
   sensor_msgs::PointCloud2 m;
   m.header.stamp = to_ros(in.stamp, file_);
   m.header.frame_id = in.frame_id;
@@ -580,7 +388,7 @@ void BagWriter::write_raw_cloud(const std::string& topic, const RawCloud& in, Ti
   impl_->write(file_, topic, record_time, m, false);
 }
 
-void BagWriter::write_imu(const std::string& topic, const BagImu& in) {
+void Ros1Writer::write_imu(const std::string& topic, const BagImu& in) {
   // the driver's message (src/os_ros.cpp packet_to_imu_msgs, lines 77-84): no orientation (covariance all -1,
   // identity quaternion); it fills fixed covariances, linear_acceleration diag 0.01 and angular_velocity diag
   // 6e-4, where we put our IMU model's per-sample white-noise variances (the caller's acc/gyro_variance)
@@ -600,7 +408,7 @@ void BagWriter::write_imu(const std::string& topic, const BagImu& in) {
   impl_->write(file_, topic, in.stamp, m, false);
 }
 
-void BagWriter::write_odometry(const std::string& topic, TimeNs stamp, const std::string& frame,
+void Ros1Writer::write_odometry(const std::string& topic, TimeNs stamp, const std::string& frame,
                                const std::string& child, const Iso3d& T_frame_child) {
   nav_msgs::Odometry m;
   m.header.stamp = to_ros(stamp, file_);
@@ -612,7 +420,7 @@ void BagWriter::write_odometry(const std::string& topic, TimeNs stamp, const std
   impl_->write(file_, topic, stamp, m, false);
 }
 
-void BagWriter::write_static_tf(TimeNs stamp, const std::vector<BagTransform>& transforms) {
+void Ros1Writer::write_static_tf(TimeNs stamp, const std::vector<BagTransform>& transforms) {
   // as the driver's static broadcaster sends them (src/os_transforms_broadcaster.h; transform_to_tf_msg in
   // src/os_ros.cpp turns the metadata's 4x4 matrices, translation in mm, into metres)
   tf2_msgs::TFMessage m;
@@ -629,13 +437,13 @@ void BagWriter::write_static_tf(TimeNs stamp, const std::vector<BagTransform>& t
   impl_->write(file_, "/tf_static", stamp, m, true);
 }
 
-void BagWriter::write_string(const std::string& topic, TimeNs record_time, const std::string& text, bool latched) {
+void Ros1Writer::write_string(const std::string& topic, TimeNs record_time, const std::string& text, bool latched) {
   std_msgs::String m;
   m.data = text;
   impl_->write(file_, topic, record_time, m, latched);
 }
 
-void BagWriter::close() {
+void Ros1Writer::close() {
   if (!impl_->bag && impl_->failure.empty()) return;  // closed already
   impl_->check_usable(file_);
   errno = 0;
@@ -651,7 +459,7 @@ void BagWriter::close() {
 // ---------------------------------------------------------------------------------------------------------------
 // reading
 
-BagInfo inspect_bag(const fs::path& file, const BagTopics& topics) {
+BagInfo detail::ros1_inspect_bag(const fs::path& file, const BagTopics& topics) {
   rosbag::Bag bag = open_for_reading(file);
   BagInfo info;
   info.topics = list_topics(bag);
@@ -697,7 +505,7 @@ BagInfo inspect_bag(const fs::path& file, const BagTopics& topics) {
   return info;
 }
 
-void read_bag(const fs::path& file, const BagTopics& topics, const BagCallbacks& callbacks) {
+void detail::ros1_read_bag(const fs::path& file, const BagTopics& topics, const BagCallbacks& callbacks) {
   rosbag::Bag bag = open_for_reading(file);
   std::vector<std::string> wanted{topics.points, topics.imu};
   if (!topics.truth.empty()) wanted.push_back(topics.truth);
@@ -727,7 +535,7 @@ void read_bag(const fs::path& file, const BagTopics& topics, const BagCallbacks&
   });
 }
 
-std::vector<StampedPose> read_bag_poses(const fs::path& file, const std::string& topic) {
+std::vector<StampedPose> detail::ros1_read_bag_poses(const fs::path& file, const std::string& topic) {
   rosbag::Bag bag = open_for_reading(file);
   check_topic(file, list_topics(bag), "poses", topic, {"nav_msgs/Odometry", "geometry_msgs/PoseStamped"}, false);
   const std::string at = file.string() + ": topic ";
@@ -745,7 +553,7 @@ std::vector<StampedPose> read_bag_poses(const fs::path& file, const std::string&
   return poses;
 }
 
-bool is_kfsim_bag(const fs::path& file) {
+bool detail::ros1_is_kfsim_bag(const fs::path& file) {
   try {
     rosbag::Bag bag;
     bag.open(file.string(), rosbag::bagmode::Read);

@@ -1,38 +1,27 @@
-// bag.hpp when kfsim is built without ROS bag support (librosbag-dev not found at configure time): every call
-// says so. io/CMakeLists.txt compiles this file instead of bag.cpp.
-#include "kf/io/bag.hpp"
+// The ROS 1 half of bag_internal.hpp when kfsim is built without ROS 1 bag support (librosbag-dev not found at
+// configure time): every call says so. io/CMakeLists.txt compiles this file instead of bag.cpp. ROS 2 bags
+// (.mcap, bag_mcap.cpp) need no ROS library and work either way.
+#include "bag_internal.hpp"
 
-namespace kf::io {
+namespace kf::io::detail {
 namespace {
 
 [[noreturn]] void unavailable(const std::filesystem::path& file) {
   throw BagError(file.string() +
-                 ": this kfsim was built without ROS bag support (librosbag-dev and the message headers were not "
-                 "found when CMake configured it; install them, e.g. with .ci/install-deps, and configure again)");
+                 ": this kfsim was built without ROS 1 bag support (librosbag-dev and the message headers were not "
+                 "found when CMake configured it; install them, e.g. with .ci/install-deps, and configure again; "
+                 "ROS 2 bags, FILE.mcap, need neither)");
 }
 
 }  // namespace
 
-bool bag_support() { return false; }
-void require_bag_support(const std::filesystem::path& file) { unavailable(file); }
-
-struct BagWriter::Impl {};
-BagWriter::BagWriter(const std::filesystem::path& file) : file_(file) { unavailable(file); }
-BagWriter::~BagWriter() = default;
-void BagWriter::write_cloud(const std::string&, const OusterCloud&, TimeNs) { unavailable(file_); }
-void BagWriter::write_raw_cloud(const std::string&, const RawCloud&, TimeNs) { unavailable(file_); }
-void BagWriter::write_imu(const std::string&, const BagImu&) { unavailable(file_); }
-void BagWriter::write_odometry(const std::string&, TimeNs, const std::string&, const std::string&, const Iso3d&) {
-  unavailable(file_);
+bool ros1_support() { return false; }
+std::unique_ptr<FormatWriter> ros1_writer(const std::filesystem::path& file) { unavailable(file); }
+BagInfo ros1_inspect_bag(const std::filesystem::path& file, const BagTopics&) { unavailable(file); }
+void ros1_read_bag(const std::filesystem::path& file, const BagTopics&, const BagCallbacks&) { unavailable(file); }
+std::vector<StampedPose> ros1_read_bag_poses(const std::filesystem::path& file, const std::string&) {
+  unavailable(file);
 }
-void BagWriter::write_static_tf(TimeNs, const std::vector<BagTransform>&) { unavailable(file_); }
-void BagWriter::write_string(const std::string&, TimeNs, const std::string&, bool) { unavailable(file_); }
-void BagWriter::close() { unavailable(file_); }
-void BagWriter::discard() noexcept {}
+bool ros1_is_kfsim_bag(const std::filesystem::path&) { return false; }
 
-BagInfo inspect_bag(const std::filesystem::path& file, const BagTopics&) { unavailable(file); }
-void read_bag(const std::filesystem::path& file, const BagTopics&, const BagCallbacks&) { unavailable(file); }
-std::vector<StampedPose> read_bag_poses(const std::filesystem::path& file, const std::string&) { unavailable(file); }
-bool is_kfsim_bag(const std::filesystem::path&) { return false; }
-
-}  // namespace kf::io
+}  // namespace kf::io::detail

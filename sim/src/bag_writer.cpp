@@ -8,25 +8,26 @@ namespace kf::sim {
 namespace fs = std::filesystem;
 namespace {
 
-// the bag format's magic line: what a bag file starts with (the marker check_output looks for)
-constexpr const char* kBagMagic = "#ROSBAG V2.0";
+// what a bag file starts with (the marker check_output looks for): ROS 1's version line, the printable part of
+// MCAP's magic bytes (0x89 MCAP0 \r \n)
+std::string bag_magic(const fs::path& file) { return file.extension() == ".mcap" ? "MCAP0" : "#ROSBAG V2.0"; }
 
 }  // namespace
 
 void check_output_bag(const fs::path& file, bool force, const fs::path& dataset) {
-  io::require_bag_support(file);
   io::check_bag_and_folder_apart(file, dataset, "dataset folder");
+  io::require_bag_support(file);
   const fs::path target = io::normalise_output_path(file);
   std::error_code ec;
   if (force && fs::is_regular_file(target, ec) && fs::file_size(target, ec) > 0 && !io::is_kfsim_bag(target))
     throw io::OutputError(target.string() + ": exists and was not written by kfsim; not replaced, even with --force");
-  io::check_output(target, force, io::OutputKind::File, kBagMagic);
+  io::check_output(target, force, io::OutputKind::File, bag_magic(target));
 }
 
 BagDatasetWriter::BagDatasetWriter(const fs::path& file, bool force, const Scenario& scenario,
                                    const SensorIntrinsics& intrinsics)
     // check_output_bag first (the comma operator): StagedOutput's own check sees only the bag magic
-    : staged_((check_output_bag(file, force), file), force, io::OutputKind::File, kBagMagic),
+    : staged_((check_output_bag(file, force), file), force, io::OutputKind::File, bag_magic(file)),
       intrinsics_(intrinsics),
       shift_(pixel_shift_by_row(intrinsics)),
       destaggered_nan_(scenario.lidar.cloud_layout == "destaggered_nan") {

@@ -1,8 +1,13 @@
 #pragma once
 /// @file bag.hpp
-/// ROS 1 bags in and out, without a ROS installation or a running master (Debian's librosbag-dev and message
-/// headers; optional, see KF_WITH_ROSBAG in io/CMakeLists.txt). Generic: our types in, our types out; the
-/// simulator's converter is kf/sim/bag_writer.hpp, the runner's reader kf/reports/bag_run.hpp.
+/// ROS bags in and out, without a ROS installation or a running master. The file's extension picks the format:
+///   FILE.bag   ROS 1 (Debian's librosbag-dev and message headers; optional, see KF_WITH_ROSBAG in io/CMakeLists.txt)
+///   FILE.mcap  ROS 2 as rosbag2 records it: MCAP (kf/io/mcap.hpp, written from the specification), profile ros2,
+///              CDR messages, ros2msg schemas, offered_qos_profiles per channel (latched: transient local);
+///              always built
+/// and every function below works on both (BagWriter and the readers take any other extension as ROS 1;
+/// require_bag_support refuses it). Generic: our types in, our types out; the simulator's converter is
+/// kf/sim/bag_writer.hpp, the runner's reader kf/reports/bag_run.hpp.
 ///
 /// Messages as Ouster's ROS 1 driver (ouster-lidar/ouster-ros) publishes them:
 ///   sensor_msgs/PointCloud2  organised rows x columns, point type "original" (ouster_ros::Point,
@@ -13,8 +18,9 @@
 ///   std_msgs/String          the metadata JSON, latched
 ///   tf2_msgs/TFMessage       /tf_static, latched
 ///   nav_msgs/Odometry        ground truth (not published by the driver; our own topics)
-/// Every connection carries callerid "/kfsim" (is_kfsim_bag uses it to refuse replacing a bag kfsim did not
-/// write). Bag times are int64 ns since the Unix epoch (ros::Time sec/nsec); they must be >= 0 and < 2^32 s.
+/// Every ROS 1 connection carries callerid "/kfsim", an MCAP file names kfsim as its library (is_kfsim_bag uses
+/// them to refuse replacing a bag kfsim did not write). Bag times are int64 ns since the Unix epoch (ros::Time
+/// sec/nsec); they must be >= 0 and < 2^32 s in ROS 1, < 2^31 s in ROS 2 (builtin_interfaces/Time: int32 sec).
 ///
 /// This header is C++17 (the ROS 1 message headers use std::allocator<void>::rebind, gone in C++20, so the
 /// translation unit that includes them is compiled as C++17): it includes only kf/core/geometry.hpp.
@@ -31,8 +37,8 @@
 
 namespace kf::io {
 
-/// True when this build reads and writes ROS bags (librosbag found at configure time); every other function
-/// here throws BagError saying so when it is false.
+/// True when this build reads and writes ROS 1 bags (librosbag found at configure time); every other function
+/// here throws BagError saying so for a ROS 1 bag when it is false. ROS 2 bags (FILE.mcap) need nothing.
 bool bag_support();
 
 /// Bad bag input (or bag support missing from this build); the message names the file and, where there is one,
@@ -42,7 +48,9 @@ class BagError : public std::runtime_error {
   using std::runtime_error::runtime_error;
 };
 
-/// Throws BagError naming @p file when this build has no bag support; does nothing otherwise.
+/// Throws BagError naming @p file when its extension is neither .bag nor .mcap, when it exists and is not a
+/// regular file, or when it is a ROS 1 bag and this build has no ROS 1 support; does nothing otherwise. Every
+/// command calls it before any work.
 void require_bag_support(const std::filesystem::path& file);
 
 /// The quaternion a pose is written with (x, y, z, w; normalised), and the pose read back from one. The one

@@ -1,6 +1,7 @@
 #pragma once
 /// @file bag_writer.hpp
-/// A simulated run as a ROS 1 bag, with the topics and frames of Ouster's ROS 1 driver (ouster-lidar/ouster-ros,
+/// A simulated run as a ROS 1 bag (FILE.bag) or a ROS 2 bag (FILE.mcap: the same topics, frames and fields,
+/// ROS 2 types, io/bag.hpp), with the topics and frames of Ouster's ROS 1 driver (ouster-lidar/ouster-ros,
 /// launch/sensor.launch: sensor_frame os_sensor, lidar_frame os_lidar, imu_frame os_imu; topics of the "ouster"
 /// namespace), so a ROS LiDAR-inertial system replays it as it would a recording (README "ROS bags"):
 ///   /ouster/points        sensor_msgs/PointCloud2, one per scan, organised rows x columns in lidar.cloud_layout,
