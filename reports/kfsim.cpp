@@ -1,7 +1,7 @@
 // kfsim: one program, one subcommand per stage.
-//   kfsim simulate [SCENARIO.yaml] [--out DIR] [--bag FILE.bag] [--force] [--threads N]   write a dataset, a bag
+//   kfsim simulate [SCENARIO.yaml] [--out DIR] [--bag FILE.bag|.mcap] [--force] [--threads N]   a dataset, a bag
 //   kfsim run      [SCENARIO.yaml] --out DIR [--force] [--threads N]   simulate, run the odometry, score it
-//   kfsim run      [SCENARIO.yaml] --bag FILE.bag --out DIR [--topics ..] [--extrinsic ..]   the same on a bag
+//   kfsim run      [SCENARIO.yaml] --bag FILE.bag|.mcap --out DIR [--topics ..] [--extrinsic ..]   the same on a bag
 //   kfsim scene    [SCENARIO.yaml] --out FILE.ply [--force]            export the scene's triangles and route
 //   kfsim config   [SCENARIO.yaml]                                     print the resolved scenario as JSON
 //   kfsim render   RUN_OR_DATASET --out FILE.png [--view top|oblique] [--size WxH] ...   off-screen map snapshot
@@ -120,7 +120,8 @@ scenes::Scene checked_scene(const sim::Scenario& scenario, const std::string& pa
 int cmd_simulate(const std::string& scenario_path, const std::string& out, const std::string& bag, bool force,
                  int threads) {
   const sim::Scenario scenario = scenario_from(scenario_path);
-  if (out.empty() && bag.empty()) throw std::invalid_argument("simulate: give --out DIR, --bag FILE.bag or both");
+  if (out.empty() && bag.empty())
+    throw std::invalid_argument("simulate: give --out DIR, --bag FILE.bag or both (--bag FILE.mcap: ROS 2)");
   if (!out.empty()) sim::check_output_dir(out, force);  // fail before any work is done
   if (!bag.empty()) sim::check_output_bag(bag, force, out);
 
@@ -404,7 +405,8 @@ Command SimulateCommand::declare(CLI::App& app) {
   simulate->add_option("scenario", scenario_path, "scenario YAML file (default: built-in default scenario)")
       ->check(CLI::ExistingFile);
   simulate->add_option("--out,-o", out, "output dataset folder");
-  simulate->add_option("--bag", bag, "output ROS 1 bag (Ouster driver topics and frames; beside or instead of --out)");
+  simulate->add_option("--bag", bag, "output bag: FILE.bag ROS 1, FILE.mcap ROS 2 (Ouster driver topics and frames; "
+                       "beside or instead of --out)");
   simulate->add_flag("--force", force, "replace an existing dataset folder or bag written by kfsim");
   simulate->add_option("--threads,-j", threads, "LiDAR threads (0 = scenario's value or all cores)")
       ->check(CLI::Range(0, 256));
@@ -432,8 +434,8 @@ Command RunCommand::declare(CLI::App& app) {
       ->check(CLI::ExistingFile);
   run->add_option("--out,-o", out, "output folder")->required();
   run->add_flag("--force", force, "replace an existing run folder");
-  run_bag = run->add_option("--bag", bag_run.bag, "run on this ROS 1 bag instead of simulating (the scenario "
-                            "file, if given, supplies the strategies)");
+  run_bag = run->add_option("--bag", bag_run.bag, "run on this bag (FILE.bag ROS 1, FILE.mcap ROS 2) instead of "
+                            "simulating (the scenario file, if given, supplies the strategies)");
   run->add_option("--topics", bag_topics, "with --bag: points=TOPIC,imu=TOPIC,truth=TOPIC (truth= : no scoring), "
                   "metadata=TOPIC,tf_static=TOPIC")->needs(run_bag);
   run->add_option("--extrinsic", bag_extrinsic, "with --bag: T_imu_sensor as x,y,z,qx,qy,qz,qw (default: from "

@@ -154,11 +154,13 @@ EstimateFile read_text_trajectory(const fs::path& file, std::string format, cons
   return e;
 }
 
+/// True when @p file starts as a ROS 1 bag ("#ROSBAG V2.0") or an MCAP file (ROS 2) does.
 bool starts_with_bag_header(const fs::path& file) {
   std::ifstream in(file, std::ios::binary);
   char head[13] = {};
   in.read(head, 13);
-  return in.gcount() == 13 && std::string(head, 13) == "#ROSBAG V2.0\n";
+  const std::string h(head, static_cast<std::size_t>(in.gcount()));
+  return h == "#ROSBAG V2.0\n" || h.rfind("\x89MCAP0\r\n", 0) == 0;
 }
 
 // ---------------------------------------------------------------------------------------------------------------

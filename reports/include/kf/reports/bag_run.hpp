@@ -1,6 +1,7 @@
 #pragma once
 /// @file bag_run.hpp
-/// `kfsim run --bag FILE.bag`: every strategy's odometry on a ROS 1 bag, simulated (kfsim simulate --bag) or
+/// `kfsim run --bag FILE.bag|FILE.mcap`: every strategy's odometry on a ROS 1 or ROS 2 bag (io/bag.hpp picks the
+/// format by the extension), simulated (kfsim simulate --bag) or
 /// recorded (an Ouster, or any sensor publishing PointCloud2 with per-point time), through the same runner and
 /// scoring as the in-memory run (run.hpp StrategyRun), into the same folder layout. Ground truth on the truth
 /// topic scores the run; without it ATE and RPE are null and no report.md is written, everything else (keyframes,
