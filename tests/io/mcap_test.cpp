@@ -130,12 +130,13 @@ fs::path npm_prefix() {
 std::string node_missing() {
   if (std::system("node --version > /dev/null 2>&1") != 0)
     return "node not found: install Debian's nodejs (apt-get install nodejs npm) to run the independent reader";
-  for (const char* m : {"@mcap/core", "@foxglove/rosmsg", "@foxglove/rosmsg2-serialization", "@foxglove/cdr", "fzstd"})
+  for (const char* m : {"@mcap/core", "@foxglove/rosmsg", "@foxglove/rosmsg2-serialization", "@foxglove/cdr",
+                        "@foxglove/crc", "fzstd"})
     if (!fs::exists(npm_prefix() / "node_modules" / m))
       return std::string("npm package ") + m + " not in " + (npm_prefix() / "node_modules").string() +
              ": run .ci/run's npm install step (npm install --prefix " + npm_prefix().string() +
              " @mcap/core@2.2.2 @foxglove/cdr@3.5.0 @foxglove/rosmsg@5.0.5 @foxglove/rosmsg2-serialization@3.1.0 "
-             "fzstd@0.1.1) or set KF_MCAP_NPM_PREFIX";
+             "@foxglove/crc@0.0.3 fzstd@0.1.1) or set KF_MCAP_NPM_PREFIX";
   return "";
 }
 
