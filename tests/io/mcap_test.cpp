@@ -487,3 +487,65 @@ TEST_F(McapTest, AWriteErrorIsAnOutputErrorNamingTheFile) {
     EXPECT_NE(e.find("earlier error"), std::string::npos) << e;
   }  // and its destructor neither throws nor aborts
 }
+
+TEST_F(McapTest, BadMessagesNameTheFileTopicAndMessage) {
+  // the checks bag_test makes on ROS 1 bags, through the ROS 2 reader: a topic that is not there, a topic of the
+  // wrong type, unsorted stamps, a cloud without a time field, a non-finite IMU sample
+  const fs::path ok = write_bag("ok.mcap", 2, 2, 8);
+  io::BagTopics topics;
+  topics.points = "/os_cloud_node/points";
+  std::string e = error_of<io::BagError>([&] { io::inspect_bag(ok, topics); });
+  EXPECT_NE(e.find(ok.string() + ": topic /os_cloud_node/points"), std::string::npos) << e;
+  EXPECT_NE(e.find("/ouster/points (sensor_msgs/msg/PointCloud2, 2)"), std::string::npos) << e;
+  EXPECT_NE(e.find("--topics points="), std::string::npos) << e;
+  topics = {};
+  topics.imu = "/ground_truth/sensor";
+  e = error_of<io::BagError>([&] { io::inspect_bag(ok, topics); });
+  EXPECT_NE(e.find("topic /ground_truth/sensor (imu): type nav_msgs/msg/Odometry, expected sensor_msgs/msg/Imu"),
+            std::string::npos)
+      << e;
+  e = error_of<io::BagError>([&] { io::read_bag_poses(ok, "/ouster/imu"); });
+  EXPECT_NE(e.find("topic /ouster/imu (poses): type sensor_msgs/msg/Imu"), std::string::npos) << e;
+
+  const fs::path bad = dir_ / "bad.mcap";
+  {
+    io::BagWriter bag(bad);
+    io::RawCloud cloud;  // no per-point time
+    cloud.stamp = kT0;
+    cloud.frame_id = "os_sensor";
+    cloud.width = 1;
+    cloud.point_step = 16;
+    cloud.fields = {{"x", 0, 7}, {"y", 4, 7}, {"z", 8, 7}, {"intensity", 12, 7}};
+    cloud.data.assign(16, 0);
+    bag.write_raw_cloud("/no_time", cloud, kT0);
+    bag.write_cloud("/ouster/points", cloud_of(kT0, 2, 4), kT0 + 100'000'000);
+    bag.write_cloud("/ouster/points", cloud_of(kT0 - 1, 2, 4), kT0 + 200'000'000);  // before the first
+    bag.write_imu("/ouster/imu", io::BagImu{kT0, "os_imu", Vec3d::Zero(), Vec3d::Zero(), 0, 0});
+    bag.write_imu("/ouster/imu", io::BagImu{kT0 + 1, "os_imu", Vec3d(0, std::nan(""), 0), Vec3d::Zero(), 0, 0});
+    bag.close();
+  }
+  // in log-time order: the IMU sample (at kT0 + 1 ns) fails first, then the second cloud, then /no_time
+  e = error_of<io::BagError>([&] { io::read_bag(bad, {}, {}); });
+  EXPECT_NE(e.find(bad.string() + ": topic /ouster/imu: message 1 (0-based within the topic): linear_acceleration "
+                                  "is not finite (0, nan, 0"),
+            std::string::npos)
+      << e;
+  e = error_of<io::BagError>([&] {
+    io::BagTopics t;
+    t.imu = "/none";
+    io::read_bag(bad, t, {});
+  });
+  EXPECT_NE(e.find(bad.string() + ": topic /ouster/points: message 1 (0-based within the topic) is stamped"),
+            std::string::npos)
+      << e;
+  e = error_of<io::BagError>([&] {
+    io::BagTopics t;
+    t.points = "/no_time";
+    t.imu = "/none";
+    io::read_bag(bad, t, {});
+  });
+  EXPECT_NE(e.find(bad.string() + ": topic /no_time: message 0 (0-based within the topic): cloud without a "
+                                  "per-point time field (fields: x y z intensity)"),
+            std::string::npos)
+      << e;
+}
