@@ -514,28 +514,32 @@ BagInfo mcap_inspect_bag(const fs::path& file, const BagTopics& topics) {
   const bool has_metadata = !topics.metadata.empty() &&
                             check_topic(file, info.topics, "metadata", topics.metadata, {string_type().name}, true);
 
-  // static transforms and metadata (small, latched), the frames of the first cloud and imu message
-  std::vector<std::string> wanted{topics.points, topics.imu};
-  if (has_tf) wanted.push_back(topics.tf_static);
-  if (has_metadata) wanted.push_back(topics.metadata);
-  bool have_cloud = false, have_imu = false;
+  // static transforms and metadata (small, latched: the chunks holding them only), then the frames of the first
+  // cloud and the first IMU message (reading stops there)
   const std::string at = file.string() + ": topic ";
+  std::vector<std::string> latched;
+  if (has_tf) latched.push_back(topics.tf_static);
+  if (has_metadata) latched.push_back(topics.metadata);
   std::map<std::string, std::size_t> index;
-  bag.reader->read_messages(bag.channels(wanted), [&](const mcap::Message& m) {
-    const std::string& topic = bag.topic_of(m.channel_id);
-    CdrReader c(m.data, message_where(at + topic, index[topic]++));
-    if (topic == topics.points && !have_cloud) {
-      std::tie(info.first_points_stamp, info.points_frame) = header(c);
-      have_cloud = true;
-    } else if (topic == topics.imu && !have_imu) {
-      info.imu_frame = header(c).second;
-      have_imu = true;
-    } else if (has_tf && topic == topics.tf_static) {
-      for (BagTransform& x : transforms_of(c)) info.static_transforms.push_back(std::move(x));
-    } else if (has_metadata && topic == topics.metadata) {
-      info.metadata = c.str();
-    }
-    return true;
+  if (!latched.empty())
+    bag.reader->read_messages(bag.channels(latched), [&](const mcap::Message& m) {
+      const std::string& topic = bag.topic_of(m.channel_id);
+      CdrReader c(m.data, message_where(at + topic, index[topic]++));
+      if (topic == topics.tf_static)
+        for (BagTransform& x : transforms_of(c)) info.static_transforms.push_back(std::move(x));
+      else
+        info.metadata = c.str();
+      return true;
+    });
+  bag.reader->read_messages(bag.channels({topics.points}), [&](const mcap::Message& m) {
+    CdrReader c(m.data, message_where(at + topics.points, 0));
+    std::tie(info.first_points_stamp, info.points_frame) = header(c);
+    return false;
+  });
+  bag.reader->read_messages(bag.channels({topics.imu}), [&](const mcap::Message& m) {
+    CdrReader c(m.data, message_where(at + topics.imu, 0));
+    info.imu_frame = header(c).second;
+    return false;
   });
   return info;
 }
@@ -550,8 +554,10 @@ void mcap_read_bag(const fs::path& file, const BagTopics& topics, const BagCallb
   const std::string& truth_type = bag.type_of(topics.truth);
 
   // one pass in log-time order; each message checked (type, stamp, values), converted and handed out
+  const std::vector<std::uint16_t> channels = bag.channels(wanted);
+  if (channels.empty()) return;  // none of the topics (an empty list would read every channel)
   std::size_t points_index = 0, imu_index = 0, truth_index = 0;
-  bag.reader->read_messages(bag.channels(wanted), [&](const mcap::Message& m) {
+  bag.reader->read_messages(channels, [&](const mcap::Message& m) {
     const std::string& topic = bag.topic_of(m.channel_id);
     const std::string& type = bag.type_of(topic);
     if (topic == topics.points) {
