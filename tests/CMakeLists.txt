@@ -20,6 +20,9 @@ endfunction()
 
 kf_add_tests(core kf_core)
 kf_add_tests(io kf_io)
+# the independent MCAP reader (tests/io/mcap_read.mjs) finds its npm packages here unless KF_MCAP_NPM_PREFIX is set
+# (.ci/run installs them there)
+target_compile_definitions(mcap_test PRIVATE KF_MCAP_NPM_PREFIX="${CMAKE_BINARY_DIR}/npm")
 # submap_policies_test holds a transcription of DLIO's submap rule that calls PCL's hulls itself, as DLIO does
 target_include_directories(submap_policies_test SYSTEM PRIVATE ${PCL_SURFACE_INCLUDE_DIR})
 target_link_libraries(submap_policies_test PRIVATE ${PCL_SURFACE_LIBRARY} ${PCL_SEARCH_LIBRARY} ${PCL_KDTREE_LIBRARY}
@@ -32,8 +35,10 @@ if(KF_BUILD_SIM)
   kf_add_tests(reports "kf_reports;${PCL_IO_LIBRARIES};${PCL_COMMON_LIBRARIES}")
   # the regression suite: short scenarios run with kfsim and checked against reports/baselines/ (label regression)
   kf_add_tests(regression kf_reports)
+  # mcap_run_test runs the independent MCAP reader too (its npm packages: see mcap_test above)
+  target_compile_definitions(mcap_run_test PRIVATE KF_MCAP_NPM_PREFIX="${CMAKE_BINARY_DIR}/npm")
   foreach(t kfsim_test kfsim_help_test check_test check_ci_test ci_examples_test map_source_test summarize_test report_test regression_test sweep_test
-            sweep_slurm_slow_test bag_run_test learned_descriptor_cli_test score_test)
+            sweep_slurm_slow_test bag_run_test mcap_run_test learned_descriptor_cli_test score_test)
     if(TARGET ${t})
       add_dependencies(${t} kfsim)
       target_include_directories(${t} SYSTEM PRIVATE ${PCL_INCLUDE_DIRS})
