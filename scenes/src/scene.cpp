@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <stdexcept>
 
 namespace kf::scenes {
@@ -78,7 +79,40 @@ TriangleMesh Heightfield::mesh() const {
   return m;
 }
 
+namespace {
+
+/// The unit tangent of a cornered centre line @p c (vertices: start, corners, end) whose corners are rounded by
+/// quarter circles of radius @p rho, at the piece (leg or turn) nearest @p p; ties go to the earlier piece.
+Vec3d cornered_tangent(const std::vector<Vec2d>& c, double rho, const Vec2d& p) {
+  double best = std::numeric_limits<double>::infinity();
+  Vec2d tangent = (c[1] - c[0]).normalized();
+  for (std::size_t k = 0; k + 1 < c.size(); ++k) {
+    // the leg between its turns
+    const Vec2d d = (c[k + 1] - c[k]).normalized();
+    const double a = k == 0 ? 0.0 : rho, b = (c[k + 1] - c[k]).norm() - (k + 2 == c.size() ? 0.0 : rho);
+    const double u = std::clamp((p - c[k]).dot(d), a, b);
+    if (const double dist = (p - (c[k] + u * d)).norm(); dist < best) {
+      best = dist;
+      tangent = d;
+    }
+    if (k + 2 == c.size()) break;
+    // the turn at corner k + 1: centre o, points o - rho d2 cos(phi) + rho d sin(phi) for phi in [0, pi / 2]
+    const Vec2d d2 = (c[k + 2] - c[k + 1]).normalized();
+    const Vec2d r = p - (c[k + 1] - rho * d + rho * d2);
+    const double cos_phi = -r.dot(d2), sin_phi = r.dot(d), rn = r.norm();
+    if (cos_phi < 0.0 || sin_phi < 0.0 || rn == 0.0) continue;  // outside the turn's wedge: a leg is nearer
+    if (const double dist = std::abs(rn - rho); dist < best) {
+      best = dist;
+      tangent = (cos_phi * d + sin_phi * d2) / rn;
+    }
+  }
+  return Vec3d(tangent.x(), tangent.y(), 0.0);
+}
+
+}  // namespace
+
 Vec3d DegenerateAxis::at(const Vec3d& p_world) const {
+  if (centre_line.size() >= 2) return cornered_tangent(centre_line, turn_radius, p_world.head<2>());
   if (bend_radius <= 0.0) return axis;
   // the tangent of the circle about the centre through p, turning left: z x (p - centre)
   const Vec2d d = p_world.head<2>() - centre;
@@ -131,8 +165,9 @@ SceneRegistry& scene_types() {
       "scene.type",
       {{"forest", "noise terrain, a trail loop, trees, shrubs and rocks", options_of<ForestConfig>("scene.forest"),
         [](const SceneConfig& c, Seed seed) { return make_forest(c.forest, seed); }},
-       {"hallway", "a corridor, straight or bent at a constant radius, featureless (flat or rough walls) or with doors, "
-        "pillars and openings; a T junction (straight only), a closed end",
+       {"hallway", "a corridor, straight, bent at a constant radius or straight legs joined at right-angle corners, "
+        "featureless (flat or rough walls) or with doors, pillars and openings; a T junction (straight only), a "
+        "closed end",
         options_of<HallwayConfig>("scene.hallway"),
         [](const SceneConfig& c, Seed seed) { return make_hallway(c.hallway, seed); }},
        {"campus", "buildings around a plaza with a sculpture, a path loop, trees, lamp posts and benches",

@@ -154,10 +154,16 @@ DatasetWriter::DatasetWriter(const fs::path& dir, bool force, const Scenario& sc
   s["route"] = {{"mode", scenes::to_string(scene.route.mode)}, {"length_m", scene.route.length()}};
   for (const auto& w : scene.route.waypoints) s["route"]["waypoints"].push_back({w.x(), w.y()});
   if (const auto& d = scene.degenerate_axis) {
-    // the axis (a bend's: its tangent where the bend starts); a bend adds its radius and centre
+    // the axis (a bend's: its tangent where the bend starts); a bend adds its radius and centre, legs joined at
+    // corners their centre line's vertices and the radius of its rounded turns
     s["degenerate_axis"] = {d->axis.x(), d->axis.y(), d->axis.z()};
     if (d->bend_radius > 0.0)
       s["degenerate_bend"] = {{"radius_m", d->bend_radius}, {"centre", {d->centre.x(), d->centre.y()}}};
+    if (!d->centre_line.empty()) {
+      nlohmann::json& c = s["degenerate_corners"];
+      for (const Vec2d& p : d->centre_line) c["centre_line"].push_back({p.x(), p.y()});
+      c["turn_radius_m"] = d->turn_radius;
+    }
   }
   std::size_t porous_crowns = 0;
   for (std::size_t i = 0; i < scene.objects.size(); ++i) {

@@ -602,6 +602,25 @@ TEST(Hallway, FlatStraightCorridorsAreBitIdenticalToBeforeBendsAndRoughness) {
   EXPECT_EQ(geometry_hash(make_hallway(featured, 2)), 0x1c455e3a71e5e0b7ull);
 }
 
+TEST(Hallway, CorridorsWithoutCornersAreBitIdenticalToBeforeCorners) {
+  // the hashes of the generator before corners came (corners 0 must leave every corridor as it was): bent, bent
+  // with features and a closed end, rough (the flat straight ones: the test above)
+  HallwayConfig bent;
+  bent.length = 100.0;
+  bent.bend_radius = 40.0;
+  HallwayConfig bent_featured;
+  bent_featured.length = 60.0;
+  bent_featured.bend_radius = 20.0;
+  bent_featured.feature_density = 0.3;
+  bent_featured.closed_end = true;
+  HallwayConfig rough;
+  rough.length = 80.0;
+  rough.wall_roughness = 0.1;
+  EXPECT_EQ(geometry_hash(make_hallway(bent, 1)), 0xf4584e615884dd34ull);
+  EXPECT_EQ(geometry_hash(make_hallway(bent_featured, 2)), 0x66ecbc3471f4d9d4ull);
+  EXPECT_EQ(geometry_hash(make_hallway(rough, 1)), 0xc84eea53c56dfc42ull);
+}
+
 TEST(Hallway, RoughWallsStayWithinTheirRoughness) {
   HallwayConfig config;
   config.length = 40.0;
@@ -666,6 +685,251 @@ TEST(Hallway, RoughnessLimitsAreErrorsNamingTheFields) {
   config.feature_density = 0.0;
   config.closed_end = true;
   EXPECT_EQ(hallway_error(config), "");
+}
+
+// ---- corners ----
+
+/// A featureless corridor of @p corners corners turning @p turns, legs of 20 m.
+HallwayConfig cornered(int corners, const char* turns) {
+  HallwayConfig c;
+  c.corners = corners;
+  c.corner_turns = turns;
+  c.length = 20.0 * (corners + 1);
+  return c;
+}
+
+/// One leg of a cornered corridor, from its field's centre line: start, unit direction, left normal, length.
+struct LegFrame {
+  Vec2d start, dir, left;
+  double length;
+  /// (along, across) of world point @p p in this leg's frame [m]
+  Vec2d local(const Vec2d& p) const { return Vec2d((p - start).dot(dir), (p - start).dot(left)); }
+};
+std::vector<LegFrame> leg_frames(const Scene& s) {
+  std::vector<LegFrame> legs;
+  const auto& c = s.degenerate_axis->centre_line;
+  for (size_t k = 0; k + 1 < c.size(); ++k) {
+    const Vec2d d = (c[k + 1] - c[k]).normalized();
+    legs.push_back({c[k], d, Vec2d(-d.y(), d.x()), (c[k + 1] - c[k]).norm()});
+  }
+  return legs;
+}
+
+/// The quads (pairs of triangles, as make_quad writes them) of @p m: each one's axis-aligned bounding box.
+std::vector<Eigen::AlignedBox3d> quad_boxes(const TriangleMesh& m) {
+  std::vector<Eigen::AlignedBox3d> boxes;
+  for (size_t t = 0; t + 1 < m.triangles.size(); t += 2) {
+    Eigen::AlignedBox3d b;
+    for (size_t u : {t, t + 1})
+      for (int k = 0; k < 3; ++k) b.extend(m.vertices[static_cast<size_t>(m.triangles[u][k])].cast<double>());
+    boxes.push_back(b);
+  }
+  return boxes;
+}
+
+double mesh_area(const TriangleMesh& m) {
+  double a = 0.0;
+  for (const auto& t : m.triangles) {
+    const Vec3d p0 = m.vertices[static_cast<size_t>(t[0])].cast<double>();
+    const Vec3d p1 = m.vertices[static_cast<size_t>(t[1])].cast<double>();
+    const Vec3d p2 = m.vertices[static_cast<size_t>(t[2])].cast<double>();
+    a += 0.5 * (p1 - p0).cross(p2 - p0).norm();
+  }
+  return a;
+}
+
+bool has_vertex(const TriangleMesh& m, const Vec3d& p) {
+  return std::any_of(m.vertices.begin(), m.vertices.end(), [&](const Vec3f& v) { return v == p.cast<float>(); });
+}
+
+TEST(DegenerateAxis, CornerFieldIsEachLegsDirectionAndEachTurnsTangent) {
+  // legs (0, 0) -> (20, 0) along +x, -> (20, 20) along +y (a left turn), -> (40, 20) along +x (a right turn); the
+  // turns are quarter circles of radius 1.5 about (18.5, 1.5) and (21.5, 18.5)
+  const double rho = 1.5;
+  DegenerateAxis field;
+  field.centre_line = {Vec2d(0, 0), Vec2d(20, 0), Vec2d(20, 20), Vec2d(40, 20)};
+  field.turn_radius = rho;
+  const Vec2d start[3] = {Vec2d(0, 0), Vec2d(20, 0), Vec2d(20, 20)}, dir[3] = {Vec2d(1, 0), Vec2d(0, 1), Vec2d(1, 0)};
+  // along each leg, across the whole width and at any height, clear of the turns: the leg's direction, exactly
+  for (int k = 0; k < 3; ++k)
+    for (double u : {2.5, 10.0, 17.5})
+      for (double v : {-1.4, 0.0, 1.4})
+        for (double z : {0.2, 2.8}) {
+          const Vec2d p = start[k] + u * dir[k] + v * Vec2d(-dir[k].y(), dir[k].x());
+          EXPECT_EQ(field.at(Vec3d(p.x(), p.y(), z)), Vec3d(dir[k].x(), dir[k].y(), 0.0)) << k << " " << u << " " << v;
+        }
+  // before the start and beyond the end: the first and last legs' directions
+  EXPECT_EQ(field.at(Vec3d(-3.0, 0.5, 1.0)), Vec3d::UnitX());
+  EXPECT_EQ(field.at(Vec3d(45.0, 19.0, 1.0)), Vec3d::UnitX());
+  // inside each turn's quarter, on and off its circle: the tangent of the circle about the turn's centre at the
+  // point's angle phi (left turn: (cos phi, sin phi); right turn: (sin phi, cos phi))
+  for (double phi : {0.2, 0.25 * M_PI, 1.3})
+    for (double r : {rho - 0.4, rho, rho + 0.4}) {
+      const Vec3d left(18.5 + r * std::sin(phi), 1.5 - r * std::cos(phi), 1.0);
+      EXPECT_LT((field.at(left) - Vec3d(std::cos(phi), std::sin(phi), 0.0)).norm(), 1e-12) << phi << " " << r;
+      const Vec3d right(21.5 - r * std::cos(phi), 18.5 + r * std::sin(phi), 1.0);
+      EXPECT_LT((field.at(right) - Vec3d(std::sin(phi), std::cos(phi), 0.0)).norm(), 1e-12) << phi << " " << r;
+    }
+}
+
+TEST(Hallway, CornersJoinTheLegsWithoutGapsOrOverlaps) {
+  const std::vector<std::pair<const char*, std::vector<Vec2d>>> cases = {
+      {"left", {Vec2d(0, 0), Vec2d(20, 0), Vec2d(20, 20), Vec2d(0, 20)}},
+      {"right", {Vec2d(0, 0), Vec2d(20, 0), Vec2d(20, -20), Vec2d(0, -20)}},
+      {"alternate", {Vec2d(0, 0), Vec2d(20, 0), Vec2d(20, 20), Vec2d(40, 20)}}};
+  for (const auto& [turns, centre_line] : cases) {
+    HallwayConfig c = cornered(2, turns);
+    c.closed_end = true;
+    const Scene s = make_hallway(c, 1);
+    expect_well_formed(s);
+    const double hw = 0.5 * c.width, H = c.height;
+    // the field: the legs' vertices and the turns' radius
+    ASSERT_TRUE(s.degenerate_axis.has_value());
+    EXPECT_EQ(s.degenerate_axis->centre_line, centre_line) << turns;
+    EXPECT_EQ(s.degenerate_axis->turn_radius, hw);
+    // floor (objects[0]), three walls and a ceiling per leg, the end wall
+    ASSERT_EQ(s.objects.size(), 1u + 3u * 3u + 1u) << turns;
+    EXPECT_EQ(s.objects[0].name, "floor");
+    EXPECT_EQ(count_kind(s, SurfaceKind::Wall), 7);
+    EXPECT_EQ(count_kind(s, SurfaceKind::Ceiling), 3);
+    // floor and ceiling: rectangles inside the legs' corridors (each widened to the outer corners), none
+    // overlapping another, together the length times the width: the corridor covered once
+    const std::vector<LegFrame> legs = leg_frames(s);
+    TriangleMesh ceiling;
+    for (const auto& o : s.objects)
+      if (o.kind == SurfaceKind::Ceiling) ceiling.append(o.mesh);
+    const TriangleMesh* const surfaces[] = {&s.objects[0].mesh, &ceiling};
+    for (const TriangleMesh* m : surfaces) {
+      const double z = m == &ceiling ? H : 0.0;
+      EXPECT_NEAR(mesh_area(*m), c.length * c.width, 1e-6) << turns;
+      const std::vector<Eigen::AlignedBox3d> boxes = quad_boxes(*m);
+      for (size_t i = 0; i < boxes.size(); ++i) {
+        EXPECT_EQ(boxes[i].min().z(), z);
+        EXPECT_EQ(boxes[i].max().z(), z);
+        const bool inside = std::any_of(legs.begin(), legs.end(), [&](const LegFrame& leg) {
+          for (const Vec3d& corner : {boxes[i].min(), boxes[i].max()}) {
+            const Vec2d q = leg.local(corner.head<2>());
+            if (q.x() < -hw - 1e-9 || q.x() > leg.length + hw + 1e-9 || std::abs(q.y()) > hw + 1e-9) return false;
+          }
+          return true;
+        });
+        EXPECT_TRUE(inside) << turns << " quad " << i;
+        for (size_t j = i + 1; j < boxes.size(); ++j) {
+          const Vec3d lo = boxes[i].min().cwiseMax(boxes[j].min()), hi = boxes[i].max().cwiseMin(boxes[j].max());
+          EXPECT_FALSE(hi.x() - lo.x() > 1e-9 && hi.y() - lo.y() > 1e-9) << turns << " quads " << i << " " << j;
+        }
+      }
+    }
+    // the long walls: twice the length times the height (each inner wall a half width short at a corner, each outer
+    // one a half width longer); every wall vertical, facing the centre line
+    double wall_area = 0.0;
+    for (const auto& o : s.objects) {
+      if (o.kind != SurfaceKind::Wall) continue;
+      if (o.name != "leg2/end_wall") wall_area += mesh_area(o.mesh);
+      for (int i = 0; i < static_cast<int>(o.mesh.triangles.size()); ++i)
+        EXPECT_NEAR(triangle_normal(o.mesh, i).z(), 0.0f, 1e-6f) << o.name;
+    }
+    EXPECT_NEAR(wall_area, 2.0 * c.length * H, 1e-6) << turns;
+    EXPECT_NEAR(mesh_area(find(s, "leg2/end_wall")->mesh), c.width * H, 1e-9);
+    // at each corner the two inner walls share the inner corner's edge, the two outer walls the outer corner's
+    for (size_t k = 0; k + 1 < legs.size(); ++k) {
+      const double turn = legs[k].left.dot(legs[k + 1].dir);  // +1 left, -1 right
+      const Vec2d corner = centre_line[k + 1];
+      const Vec2d inner = corner - hw * legs[k].dir + turn * hw * legs[k].left;
+      const Vec2d outer = corner + hw * legs[k].dir - turn * hw * legs[k].left;
+      const std::string in = turn > 0 ? "wall_left" : "wall_right", out = turn > 0 ? "wall_right" : "wall_left";
+      for (const std::string& leg : {"leg" + std::to_string(k) + "/", "leg" + std::to_string(k + 1) + "/"})
+        for (double z : {0.0, H}) {
+          EXPECT_TRUE(has_vertex(find(s, leg + in)->mesh, Vec3d(inner.x(), inner.y(), z))) << turns << " " << leg;
+          EXPECT_TRUE(has_vertex(find(s, leg + out)->mesh, Vec3d(outer.x(), outer.y(), z))) << turns << " " << leg;
+        }
+    }
+    // the route: from 1 m into the first leg to 2 m before the closed end; on the legs' centre lines or on the
+    // turns' quarter circles about the inner corners; the field along every route leg its direction
+    const auto& w = s.route.waypoints;
+    EXPECT_EQ(w.front(), Vec2d(1.0, 0.0));
+    EXPECT_LT((w.back() - (centre_line.back() - 2.0 * legs.back().dir)).norm(), 1e-9);
+    for (const Vec2d& p : w) {
+      double best = std::numeric_limits<double>::infinity();
+      for (const LegFrame& leg : legs) {
+        const Vec2d q = leg.local(p);
+        if (q.x() >= -1e-9 && q.x() <= leg.length + 1e-9) best = std::min(best, std::abs(q.y()));
+      }
+      for (size_t k = 0; k + 1 < legs.size(); ++k) {
+        const double turn = legs[k].left.dot(legs[k + 1].dir);
+        const Vec2d inner = centre_line[k + 1] - hw * legs[k].dir + turn * hw * legs[k].left;
+        best = std::min(best, std::abs((p - inner).norm() - hw));
+      }
+      EXPECT_LT(best, 1e-9) << turns << " waypoint " << p.transpose();
+    }
+    for (size_t i = 1; i < w.size(); ++i) {
+      EXPECT_LE((w[i] - w[i - 1]).norm(), 1.0 + 1e-9);
+      const Vec2d mid = 0.5 * (w[i] + w[i - 1]), leg = (w[i] - w[i - 1]).normalized();
+      EXPECT_GT(s.degenerate_axis->at(Vec3d(mid.x(), mid.y(), 0.9)).head<2>().dot(leg), std::cos(1e-6)) << i;
+    }
+    // clear of every wall by the half width, less the turns' chord error
+    expect_route_drivable(s, hw - kChordError);
+  }
+}
+
+TEST(Hallway, CornersKeepFeaturesOnEveryLegAndOffTheOtherLegs) {
+  HallwayConfig c = cornered(3, "alternate");
+  c.length = 200.0;  // legs of 50 m
+  for (double density : {0.1, 0.3})
+    for (std::uint64_t seed : {1u, 2u}) {
+      c.feature_density = density;
+      const Scene s = make_hallway(c, seed);
+      expect_well_formed(s);
+      expect_route_drivable(s, kRouteClearance);
+      const std::vector<LegFrame> legs = leg_frames(s);
+      const double hw = 0.5 * c.width, band = hw + 2.2;  // alcoves reach 2 m behind the wall, their walls 0.2 m
+      int features = 0;
+      std::vector<int> per_leg(legs.size(), 0);
+      for (const auto& o : s.objects) {
+        const bool feature = o.kind == SurfaceKind::Door || o.kind == SurfaceKind::Pillar ||
+                             o.name.find("/opening_") != std::string::npos;
+        if (!feature) continue;
+        ++features;
+        const size_t k = static_cast<size_t>(std::stoi(o.name.substr(3)));
+        ++per_leg[k];
+        // no vertex inside another leg's stretch between its corner squares, alcove bands included
+        for (size_t j = 0; j < legs.size(); ++j) {
+          if (j == k) continue;
+          for (const Vec3f& v : o.mesh.vertices) {
+            const Vec2d q = legs[j].local(v.head<2>().cast<double>());
+            EXPECT_FALSE(q.x() > hw + 1e-6 && q.x() < legs[j].length - hw - 1e-6 && std::abs(q.y()) < band - 1e-6)
+                << o.name << " inside leg " << j;
+          }
+        }
+      }
+      // the straight corridor's density: features per metre of each wall
+      const double expected = density * 2 * c.length;
+      EXPECT_GT(features, 0.6 * expected) << density;
+      EXPECT_LT(features, 1.3 * expected) << density;
+      for (size_t k = 0; k < legs.size(); ++k) EXPECT_GT(per_leg[k], 0) << "leg " << k;
+    }
+}
+
+TEST(Hallway, CornerLimitsAreErrorsNamingTheFields) {
+  HallwayConfig c = cornered(2, "left");
+  c.bend_radius = 40.0;
+  EXPECT_EQ(hallway_error(c), "scene.hallway.corners: 2 corners with a bend (scene.hallway.bend_radius 40 m), a side "
+                              "corridor (scene.hallway.t_junction false) or rough walls (scene.hallway.wall_roughness "
+                              "0 m) is not supported; set corners 0, or bend_radius 0, t_junction false and "
+                              "wall_roughness 0");
+  c.bend_radius = 0.0;
+  c.length = 20.0;
+  EXPECT_EQ(hallway_error(c), "scene.hallway.length: got '20' with scene.hallway.corners 2, legs of 6.66667 m, expected "
+                              "legs of at least 2 (width / 2 + 2.2) = 7.4 m for scene.hallway.width 3 m (length at "
+                              "least 22.2 m)");
+  c = cornered(3, "left");  // the fourth leg runs back into the first
+  EXPECT_EQ(hallway_error(c), "scene.hallway.corner_turns: 'left' with scene.hallway.corners 3 brings leg 3 within 7.4 m "
+                              "of leg 0 (their alcoves and walls would meet); use fewer corners or corner_turns "
+                              "alternate");
+  c.corner_turns = "alternate";
+  EXPECT_EQ(hallway_error(c), "");
+  c = cornered(2, "right");  // a U turn, the first and last legs side by side 20 m apart
+  EXPECT_EQ(hallway_error(c), "");
 }
 
 // ---- campus ----

@@ -248,7 +248,8 @@ TEST_F(DatasetTest, TruthHoldsTheNoiselessHitPointInTheSensorFrame) {
 }
 
 TEST_F(DatasetTest, SceneJsonHasTheDegenerateAxisAndABendsCircle) {
-  // none, straight (the axis alone, as before bends), bent (the axis where the bend starts, radius and centre)
+  // none, straight (the axis alone, as before bends), bent (the axis where the bend starts, radius and centre),
+  // cornered (the axis where the first leg starts, the centre line and the turns' radius)
   Fixture f("destaggered_nan");
   EXPECT_FALSE(read_json(f.write(dir_ / "none") / "scene.json").contains("degenerate_axis"));
   f.scene.degenerate_axis = scenes::DegenerateAxis{};
@@ -259,6 +260,16 @@ TEST_F(DatasetTest, SceneJsonHasTheDegenerateAxisAndABendsCircle) {
   const auto bent = read_json(f.write(dir_ / "bent") / "scene.json");
   EXPECT_EQ(bent["degenerate_axis"], nlohmann::json::parse("[1.0, 0.0, 0.0]"));
   EXPECT_EQ(bent["degenerate_bend"], nlohmann::json::parse(R"({"radius_m": 40.0, "centre": [0.0, 40.0]})"));
+  EXPECT_FALSE(bent.contains("degenerate_corners"));
+  scenes::DegenerateAxis corners;
+  corners.centre_line = {Vec2d(0.0, 0.0), Vec2d(20.0, 0.0), Vec2d(20.0, 20.0)};
+  corners.turn_radius = 1.5;
+  f.scene.degenerate_axis = corners;
+  const nlohmann::json cornered = read_json(f.write(dir_ / "corners") / "scene.json");
+  EXPECT_EQ(cornered["degenerate_axis"], nlohmann::json::parse("[1.0, 0.0, 0.0]"));
+  EXPECT_FALSE(cornered.contains("degenerate_bend"));
+  EXPECT_EQ(cornered["degenerate_corners"],
+            nlohmann::json::parse(R"({"centre_line": [[0.0, 0.0], [20.0, 0.0], [20.0, 20.0]], "turn_radius_m": 1.5})"));
 }
 
 TEST_F(DatasetTest, MetadataHasEverySectionOustersSdkRequires) {

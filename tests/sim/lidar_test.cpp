@@ -10,6 +10,7 @@
 #include <algorithm>
 #include <bit>
 #include <cmath>
+#include <limits>
 #include <numbers>
 #include <optional>
 #include <stdexcept>
@@ -299,6 +300,106 @@ TEST(LidarGeometry, RangesToABox) {
     }
   EXPECT_GT(hits, 5000);
   EXPECT_LE(disagreements, hits / 500);
+}
+
+TEST(LidarGeometry, RangesInACorneredHallwayAreItsAnalyticWallsWithNoLeaks) {
+  // two 20 m legs joined by a left corner at (20, 0), closed at the far end: in the plane, the inside is leg 0 with
+  // the corner square, x in [0, 21.5], |y| <= 1.5, and leg 1 up to its end wall, x in [18.5, 21.5], y in [-1.5, 20];
+  // floor at z = 0, ceiling at z = 3; open at x = 0
+  scenes::HallwayConfig c;
+  c.corners = 1;
+  c.length = 40.0;
+  c.closed_end = true;
+  const scenes::Scene scene = scenes::make_hallway(c, 1);
+  const double H = c.height;
+  struct Rect {
+    double lo[2], hi[2];
+  };
+  const Rect inside[2] = {{{0.0, -1.5}, {21.5, 1.5}}, {{18.5, -1.5}, {21.5, 20.0}}};
+  // the walls' lines in the plane (the last one the open start), for telling edges apart
+  const std::pair<Vec2d, Vec2d> walls[] = {{{0.0, 1.5}, {18.5, 1.5}},   {{0.0, -1.5}, {21.5, -1.5}},
+                                           {{18.5, 1.5}, {18.5, 20.0}}, {{21.5, -1.5}, {21.5, 20.0}},
+                                           {{18.5, 20.0}, {21.5, 20.0}}, {{0.0, -1.5}, {0.0, 1.5}}};
+  auto to_segment = [](const Vec2d& p, const Vec2d& a, const Vec2d& b) {
+    const double t = std::clamp((p - a).dot(b - a) / (b - a).squaredNorm(), 0.0, 1.0);
+    return (p - (a + t * (b - a))).norm();
+  };
+  // a ray's parameter interval inside a rectangle (slabs), empty as (inf, -inf)
+  auto interval = [](const Rect& r, const WorldRay& ray) {
+    double a = 0.0, b = std::numeric_limits<double>::infinity();
+    for (int k = 0; k < 2; ++k) {
+      const double o = ray.origin[k], d = ray.direction[k];
+      if (d == 0.0) {
+        if (o < r.lo[k] || o > r.hi[k]) return std::pair(b, -b);
+        continue;
+      }
+      const double t0 = (r.lo[k] - o) / d, t1 = (r.hi[k] - o) / d;
+      a = std::max(a, std::min(t0, t1));
+      b = std::min(b, std::max(t0, t1));
+    }
+    return a <= b ? std::pair(a, b) : std::pair(std::numeric_limits<double>::infinity(), -std::numeric_limits<double>::infinity());
+  };
+  // in the corner square, on the approach to it and in the second leg
+  const std::pair<Vec3d, double> poses[] = {{Vec3d(20.0, 0.2, 1.2), 0.3}, {Vec3d(14.0, -0.4, 1.0), 0.0},
+                                            {Vec3d(20.3, 9.0, 1.6), 1.2}};
+  for (const auto& [t_world, yaw] : poses) {
+    const Iso3d T = sensor_pose(t_world, yaw);
+    const Fixture f = simulate_clean(scene, "os1-128", 2048, 10, T);
+    int hits = 0, misses = 0;
+    for (int i = 0; i < f.scan.rows; ++i)
+      for (int m = 0; m < f.scan.columns; ++m) {
+        const WorldRay ray = design_ray(f.in, T, m, i);
+        // where the ray leaves the inside in the plane: through the rectangles it is in, one after the other
+        double t_out = 0.0;
+        for (bool grew = true; grew;) {
+          grew = false;
+          for (const Rect& r : inside) {
+            const auto [a, b] = interval(r, ray);
+            if (a <= t_out + 1e-12 && b > t_out + 1e-12) {
+              t_out = b;
+              grew = true;
+            }
+          }
+        }
+        const double dz = ray.direction.z();
+        const double t_z = dz < 0 ? -ray.origin.z() / dz : dz > 0 ? (H - ray.origin.z()) / dz
+                                                              : std::numeric_limits<double>::infinity();
+        const double t = std::min(t_out, t_z);
+        const Vec3d hit = ray.origin + t * ray.direction;
+        const Vec2d xy = hit.head<2>();
+        // rays within 1 cm of an edge where two surfaces meet: round-off decides which one (seams inside the floor
+        // and ceiling, between a leg and a corner square, are no edges: they are tested)
+        double to_wall = std::numeric_limits<double>::infinity(), to_vertical_edge = to_wall;
+        bool wall_along_x = false;  // the nearest wall's line runs along x (its normal is y)
+        for (const auto& [a, b] : walls) {
+          if (const double d = to_segment(xy, a, b); d < to_wall) {
+            to_wall = d;
+            wall_along_x = a.y() == b.y();
+          }
+          to_vertical_edge = std::min({to_vertical_edge, (xy - a).norm(), (xy - b).norm()});
+        }
+        const bool on_wall = t_out < t_z;
+        if (on_wall ? (hit.z() < 0.01 || hit.z() > H - 0.01 || to_vertical_edge < 0.01) : to_wall < 0.01) continue;
+        const LidarPoint& p = f.scan.points[static_cast<size_t>(i * f.scan.columns + m)];
+        if (on_wall && std::abs(hit.x()) < 1e-6) {  // out through the open start: nothing there
+          EXPECT_EQ(p.range, 0u) << "m=" << m << " i=" << i;
+          ++misses;
+          continue;
+        }
+        ASSERT_NE(p.range, 0u) << "a ray leaked at " << hit.transpose() << " (m=" << m << " i=" << i << ")";
+        const double cos_incidence =
+            std::abs(on_wall ? (wall_along_x ? ray.direction.y() : ray.direction.x()) : dz);
+        // far grazing hits amplify float ray round-off; allow 1 mm plus that
+        EXPECT_NEAR(p.range, expected_mm(f.in, t), 1.0 + 2e-6 * 1000.0 * t / std::max(cos_incidence, 1e-3))
+            << "m=" << m << " i=" << i << " at " << hit.transpose();
+        const scenes::SurfaceKind kind = scene.objects[f.scan.truth[static_cast<size_t>(i * f.scan.columns + m)].object_id - 1].kind;
+        EXPECT_EQ(kind, on_wall ? scenes::SurfaceKind::Wall : dz < 0 ? scenes::SurfaceKind::Floor : scenes::SurfaceKind::Ceiling)
+            << "m=" << m << " i=" << i << " at " << hit.transpose();
+        ++hits;
+      }
+    EXPECT_GT(hits, 200000) << t_world.transpose();
+    (void)misses;
+  }
 }
 
 TEST(LidarGeometry, RangesToASphereWithinSagitta) {

@@ -81,15 +81,21 @@ struct Route {
 
 /// The direction along which scan alignment is unconstrained, as a field over the world: the unit tangent of a
 /// corridor's centre line at the point nearest a world position (a straight corridor's axis everywhere; for a
-/// corridor bent at a constant radius, the tangent of the circle about the bend's centre through the point). Its
+/// corridor bent at a constant radius, the tangent of the circle about the bend's centre through the point; for
+/// straight legs joined at corners, the tangent of the nearest leg or rounded turn of the route's centre line). Its
 /// sign carries no meaning.
 struct DegenerateAxis {
-  Vec3d axis = Vec3d::UnitX();   ///< straight: the axis; bent: the tangent where the bend starts (world frame)
+  Vec3d axis = Vec3d::UnitX();   ///< straight: the axis; bent or cornered: the tangent at the start (world frame)
   double bend_radius = 0.0;      ///< radius of the centre line's arc [m]; 0 = straight
   Vec2d centre = Vec2d::Zero();  ///< bent: world xy of the arc's centre [m]; the corridor turns left about it
+  /// Cornered: the centre line's vertices, world xy [m]: its start, each corner, its end (empty otherwise). Each
+  /// corner is rounded by a quarter circle of turn_radius tangent to both legs (the route's turn).
+  std::vector<Vec2d> centre_line;
+  double turn_radius = 0.0;      ///< cornered: radius of each rounded turn [m]
 
   /// The unit tangent at world point @p p_world [m]: axis when straight; when bent, z x (p - centre) normalised
-  /// (axis at the centre itself).
+  /// (axis at the centre itself); when cornered, the direction of the nearest leg, or inside a turn's quarter
+  /// (the wedge between its two radii) the tangent of the turn's circle there when that is nearer.
   Vec3d at(const Vec3d& p_world) const;
 };
 
@@ -159,6 +165,12 @@ struct HallwayConfig {
   /// a 1 m octave at half its weight), rescaled so its extremes reach +-wall_roughness; 0 = flat. Featureless
   /// corridors only, at most a tenth of the width (check_hallway).
   double wall_roughness = 0.0;
+  /// Right-angle corners along the centre line [0-20]: 0 = one straight corridor; otherwise the length is split
+  /// into corners + 1 equal straight legs, the first along +x from the origin, each turning by 90 degrees into
+  /// the next (check_hallway() states the limits).
+  int corners = 0;
+  /// Which way each corner turns: "left", "right", or "alternate" (left first, then right, ...: a staircase).
+  std::string corner_turns = "left";
 
   template <class V> void fields(V& v) {
     v.num("length", length, 10.0, 2000.0, "m");
@@ -170,6 +182,8 @@ struct HallwayConfig {
     v.num("wall_reflectivity", wall_reflectivity, 1.0, 100.0, "%");
     v.num("bend_radius", bend_radius, 0.0, 100000.0, "m");
     v.num("wall_roughness", wall_roughness, 0.0, 2.0, "m");
+    v.num("corners", corners, 0, 20, "");
+    v.choice("corner_turns", corner_turns, {"left", "right", "alternate"});
   }
 };
 
@@ -222,7 +236,9 @@ Scene make_forest(const ForestConfig& config, std::uint64_t seed);
 Scene make_hallway(const HallwayConfig& config, std::uint64_t seed);
 /// The hallway checks that involve more than one field (make_hallway runs them): a bend no tighter than
 /// 2 (width / 2 + 2.2 m) (the inner alcoves stay clear of the centre) and no longer than 270 degrees, no T junction
-/// on a bend; wall roughness at most width / 10, and none with features or a T junction. Throws
+/// on a bend; wall roughness at most width / 10, and none with features or a T junction; corners neither on a bend
+/// nor with a T junction or rough walls, every leg at least 2 (width / 2 + 2.2 m) long, and no two legs that do
+/// not meet at a corner closer than that (side by side, alcoves included: e.g. three turns the same way). Throws
 /// std::invalid_argument naming the scene.hallway fields and their values.
 void check_hallway(const HallwayConfig& config);
 Scene make_campus(const CampusConfig& config, std::uint64_t seed);
