@@ -4,6 +4,8 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <cstdio>
+#include <limits>
 
 #include "kf/sim/scenario.hpp"
 #include "kf/sim/vehicle.hpp"
@@ -72,6 +74,28 @@ TEST_P(VehicleOnScenario, DrivesTheWholeDuration) {
   EXPECT_FALSE(st.stuck) << st.message;
   EXPECT_LT(v.cross_track_rms(), 0.5);
   EXPECT_EQ(v.warning_count(), 0);
+  // legs joined at corners: the chassis (1.52 x 1.38 m, its outline every 4 cm) keeps clear of every wall box
+  if (scene.degenerate_axis && scene.degenerate_axis->centre_line.size() > 2) {
+    std::vector<Vec2d> outline;
+    for (int k = 0; k <= 38; ++k) {
+      const double x = -0.76 + 1.52 * k / 38.0, y = -0.69 + 1.38 * k / 38.0;
+      for (double s : {-1.0, 1.0}) {
+        outline.emplace_back(x, s * 0.69);
+        outline.emplace_back(s * 0.76, y);
+      }
+    }
+    double nearest = std::numeric_limits<double>::infinity();
+    for (size_t i = 0; i < poses.size(); i += 10)
+      for (const Vec2d& o : outline) {
+        const Vec3d p = poses[i].T * Vec3d(o.x(), o.y(), 0.0);
+        for (const scenes::CollisionBox& b : scene.boxes) {  // the corridor's boxes are axis-aligned
+          const Vec2d d = (p.head<2>() - b.center.head<2>()).cwiseAbs() - b.half_extents.head<2>();
+          nearest = std::min(nearest, d.cwiseMax(0.0).norm());
+        }
+      }
+    EXPECT_GT(nearest, 0.1) << "the chassis came within " << nearest << " m of a wall";
+    std::printf("%s: the chassis keeps %.3f m from the walls\n", GetParam().name, nearest);
+  }
   std::printf("%s (%.0f s): distance %.1f m (%.2f of the route, finished %d), cross-track rms %.3f m, max %.3f m\n",
               GetParam().name, sc.duration, st.distance, st.route_fraction, st.finished, v.cross_track_rms(),
               st.max_cross_track);
@@ -81,7 +105,8 @@ INSTANTIATE_TEST_SUITE_P(Shipped, VehicleOnScenario,
                          ::testing::Values(SceneCase{"campus", nullptr}, SceneCase{"forest", nullptr},
                                            SceneCase{"forest_long", nullptr}, SceneCase{"hallway", nullptr},
                                            SceneCase{"hallway_featureless", nullptr},
-                                           SceneCase{"hallway_bend", nullptr}),
+                                           SceneCase{"hallway_bend", nullptr},
+                                           SceneCase{"hallway_corners", nullptr}),
                          [](const ::testing::TestParamInfo<SceneCase>& p) { return std::string(p.param.name); });
 
 }  // namespace
