@@ -4,6 +4,8 @@
 // With bend_radius R > 0 the same corridor is built in pieces along x and then bent: (x, y, z) goes to
 // ((R - y) sin(x / R), R - (R - y) cos(x / R), z), so the centre line is an arc of radius R about (0, R) turning
 // left, x its arc length, and lines across the corridor stay straight and radial.
+// With a glass block each long wall is cut, between its features, into cells of kGlassCell, each a glass pane (floor to
+// opening height, in a gap of the wall, a room as deep as an alcove behind it) with probability glass.fraction.
 // With wall_roughness > 0 (featureless only) each long wall is a grid displaced along its normal by seeded noise.
 // With corners N > 0 the centre line is N + 1 equal straight legs joined at right angles. Each leg is built like
 // the straight corridor in its own frame (u along the leg from its start corner, v to its left) and mapped to the
@@ -71,6 +73,8 @@ constexpr double kOpeningHeight = 2.4;                    // [m], capped below t
 constexpr double kAlcoveDepth = 2.0;                      // room behind a side opening [m]
 constexpr double kHeadroom = 0.2;                         // least wall above a door or opening [m]
 constexpr double kMeanFeatureWidth = 0.5 * (kDoorWidth[0] + kDoorWidth[1]);
+constexpr double kGlassCell = 1.5;                        // wall cell of one glass pane, its frame included [m]
+constexpr double kGlassFrame = kMinFeatureGap;            // wall between two panes (or a pane and a feature) [m]
 
 // reflectivities [%]
 constexpr double kFloorReflectivity = 35.0;    // concrete / linoleum
@@ -92,7 +96,7 @@ template <class Quad> TriangleMesh along_x(double x0, double x1, double piece, c
   return m;
 }
 
-enum class FeatureKind { Door, Pillar, Opening };
+enum class FeatureKind { Door, Pillar, Opening, Glass };
 struct Feature {
   FeatureKind kind;
   double x0, x1;  ///< extent along the wall [m]
@@ -210,12 +214,35 @@ void place_features(const HallwayConfig& config, std::uint64_t seed, const Geome
   }
 }
 
+/// Glass panes in the cells of each wall between feature_lo and feature_hi that keep kGlassFrame from every feature
+/// (and from the side corridor's opening), each with probability glass.fraction; appended after the features, so
+/// the features' own draws are those without glass.
+void place_glass(const HallwayConfig& config, std::uint64_t seed, const Geometry& g,
+                 std::vector<Feature> (&wall_features)[2]) {
+  const double fraction = config.glass->fraction, xj = g.xj, hw = g.hw;
+  for (int w = 0; w < 2; ++w) {
+    const std::uint64_t wall = static_cast<std::uint64_t>(2 * g.leg + w);
+    const std::vector<Feature> features = wall_features[w];
+    const int cells = static_cast<int>(std::floor((g.feature_hi[w] - g.feature_lo[w]) / kGlassCell));
+    for (int k = 0; k < cells; ++k) {
+      const double x0 = g.feature_lo[w] + k * kGlassCell + 0.5 * kGlassFrame;
+      const double x1 = x0 + kGlassCell - kGlassFrame;
+      const bool clear = std::none_of(features.begin(), features.end(), [&](const Feature& f) {
+        return f.x0 < x1 + kGlassFrame && f.x1 > x0 - kGlassFrame;
+      });
+      const bool junction = w == 0 && config.t_junction && x1 > xj - hw - kJunctionMargin && x0 < xj + hw + kJunctionMargin;
+      CounterRng rng(seed, stream_id("hallway/glass"), wall, static_cast<std::uint64_t>(k));
+      if (clear && !junction && rng.uniform() < fraction) wall_features[w].push_back({FeatureKind::Glass, x0, x1});
+    }
+  }
+}
+
 /// The features: door recesses, pillars and alcoves (with their collision boxes); the gaps they leave in each wall;
 /// on a cornered corridor's leg also the floor under each recess and alcove, appended to @p floor.
 void add_features(Scene& scene, const HallwayConfig& config, std::uint64_t seed, const Geometry& g,
                   const std::vector<Feature> (&wall_features)[2], std::vector<Gap> (&gaps)[2], TriangleMesh& floor) {
   const double H = g.H, hw = g.hw, door_h = g.door_h, opening_h = g.opening_h, pillar_p = g.pillar_p;
-  int door_id = 0, pillar_id = 0, opening_id = 0;
+  int door_id = 0, pillar_id = 0, opening_id = 0, glass_id = 0;
   for (int w = 0; w < 2; ++w) {
     const double s = w == 0 ? 1.0 : -1.0;  // side: +y or -y
     const int inward = w == 0 ? -1 : 1;    // wall normals face the corridor centre
@@ -244,13 +271,25 @@ void add_features(Scene& scene, const HallwayConfig& config, std::uint64_t seed,
                            uniform(rng, kPillarReflectivity[0], kPillarReflectivity[1]));
         scene.boxes.push_back(box);
       } else {
-        // alcove behind a wide opening: back wall, two side walls and a ceiling
+        // alcove behind a wide opening (or a room behind a glass pane): back wall, two side walls and a ceiling
         TriangleMesh m = y_quad(y_back, f.x0, f.x1, 0.0, H, inward, g);
         m.append(x_quad(f.x0, y0, y1, 0.0, H, +1, g));
         m.append(x_quad(f.x1, y0, y1, 0.0, H, -1, g));
         m.append(z_quad(H, f.x0, f.x1, y0, y1, -1, g));
-        detail::add_object(scene, g.name("opening_" + std::to_string(opening_id++)), SurfaceKind::Wall, std::move(m),
-                           config.wall_reflectivity);
+        if (f.kind == FeatureKind::Glass) {
+          // the pane in the wall's plane, facing the corridor, with its material
+          const std::string id = std::to_string(glass_id++);
+          detail::add_object(scene, g.name("glass_room_" + id), SurfaceKind::Wall, std::move(m), config.wall_reflectivity);
+          SceneObject& pane = detail::add_object(scene, g.name("glass_" + id), SurfaceKind::Window,
+                                                 y_quad(y_wall, f.x0, f.x1, 0.0, opening_h, inward, g),
+                                                 config.glass->reflectivity);
+          pane.glass = GlassMaterial{config.glass->specular_angle, config.glass->specular_return,
+                                     config.glass->transmission};
+          scene.boxes.push_back(range_box(g, f.x0, f.x1, y_wall, y_wall + s * kWallThickness, 0.0, opening_h));
+        } else {
+          detail::add_object(scene, g.name("opening_" + std::to_string(opening_id++)), SurfaceKind::Wall, std::move(m),
+                             config.wall_reflectivity);
+        }
         const double yb = y_back + s * kWallThickness;
         scene.boxes.push_back(range_box(g, f.x0, f.x1, y_back, yb, 0.0, H));
         scene.boxes.push_back(range_box(g, f.x0 - kWallThickness, f.x0, y_wall, yb, 0.0, H));
@@ -533,6 +572,7 @@ void make_cornered(Scene& scene, const HallwayConfig& config, std::uint64_t seed
     // features, the walls around their gaps
     std::vector<Feature> wall_features[2];
     if (features) place_features(config, seed, g, wall_features);
+    if (config.glass) place_glass(config, seed, g, wall_features);
     std::vector<Gap> gaps[2];
     add_features(scene, config, seed, g, wall_features, gaps, floor);
     add_long_walls(scene, config, seed, g, gaps);
@@ -605,6 +645,9 @@ void check_hallway(const HallwayConfig& config) {
     msg << "scene.hallway.corner_turns: '" << config.corner_turns << "' with scene.hallway.corners "
         << config.corners << " brings leg " << j << " within " << min_leg_length(config.width) << " m of leg " << i
         << " (their alcoves and walls would meet); use fewer corners or corner_turns alternate";
+  } else if (rough > 0 && config.glass) {
+    msg << "scene.hallway.glass: glass panels in rough walls (scene.hallway.wall_roughness " << rough
+        << " m) are not supported; leave glass out or set wall_roughness 0";
   } else if (rough > 0 && (config.feature_density > 0 || config.t_junction)) {
     msg << "scene.hallway.wall_roughness: a rough wall (" << rough << " m) with doors, pillars and openings "
         << "(scene.hallway.feature_density " << config.feature_density << ") or a side corridor "
@@ -645,13 +688,15 @@ Scene make_hallway(const HallwayConfig& config, std::uint64_t seed) {
 
   // flat floor under the corridor, the alcoves and the side corridor (and under rough walls' outermost points)
   const double r = config.wall_roughness;
-  const double y_lo = -hw - r - (features ? kAlcoveDepth : 0.0);
-  const double y_hi = hw + r + std::max(features ? kAlcoveDepth : 0.0, config.t_junction ? kSideCorridorLength : 0.0);
+  const bool rooms = features || config.glass;  // alcoves, or rooms behind glass
+  const double y_lo = -hw - r - (rooms ? kAlcoveDepth : 0.0);
+  const double y_hi = hw + r + std::max(rooms ? kAlcoveDepth : 0.0, config.t_junction ? kSideCorridorLength : 0.0);
   add_floor(scene, g, y_lo, y_hi);
 
   // features along the walls, then the walls around the gaps they leave (and the side corridor's opening)
   std::vector<Feature> wall_features[2];
   if (features) place_features(config, seed, g, wall_features);
+  if (config.glass) place_glass(config, seed, g, wall_features);
   std::vector<Gap> gaps[2];
   TriangleMesh unused;  // the straight floor lies under the recesses and alcoves already
   add_features(scene, config, seed, g, wall_features, gaps, unused);

@@ -167,7 +167,7 @@ SceneRegistry& scene_types() {
         [](const SceneConfig& c, Seed seed) { return make_forest(c.forest, seed); }},
        {"hallway", "a corridor, straight, bent at a constant radius or straight legs joined at right-angle corners, "
         "featureless (flat or rough walls) or with doors, pillars and openings; a T junction (straight only), a "
-        "closed end",
+        "closed end, glass panes",
         options_of<HallwayConfig>("scene.hallway"),
         [](const SceneConfig& c, Seed seed) { return make_hallway(c.hallway, seed); }},
        {"campus", "buildings around a plaza with a sculpture, a path loop, trees, lamp posts and benches",

@@ -181,6 +181,10 @@ DatasetWriter::DatasetWriter(const fs::path& dir, bool force, const Scenario& sc
       s["objects"].back()["porous_crown"] = volume;
       ++porous_crowns;
     }
+    if (o.glass)  // a glass pane (written only then, so datasets without glass are as before)
+      s["objects"].back()["glass"] = {{"specular_angle_deg", o.glass->specular_angle_deg},
+                                      {"specular_return", o.glass->specular_return},
+                                      {"transmission", o.glass->transmission}};
   }
   if (porous_crowns > 0) s["crowns"] = {{"model", "porous"}, {"count", porous_crowns}};
   io::write_file(tmp / "scene.json", s.dump(1) + "\n");

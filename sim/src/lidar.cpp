@@ -444,6 +444,67 @@ std::size_t Scan::valid_count() const {
 }
 
 // ---------------------------------------------------------------------------------------------------------------
+// glass panes (scenes::GlassMaterial)
+
+/// One pane's material as the filter and the model read it.
+struct GlassPane {
+  double cos_specular = 1.0;     // cos of the largest incidence angle with a specular return
+  double specular_return = 0.0;  // probability of a return within it
+  double transmission = 0.0;     // probability that a beam not returned passes through
+  std::uint32_t object_id = 0;   // the key of its draws
+};
+struct GlassPanes {
+  std::vector<GlassPane> panes;          // reserved once: Embree holds pointers into it
+  std::vector<const GlassPane*> by_id;   // by object id; null for every object that is not glass
+};
+
+namespace {
+
+// rng stream of the glass panes' draws, keyed further by (scan, pixel + sub-ray * 2^32, object id)
+constexpr std::uint64_t kStreamGlass = stream_id("lidar_glass");
+
+enum class GlassOutcome { kReturn, kPass, kLost };
+
+/// What @p pane does with the beam of key @p key (pixel = row * W + column, plus sub-ray * 2^32) of scan @p scan that
+/// hits it along @p d, Embree's geometric normal there @p ng (neither need be unit): a specular return within the
+/// material's angle of normal incidence with its probability (the first draw), else through the pane with its
+/// transmission (the second), else lost. One function, out of line, for the filter and the model: both get the same
+/// outcome from the same floats.
+[[gnu::noinline]] GlassOutcome glass_outcome(const GlassPane& pane, float ngx, float ngy, float ngz, float dx, float dy,
+                                             float dz, std::uint64_t seed, std::uint64_t scan, std::uint64_t key) {
+  const double n2 = static_cast<double>(ngx) * ngx + static_cast<double>(ngy) * ngy + static_cast<double>(ngz) * ngz;
+  const double d2 = static_cast<double>(dx) * dx + static_cast<double>(dy) * dy + static_cast<double>(dz) * dz;
+  const double nd = static_cast<double>(ngx) * dx + static_cast<double>(ngy) * dy + static_cast<double>(ngz) * dz;
+  const double cos_incidence = n2 > 0.0 && d2 > 0.0 ? std::abs(nd) / std::sqrt(n2 * d2) : 0.0;
+  CounterRng rng(seed, kStreamGlass, scan, key, pane.object_id);
+  const double u_return = rng.uniform(), u_pass = rng.uniform();
+  if (cos_incidence >= pane.cos_specular && u_return < pane.specular_return) return GlassOutcome::kReturn;
+  return u_pass < pane.transmission ? GlassOutcome::kPass : GlassOutcome::kLost;
+}
+
+/// Embree's intersection filter on a pane: a beam that passes through has its hit rejected, so Embree traces on to
+/// whatever lies behind; returned and lost beams keep it (the model drops the lost ones' returns). The key comes from
+/// the CrownRayContext every rtcIntersect passes, the lane from the ray's id, as the porous crowns read them.
+void glass_filter(const RTCFilterFunctionNArguments* args) {
+  const auto* pane = static_cast<const GlassPane*>(args->geometryUserPtr);
+  const auto* context = reinterpret_cast<const CrownRayContext*>(args->context);
+  const unsigned N = args->N;
+  for (unsigned k = 0; k < N; ++k) {
+    if (args->valid[k] != -1) continue;
+    const std::uint64_t pixel = std::uint64_t{context->row} * context->columns + context->column0 +
+                                RTCRayN_id(args->ray, N, k);
+    const std::uint64_t key = pixel + (std::uint64_t{context->sub_ray} << 32);
+    const GlassOutcome outcome =
+        glass_outcome(*pane, RTCHitN_Ng_x(args->hit, N, k), RTCHitN_Ng_y(args->hit, N, k), RTCHitN_Ng_z(args->hit, N, k),
+                      RTCRayN_dir_x(args->ray, N, k), RTCRayN_dir_y(args->ray, N, k), RTCRayN_dir_z(args->ray, N, k),
+                      context->seed, context->scan, key);
+    if (outcome == GlassOutcome::kPass) args->valid[k] = 0;
+  }
+}
+
+}  // namespace
+
+// ---------------------------------------------------------------------------------------------------------------
 // ray caster
 
 struct RayCaster::ErrorLog {
@@ -525,6 +586,15 @@ RayCaster::RayCaster(const scenes::Scene& scene, const std::string& isa)
   rtcSetSceneFlags(scene_, RTC_SCENE_FLAG_NONE);  // static: built once, never updated
   rtcSetSceneBuildQuality(scene_, RTC_BUILD_QUALITY_HIGH);
 
+  // the glass panes' materials, reserved once (Embree keeps pointers to them)
+  const auto panes = static_cast<std::size_t>(std::count_if(scene.objects.begin(), scene.objects.end(),
+                                                            [](const scenes::SceneObject& o) { return o.glass.has_value(); }));
+  if (panes > 0) {
+    glass_ = std::make_unique<GlassPanes>();
+    glass_->panes.reserve(panes);
+    glass_->by_id.assign(scene.objects.size() + 1, nullptr);
+  }
+
   // one triangle geometry per object, geometry id = object index (object id - 1)
   reflectivity_.assign(scene.objects.size() + 1, 0.0f);
   normals_.assign(scene.objects.size() + 1, {});
@@ -551,6 +621,15 @@ RayCaster::RayCaster(const scenes::Scene& scene, const std::string& isa)
       fail("buffer allocation failed for object '" + object.name + "'");
     }
     rtcSetGeometryBuildQuality(geometry, RTC_BUILD_QUALITY_HIGH);
+    // a glass pane: its material, and the filter that lets beams through (glass_outcome)
+    if (object.glass) {
+      const scenes::GlassMaterial& m = *object.glass;
+      glass_->panes.push_back({std::cos(m.specular_angle_deg * std::numbers::pi / 180.0), m.specular_return,
+                               m.transmission, static_cast<std::uint32_t>(i + 1)});
+      glass_->by_id[i + 1] = &glass_->panes.back();
+      rtcSetGeometryUserData(geometry, &glass_->panes.back());
+      rtcSetGeometryIntersectFilterFunction(geometry, glass_filter);
+    }
     rtcCommitGeometry(geometry);
     rtcAttachGeometryByID(scene_, geometry, static_cast<unsigned>(i));
     rtcReleaseGeometry(geometry);
@@ -567,6 +646,7 @@ RayCaster::~RayCaster() {
 }
 
 std::size_t RayCaster::porous_crown_count() const { return crowns_ ? crowns_->size() : 0; }
+std::size_t RayCaster::glass_count() const { return glass_ ? glass_->panes.size() : 0; }
 
 Vec3f RayCaster::normal(std::uint32_t object_id, std::uint32_t primitive_id) const {
   return normals_[object_id][primitive_id];
@@ -589,6 +669,10 @@ LidarSimulator::LidarSimulator(const RayCaster& caster, const SensorIntrinsics& 
       config_(config),
       seed_(seed),
       wide_kernel_(kernel == Kernel::kWidest && __builtin_cpu_supports("avx2")) {
+  // glass panes' lost beams are dropped by the centre-ray model only
+  if (caster_.glass_count() > 0 && config_.footprint)
+    throw std::invalid_argument("lidar.footprint: the beam footprint with glass panes (scene.hallway.glass) is not "
+                                "supported; leave out one of them");
   // per column: R_sensor_lidar Rz(theta_e), the beam origin n [cos theta_e, sin theta_e, 0] in the sensor frame,
   // and the column time
   const int W = intrinsics_.columns;
@@ -690,6 +774,8 @@ struct ShadeContext {
   const float* column_origin[3];     // by column, padded by kPacket
   const std::uint32_t* column_t_ns;  // by column, padded by kPacket
   float beam_direction[3];           // this row's
+  const GlassPane* const* glass;     // by object id (GlassPanes::by_id); null: no glass in the scene
+  std::uint32_t columns;             // W, for the glass draws' pixel keys
 };
 
 // ---- the per-pixel model over lanes of GCC vectors: lidar_shade.inc is written once and compiled twice, for 4
@@ -1183,6 +1269,8 @@ void LidarSimulator::trace_columns(int begin, int end, int index, const ColumnFr
   for (size_t k = 0; k < 9; ++k) ctx.column_rotation[k] = column_rotation_f_[k].data();
   for (size_t k = 0; k < 3; ++k) ctx.column_origin[k] = column_origin_f_[k].data();
   ctx.column_t_ns = column_t_ns_.data();
+  ctx.glass = caster_.glass_panes() ? caster_.glass_panes()->by_id.data() : nullptr;
+  ctx.columns = static_cast<std::uint32_t>(intrinsics_.columns);
 
   // where the rays start and end, Embree's context (inside the key porous crowns draw from, porous_crowns.hpp;
   // row and column0 set per packet), the kernels

@@ -99,6 +99,14 @@ template <class V, class T>
   const vf uniform = to_float(reinterpret_cast<vi>(low >> 8)) * 0x1.0p-24f;
   const vi detected = (uniform < p) | (ctx.dropouts ? vi{} : vi{} - 1);
   vi returned = hit & (true_range >= ctx.min_range) & detected;
+  // a glass pane that kept the beam without returning it (the filter let the hit stand: glass_outcome lost it)
+  if (ctx.glass != nullptr)
+    for (int k = 0; k < count; ++k)
+      if (hit[k] && ctx.glass[ids[k]] != nullptr &&
+          glass_outcome(*ctx.glass[ids[k]], gx[k], gy[k], gz[k], dx[k], dy[k], dz[k], ctx.seed, ctx.scan,
+                        std::uint64_t{static_cast<std::uint32_t>(i)} * ctx.columns +
+                            static_cast<std::uint64_t>(m0 + l0 + k)) == GlassOutcome::kLost)
+        returned[k] = 0;
 
   // range noise: the ziggurat's fast path on the word's high half (layer bits 0-7, sign bit 8, position 9-31)
   const vi layer = reinterpret_cast<vi>(high & 0xff);

@@ -932,6 +932,60 @@ TEST(Hallway, CornerLimitsAreErrorsNamingTheFields) {
   EXPECT_EQ(hallway_error(c), "");
 }
 
+// ---- glass ----
+
+TEST(Hallway, GlassPanesFillTheirShareOfTheWallCellsWithRoomsBehind) {
+  for (int corners : {0, 2}) {
+    HallwayConfig c = corners > 0 ? cornered(corners, "alternate") : HallwayConfig{};
+    c.length = 120.0;
+    c.feature_density = 0.1;
+    c.glass = GlassConfig{};
+    c.glass->fraction = 0.4;
+    c.glass->specular_angle = 4.0;
+    const Scene s = make_hallway(c, 2);
+    expect_well_formed(s);
+    expect_route_drivable(s, kRouteClearance);
+    const double hw = 0.5 * c.width;
+    int panes = 0;
+    for (const auto& o : s.objects) {
+      if (!o.glass) {
+        EXPECT_NE(o.kind, SurfaceKind::Window) << o.name;
+        continue;
+      }
+      ++panes;
+      // a window with the configured material and reflectivity, 1.2 m wide, floor to opening height, in a wall plane
+      // (straight: |y| = width / 2), a room of its own behind it
+      EXPECT_EQ(o.kind, SurfaceKind::Window);
+      EXPECT_EQ(o.glass->specular_angle_deg, 4.0);
+      EXPECT_EQ(o.glass->specular_return, c.glass->specular_return);
+      EXPECT_EQ(o.glass->transmission, c.glass->transmission);
+      EXPECT_EQ(o.reflectivity, static_cast<float>(c.glass->reflectivity));
+      EXPECT_NEAR(mesh_area(o.mesh), 1.2 * 2.4, 1e-5) << o.name;
+      if (corners == 0) {
+        for (const Vec3f& v : o.mesh.vertices) EXPECT_NEAR(std::abs(v.y()), hw, 1e-6) << o.name;
+      }
+      const std::string room = std::string(o.name).replace(o.name.rfind("glass_"), 6, "glass_room_");
+      EXPECT_NE(find(s, room), nullptr) << room;
+    }
+    // a share of the cells (1.5 m of wall each, those clear of the features and the corners): between an eighth and
+    // two thirds of all the wall's cells at 0.4, the features and the corners taking some
+    const double cells = 2.0 * c.length / 1.5;
+    EXPECT_GT(panes, 0.125 * cells) << corners;
+    EXPECT_LT(panes, 0.67 * cells) << corners;
+  }
+  // none without the block
+  const Scene plain = make_hallway(HallwayConfig{}, 2);
+  EXPECT_EQ(count_kind(plain, SurfaceKind::Window), 0);
+}
+
+TEST(Hallway, GlassInRoughWallsIsAnErrorNamingTheFields) {
+  HallwayConfig c;
+  c.wall_roughness = 0.1;
+  c.glass = GlassConfig{};
+  EXPECT_EQ(hallway_error(c), "scene.hallway.glass: glass panels in rough walls (scene.hallway.wall_roughness 0.1 m) "
+                              "are not supported; leave glass out or set wall_roughness 0");
+}
+
 // ---- campus ----
 
 TEST(Campus, ContentsAndReflectivities) {

@@ -272,6 +272,19 @@ TEST_F(DatasetTest, SceneJsonHasTheDegenerateAxisAndABendsCircle) {
             nlohmann::json::parse(R"({"centre_line": [[0.0, 0.0], [20.0, 0.0], [20.0, 20.0]], "turn_radius_m": 1.5})"));
 }
 
+TEST_F(DatasetTest, SceneJsonHasEachGlassPanesMaterial) {
+  // a glass pane's object carries its material; any other object has no "glass" key, as before glass
+  Fixture f("destaggered_nan");
+  f.scene.objects.resize(2);
+  f.scene.objects[0].name = "wall";
+  f.scene.objects[1].name = "glass_0";
+  f.scene.objects[1].glass = scenes::GlassMaterial{3.0, 0.9, 0.75};
+  const nlohmann::json scene = read_json(f.write(dir_ / "glass") / "scene.json");
+  EXPECT_FALSE(scene["objects"][0].contains("glass"));
+  EXPECT_EQ(scene["objects"][1]["glass"],
+            nlohmann::json::parse(R"({"specular_angle_deg": 3.0, "specular_return": 0.9, "transmission": 0.75})"));
+}
+
 TEST_F(DatasetTest, MetadataHasEverySectionOustersSdkRequires) {
   Fixture f("destaggered_nan");
   const fs::path ds = f.write(dir_ / "ds");

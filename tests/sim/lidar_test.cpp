@@ -10,6 +10,7 @@
 #include <algorithm>
 #include <bit>
 #include <cmath>
+#include <cstdio>
 #include <limits>
 #include <numbers>
 #include <optional>
@@ -860,6 +861,129 @@ TEST(LidarCaster, EmptySceneAndNoErrors) {
   sim.simulate(0, 0, fixed_pose(Iso3d::Identity()), 4, scan);
   EXPECT_EQ(scan.valid_count(), 0u);
   EXPECT_EQ(scan.points.size(), 32u * 512u);
+}
+
+// ---- glass panes (scenes::GlassMaterial) ----
+
+/// Within @p z standard deviations (plus one count) of the binomial mean: @p k successes of @p n at probability @p p.
+void expect_binomial(int k, int n, double p, const char* what, double z = 4.5) {
+  const double mean = n * p, sd = std::sqrt(n * p * (1.0 - p));
+  EXPECT_LE(std::abs(k - mean), z * sd + 1.0) << what << ": " << k << " of " << n << ", expected " << mean;
+}
+
+TEST(LidarGlass, ReturnsPassesAndLossesAtTheMaterialsRates) {
+  // a glass pane 4 m ahead (x = 4) and a wall behind it (x = 8); within 10 degrees of normal incidence a return
+  // from the pane with probability 0.6, else through it with 0.7, else lost; beyond 10 degrees through it with 0.7
+  scenes::Scene scene = scene_of({scenes::make_quad(Vec3d(4, -30, -30), Vec3d(0, 60, 0), Vec3d(0, 0, 60)),
+                                  scenes::make_quad(Vec3d(8, -60, -60), Vec3d(0, 120, 0), Vec3d(0, 0, 120))});
+  scene.objects[0].glass = scenes::GlassMaterial{10.0, 0.6, 0.7};
+  const LidarConfig config = clean_config("os1-128", 1024, 10);  // no dropouts: every outcome is the pane's
+  const SensorIntrinsics in = make_intrinsics(config);
+  const RayCaster caster(scene);
+  EXPECT_EQ(caster.glass_count(), 1u);
+  const LidarSimulator sim(caster, in, config, 5);
+  // per cone (inside, outside): pixels, returns from the pane, passes to the wall, losses
+  int n[2] = {0, 0}, returned[2] = {0, 0}, passed[2] = {0, 0}, lost[2] = {0, 0};
+  for (int index = 0; index < 4; ++index) {
+    Scan scan;
+    sim.simulate(index, 0, fixed_pose(Iso3d::Identity()), 2, scan);
+    for (int i = 0; i < scan.rows; ++i)
+      for (int m = 0; m < scan.columns; ++m) {
+        const WorldRay ray = design_ray(in, Iso3d::Identity(), m, i);
+        if (ray.direction.x() <= 0.1) continue;  // not towards the pane
+        const double t_pane = (4.0 - ray.origin.x()) / ray.direction.x(), t_wall = (8.0 - ray.origin.x()) / ray.direction.x();
+        const Vec3d on_pane = ray.origin + t_pane * ray.direction, on_wall = ray.origin + t_wall * ray.direction;
+        if (on_pane.tail<2>().cwiseAbs().maxCoeff() > 29.0 || on_wall.tail<2>().cwiseAbs().maxCoeff() > 59.0) continue;
+        const double angle = std::acos(ray.direction.x() / ray.direction.norm()) * 180.0 / kPi;
+        if (std::abs(angle - 10.0) < 0.05) continue;  // on the cone's edge round-off decides
+        const int c = angle < 10.0 ? 0 : 1;
+        const size_t px = static_cast<size_t>(i * scan.columns + m);
+        const LidarPoint& p = scan.points[px];
+        const PointTruth& t = scan.truth[px];
+        ++n[c];
+        if (p.range == 0) {
+          // lost: the pane's hit stands in the truth, no return
+          ++lost[c];
+          EXPECT_EQ(t.object_id, 1u);
+          EXPECT_NEAR(t.range, expected_mm(in, t_pane) / 1000.0, 1e-3);
+        } else if (t.object_id == 1) {
+          ++returned[c];
+          EXPECT_NEAR(p.range, expected_mm(in, t_pane), 1.0);
+        } else {
+          ++passed[c];
+          EXPECT_EQ(t.object_id, 2u);
+          EXPECT_NEAR(p.range, expected_mm(in, t_wall), 1.0);
+        }
+      }
+  }
+  std::printf("glass: within the cone %d pixels (%d returned, %d passed, %d lost), beyond it %d (%d, %d, %d)\n", n[0],
+              returned[0], passed[0], lost[0], n[1], returned[1], passed[1], lost[1]);
+  ASSERT_GT(n[0], 5000);
+  ASSERT_GT(n[1], 100000);
+  expect_binomial(returned[0], n[0], 0.6, "returns within the cone");
+  expect_binomial(passed[0], n[0], 0.4 * 0.7, "passes within the cone");
+  expect_binomial(lost[0], n[0], 0.4 * 0.3, "losses within the cone");
+  EXPECT_EQ(returned[1], 0);
+  expect_binomial(passed[1], n[1], 0.7, "passes beyond the cone");
+  expect_binomial(lost[1], n[1], 0.3, "losses beyond the cone");
+}
+
+/// A hallway with doors, pillars and openings, and glass panes in 60 % of its wall cells.
+const scenes::Scene& glass_hallway() {
+  static const scenes::Scene scene = [] {
+    scenes::HallwayConfig c;
+    c.feature_density = 0.1;
+    c.glass = scenes::GlassConfig{};
+    c.glass->fraction = 0.6;
+    c.glass->specular_angle = 5.0;
+    return scenes::make_hallway(c, 3);
+  }();
+  return scene;
+}
+
+/// One noisy scan (noise and dropouts on) from inside glass_hallway(), on @p threads threads.
+Scan glass_hallway_scan(LidarSimulator::Kernel kernel, int threads) {
+  static const RayCaster caster(glass_hallway());
+  LidarConfig config;
+  config.model = "os0-32";
+  const LidarSimulator sim(caster, make_intrinsics(config), config, 11, kernel);
+  Scan scan;
+  sim.simulate(4, 0, fixed_pose(sensor_pose(Vec3d(20.0, 0.3, 1.0), 0.2)), threads, scan);
+  return scan;
+}
+
+TEST(LidarGlass, OneAndTwoThreadsAndBothKernelsWriteTheSameBits) {
+  const Scan one = glass_hallway_scan(LidarSimulator::Kernel::kWidest, 1);
+  const Scan two = glass_hallway_scan(LidarSimulator::Kernel::kWidest, 2);
+  const Scan baseline = glass_hallway_scan(LidarSimulator::Kernel::kBaseline, 2);
+  ASSERT_GT(one.valid_count(), 5000u);
+  size_t differing = 0;
+  for (size_t px = 0; px < one.points.size(); ++px) {
+    differing += !same(one.points[px], two.points[px]) || !same(one.truth[px], two.truth[px]);
+    differing += !same(one.points[px], baseline.points[px]) || !same(one.truth[px], baseline.truth[px]);
+  }
+  EXPECT_EQ(differing, 0u);
+  EXPECT_EQ(scan_hash(one), scan_hash(two));
+  // the scan met the glass: beams kept by panes (returned or lost), and beams through them into the rooms behind
+  const auto& objects = glass_hallway().objects;
+  size_t on_panes = 0, in_rooms = 0;
+  for (const PointTruth& t : one.truth) {
+    if (t.object_id == 0) continue;
+    const std::string& name = objects[t.object_id - 1].name;
+    on_panes += objects[t.object_id - 1].glass.has_value();
+    in_rooms += name.rfind("glass_room_", 0) == 0;
+  }
+  EXPECT_GT(on_panes, 100u);
+  EXPECT_GT(in_rooms, 100u);
+}
+
+TEST(LidarGlass, TheFootprintWithGlassIsAnError) {
+  scenes::Scene scene = scene_of({scenes::make_quad(Vec3d(4, -30, -30), Vec3d(0, 60, 0), Vec3d(0, 0, 60))});
+  scene.objects[0].glass = scenes::GlassMaterial{};
+  const RayCaster caster(scene);
+  LidarConfig config = clean_config("os1-128", 1024, 10);
+  config.footprint = FootprintConfig{};
+  EXPECT_THROW(LidarSimulator(caster, make_intrinsics(config), config, 1), std::invalid_argument);
 }
 
 }  // namespace

@@ -25,6 +25,15 @@ enum class SurfaceKind : std::uint8_t {
 };
 const char* to_string(SurfaceKind kind);
 
+/// Clear glass as the LiDAR sees it (scene.hallway.glass): a pane returns the beam only near normal incidence, where
+/// its specular reflection goes back into the receiver; otherwise the beam passes through to whatever lies behind,
+/// or is lost (scattered, or reflected away). Each hit draws once from the simulator's generator (sim/lidar.hpp).
+struct GlassMaterial {
+  double specular_angle_deg = 3.0;  ///< largest incidence angle with a specular return [deg]
+  double specular_return = 0.9;     ///< probability of a return from the pane within specular_angle_deg
+  double transmission = 0.8;        ///< probability that a beam the pane does not return passes through (else lost)
+};
+
 /// One visible object. Its id for ray-hit ground truth is its index in Scene::objects plus one (0 = no hit).
 struct SceneObject {
   std::string name;                        ///< unique, e.g. "tree_17/trunk"
@@ -34,6 +43,9 @@ struct SceneObject {
   /// A porous crown (crowns.model porous): the LiDAR sees this leaf volume instead of the mesh, which stays for
   /// export, snapshots and triangle counts. Empty for every other object.
   std::optional<CrownVolume> volume;
+  /// A glass pane: the LiDAR returns from it, passes through it or loses the beam (GlassMaterial); reflectivity is
+  /// that of its specular returns. Empty for every other object.
+  std::optional<GlassMaterial> glass;
 };
 
 /// Regular grid of terrain heights; the ground the vehicle drives on.
@@ -150,6 +162,25 @@ struct ForestConfig {
   }
 };
 
+/// Glass panels in a hallway's long walls (scene.hallway.glass): each wall, between its features, is cut into cells of
+/// 1.5 m, and each cell is a glass pane with probability fraction, floor to opening height, with a room of the
+/// alcoves' depth behind it; the panes' material is the GlassMaterial below.
+struct GlassConfig {
+  double fraction = 0.3;            ///< probability that a wall cell is a glass pane, 0-1
+  double specular_angle = 3.0;      ///< largest incidence angle with a specular return [deg]
+  double specular_return = 0.9;     ///< probability of a return from a pane within specular_angle
+  double transmission = 0.8;        ///< probability that a beam a pane does not return passes through it
+  double reflectivity = 100.0;      ///< reflectivity of the specular returns [%] (a mirror-like return: bright)
+
+  template <class V> void fields(V& v) {
+    v.num("fraction", fraction, 0.0, 1.0, "");
+    v.num("specular_angle", specular_angle, 0.0, 90.0, "deg");
+    v.num("specular_return", specular_return, 0.0, 1.0, "");
+    v.num("transmission", transmission, 0.0, 1.0, "");
+    v.num("reflectivity", reflectivity, 1.0, 255.0, "%");
+  }
+};
+
 struct HallwayConfig {
   double length = 60.0;            ///< corridor length along its centre line, from the origin along +x [m]
   double width = 3.0;              ///< [m]
@@ -171,6 +202,8 @@ struct HallwayConfig {
   int corners = 0;
   /// Which way each corner turns: "left", "right", or "alternate" (left first, then right, ...: a staircase).
   std::string corner_turns = "left";
+  /// Glass panels in the long walls (GlassConfig); left out: none, every corridor as before the option existed.
+  std::optional<GlassConfig> glass;
 
   template <class V> void fields(V& v) {
     v.num("length", length, 10.0, 2000.0, "m");
@@ -184,6 +217,7 @@ struct HallwayConfig {
     v.num("wall_roughness", wall_roughness, 0.0, 2.0, "m");
     v.num("corners", corners, 0, 20, "");
     v.choice("corner_turns", corner_turns, {"left", "right", "alternate"});
+    v.opt_block("glass", glass);
   }
 };
 
@@ -236,9 +270,9 @@ Scene make_forest(const ForestConfig& config, std::uint64_t seed);
 Scene make_hallway(const HallwayConfig& config, std::uint64_t seed);
 /// The hallway checks that involve more than one field (make_hallway runs them): a bend no tighter than
 /// 2 (width / 2 + 2.2 m) (the inner alcoves stay clear of the centre) and no longer than 270 degrees, no T junction
-/// on a bend; wall roughness at most width / 10, and none with features or a T junction; corners neither on a bend
-/// nor with a T junction or rough walls, every leg at least 2 (width / 2 + 2.2 m) long, and no two legs that do
-/// not meet at a corner closer than that (side by side, alcoves included: e.g. three turns the same way). Throws
+/// on a bend; wall roughness at most width / 10, and none with features, glass or a T junction; corners neither on
+/// a bend nor with a T junction or rough walls, every leg at least 2 (width / 2 + 2.2 m) long, and no two legs that
+/// do not meet at a corner closer than that (side by side, alcoves included: e.g. three turns the same way). Throws
 /// std::invalid_argument naming the scene.hallway fields and their values.
 void check_hallway(const HallwayConfig& config);
 Scene make_campus(const CampusConfig& config, std::uint64_t seed);

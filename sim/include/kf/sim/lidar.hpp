@@ -239,6 +239,9 @@ struct Scan {
 /// Sensor pose at a time: T_world_sensor(t).
 using PoseAt = std::function<Iso3d(TimeNs)>;
 
+/// Glass panes' materials by object id, as the ray caster's intersection filter and the simulator read them (lidar.cpp).
+struct GlassPanes;
+
 /// The scene as Embree geometry, built once; shared read-only by all threads. Embree errors go through one
 /// handler installed right after rtcNewDevice that records them; construction failures throw
 /// std::runtime_error with Embree's message.
@@ -270,6 +273,14 @@ class RayCaster {
   /// Number of porous crowns (objects with a scenes::CrownVolume, traced as leaf volumes; porous_crowns.hpp). Where
   /// there are any, every rtcIntersect on scene() must pass a CrownRayContext.
   std::size_t porous_crown_count() const;
+  /// Number of glass panes (objects with a scenes::GlassMaterial). Each hit on a pane draws its outcome from the
+  /// generator keyed by (seed, "lidar_glass", scan, pixel + sub-ray * 2^32, object id): a specular return (within
+  /// the material's angle of normal incidence, with its probability), else through the pane with the material's
+  /// transmission (Embree's intersection filter rejects the hit and traces on), else lost (the hit stands, with no
+  /// return). Where there are any, every rtcIntersect on scene() must pass a CrownRayContext too.
+  std::size_t glass_count() const;
+  /// The panes' outcome table (null without glass): the simulator reads it for the lost beams.
+  const GlassPanes* glass_panes() const { return glass_.get(); }
 
  private:
   struct ErrorLog;
@@ -280,6 +291,7 @@ class RayCaster {
   std::vector<float> reflectivity_;       // by object id
   std::vector<std::vector<Vec3f>> normals_;  // by object id, per triangle
   std::unique_ptr<PorousCrowns> crowns_;    // the porous crowns' user geometries (null when there are none)
+  std::unique_ptr<GlassPanes> glass_;       // the glass panes' materials by object id (null when there are none)
 };
 
 /// Produces scans; immutable after construction, so one instance serves every thread.
