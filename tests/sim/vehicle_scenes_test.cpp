@@ -106,7 +106,8 @@ INSTANTIATE_TEST_SUITE_P(Shipped, VehicleOnScenario,
                                            SceneCase{"forest_long", nullptr}, SceneCase{"hallway", nullptr},
                                            SceneCase{"hallway_featureless", nullptr},
                                            SceneCase{"hallway_bend", nullptr},
-                                           SceneCase{"hallway_corners", nullptr}),
+                                           SceneCase{"hallway_corners", nullptr},
+                                           SceneCase{"hallway_glass", nullptr}),
                          [](const ::testing::TestParamInfo<SceneCase>& p) { return std::string(p.param.name); });
 
 }  // namespace
