@@ -1,8 +1,10 @@
 # Issue 22's definition of done, judged on drives nobody tuned on: 300 s (about 600 m) of each scene type with a
 # seed (7) and densities never used for a choice (forest trees 0.06 per m^2 against 0.045, a denser campus, a
 # 620 m hallway with fewer features), both sensors (OS0-32 1024 x 10; OS1-128 at 20 Hz in its 512-column mode,
-# half the 1024-column cost), every strategy on DLIO's front end. alg1_prev is Alg. 1 with the previous defaults
-# (range weights, alpha 0.14): the "before" column. fixed5_* hold identical keyframes for the Alg. 2 comparison.
+# half the 1024-column cost), every strategy on DLIO's front end. alg1 and alg1_alg2 take the code's defaults;
+# alg1_u0.16 (unit weights, alpha 0.16, no local radius) and alg1_prev (range weights, alpha 0.14) are the two
+# earlier defaults: the "before" columns. fixed5_* hold identical keyframes for the Alg. 2 comparison.
+# reports/tradeoffs/heldout_long/README.md says which runs made the committed rows.
 name: heldout_long
 seeds: {from: 7, to: 7}
 axes:
@@ -34,9 +36,10 @@ axes:
 strategies:
   - {name: dlio, odometry: {front_end: dlio, keyframe_policy: dlio_adaptive, submap_policy: dlio}}
   - {name: alg1, odometry: {front_end: dlio, keyframe_policy: descriptor, submap_policy: dlio}}
-  - {name: alg1_prev, odometry: {front_end: dlio, keyframe_policy: descriptor, descriptor: {weight: range}, descriptor_keyframes: {alpha: 0.14}, submap_policy: dlio}}
+  - {name: alg1_u0.16, odometry: {front_end: dlio, keyframe_policy: descriptor, descriptor: {weight: unit}, descriptor_keyframes: {alpha: 0.16, local_radius: 0}, submap_policy: dlio}}
+  - {name: alg1_prev, odometry: {front_end: dlio, keyframe_policy: descriptor, descriptor: {weight: range}, descriptor_keyframes: {alpha: 0.14, local_radius: 0}, submap_policy: dlio}}
   - {name: alg1_alg2, odometry: {front_end: dlio, keyframe_policy: descriptor, submap_policy: submodular}}
   - {name: fixed5_dlio, odometry: {front_end: dlio, keyframe_policy: fixed, fixed_keyframes: {distance: 5}, submap_policy: dlio}}
   - {name: fixed5_alg2, odometry: {front_end: dlio, keyframe_policy: fixed, fixed_keyframes: {distance: 5}, submap_policy: submodular}}
 reference: dlio
-resources: {cpus: 1, mem_mb: 6000, time_min: 90}
+resources: {cpus: 1, mem_mb: 6000, time_min: 120}

@@ -15,9 +15,9 @@ axes:
                benches: 12, sculpture: true}}}
 strategies:
   - {name: dlio, odometry: {front_end: dlio, keyframe_policy: dlio_adaptive, submap_policy: dlio}}
-  - {name: alg1, odometry: {front_end: dlio, keyframe_policy: descriptor, descriptor: {weight: range}, descriptor_keyframes: {alpha: 0.14}, submap_policy: dlio}}
-  - {name: ov0.70, odometry: {front_end: dlio, keyframe_policy: descriptor, descriptor_keyframes: {novelty: overlap, alpha: 0.70}, submap_policy: dlio}}
-  - {name: ov0.75, odometry: {front_end: dlio, keyframe_policy: descriptor, descriptor_keyframes: {novelty: overlap, alpha: 0.75}, submap_policy: dlio}}
-  - {name: ov0.80, odometry: {front_end: dlio, keyframe_policy: descriptor, descriptor_keyframes: {novelty: overlap, alpha: 0.80}, submap_policy: dlio}}
+  - {name: alg1, odometry: {front_end: dlio, keyframe_policy: descriptor, descriptor: {weight: range}, descriptor_keyframes: {alpha: 0.14, local_radius: 0}, submap_policy: dlio}}
+  - {name: ov0.70, odometry: {front_end: dlio, keyframe_policy: descriptor, descriptor_keyframes: {novelty: overlap, alpha: 0.70, local_radius: 0}, submap_policy: dlio}}
+  - {name: ov0.75, odometry: {front_end: dlio, keyframe_policy: descriptor, descriptor_keyframes: {novelty: overlap, alpha: 0.75, local_radius: 0}, submap_policy: dlio}}
+  - {name: ov0.80, odometry: {front_end: dlio, keyframe_policy: descriptor, descriptor_keyframes: {novelty: overlap, alpha: 0.80, local_radius: 0}, submap_policy: dlio}}
 reference: dlio
 resources: {cpus: 1, mem_mb: 4000, time_min: 30}

@@ -16,9 +16,9 @@ axes:
        scene: {type: campus, campus: {extent: 160, buildings: 8, loop_radius: 45, trees: 40, lamp_posts: 20,
                benches: 12, sculpture: true}}}
 strategies:
-  - {name: u0.16g10, odometry: {front_end: dlio, keyframe_policy: descriptor, descriptor: {weight: unit}, descriptor_keyframes: {alpha: 0.16, max_gap: 10}, submap_policy: dlio}}
-  - {name: u0.18g10, odometry: {front_end: dlio, keyframe_policy: descriptor, descriptor: {weight: unit}, descriptor_keyframes: {alpha: 0.18, max_gap: 10}, submap_policy: dlio}}
-  - {name: u0.20g10, odometry: {front_end: dlio, keyframe_policy: descriptor, descriptor: {weight: unit}, descriptor_keyframes: {alpha: 0.20, max_gap: 10}, submap_policy: dlio}}
-  - {name: u0.22g10, odometry: {front_end: dlio, keyframe_policy: descriptor, descriptor: {weight: unit}, descriptor_keyframes: {alpha: 0.22, max_gap: 10}, submap_policy: dlio}}
+  - {name: u0.16g10, odometry: {front_end: dlio, keyframe_policy: descriptor, descriptor: {weight: unit}, descriptor_keyframes: {alpha: 0.16, max_gap: 10, local_radius: 0}, submap_policy: dlio}}
+  - {name: u0.18g10, odometry: {front_end: dlio, keyframe_policy: descriptor, descriptor: {weight: unit}, descriptor_keyframes: {alpha: 0.18, max_gap: 10, local_radius: 0}, submap_policy: dlio}}
+  - {name: u0.20g10, odometry: {front_end: dlio, keyframe_policy: descriptor, descriptor: {weight: unit}, descriptor_keyframes: {alpha: 0.20, max_gap: 10, local_radius: 0}, submap_policy: dlio}}
+  - {name: u0.22g10, odometry: {front_end: dlio, keyframe_policy: descriptor, descriptor: {weight: unit}, descriptor_keyframes: {alpha: 0.22, max_gap: 10, local_radius: 0}, submap_policy: dlio}}
 reference: u0.16g10
 resources: {cpus: 1, mem_mb: 4000, time_min: 30}

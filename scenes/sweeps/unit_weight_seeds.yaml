@@ -16,9 +16,9 @@ axes:
                benches: 12, sculpture: true}}}
 strategies:
   - {name: dlio, odometry: {front_end: dlio, keyframe_policy: dlio_adaptive, submap_policy: dlio}}
-  - {name: alg1, odometry: {front_end: dlio, keyframe_policy: descriptor, descriptor: {weight: range}, descriptor_keyframes: {alpha: 0.14}, submap_policy: dlio}}
-  - {name: u0.16, odometry: {front_end: dlio, keyframe_policy: descriptor, descriptor: {weight: unit}, descriptor_keyframes: {alpha: 0.16}, submap_policy: dlio}}
-  - {name: u0.18, odometry: {front_end: dlio, keyframe_policy: descriptor, descriptor: {weight: unit}, descriptor_keyframes: {alpha: 0.18}, submap_policy: dlio}}
-  - {name: u0.20, odometry: {front_end: dlio, keyframe_policy: descriptor, descriptor: {weight: unit}, descriptor_keyframes: {alpha: 0.20}, submap_policy: dlio}}
+  - {name: alg1, odometry: {front_end: dlio, keyframe_policy: descriptor, descriptor: {weight: range}, descriptor_keyframes: {alpha: 0.14, local_radius: 0}, submap_policy: dlio}}
+  - {name: u0.16, odometry: {front_end: dlio, keyframe_policy: descriptor, descriptor: {weight: unit}, descriptor_keyframes: {alpha: 0.16, local_radius: 0}, submap_policy: dlio}}
+  - {name: u0.18, odometry: {front_end: dlio, keyframe_policy: descriptor, descriptor: {weight: unit}, descriptor_keyframes: {alpha: 0.18, local_radius: 0}, submap_policy: dlio}}
+  - {name: u0.20, odometry: {front_end: dlio, keyframe_policy: descriptor, descriptor: {weight: unit}, descriptor_keyframes: {alpha: 0.20, local_radius: 0}, submap_policy: dlio}}
 reference: dlio
 resources: {cpus: 1, mem_mb: 4000, time_min: 30}

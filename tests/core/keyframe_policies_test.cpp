@@ -206,6 +206,7 @@ TEST(Alg1, MaxGapAddsWhereEveryKeyframeIsFartherThanIt) {
   for (double max_gap : {0.0, 3.0}) {
     DescriptorKeyframeConfig config;
     config.max_gap_m = max_gap;
+    config.local_radius_m = 0.0;  // the paper's rule, and max_gap alone
     DescriptorKeyframePolicy policy(config);
     std::vector<KeyframeInfo> keyframes;
     std::vector<double> added_at;
@@ -252,6 +253,7 @@ TEST(Alg1, LocalRadiusIgnoresLookAlikeKeyframesFartherThanIt) {
   };
   for (double radius : {0.0, 4.0}) {
     DescriptorKeyframeConfig config;
+    config.alpha = 0.16;
     config.local_radius_m = radius;
     DescriptorKeyframePolicy policy(config);
     std::vector<KeyframeInfo> keyframes;

@@ -1,10 +1,12 @@
-// Alg. 1's defaults (descriptor weight, alpha, max_gap) are the ones reports/tradeoffs/unit_weight/README.md's rule
-// picks from the committed calibration runs (reports/tradeoffs/unit_weight/runs_os0.csv, seeds 1-3 of the forest
-// and campus loops, OS0-32): of the candidates whose geometric-mean 4-DoF ATE ratio to dlio over the calibration
-// seeds is at most 1.1 in every scene, the one with the smallest geometric-mean keyframe ratio over all calibration
-// drives. (One drive's ratio spreads 0.3-2.5x between seeds, reports/tradeoffs/overlap: hence means over seeds.)
+// Alg. 1's defaults (descriptor weight, alpha, max_gap, local_radius) are the ones the rule of
+// reports/tradeoffs/unit_weight/README.md picks from the committed calibration runs (seeds 1-3 of the forest and
+// campus loops, OS0-32): reports/tradeoffs/unit_weight/runs_os0.csv and reports/tradeoffs/local_radius/runs_os0.csv.
+// Of the candidates whose geometric-mean 4-DoF ATE ratio to dlio over the calibration seeds is at most 1.1 in every
+// scene, the one with the smallest geometric-mean keyframe ratio over all calibration drives. (One drive's ratio
+// spreads 0.3-2.5x between seeds, reports/tradeoffs/overlap: hence means over seeds.)
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
@@ -21,21 +23,23 @@ namespace fs = std::filesystem;
 namespace {
 
 /// A candidate's settings, from its strategy name: "alg1" (range weights, alpha 0.14, no gap), "uA" (unit
-/// weights, alpha A), "uAgG" (unit weights, alpha A, max_gap G m).
+/// weights, alpha A), "uAgG" (unit weights, alpha A, max_gap G m), "uArR" (unit weights, alpha A, local_radius R m).
 struct Candidate {
   std::string weight;
-  double alpha = 0.0, max_gap_m = 0.0;
+  double alpha = 0.0, max_gap_m = 0.0, local_radius_m = 0.0;
 };
 bool parse(const std::string& name, Candidate& c) {
   if (name == "alg1") {
-    c = {"range", 0.14, 0.0};
+    c = {"range", 0.14, 0.0, 0.0};
     return true;
   }
   if (name.size() < 2 || name[0] != 'u') return false;
-  const std::size_t g = name.find('g');
+  const std::size_t g = name.find('g'), r = name.find('r');
+  const std::size_t end = std::min(g, r);
   c.weight = "unit";
-  c.alpha = std::stod(name.substr(1, g == std::string::npos ? std::string::npos : g - 1));
+  c.alpha = std::stod(name.substr(1, end == std::string::npos ? std::string::npos : end - 1));
   c.max_gap_m = g == std::string::npos ? 0.0 : std::stod(name.substr(g + 1));
+  c.local_radius_m = r == std::string::npos ? 0.0 : std::stod(name.substr(r + 1));
   return true;
 }
 
@@ -66,12 +70,20 @@ std::vector<Row> read_runs(const fs::path& file) {
 }  // namespace
 
 TEST(TradeoffRule, DefaultsAreTheRulesChoiceOnTheCalibrationRuns) {
-  const fs::path file = fs::path(KF_SOURCE_DIR) / "reports" / "tradeoffs" / "unit_weight" / "runs_os0.csv";
-  const std::vector<Row> rows = read_runs(file);
-  // dlio's figures per calibration drive (scenario, seed)
+  const fs::path tradeoffs = fs::path(KF_SOURCE_DIR) / "reports" / "tradeoffs";
+  std::vector<Row> rows;
+  for (const char* folder : {"unit_weight", "local_radius"})
+    for (const Row& r : read_runs(tradeoffs / folder / "runs_os0.csv")) rows.push_back(r);
+  // dlio's figures per calibration drive (scenario, seed); every file's dlio rows are the same runs, bit for bit
   std::map<std::pair<std::string, int>, Row> dlio;
   for (const Row& r : rows)
-    if (r.strategy == "dlio" && r.seed <= 3) dlio[{r.scenario, r.seed}] = r;
+    if (r.strategy == "dlio" && r.seed <= 3) {
+      const auto [it, added] = dlio.emplace(std::make_pair(r.scenario, r.seed), r);
+      if (!added) {
+        EXPECT_EQ(it->second.keyframes, r.keyframes) << r.scenario << " seed " << r.seed;
+        EXPECT_EQ(it->second.ate, r.ate) << r.scenario << " seed " << r.seed;
+      }
+    }
   ASSERT_EQ(dlio.size(), 6u) << "two scenes x seeds 1-3";
   // per candidate: the sums of log ratios over the calibration drives, per scene for the ATE
   struct Sums {
@@ -113,4 +125,5 @@ TEST(TradeoffRule, DefaultsAreTheRulesChoiceOnTheCalibrationRuns) {
   EXPECT_EQ(kf::DescriptorConfig{}.weight, choice.weight);
   EXPECT_DOUBLE_EQ(kf::DescriptorKeyframeConfig{}.alpha, choice.alpha);
   EXPECT_DOUBLE_EQ(kf::DescriptorKeyframeConfig{}.max_gap_m, choice.max_gap_m);
+  EXPECT_DOUBLE_EQ(kf::DescriptorKeyframeConfig{}.local_radius_m, choice.local_radius_m);
 }

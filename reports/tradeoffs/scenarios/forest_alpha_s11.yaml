@@ -9,5 +9,5 @@ lidar: {model: os0-32, columns: 1024, rate_hz: 10}
 imu: {rate_hz: 200}
 strategies:
   - {name: dlio, odometry: {front_end: dlio, keyframe_policy: dlio_adaptive, submap_policy: dlio}}
-  - {name: alg1_a0.14, odometry: {front_end: dlio, keyframe_policy: descriptor, descriptor_keyframes: {alpha: 0.14}, submap_policy: dlio}}
-  - {name: alg1_a0.17, odometry: {front_end: dlio, keyframe_policy: descriptor, descriptor_keyframes: {alpha: 0.17}, submap_policy: dlio}}
+  - {name: alg1_a0.14, odometry: {front_end: dlio, keyframe_policy: descriptor, descriptor_keyframes: {alpha: 0.14, local_radius: 0}, submap_policy: dlio}}
+  - {name: alg1_a0.17, odometry: {front_end: dlio, keyframe_policy: descriptor, descriptor_keyframes: {alpha: 0.17, local_radius: 0}, submap_policy: dlio}}

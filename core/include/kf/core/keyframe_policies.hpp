@@ -141,11 +141,12 @@ class DlioKeyframePolicy final : public KeyframePolicy {
 /// Alg. 1 options. alpha and beta were chosen on simulated data by stated rules (reports/tradeoffs/unit_weight,
 /// reports/degeneracy/README.md).
 struct DescriptorKeyframeConfig {
-  /// descriptor distance above which a scan is a keyframe [-] (unit descriptors: 0..2); the rule of
-  /// reports/tradeoffs/unit_weight/README.md: of the candidates (descriptor weight, alpha, max_gap) whose
-  /// geometric-mean 4-DoF ATE ratio to DLIO over the calibration seeds is at most 1.1 in every calibration scene,
-  /// the one with the fewest keyframes (tests/reports/tradeoff_rule_test.cpp)
-  double alpha = 0.16;
+  /// descriptor distance above which a scan is a keyframe [-] (unit descriptors: 0..2). With local_radius, the
+  /// rule of reports/tradeoffs/unit_weight/README.md: of the candidates (descriptor weight, alpha, max_gap,
+  /// local_radius) whose geometric-mean 4-DoF ATE ratio to DLIO over the calibration seeds is at most 1.1 in every
+  /// calibration scene, the one with the fewest keyframes (tests/reports/tradeoff_rule_test.cpp;
+  /// reports/tradeoffs/local_radius/README.md)
+  double alpha = 0.22;
   double beta = 7.0;        ///< degeneracy d at or above which a scan is a keyframe (degeneracy.hpp) [-]
   /// "spaced" (default, beyond the paper): a degenerate scan is a keyframe only where the nearest keyframe is
   /// farther than DLIO's adaptive distance clamp(m, 0.5, 5) m; "paper": every degenerate scan is one (Alg. 1 as
@@ -162,12 +163,13 @@ struct DescriptorKeyframeConfig {
   /// paper). A global descriptor saturates where a scene looks alike everywhere (a homogeneous forest: the distance
   /// stops growing beyond about 6 m of travel, reports/tradeoffs/unit_weight), so without it the gaps reach 30 m.
   double max_gap_m = 0.0;
-  /// Beyond the paper: a scan is also a keyframe where its descriptor is farther than alpha from every keyframe
-  /// within this distance of it [m] (none within it counts as far), even if a keyframe beyond it looks alike
-  /// (0: off, the paper). A keyframe that looks alike but lies farther away than any submap reaches covers the
-  /// scan only in descriptor space: in a homogeneous forest such aliasing left holes of 11.8 m between the route
-  /// and its nearest keyframe (reports/tradeoffs/local_radius). Subsumes max_gap = local_radius.
-  double local_radius_m = 0.0;
+  /// Beyond the paper (the default is on; 0 is the paper's rule): a scan is also a keyframe where its descriptor
+  /// is farther than alpha from every keyframe within this distance of it [m] (none within it counts as far), even
+  /// if a keyframe beyond it looks alike. A look-alike keyframe far away covers the scan only in descriptor space:
+  /// on a held-out 600 m forest drive such aliasing left the route up to 11.8 m from its nearest keyframe and
+  /// doubled the ATE (reports/tradeoffs/local_radius/README.md). Subsumes max_gap = local_radius. Chosen with
+  /// alpha by the rule above.
+  double local_radius_m = 6.0;
 
   template <class V> void fields(V& v) {
     v.num("alpha", alpha, 1e-6, 2.0, "");
