@@ -14,7 +14,7 @@
 #include <string>
 #include <vector>
 
-#include "../kfsim_runner.hpp"
+#include "bag_round_trip.hpp"
 #include "kf/io/bag.hpp"
 
 namespace fs = std::filesystem;
@@ -26,9 +26,6 @@ using kf::test::read_json;
 using kf::test::read_text;
 using Result = kf::test::KfsimResult;
 
-/// A short simulation: 0.3 s in the hallway, three clouds of 32 x 512 points (0.8 MB each in a bag).
-constexpr const char* kShortScenario = "duration: 0.3\nscene: {type: hallway}\nlidar: {model: os0-32, columns: 512}\n";
-
 /// The names in @p dir.
 std::vector<std::string> names_in(const fs::path& dir) {
   std::vector<std::string> names;
@@ -36,60 +33,11 @@ std::vector<std::string> names_in(const fs::path& dir) {
   return names;
 }
 
-/// A tmpfs of @p size mounted at @p dir while it lives (mounted() is false where mounting is not permitted).
-class SmallDisk {
- public:
-  SmallDisk(fs::path dir, const std::string& size) : dir_(std::move(dir)) {
-    fs::create_directories(dir_);
-    mounted_ = ::mount("tmpfs", dir_.c_str(), "tmpfs", 0, ("size=" + size).c_str()) == 0;
-    if (!mounted_) why_ = std::strerror(errno);
-  }
-  ~SmallDisk() {
-    if (mounted_) ::umount(dir_.c_str());
-  }
-  SmallDisk(const SmallDisk&) = delete;
-  SmallDisk& operator=(const SmallDisk&) = delete;
-  bool mounted() const { return mounted_; }
-  const std::string& why() const { return why_; }
-
- private:
-  fs::path dir_;
-  bool mounted_ = false;
-  std::string why_;
-};
-
-/// The scenario of the round trip: forest, two strategies (one per keyframe and submap family), 3.5 s.
-constexpr const char* kScenario = R"(name: bag_round_trip
-seed: 3
-duration: 3.5
-scene: {type: forest}
-lidar: {model: os0-32, columns: 512, rate_hz: 10}
-strategies:
-  - {name: dlio, odometry: {keyframe_policy: dlio_adaptive, submap_policy: dlio}}
-  - {name: paper, odometry: {keyframe_policy: descriptor, submap_policy: submodular}}
-)";
-
 using kf::test::without_timing;
-
-/// scans.csv without its timing columns (the *_ms ones).
-std::string csv_without_timing(const std::string& csv) {
-  std::vector<std::vector<std::string>> rows;
-  std::stringstream in(csv);
-  std::string line, out;
-  std::vector<bool> keep;
-  while (std::getline(in, line)) {
-    std::vector<std::string> cells;
-    std::stringstream cs(line);
-    std::string cell;
-    while (std::getline(cs, cell, ',')) cells.push_back(cell);
-    if (keep.empty())
-      for (const std::string& c : cells) keep.push_back(c.size() < 3 || c.substr(c.size() - 3) != "_ms");
-    for (std::size_t i = 0; i < cells.size(); ++i)
-      if (i >= keep.size() || keep[i]) out += cells[i] + ",";
-    out += "\n";
-  }
-  return out;
-}
+using kf::test::csv_without_timing;
+using kf::test::kShortScenario;
+using kf::test::SmallDisk;
+constexpr const char* kScenario = kf::test::kRoundTripScenario;
 
 /// A python3 that imports rosbag and numpy ("" if none).
 std::string python_with_rosbag() {
@@ -134,34 +82,7 @@ TEST_F(BagRunTest, RunOnTheSimulatedBagEqualsTheInMemoryRun) {
   ASSERT_EQ(bag.code, 0) << bag.output;
   EXPECT_NE(bag.output.find("extrinsic from /tf_static os_imu <- os_sensor"), std::string::npos) << bag.output;
 
-  // trajectories, descriptors and per-scan records bit for bit; metrics apart from timing
-  for (const char* f : {"groundtruth_tum.txt", "dlio/groundtruth_kitti.txt", "dlio/estimate_tum.txt",
-                        "dlio/estimate_kitti.txt", "paper/estimate_tum.txt", "paper/estimate_kitti.txt",
-                        "dlio/descriptors.bin", "paper/descriptors.bin"}) {
-    const std::string a = read_text(dir_ / "memory" / f);
-    EXPECT_FALSE(a.empty()) << f;
-    EXPECT_EQ(a, read_text(dir_ / "bag" / f)) << f;
-  }
-  for (const char* name : {"dlio", "paper"}) {
-    const fs::path m = fs::path(name) / "metrics.json";
-    const nlohmann::json a = without_timing(read_json(dir_ / "memory" / m));
-    const nlohmann::json b = without_timing(read_json(dir_ / "bag" / m));
-    EXPECT_EQ(a, b) << name << "\n" << nlohmann::json::diff(a, b).dump(1);
-    EXPECT_FALSE(a["ate"].is_null());
-    const fs::path csv = fs::path(name) / "scans.csv";
-    EXPECT_EQ(csv_without_timing(read_text(dir_ / "memory" / csv)), csv_without_timing(read_text(dir_ / "bag" / csv)));
-  }
-  const nlohmann::json top_memory = read_json(dir_ / "memory/metrics.json");
-  const nlohmann::json top_bag = read_json(dir_ / "bag/metrics.json");
-  EXPECT_EQ(top_memory["path_length_m"], top_bag["path_length_m"]);
-  EXPECT_EQ(top_memory["failures"], top_bag["failures"]);
-  EXPECT_EQ(without_timing(top_memory["strategies"]), without_timing(top_bag["strategies"]));
-  // the bag's own record: 35 scans at 10 Hz, the IMU at 200 Hz over 0 .. 3.5 s, the simulation's time origin
-  const nlohmann::json& in = top_bag["input"];
-  EXPECT_EQ(in["scans"], 35);
-  EXPECT_EQ(in["imu_samples"], 701);
-  EXPECT_EQ(in["ground_truth_poses"], 35);
-  EXPECT_EQ(in["time_origin_ns"], 1'700'000'000LL * 1'000'000'000LL);
+  kf::test::expect_bag_run_equals_memory_run(dir_ / "memory", dir_ / "bag");
   // the report says what was read, not a scenario's fields it does not have
   const std::string report = read_text(dir_ / "bag/report.md");
   EXPECT_NE(report.find("Input: bag **" + path("sim.bag") + "**: 35 scans on /ouster/points, 701 IMU samples on "
