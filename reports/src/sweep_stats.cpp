@@ -286,17 +286,21 @@ bool has_data(const nlohmann::json& cell_stats, const std::string& metric) {
 std::vector<std::string> draw_figures(const fs::path& dir, const nlohmann::json& plan,
                                       const std::vector<RunState>& runs, const Cells& cells,
                                       const nlohmann::json& cell_stats) {
-  // each axis on x, one line per strategy (mean, bars: 95% CI); one figure per combination of the other axes'
-  // values; a sweep of seeds only: the seeds on x
+  // each axis with two or more values on x, one line per strategy (mean, bars: 95% CI); one figure per
+  // combination of the other axes' values; no such axis (seeds only, or axes of one value that only set a
+  // field): the seeds on x
   const std::vector<std::string> strategies = plan["strategies"];
   std::vector<std::string> figures;
   const std::size_t n_axes = plan["axes"].size();
+  auto varied = [&](std::size_t a) { return plan["axes"][a]["labels"].size() > 1; };
+  std::size_t n_varied = 0;
+  for (std::size_t a = 0; a < n_axes; ++a) n_varied += varied(a);
   const bool corridor = has_data(cell_stats, "along_drift_percent");
-  if (n_axes == 0 && !cell_stats.empty())
+  if (n_varied == 0 && !cell_stats.empty())
     draw_figure_pair(dir, seeds_axis(plan, runs), strategies, corridor, figures);
   for (std::size_t a = 0; a < n_axes; ++a)
     for (const auto& base : cells.order)
-      if (base[a] == 0)
+      if (varied(a) && base[a] == 0)
         draw_figure_pair(dir, cell_axis(plan, a, base, cells, cell_stats), strategies, corridor, figures);
   return figures;
 }

@@ -191,6 +191,22 @@ TEST_F(SweepTest, CollectedStatisticsAreThoseOfTheRuns) {
   EXPECT_NE(refused.output.find("holds a different sweep"), std::string::npos) << refused.output;
 }
 
+// An axis of one value only sets a field: no figure along it; with no other axis, the seeds are on x
+TEST_F(SweepTest, AxesOfOneValueGetNoFigure) {
+  const std::string one_value = "  scene.hallway.wall_reflectivity: [60]\n";
+  const fs::path two = write("two.yaml", std::string("name: two\n") + kTinyBase + "seeds: [1]\naxes:\n" +
+                                             "  scene.hallway.feature_density: [0.0, 0.2]\n" + one_value);
+  auto r = kfsim("sweep " + two.string() + " --out " + (dir_ / "two").string() + " --local -j 2");
+  ASSERT_EQ(r.code, 0) << r.output;
+  EXPECT_TRUE(fs::exists(dir_ / "two" / "plot_scene_hallway_feature_density_0_accuracy.png"));
+  EXPECT_FALSE(fs::exists(dir_ / "two" / "plot_scene_hallway_wall_reflectivity_0_accuracy.png"));
+  const fs::path one = write("one.yaml", std::string("name: one\n") + kTinyBase + "seeds: [1, 2]\naxes:\n" + one_value);
+  r = kfsim("sweep " + one.string() + " --out " + (dir_ / "one").string() + " --local -j 2");
+  ASSERT_EQ(r.code, 0) << r.output;
+  EXPECT_TRUE(fs::exists(dir_ / "one" / "plot_seed_accuracy.png"));
+  EXPECT_FALSE(fs::exists(dir_ / "one" / "plot_scene_hallway_wall_reflectivity_accuracy.png"));
+}
+
 // lines of @p file that start with @p prefix
 int count_lines(const fs::path& file, const std::string& prefix) {
   std::ifstream in(file);
