@@ -259,11 +259,13 @@ struct DensitySum {
   double k_sq_dist = 0.0;
   std::size_t count = 0;
   std::size_t degenerate = 0;
+  std::size_t nonplanar = 0;
   DensitySum& operator+=(const DensitySum& o) {
     sq_dist += o.sq_dist;
     k_sq_dist += o.k_sq_dist;
     count += o.count;
     degenerate += o.degenerate;
+    nonplanar += o.nonplanar;
     return *this;
   }
 };
@@ -325,12 +327,18 @@ void estimate_covariances(PointCloud& cloud, const KdTree& tree, const Preproces
           ++acc.degenerate;
           return;
         }
+        // not a plane (PreprocessConfig::max_plane_ratio): keep the identity
+        if (config.max_plane_ratio > 0.0 && eig.eigenvalues()(0) > config.max_plane_ratio * eig.eigenvalues()(1)) {
+          ++acc.nonplanar;
+          return;
+        }
         const Vec3d normal = eig.eigenvectors().col(0);  // columns sorted by increasing eigenvalue
         cloud.covariances[i] = Mat3d::Identity() - (1.0 - config.plane_epsilon) * normal * normal.transpose();
       });
 
   if (stats) {
     stats->degenerate_covariances = total.degenerate;
+    stats->nonplanar_covariances = total.nonplanar;
     stats->mean_nn_sq_dist_m2 = total.count > 0 ? total.sq_dist / static_cast<double>(total.count) : 0.0;
     stats->density_m2 = total.count > 0 ? total.k_sq_dist / static_cast<double>(total.count) : 0.0;
     stats->output_points = n;

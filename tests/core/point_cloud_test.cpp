@@ -204,6 +204,43 @@ TEST(Covariances, PlaneNormalIsSmallestEigenvector) {
   EXPECT_EQ(pc.stats.degenerate_covariances, 0u);
 }
 
+// Two planes meeting at a right-angle edge (the floor z = 0 and the wall x = 0, 0.1 m lattices): away from the
+// edge a neighbourhood is one plane, with its exact normal; at the edge it holds both, and its smallest
+// eigenvalue is then 1/4 of the middle one or more. max_plane_ratio 0.1 keeps the identity there; 0 (DLIO)
+// makes it a plane whose normal leans between the two.
+TEST(Covariances, NonPlanarNeighbourhoodKeepsTheIdentity) {
+  std::vector<Vec3d> pts;
+  for (int i = 0; i <= 20; ++i)
+    for (int j = 0; j <= 20; ++j) {
+      pts.emplace_back(0.1 * i, 0.1 * j, 0.0);             // floor
+      if (i > 0) pts.emplace_back(0.0, 0.1 * j, 0.1 * i);  // wall, the edge once
+    }
+  PreprocessConfig config;
+  config.voxel_size_m = 0.0;
+  config.max_plane_ratio = 0.1;
+  const PreparedCloud on = prepare_cloud(pts, config);
+  config.max_plane_ratio = 0.0;
+  const PreparedCloud off = prepare_cloud(pts, config);
+  std::size_t edge = 0;
+  for (std::size_t i = 0; i < on.cloud.size(); ++i) {
+    const Vec3d& p = on.cloud.points[i];
+    const Eigen::SelfAdjointEigenSolver<Mat3d> eig(off.cloud.covariances[i]);
+    const Vec3d n = eig.eigenvectors().col(0);
+    if (p.x() > 0.35 || p.z() > 0.35) {  // 16 neighbours within 0.25 m: one plane
+      const Vec3d normal = p.z() == 0.0 ? Vec3d::UnitZ() : Vec3d::UnitX();
+      EXPECT_GT(std::abs(n.dot(normal)), 1.0 - 1e-9) << p.transpose();
+      EXPECT_EQ(on.cloud.covariances[i], off.cloud.covariances[i]) << p.transpose();
+    } else if (p.x() == 0.0 && p.z() == 0.0 && p.y() > 0.35 && p.y() < 1.65) {  // on the edge, inside
+      ++edge;
+      EXPECT_EQ(on.cloud.covariances[i], Mat3d::Identity()) << p.transpose();
+      EXPECT_GT(std::min(std::abs(n.x()), std::abs(n.z())), 0.5) << "DLIO's leaning normal " << n.transpose();
+    }
+  }
+  EXPECT_EQ(edge, 13u);
+  EXPECT_GE(on.stats.nonplanar_covariances, edge);
+  EXPECT_EQ(off.stats.nonplanar_covariances, 0u);
+}
+
 TEST(Covariances, DensityOfRegularGrid) {
   // unit-free check: a square lattice of spacing s has nearest-neighbour squared distance s^2 everywhere
   std::vector<Vec3d> pts;

@@ -91,6 +91,12 @@ struct PreprocessConfig {
   double voxel_size_m = 0.25;      ///< voxel edge for downsampling [m]; 0 = no downsampling
   int num_neighbors = 16;          ///< k nearest neighbours (including the point itself) per covariance
   double plane_epsilon = 1e-3;     ///< regularised covariance eigenvalues are (eps, 1, 1) [m^2]
+  /// A neighbourhood whose smallest covariance eigenvalue exceeds this share of the middle one is not a plane
+  /// (an edge or corner where two surfaces meet, a thin stem, foliage): it keeps the identity covariance, as one
+  /// of too few points does, instead of a plane whose normal leans between the surfaces. 0 = off, every
+  /// neighbourhood a plane, as DLIO (nano_gicp's calculate_covariances). Beyond DLIO: see reports/sweep_corridor,
+  /// "Bright walls".
+  double max_plane_ratio = 0.0;
   int num_threads = 1;             ///< threads for covariance estimation; <= 0 = all hardware threads
 
   template <class V> void fields(V& v) {
@@ -102,6 +108,7 @@ struct PreprocessConfig {
     v.num("voxel_size", voxel_size_m, 0.0, 100.0, "m");
     v.num("num_neighbors", num_neighbors, 3, 256, "");
     v.num("plane_epsilon", plane_epsilon, 1e-9, 1.0, "m^2");
+    v.num("max_plane_ratio", max_plane_ratio, 0.0, 1.0, "");
     v.num("num_threads", num_threads, 0, 1024, "");
   }
 };
@@ -115,6 +122,7 @@ struct PreprocessStats {
   std::size_t out_of_voxel_grid = 0;  ///< dropped: too far from the origin for the 21-bit voxel key
   std::size_t output_points = 0;
   std::size_t degenerate_covariances = 0;  ///< points with fewer than 3 neighbours (identity covariance)
+  std::size_t nonplanar_covariances = 0;   ///< points whose neighbourhood is not a plane (max_plane_ratio; identity)
   double mean_nn_sq_dist_m2 = 0.0;    ///< mean squared distance to the nearest other point [m^2]
   /// density z as DLIO computes it (src/nano_gicp/nano_gicp.cc, NanoGICP::calculate_covariances): per point the
   /// sum of the squared distances to its k - 1 nearest other points divided by (k - 1)(k + 2) / 2, averaged over
