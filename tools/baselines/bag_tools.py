@@ -8,6 +8,12 @@
                                         stamped with its scan): one stamp a line (s, 9 decimals) into OUT;
                                         prints the count of poses in the last message
   bag_tools.py tf_tum BAG PARENT CHILD OUT   the /tf transforms PARENT -> CHILD as TUM (one per message)
+  bag_tools.py time_offset BAG          kfsim.bag_time_offset_ns from /ouster/metadata (kfsim's bag time origin)
+  bag_tools.py odom_tum BAG TOPIC OUT OFFSET_NS
+                                        a nav_msgs/Odometry (or PoseStamped) topic as TUM, times minus OFFSET_NS (so in
+                                        the dataset's simulation time), exact to the ns; leaves out messages stamped 0
+                                        (published before the system initialised) and messages whose stamp does not
+                                        increase (a repeated pose); prints "kept N zero-stamp Z repeated R"
 """
 import sys
 
@@ -77,6 +83,35 @@ def main(argv):
                     prev = s
                     t, r = tr.transform.translation, tr.transform.rotation
                     f.write('%d.%09d %.9f %.9f %.9f %.9f %.9f %.9f %.9f\n' % (s + (t.x, t.y, t.z, r.x, r.y, r.z, r.w)))
+    elif cmd == 'time_offset':
+        import json
+        with rosbag.Bag(argv[2]) as b:
+            for _, m, _ in b.read_messages(topics=['/ouster/metadata']):
+                print(json.loads(m.data)['kfsim']['bag_time_offset_ns'])
+                return
+        raise SystemExit(argv[2] + ': no /ouster/metadata')
+    elif cmd == 'odom_tum':
+        offset = int(argv[5])
+        kept = zero = repeated = 0
+        prev = None
+        with rosbag.Bag(argv[2]) as b, open(argv[4], 'w') as f:
+            for _, m, _ in b.read_messages(topics=[argv[3]]):
+                ns = m.header.stamp.secs * 1000000000 + m.header.stamp.nsecs
+                if ns == 0:
+                    zero += 1
+                    continue
+                if prev is not None and ns <= prev:
+                    repeated += 1
+                    continue
+                prev = ns
+                p = m.pose.pose if hasattr(m.pose, 'pose') else m.pose
+                t = ns - offset
+                sign = '-' if t < 0 else ''
+                f.write('%s%d.%09d %.9f %.9f %.9f %.9f %.9f %.9f %.9f\n' % (
+                    sign, abs(t) // 1000000000, abs(t) % 1000000000, p.position.x, p.position.y, p.position.z,
+                    p.orientation.x, p.orientation.y, p.orientation.z, p.orientation.w))
+                kept += 1
+        print('kept %d zero-stamp %d repeated %d' % (kept, zero, repeated))
     else:
         raise SystemExit(__doc__)
 

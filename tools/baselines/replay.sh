@@ -4,17 +4,23 @@
 # records its odometry with `rosbag record`, measures the node's CPU time and peak memory, and scores the recorded
 # trajectory with `kfsim score` against the bag's ground truth. Not run by .ci/run.
 #
-#   tools/baselines/replay.sh dlio|fastlio BAG OUT
+#   tools/baselines/replay.sh dlio|fastlio BAG OUT [DATASET]
+#
+# With DATASET (the folder `kfsim simulate --out` wrote beside the bag), the recorded odometry is written as TUM in
+# the dataset's time (bag_tools.py odom_tum: messages stamped 0, published before the system initialised, and
+# repeated stamps left out, and counted in summary.txt) and scored against the dataset, whose truth between scan
+# stamps is the physics-rate base poses; without it, the recorded bag is scored against the bag's
+# /ground_truth/sensor (interpolated between scans).
 #
 # Env: KF_WS (catkin workspace, default $KF_EXT/catkin_ws), KFSIM (default $KF_EXT/bin/kfsim, else build/bin/kfsim),
 #      RATE (rosbag play rate, default 1), ROS_PORT (roscore port, default 11411: a master of its own),
-#      THREADS (OMP_NUM_THREADS for the node, default 1).
+#      THREADS (OMP_NUM_THREADS for the node, default 1), SCORE_ONLY=1 (score OUT/recorded.bag again, no replay).
 # Writes OUT/: config/ (the launch and parameter files used), system.log, recorded.bag, cpu.txt, score/ (kfsim score's
 # run folder), summary.txt (key = value lines).
 set -euo pipefail
 here=$(cd "$(dirname "$0")" && pwd)
 source "$here/env.sh"
-system=$1 bag=$(realpath "$2") out=$3
+system=$1 bag=$(realpath "$2") out=$3 dataset=${4:-}
 KF_WS=${KF_WS:-$KF_EXT/catkin_ws}
 root=$(cd "$here/../.." && pwd)
 KFSIM=${KFSIM:-$KF_EXT/bin/kfsim}
@@ -22,7 +28,8 @@ KFSIM=${KFSIM:-$KF_EXT/bin/kfsim}
 RATE=${RATE:-1} ROS_PORT=${ROS_PORT:-11411} THREADS=${THREADS:-1}
 mkdir -p "$out"
 out=$(realpath "$out")
-rm -rf "$out/config" "$out/score" "$out/recorded.bag"
+SCORE_ONLY=${SCORE_ONLY:-0}
+if [[ "$SCORE_ONLY" == 1 ]]; then rm -rf "$out/score"; else rm -rf "$out/config" "$out/score" "$out/recorded.bag"; fi
 set +u
 source "$KF_WS/devel/setup.bash"
 set -u
@@ -43,6 +50,7 @@ case "$system" in
   *) echo "usage: $0 dlio|fastlio BAG OUT" >&2; exit 2 ;;
 esac
 
+if [[ "$SCORE_ONLY" != 1 ]]; then
 pids=()
 cleanup() { # stop what this script started, newest first, each by its own process group
   for ((i = ${#pids[@]} - 1; i >= 0; i--)); do
@@ -64,7 +72,7 @@ launch_pid=$!
 pids+=($launch_pid)
 node_pid=
 for _ in $(seq 150); do
-  node_pid=$(ps -o pid= -o comm= --ppid "$launch_pid" | awk -v c="$node_comm" '$2 == substr(c, 1, 15) { print $1 }' | head -1)
+  node_pid=$(ps -o pid= -o comm= --ppid "$launch_pid" | awk -v c="$node_comm" '$2 == substr(c, 1, 15) { print $1 }' | head -1) || true
   [[ -n "$node_pid" ]] && break
   sleep 0.2
 done
@@ -103,22 +111,36 @@ trap - EXIT
   echo "omp_num_threads = $THREADS"
   echo "rate = $RATE"
 } > "$out/cpu.txt"
+fi # SCORE_ONLY
 [[ -f "$out/recorded.bag" ]] || { echo "replay.sh: no recorded.bag (see $out/record.log)" >&2; exit 1; }
 rosbag info "$out/recorded.bag" > "$out/recorded_info.txt" 2>&1 || true
 
 score_args=()
+sed -i '/^keyframes = \|^scans_processed = /d' "$out/cpu.txt"
 if [[ "$system" == dlio ]]; then
   kf=$(/usr/bin/python3 "$here/bag_tools.py" keyframes "$out/recorded.bag" /robot/dlio/odom_node/keyframes "$out/keyframes.txt")
   echo "keyframes = $kf" >> "$out/cpu.txt"
-  echo "scans_processed = $(/usr/bin/python3 "$here/bag_tools.py" tf_tum "$out/recorded.bag" odom base_link "$out/scan_poses_tum.txt"; wc -l < "$out/scan_poses_tum.txt")" >> "$out/cpu.txt"
+  /usr/bin/python3 "$here/bag_tools.py" tf_tum "$out/recorded.bag" robot/odom robot/base_link "$out/scan_poses_tum.txt"
+  echo "scans_processed = $(wc -l < "$out/scan_poses_tum.txt")" >> "$out/cpu.txt"
   [[ -s "$out/keyframes.txt" ]] && score_args+=(--keyframes "$out/keyframes.txt")
 else
   echo "scans_processed = $(/usr/bin/python3 "$here/bag_tools.py" count "$out/recorded.bag" "$odom")" >> "$out/cpu.txt"
 fi
 cp "$out/cpu.txt" "$out/summary.txt"
 set +e
-"$KFSIM" score "$bag" --estimate "$out/recorded.bag" --format bag --topic "$odom" --frame "$frame" --name "$system" \
-  --no-snapshots "${score_args[@]}" --out "$out/score" > "$out/score.log" 2>&1
+if [[ -n "$dataset" ]]; then
+  offset=$(/usr/bin/python3 "$here/bag_tools.py" time_offset "$bag")
+  echo "odom_tum = $(/usr/bin/python3 "$here/bag_tools.py" odom_tum "$out/recorded.bag" "$odom" "$out/odom_tum.txt" "$offset")" >> "$out/summary.txt"
+  if [[ -s "$out/keyframes.txt" ]]; then
+    awk -v o="$offset" '{ split($1, p, "."); printf "%d.%s\n", p[1] - o / 1e9, p[2] }' "$out/keyframes.txt" > "$out/keyframes_sim.txt"
+    score_args=(--keyframes "$out/keyframes_sim.txt")
+  fi
+  "$KFSIM" score "$dataset" --estimate "$out/odom_tum.txt" --format tum --frame "$frame" --name "$system" \
+    --no-snapshots "${score_args[@]}" --out "$out/score" > "$out/score.log" 2>&1
+else
+  "$KFSIM" score "$bag" --estimate "$out/recorded.bag" --format bag --topic "$odom" --frame "$frame" --name "$system" \
+    --no-snapshots "${score_args[@]}" --out "$out/score" > "$out/score.log" 2>&1
+fi
 rc=$?
 set -e
 echo "score_rc = $rc" >> "$out/summary.txt"
