@@ -7,7 +7,9 @@
   bag_tools.py keyframes BAG TOPIC OUT  DLIO's keyframes (geometry_msgs/PoseArray, one message per new keyframe,
                                         stamped with its scan): one stamp a line (s, 9 decimals) into OUT;
                                         prints the count of poses in the last message
-  bag_tools.py tf_tum BAG PARENT CHILD OUT   the /tf transforms PARENT -> CHILD as TUM (one per message)
+  bag_tools.py tf_tum BAG PARENT CHILD OUT [OFFSET_NS]
+                                        the /tf transforms PARENT -> CHILD as TUM (one per message; repeated stamps
+                                        left out), times minus OFFSET_NS (default 0)
   bag_tools.py time_offset BAG          kfsim.bag_time_offset_ns from /ouster/metadata (kfsim's bag time origin)
   bag_tools.py odom_tum BAG TOPIC OUT OFFSET_NS
                                         a nav_msgs/Odometry (or PoseStamped) topic as TUM, times minus OFFSET_NS (so in
@@ -71,6 +73,7 @@ def main(argv):
         print(last)
     elif cmd == 'tf_tum':
         parent, child = argv[3], argv[4]
+        offset = int(argv[6]) if len(argv) > 6 else 0
         with rosbag.Bag(argv[2]) as b, open(argv[5], 'w') as f:
             prev = None
             for _, m, _ in b.read_messages(topics=['/tf']):
@@ -82,7 +85,10 @@ def main(argv):
                         continue
                     prev = s
                     t, r = tr.transform.translation, tr.transform.rotation
-                    f.write('%d.%09d %.9f %.9f %.9f %.9f %.9f %.9f %.9f\n' % (s + (t.x, t.y, t.z, r.x, r.y, r.z, r.w)))
+                    ns = s[0] * 1000000000 + s[1] - offset
+                    f.write('%s%d.%09d %.9f %.9f %.9f %.9f %.9f %.9f %.9f\n' % (
+                        '-' if ns < 0 else '', abs(ns) // 1000000000, abs(ns) % 1000000000,
+                        t.x, t.y, t.z, r.x, r.y, r.z, r.w))
     elif cmd == 'time_offset':
         import json
         with rosbag.Bag(argv[2]) as b:

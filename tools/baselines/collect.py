@@ -94,6 +94,23 @@ def main(out):
                 row['evo_agrees_6_digits'] = 'yes' if ' agree:' in t else ('no' if 'DIFFER' in t else 'evo failed')
             row['notes'] = '; '.join(row['notes'])
             rows.append(row)
+            tf_metrics = os.path.join(d, 'score_tf', 'metrics.json')
+            if system == 'dlio' and os.path.isfile(tf_metrics):
+                # the same run scored on DLIO's per-scan poses (/tf odom -> base_link, one per scan processed)
+                mj = json.load(open(tf_metrics))
+                tf_row = dict(row)
+                tf_row['system'] = 'DLIO (real, fc8d183) per-scan /tf'
+                tf_row.update(metric_cells(mj['strategies'][0]['metrics']))
+                tf_row['poses_scored'] = fmt(g(mj, 'input', 'scored_poses'))
+                tf_row['evo_ape_rmse_m'] = tf_row['evo_agrees_6_digits'] = ''
+                evo = os.path.join(d, 'evo_check_tf.txt')
+                if os.path.isfile(evo):
+                    t = open(evo).read()
+                    r = re.search(r'evo_ape -a rmse\s+(\S+)', t)
+                    tf_row['evo_ape_rmse_m'] = fmt(float(r.group(1))) if r else ''
+                    tf_row['evo_agrees_6_digits'] = 'yes' if ' agree:' in t else ('no' if 'DIFFER' in t else 'evo failed')
+                tf_row['notes'] = 'same replay as the row above, scored on the /tf poses (one per scan processed)'
+                rows.append(tf_row)
         elif system == 'kfsim' and os.path.isfile(os.path.join(d, 'metrics.json')):
             mj = json.load(open(os.path.join(d, 'metrics.json')))
             for s in mj['strategies']:

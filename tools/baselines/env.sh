@@ -1,3 +1,4 @@
+# shellcheck shell=bash
 # Sourced by the scripts in tools/baselines: Debian's ROS 1 lives in /usr, and its Python modules (catkin_pkg,
 # rospy, rosbag, ...) only in Debian's /usr/bin/python3, so put /usr/bin first (a pyenv or venv python3 earlier on
 # PATH cannot import them).

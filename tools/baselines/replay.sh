@@ -29,7 +29,7 @@ RATE=${RATE:-1} ROS_PORT=${ROS_PORT:-11411} THREADS=${THREADS:-1}
 mkdir -p "$out"
 out=$(realpath "$out")
 SCORE_ONLY=${SCORE_ONLY:-0}
-if [[ "$SCORE_ONLY" == 1 ]]; then rm -rf "$out/score"; else rm -rf "$out/config" "$out/score" "$out/recorded.bag"; fi
+if [[ "$SCORE_ONLY" == 1 ]]; then rm -rf "$out/score" "$out/score_tf"; else rm -rf "$out/config" "$out/score" "$out/score_tf" "$out/recorded.bag"; fi
 set +u
 source "$KF_WS/devel/setup.bash"
 set -u
@@ -69,7 +69,7 @@ rosparam set use_sim_time true
 
 OMP_NUM_THREADS=$THREADS setsid roslaunch "$launch" > "$out/system.log" 2>&1 &
 launch_pid=$!
-pids+=($launch_pid)
+pids+=("$launch_pid")
 node_pid=
 for _ in $(seq 150); do
   node_pid=$(ps -o pid= -o comm= --ppid "$launch_pid" | awk -v c="$node_comm" '$2 == substr(c, 1, 15) { print $1 }' | head -1) || true
@@ -81,7 +81,7 @@ sleep 3 # let it subscribe
 
 setsid rosbag record -O "$out/recorded.bag" "${topics[@]}" > "$out/record.log" 2>&1 &
 record_pid=$!
-pids+=($record_pid)
+pids+=("$record_pid")
 sleep 2
 read -r u0 s0 < <(awk '{ print $14, $15 }' "/proc/$node_pid/stat")
 start=$(date +%s.%N)
@@ -137,6 +137,13 @@ if [[ -n "$dataset" ]]; then
   fi
   "$KFSIM" score "$dataset" --estimate "$out/odom_tum.txt" --format tum --frame "$frame" --name "$system" \
     --no-snapshots "${score_args[@]}" --out "$out/score" > "$out/score.log" 2>&1
+  if [[ "$system" == dlio ]]; then
+    # DLIO's per-scan poses: the odom -> base_link transform it broadcasts on /tf once per scan processed
+    /usr/bin/python3 "$here/bag_tools.py" tf_tum "$out/recorded.bag" robot/odom robot/base_link "$out/scan_poses_tum.txt" "$offset"
+    "$KFSIM" score "$dataset" --estimate "$out/scan_poses_tum.txt" --format tum --frame base --name dlio_tf \
+      --no-snapshots "${score_args[@]}" --out "$out/score_tf" > "$out/score_tf.log" 2>&1 ||
+      echo "replay.sh: kfsim score of DLIO's /tf poses failed (see $out/score_tf.log)" >&2
+  fi
 else
   "$KFSIM" score "$bag" --estimate "$out/recorded.bag" --format bag --topic "$odom" --frame "$frame" --name "$system" \
     --no-snapshots "${score_args[@]}" --out "$out/score" > "$out/score.log" 2>&1

@@ -50,6 +50,10 @@ for d in "$out"/dlio_* "$out"/fastlio_*; do
   [[ -f "$d/score/metrics.json" ]] || continue
   "$here/evo_check.sh" "$d/score" > "$d/evo_check.txt" 2>&1 || true
   cat "$d/evo_check.txt"
+  if [[ -f "$d/score_tf/metrics.json" ]]; then
+    "$here/evo_check.sh" "$d/score_tf" > "$d/evo_check_tf.txt" 2>&1 || true
+    cat "$d/evo_check_tf.txt"
+  fi
 done
 /usr/bin/python3 "$here/collect.py" "$out" > "${ROWS:-$out/rows.csv}"
 cat "${ROWS:-$out/rows.csv}"
