@@ -1,4 +1,4 @@
-# scenes/scenarios/campus.yaml (the campus loop, about 190 m in 90 s) with the default sensor, an OS0-32 at
+# scenes/scenarios/campus.yaml (the campus loop; 90 s, 169.5 m driven after the standstill) with the default sensor, an OS0-32 at
 # 1024 x 10 Hz, and a 4 s standstill for DLIO's stock 3 s IMU calibration window (README, "Replaying into a ROS
 # SLAM system"). For tools/baselines/run_all.sh.
 name: campus_ext

@@ -1,6 +1,6 @@
 # As campus.yaml, with the clouds in measurement order and zeros for no return (lidar.cloud_layout: staggered_zero,
 # ouster-ros up to 0.9), the layout FAST-LIO2's Ouster handler assumes.
-# scenes/scenarios/campus.yaml (the campus loop, about 190 m in 90 s) with the default sensor, an OS0-32 at
+# scenes/scenarios/campus.yaml (the campus loop; 90 s, 169.5 m driven after the standstill) with the default sensor, an OS0-32 at
 # 1024 x 10 Hz, and a 4 s standstill for DLIO's stock 3 s IMU calibration window (README, "Replaying into a ROS
 # SLAM system"). For tools/baselines/run_all.sh.
 name: campus_ext_staggered

@@ -1,6 +1,6 @@
 # As forest.yaml, with the clouds in measurement order and zeros for no return (lidar.cloud_layout: staggered_zero,
 # ouster-ros up to 0.9), the layout FAST-LIO2's Ouster handler assumes.
-# scenes/scenarios/forest.yaml (the forest trail loop, about 160 m, 60 s) with the default sensor,
+# scenes/scenarios/forest.yaml (the forest trail loop; 60 s, 109.5 m driven after the standstill) with the default sensor,
 # an OS0-32 at 1024 x 10 Hz, and a 4 s standstill for DLIO's stock 3 s IMU calibration window (README, "Replaying
 # into a ROS SLAM system"). For tools/baselines/run_all.sh.
 name: forest_ext_staggered
