@@ -62,11 +62,14 @@ def main(a):
         text = sub1(r'(scan_line:\s*)\d+', r'\g<1>%d' % rows, text, 'scan_line')
         text = sub1(r'(extrinsic_T:\s*)\[[^\]]*\]', r'\g<1>' + fmt([x, y, z]), text, 'extrinsic_T')
         text = sub1(r'(extrinsic_R:\s*)\[[^\]]*\]', r'\g<1>' + fmt(R), text, 'extrinsic_R')
-        text = sub1(r'(pcd_save_en:\s*)true', r'\g<1>false', text, 'pcd_save_en')
+        keep_pcd_save = os.environ.get('FASTLIO_PCD_SAVE') == '1'  # stock pcd_save_en: true, to measure its memory
+        if not keep_pcd_save:
+            text = sub1(r'(pcd_save_en:\s*)true', r'\g<1>false', text, 'pcd_save_en')
         open(os.path.join(out, 'ouster64.yaml'), 'w').write(text)
         changes += ['config/ouster64.yaml common/lid_topic /ouster/points, common/imu_topic /ouster/imu',
                     'config/ouster64.yaml preprocess/scan_line %d (lidar_type 3 Ouster, blind 4, timestamp_unit 3 stock)' % rows,
                     'config/ouster64.yaml mapping/extrinsic_T %s, extrinsic_R %s' % (fmt([x, y, z]), fmt(R)),
+                    'config/ouster64.yaml pcd_save/pcd_save_en stock true (FASTLIO_PCD_SAVE=1)' if keep_pcd_save else
                     'config/ouster64.yaml pcd_save/pcd_save_en false (stock true keeps every scan in memory)']
         launch = open(os.path.join(pkg, 'launch/mapping_ouster64.launch')).read()
         launch = launch.replace('$(find fast_lio)/config/ouster64.yaml', os.path.join(os.path.abspath(out), 'ouster64.yaml'))

@@ -14,7 +14,8 @@
 #
 # Env: KF_WS (catkin workspace, default $KF_EXT/catkin_ws), KFSIM (default $KF_EXT/bin/kfsim, else build/bin/kfsim),
 #      RATE (rosbag play rate, default 1), ROS_PORT (roscore port, default 11411: a master of its own),
-#      THREADS (OMP_NUM_THREADS for the node, default 1), SCORE_ONLY=1 (score OUT/recorded.bag again, no replay).
+#      THREADS (OMP_NUM_THREADS for the node, default 1), SCORE_ONLY=1 (score OUT/recorded.bag again, no replay),
+#      FASTLIO_PCD_SAVE=1 (keep FAST-LIO2's stock pcd_save_en: true, to measure what it costs in memory).
 # Writes OUT/: config/ (the launch and parameter files used), system.log, recorded.bag, cpu.txt, score/ (kfsim score's
 # run folder), summary.txt (key = value lines).
 set -euo pipefail
