@@ -8,7 +8,8 @@ export DEBIAN_FRONTEND=noninteractive
 $SUDO apt-get update
 # ROS 1 (Debian's "ros-*" packages; ROS Noetic-era sources, 1.15/1.16)
 $SUDO apt-get install -y --no-install-recommends \
-  catkin ros-base-dev ros-core-dev python3-roslaunch python3-rosbag python3-rosnode python3-rostopic \
+  catkin ros-base-dev ros-core-dev python3-roslaunch python3-rosmaster python3-rosparam python3-rosbag \
+  python3-rosnode python3-rostopic \
   libpcl-ros-dev libpcl-conversions-dev libpcl-msgs-dev libpcl-dev libeigen3-dev \
   libtf-dev libtf-conversions-dev libtf2-ros-dev libtf2-eigen-dev libtf2-sensor-msgs-dev libtf2-geometry-msgs-dev \
   libsensor-msgs-dev libnav-msgs-dev libgeometry-msgs-dev libstd-msgs-dev libvisualization-msgs-dev \
