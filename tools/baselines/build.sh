@@ -86,21 +86,19 @@ generate_messages(DEPENDENCIES std_msgs)
 catkin_package(CATKIN_DEPENDS std_msgs message_runtime)
 CM
 
-# Patches for Debian 12's compilers and PCL: the files in patches/, applied in order (see README.md).
-for p in "$here"/patches/dlio-*.patch; do
-  [[ -e "$p" ]] || continue
-  git -C direct_lidar_inertial_odometry apply --check "$p" 2>/dev/null && git -C direct_lidar_inertial_odometry apply "$p"
-done
-for p in "$here"/patches/fastlio-*.patch; do
-  [[ -e "$p" ]] || continue
-  git -C FAST_LIO apply --check "$p" 2>/dev/null && git -C FAST_LIO apply "$p"
-done
+# Patches for Debian 12's compilers and PCL (README.md, "Patches"), as edits rather than diff files, so that no
+# line of the systems' sources is kept in this project; each is idempotent.
+# 1: <sys/vtimes.h> is gone from glibc 2.36, and nothing uses it
+sed -i '\|#include <sys/vtimes.h>|d' direct_lidar_inertial_odometry/include/dlio/dlio.h
+# 2: PCL 1.13's Ptr is std::shared_ptr: every boost::make_shared (all of PCL clouds and indices) becomes std::
+sed -i 's/boost::make_shared/std::make_shared/g' direct_lidar_inertial_odometry/src/dlio/odom.cc \
+  direct_lidar_inertial_odometry/src/dlio/map.cc
 
 {
   echo "direct_lidar_inertial_odometry $(git -C direct_lidar_inertial_odometry rev-parse HEAD) $DLIO_SRC"
   echo "FAST_LIO $(git -C FAST_LIO rev-parse HEAD) $FASTLIO_SRC"
   echo "ikd-Tree $(git -C FAST_LIO/include/ikd-Tree rev-parse HEAD) $IKDTREE_SRC"
-  echo "patches: $(cd "$here/patches" 2>/dev/null && ls *.patch 2>/dev/null | tr '\n' ' ')"
+  echo "patches: dlio 1 (no sys/vtimes.h), dlio 2 (std::make_shared); fast_lio none"
   echo "local changes (git status):"
   git -C direct_lidar_inertial_odometry status --short --untracked-files=no
   git -C FAST_LIO status --short --untracked-files=no
