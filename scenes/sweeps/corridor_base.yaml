@@ -2,7 +2,9 @@
 # feature density and wall reflectivity the sweep varies; OS0-32 at 1024 x 10 Hz and 30 s (2 s standing, then about
 # 55 m at 2 m/s) keep one run (eight strategies) under a minute. The five strategies of the paper comparison, and
 # three of them with GICP's solution remapping (gicp.remap_threshold: a translation direction whose information
-# ratio reaches the degenerate flag's threshold 7 keeps the IMU prediction; README, "Corridors").
+# ratio reaches the degenerate flag's threshold 7 keeps the IMU prediction; README, "Corridors"), and DLIO and its
+# remapped variant with non-planar neighbourhoods left out of the plane fits (preprocess.max_plane_ratio: 0.1,
+# reports/sweep_corridor "Bright walls"; beyond DLIO).
 name: corridor_stress
 seed: 1
 duration: 30
@@ -21,3 +23,5 @@ strategies:
   - {name: dlio_remap, odometry: {front_end: dlio, keyframe_policy: dlio_adaptive, submap_policy: dlio, gicp: {remap_threshold: 7}}}
   - {name: alg1_remap, odometry: {front_end: dlio, keyframe_policy: descriptor, submap_policy: dlio, gicp: {remap_threshold: 7}}}
   - {name: alg1_alg2_remap, odometry: {front_end: dlio, keyframe_policy: descriptor, submap_policy: submodular, gicp: {remap_threshold: 7}}}
+  - {name: dlio_planar, odometry: {front_end: dlio, keyframe_policy: dlio_adaptive, submap_policy: dlio, preprocess: {max_plane_ratio: 0.1}}}
+  - {name: dlio_remap_planar, odometry: {front_end: dlio, keyframe_policy: dlio_adaptive, submap_policy: dlio, gicp: {remap_threshold: 7}, preprocess: {max_plane_ratio: 0.1}}}
