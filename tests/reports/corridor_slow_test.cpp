@@ -2,7 +2,7 @@
 // axis), and the same strategy with GICP's solution remapping (gicp.remap_threshold, gicp.hpp) dead-reckons
 // through it on the IMU, with the along-axis error within 10 % of the ~50 m driven; in a forest the remapping does
 // not fire, so the estimate is the same. Scenes and seeds differ from those the threshold was chosen on
-// (reports/degeneracy: seed 3).
+// (reports/degeneracy: seed 3), and from those max_plane_ratio was chosen on (seeds 1-5).
 #include "kf/reports/run.hpp"
 
 #include <gtest/gtest.h>
@@ -24,6 +24,10 @@ strategies:
   - {name: dlio, odometry: {front_end: dlio, keyframe_policy: dlio_adaptive, submap_policy: dlio}}
   - {name: dlio_remap, odometry: {front_end: dlio, keyframe_policy: dlio_adaptive, submap_policy: dlio,
                                   gicp: {remap_threshold: 7}}}
+  - {name: dlio_planar, odometry: {front_end: dlio, keyframe_policy: dlio_adaptive, submap_policy: dlio,
+                                   preprocess: {max_plane_ratio: 0.1}}}
+  - {name: dlio_remap_planar, odometry: {front_end: dlio, keyframe_policy: dlio_adaptive, submap_policy: dlio,
+                                         gicp: {remap_threshold: 7}, preprocess: {max_plane_ratio: 0.1}}}
 )";
 
 io::RunMetrics run(const std::string& yaml, const std::string& name) {
@@ -71,6 +75,32 @@ lidar: {model: os0-32, columns: 1024, rate_hz: 10}
   EXPECT_EQ(remap.scans_not_ok, 0);
 }
 
+// Bright walls (60 %) and an OS0-32: the plane fits of neighbourhoods that straddle the wall's edges lean, and
+// the pitch they give drifts; the dead reckoning along the held axis then integrates gravity through the tilt
+// (reports/sweep_corridor, "Bright walls"). Leaving non-planar neighbourhoods out of the plane fits
+// (max_plane_ratio, chosen on seeds 1-5) keeps it within the bound on seed 7 of scenes/sweeps/corridor_base.yaml,
+// held out: 4.7 %, where remapping alone drifted 16.9 %.
+TEST(CorridorSlow, RemappingWithPlaneFitsOnlyStaysWithinTenPercentBesideBrightWalls) {
+  const io::RunMetrics m = run(R"(
+name: corridor_bright
+seed: 7
+duration: 30
+scene: {type: hallway, hallway: {length: 100, width: 3.0, height: 3.0, feature_density: 0.0, t_junction: false,
+                                 closed_end: false, wall_reflectivity: 60}}
+vehicle: {speed: 2.0, route_mode: scene}
+lidar: {model: os0-32, columns: 1024, rate_hz: 10}
+)", "bright");
+  const io::StrategyMetrics& planar = strategy(m, "dlio_remap_planar");
+  ASSERT_TRUE(planar.corridor);
+  ASSERT_GT(*m.path_length_m, 45.0);
+  std::printf("along drift dlio_remap %.1f %%, dlio_remap_planar %.1f %%\n",
+              strategy(m, "dlio_remap").corridor->along_drift_percent, planar.corridor->along_drift_percent);
+  EXPECT_TRUE(strategy(m, "dlio_planar").estimate_frozen);  // the plane filter alone does not carry the axis
+  EXPECT_FALSE(planar.estimate_frozen);
+  EXPECT_LT(planar.corridor->along_drift_percent, 10.0);
+  EXPECT_LT(planar.corridor->cross_drift_percent, 1.0);
+}
+
 TEST(CorridorSlow, RemappingLeavesAForestDriveAlone) {
   const io::RunMetrics m = run(R"(
 name: forest_remap
@@ -89,4 +119,10 @@ lidar: {model: os0-32, columns: 1024, rate_hz: 10}
               remap.degenerate_stretches->scans_remapped, remap.degenerate.scans_aligned);
   EXPECT_LT(std::abs(b - a), 0.05 * a) << a << " vs " << b;
   EXPECT_LE(remap.degenerate_stretches->scans_remapped, remap.degenerate.scans_aligned / 50);
+  // with the plane filter too: remapping still leaves it alone
+  const io::StrategyMetrics& planar = strategy(m, "dlio_planar");
+  const io::StrategyMetrics& remap_planar = strategy(m, "dlio_remap_planar");
+  const double c = planar.ate->position_yaw_aligned.rmse_m, d = remap_planar.ate->position_yaw_aligned.rmse_m;
+  std::printf("ATE 4-DoF dlio_planar %.4f m, dlio_remap_planar %.4f m\n", c, d);
+  EXPECT_LT(std::abs(d - c), 0.05 * c) << c << " vs " << d;
 }
