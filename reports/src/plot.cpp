@@ -197,8 +197,10 @@ std::string panel_script(const Panel& p, const std::string& data_file, bool any_
     const std::string style = !ser.y_low.empty() ? " using 1:2:3:4 with yerrorlines lw 2 pt 7 ps 0.6"
                               : ser.points      ? " using 1:2 with linespoints lw 2 pt 7 ps 0.6"
                                                 : " using 1:2 with lines lw 2";
-    s += quoted(data_file) + " index " + std::to_string(index++) + style + " lc rgb " + quoted(color) + " title " +
-         quoted(ser.name);
+    // past the palette's 8 colours the lines repeat them dashed, so that no two series look alike
+    const std::string dash = i >= 8 ? " dt " + std::to_string(2 + (i / 8 - 1) % 4) : "";
+    s += quoted(data_file) + " index " + std::to_string(index++) + style + dash + " lc rgb " + quoted(color) +
+         " title " + quoted(ser.name);
   }
   return s + "\n";
 }
