@@ -18,6 +18,16 @@ COLUMNS = ['scenario', 'layout', 'system', 'kind', 'scans_in_bag', 'poses_scored
            'ms_per_scan_what', 'peak_rss_mib', 'evo_ape_rmse_m', 'evo_agrees_6_digits', 'notes']
 
 
+
+def read_evo_check(path, row):
+    """evo_check.sh's verdict in @p path (if it exists) into the row's evo columns."""
+    if not os.path.isfile(path):
+        return
+    t = open(path).read()
+    r = re.search(r'evo_ape -a rmse\s+(\S+)', t)
+    row['evo_ape_rmse_m'] = fmt(float(r.group(1))) if r else ''
+    row['evo_agrees_6_digits'] = 'yes' if ' agree:' in t else ('no' if 'DIFFER' in t else 'evo failed')
+
 def g(d, *path):
     for p in path:
         if d is None:
@@ -86,12 +96,7 @@ def main(out):
                 row['poses_scored'] = fmt(g(mj, 'input', 'scored_poses'))
             else:
                 row['notes'].append('kfsim score failed: rc %s' % summary.get('score_rc'))
-            evo = os.path.join(d, 'evo_check.txt')
-            if os.path.isfile(evo):
-                t = open(evo).read()
-                r = re.search(r'evo_ape -a rmse\s+(\S+)', t)
-                row['evo_ape_rmse_m'] = fmt(float(r.group(1))) if r else ''
-                row['evo_agrees_6_digits'] = 'yes' if ' agree:' in t else ('no' if 'DIFFER' in t else 'evo failed')
+            read_evo_check(os.path.join(d, 'evo_check.txt'), row)
             row['notes'] = '; '.join(row['notes'])
             rows.append(row)
             tf_metrics = os.path.join(d, 'score_tf', 'metrics.json')
@@ -103,12 +108,7 @@ def main(out):
                 tf_row.update(metric_cells(mj['strategies'][0]['metrics']))
                 tf_row['poses_scored'] = fmt(g(mj, 'input', 'scored_poses'))
                 tf_row['evo_ape_rmse_m'] = tf_row['evo_agrees_6_digits'] = ''
-                evo = os.path.join(d, 'evo_check_tf.txt')
-                if os.path.isfile(evo):
-                    t = open(evo).read()
-                    r = re.search(r'evo_ape -a rmse\s+(\S+)', t)
-                    tf_row['evo_ape_rmse_m'] = fmt(float(r.group(1))) if r else ''
-                    tf_row['evo_agrees_6_digits'] = 'yes' if ' agree:' in t else ('no' if 'DIFFER' in t else 'evo failed')
+                read_evo_check(os.path.join(d, 'evo_check_tf.txt'), tf_row)
                 tf_row['notes'] = 'same replay as the row above, scored on the /tf poses (one per scan processed)'
                 rows.append(tf_row)
         elif system == 'kfsim' and os.path.isfile(os.path.join(d, 'metrics.json')):
