@@ -337,6 +337,8 @@ const ScanRecord& Odometry::register_scan(const OdometryScan& scan, std::span<co
   const Outcome& outcome = Outcome::of_scan({&input.outcome, &cloud.outcome, &submap.outcome, &alignment.outcome});
   // 6. update pose, velocity and biases
   update_state(predicted, alignment.T_world_sensor, scan.stamp);
+  if (submap.cloud != nullptr && alignment.outcome.ok())
+    remapping_ = alignment.remapped_translations + alignment.remapped_rotations > 0;
   // 7. degeneracy, then the keyframe policy; a keyframe keeps the scan, its pose and its descriptor
   const Degeneracy degeneracy = assess_degeneracy(cloud, alignment, usable, outcome.ok());
   KeyframeChoice keyframe;
@@ -481,7 +483,9 @@ std::vector<Vec3d> Odometry::deskew(const Input& input, const Predicted& predict
 
 // crop, voxel grid, kd-tree, covariances; then check that enough is left to align
 Odometry::Preprocessed Odometry::preprocess_scan(const std::vector<Vec3d>& points_sensor) const {
-  const PreprocessConfig& c = config_.preprocess;
+  PreprocessConfig c = config_.preprocess;
+  // the plane filter only inside a degenerate stretch, when so configured
+  if (c.plane_filter_while_remapped && !remapping_) c.max_plane_ratio = 0.0;
   Preprocessed out;
   PreprocessStats stats;
   stats.input_points = points_sensor.size();

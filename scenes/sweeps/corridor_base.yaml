@@ -4,7 +4,8 @@
 # three of them with GICP's solution remapping (gicp.remap_threshold: a translation direction whose information
 # ratio reaches the degenerate flag's threshold 7 keeps the IMU prediction; README, "Corridors"), and DLIO and its
 # remapped variant with non-planar neighbourhoods left out of the plane fits (preprocess.max_plane_ratio: 0.1,
-# reports/sweep_corridor "Bright walls"; beyond DLIO).
+# reports/sweep_corridor "Bright walls"; beyond DLIO): dlio_planar on every scan, dlio_remap_planar only after a
+# scan whose alignment held a direction (plane_filter_while_remapped), so that it is DLIO where nothing is held.
 name: corridor_stress
 seed: 1
 duration: 30
@@ -24,4 +25,4 @@ strategies:
   - {name: alg1_remap, odometry: {front_end: dlio, keyframe_policy: descriptor, submap_policy: dlio, gicp: {remap_threshold: 7}}}
   - {name: alg1_alg2_remap, odometry: {front_end: dlio, keyframe_policy: descriptor, submap_policy: submodular, gicp: {remap_threshold: 7}}}
   - {name: dlio_planar, odometry: {front_end: dlio, keyframe_policy: dlio_adaptive, submap_policy: dlio, preprocess: {max_plane_ratio: 0.1}}}
-  - {name: dlio_remap_planar, odometry: {front_end: dlio, keyframe_policy: dlio_adaptive, submap_policy: dlio, gicp: {remap_threshold: 7}, preprocess: {max_plane_ratio: 0.1}}}
+  - {name: dlio_remap_planar, odometry: {front_end: dlio, keyframe_policy: dlio_adaptive, submap_policy: dlio, gicp: {remap_threshold: 7}, preprocess: {max_plane_ratio: 0.1, plane_filter_while_remapped: true}}}

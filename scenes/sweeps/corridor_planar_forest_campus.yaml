@@ -10,7 +10,7 @@ axes:
 strategies:
   - {name: dlio, odometry: {front_end: dlio, keyframe_policy: dlio_adaptive, submap_policy: dlio}}
   - {name: dlio_planar, odometry: {front_end: dlio, keyframe_policy: dlio_adaptive, submap_policy: dlio, preprocess: {max_plane_ratio: 0.1}}}
-  - {name: dlio_remap_planar, odometry: {front_end: dlio, keyframe_policy: dlio_adaptive, submap_policy: dlio, gicp: {remap_threshold: 7}, preprocess: {max_plane_ratio: 0.1}}}
+  - {name: dlio_remap_planar, odometry: {front_end: dlio, keyframe_policy: dlio_adaptive, submap_policy: dlio, gicp: {remap_threshold: 7}, preprocess: {max_plane_ratio: 0.1, plane_filter_while_remapped: true}}}
   - {name: alg1_alg2, odometry: {front_end: dlio, keyframe_policy: descriptor, submap_policy: submodular}}
   - {name: alg1_alg2_planar, odometry: {front_end: dlio, keyframe_policy: descriptor, submap_policy: submodular, preprocess: {max_plane_ratio: 0.1}}}
 reference: dlio

@@ -27,7 +27,8 @@ strategies:
   - {name: dlio_planar, odometry: {front_end: dlio, keyframe_policy: dlio_adaptive, submap_policy: dlio,
                                    preprocess: {max_plane_ratio: 0.1}}}
   - {name: dlio_remap_planar, odometry: {front_end: dlio, keyframe_policy: dlio_adaptive, submap_policy: dlio,
-                                         gicp: {remap_threshold: 7}, preprocess: {max_plane_ratio: 0.1}}}
+                                         gicp: {remap_threshold: 7},
+                                         preprocess: {max_plane_ratio: 0.1, plane_filter_while_remapped: true}}}
 )";
 
 io::RunMetrics run(const std::string& yaml, const std::string& name) {
@@ -78,8 +79,9 @@ lidar: {model: os0-32, columns: 1024, rate_hz: 10}
 // Bright walls (60 %) and an OS0-32: the plane fits of neighbourhoods that straddle the wall's edges lean, and
 // the pitch they give drifts; the dead reckoning along the held axis then integrates gravity through the tilt
 // (reports/sweep_corridor, "Bright walls"). Leaving non-planar neighbourhoods out of the plane fits
-// (max_plane_ratio, chosen on seeds 1-5) keeps it within the bound on seed 7 of scenes/sweeps/corridor_base.yaml,
-// held out: 4.7 %, where remapping alone drifted 16.9 %.
+// (max_plane_ratio, chosen on seeds 1-5; only while a direction is held, plane_filter_while_remapped) keeps it
+// within the bound on seed 7 of scenes/sweeps/corridor_base.yaml, held out: 4.3 %, where remapping alone drifted
+// 16.9 % (the filter on every scan: 4.7 %).
 TEST(CorridorSlow, RemappingWithPlaneFitsOnlyStaysWithinTenPercentBesideBrightWalls) {
   const io::RunMetrics m = run(R"(
 name: corridor_bright
@@ -119,10 +121,14 @@ lidar: {model: os0-32, columns: 1024, rate_hz: 10}
               remap.degenerate_stretches->scans_remapped, remap.degenerate.scans_aligned);
   EXPECT_LT(std::abs(b - a), 0.05 * a) << a << " vs " << b;
   EXPECT_LE(remap.degenerate_stretches->scans_remapped, remap.degenerate.scans_aligned / 50);
-  // with the plane filter too: remapping still leaves it alone
-  const io::StrategyMetrics& planar = strategy(m, "dlio_planar");
+  // the corridor strategy: its plane filter waits for a held direction, and none is held here, so it is DLIO's
+  // estimate exactly (the filter on every scan moves it: reports/sweep_corridor, "Forest and campus")
   const io::StrategyMetrics& remap_planar = strategy(m, "dlio_remap_planar");
-  const double c = planar.ate->position_yaw_aligned.rmse_m, d = remap_planar.ate->position_yaw_aligned.rmse_m;
-  std::printf("ATE 4-DoF dlio_planar %.4f m, dlio_remap_planar %.4f m\n", c, d);
-  EXPECT_LT(std::abs(d - c), 0.05 * c) << c << " vs " << d;
+  const double d = remap_planar.ate->position_yaw_aligned.rmse_m;
+  std::printf("ATE 4-DoF dlio_planar %.4f m, dlio_remap_planar %.4f m\n",
+              strategy(m, "dlio_planar").ate->position_yaw_aligned.rmse_m, d);
+  if (remap_planar.degenerate_stretches->scans_remapped == 0) {
+    EXPECT_EQ(d, a);
+  }
+  EXPECT_LT(std::abs(d - a), 0.05 * a) << a << " vs " << d;
 }

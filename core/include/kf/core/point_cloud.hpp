@@ -97,6 +97,10 @@ struct PreprocessConfig {
   /// neighbourhood a plane, as DLIO (nano_gicp's calculate_covariances). Beyond DLIO: see reports/sweep_corridor,
   /// "Bright walls".
   double max_plane_ratio = 0.0;
+  /// Apply max_plane_ratio only to a scan that follows one whose alignment held a direction at the prediction
+  /// (GicpConfig::remap_threshold), i.e. only inside a degenerate stretch, so that the odometry is DLIO's
+  /// wherever nothing is degenerate (the odometry keeps this state; estimate_covariances ignores the flag).
+  bool plane_filter_while_remapped = false;
   int num_threads = 1;             ///< threads for covariance estimation; <= 0 = all hardware threads
 
   template <class V> void fields(V& v) {
@@ -109,6 +113,7 @@ struct PreprocessConfig {
     v.num("num_neighbors", num_neighbors, 3, 256, "");
     v.num("plane_epsilon", plane_epsilon, 1e-9, 1.0, "m^2");
     v.num("max_plane_ratio", max_plane_ratio, 0.0, 1.0, "");
+    v.flag("plane_filter_while_remapped", plane_filter_while_remapped);
     v.num("num_threads", num_threads, 0, 1024, "");
   }
 };
