@@ -173,10 +173,27 @@ double total_ms(const io::StrategyMetrics& m) {
   return total == nullptr ? 0.0 : total->mean;
 }
 
-int cmd_run(const std::string& scenario_path, const std::string& out, bool force, int threads) {
+// the strategies named in @p only, in the scenario's order (all when empty); a name not among them is an error
+void keep_only(sim::Scenario* scenario, const std::vector<std::string>& only, const std::string& scenario_path) {
+  if (only.empty()) return;
+  std::string names;
+  for (const sim::Strategy& s : scenario->strategies) names += (names.empty() ? "" : ", ") + s.name;
+  for (const std::string& name : only)
+    if (std::none_of(scenario->strategies.begin(), scenario->strategies.end(),
+                     [&](const sim::Strategy& s) { return s.name == name; }))
+      throw std::invalid_argument("--only: no strategy '" + name + "' in " +
+                                  (scenario_path.empty() ? std::string("the built-in comparison") : scenario_path) +
+                                  " (its strategies: " + names + ")");
+  std::erase_if(scenario->strategies, [&](const sim::Strategy& s) {
+    return std::find(only.begin(), only.end(), s.name) == only.end();
+  });
+}
+
+int cmd_run(const std::string& scenario_path, const std::string& out, bool force, int threads,
+            const std::vector<std::string>& only) {
   // without a scenario file: the built-in comparison of the paper's strategies
-  const sim::Scenario scenario =
-      scenario_path.empty() ? sim::default_comparison_scenario() : scenario_from(scenario_path);
+  sim::Scenario scenario = scenario_path.empty() ? sim::default_comparison_scenario() : scenario_from(scenario_path);
+  keep_only(&scenario, only, scenario_path);
   const io::RunMetrics m = reports::run_experiment(scenario, out, force, threads);
   const io::VehicleMetrics& vehicle = *m.vehicle;  // a simulated run has its vehicle
   const std::string vehicle_status = vehicle.stuck       ? "STUCK"
@@ -205,9 +222,9 @@ int cmd_run(const std::string& scenario_path, const std::string& out, bool force
 
 /// kfsim run --bag: the strategies of the scenario file (else the built-in comparison) on a bag.
 int cmd_run_bag(const std::string& scenario_path, reports::BagRunOptions options, const std::string& topics,
-                const std::string& extrinsic) {
-  const sim::Scenario scenario =
-      scenario_path.empty() ? sim::default_comparison_scenario() : scenario_from(scenario_path);
+                const std::string& extrinsic, const std::vector<std::string>& only) {
+  sim::Scenario scenario = scenario_path.empty() ? sim::default_comparison_scenario() : scenario_from(scenario_path);
+  keep_only(&scenario, only, scenario_path);
   options.topics = reports::parse_bag_topics(topics);
   if (!extrinsic.empty()) options.T_imu_sensor = reports::parse_extrinsic(extrinsic);
   options.strategies_from = scenario_path;
@@ -419,6 +436,7 @@ struct RunCommand {
   std::string scenario_path, out;
   bool force = false;
   int threads = 0;
+  std::vector<std::string> only;
   reports::BagRunOptions bag_run;
   std::string bag_topics, bag_extrinsic;
   CLI::Option* run_bag = nullptr;
@@ -442,15 +460,18 @@ Command RunCommand::declare(CLI::App& app) {
                   "/tf_static)")->needs(run_bag);
   run->add_option("--threads,-j", threads, "LiDAR threads (0 = scenario's value or all cores)")
       ->check(CLI::Range(0, 256));
+  run->add_option("--only", only, "run only these of the scenario's strategies (comma-separated names; the same "
+                  "scans and results as in the full run): one process per strategy, e.g. to compare resident "
+                  "memory")->delimiter(',');
   run->footer(scenario_choices_help(true));
   return {run, [this] { return execute(); }, &scenario_path};
 }
 
 int RunCommand::execute() {
-  if (run_bag->count() == 0) return cmd_run(scenario_path, out, force, threads);
+  if (run_bag->count() == 0) return cmd_run(scenario_path, out, force, threads, only);
   bag_run.out = out;
   bag_run.force = force;
-  return cmd_run_bag(scenario_path, bag_run, bag_topics, bag_extrinsic);
+  return cmd_run_bag(scenario_path, bag_run, bag_topics, bag_extrinsic, only);
 }
 
 /// kfsim scene: the scene's triangles and route as PLY.

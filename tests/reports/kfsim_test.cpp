@@ -320,6 +320,33 @@ strategies:
   EXPECT_EQ(a, b) << nlohmann::json::diff(a, b).dump(1);
 }
 
+// --only runs a subset of the strategies on the same scans: the same estimate as in the full run; a name that is
+// not a strategy is exit 2 naming it and the strategies there are, with nothing written
+TEST_F(KfsimTest, RunOnlyKeepsTheNamedStrategiesWithTheSameEstimates) {
+  write("only.yaml", R"(duration: 3.5
+scene: {type: forest}
+lidar: {model: os0-32, columns: 512, rate_hz: 10}
+strategies:
+  - {name: dlio, odometry: {keyframe_policy: dlio_adaptive, submap_policy: dlio}}
+  - {name: paper, odometry: {keyframe_policy: descriptor, submap_policy: submodular}}
+)");
+  const Result all = kfsim("run " + path("only.yaml") + " --out " + path("all"));
+  const Result only = kfsim("run " + path("only.yaml") + " --out " + path("only") + " --only paper");
+  ASSERT_EQ(all.code, 0) << all.output;
+  ASSERT_EQ(only.code, 0) << only.output;
+  const auto m = read_json(dir_ / "only/metrics.json");
+  ASSERT_EQ(m["strategies"].size(), 1u);
+  EXPECT_EQ(m["strategies"][0]["name"], "paper");
+  EXPECT_FALSE(fs::exists(dir_ / "only/dlio"));
+  EXPECT_EQ(read_text(dir_ / "only/paper/estimate_tum.txt"), read_text(dir_ / "all/paper/estimate_tum.txt"));
+
+  const Result bad = kfsim("run " + path("only.yaml") + " --out " + path("bad") + " --only dlio,nope");
+  EXPECT_EQ(bad.code, 2) << bad.output;
+  EXPECT_NE(bad.output.find("--only: no strategy 'nope' in " + path("only.yaml") + " (its strategies: dlio, paper)"),
+            std::string::npos) << bad.output;
+  EXPECT_FALSE(fs::exists(dir_ / "bad"));
+}
+
 TEST_F(KfsimTest, RunScoresTheOdometryAgainstGroundTruth) {
   write("run.yaml", R"(seed: 2
 duration: 4.0
