@@ -205,6 +205,14 @@ SweepFile read_sweep_file(const fs::path& file) {
   return f;
 }
 
+// a mapping's label in figures and tables: its values without the keys ({model: os0-32, columns: 1024,
+// rate_hz: 10} -> "os0-32 1024 10")
+std::string short_label(const YAML::Node& map) {
+  std::string out;
+  for (const auto& kv : map) out += (out.empty() ? "" : " ") + (kv.second.IsScalar() ? kv.second.Scalar() : flow_yaml(kv.second));
+  return out;
+}
+
 // one axis `field: [values]`; @p values gets each value's YAML (a scenario axis: the loaded base scenario)
 SweepAxis parse_axis(const fs::path& file, const std::string& field, const YAML::Node& list,
                      std::vector<YAML::Node>* values) {
@@ -219,6 +227,7 @@ SweepAxis parse_axis(const fs::path& file, const std::string& field, const YAML:
   if (!list.IsSequence()) fail(file, key, "got '" + flow_yaml(list) + "', expected a list of values");
   if (list.size() == 0) fail(file, key, "empty axis: give at least one value");
   std::set<std::string> seen;
+  std::vector<std::string> short_labels;
   axis.numeric = true;
   for (std::size_t i = 0; i < list.size(); ++i) {
     const YAML::Node v = list[i];
@@ -233,6 +242,7 @@ SweepAxis parse_axis(const fs::path& file, const std::string& field, const YAML:
     }
     if (!seen.insert(label).second) fail(file, key, "value '" + label + "' is listed twice");
     axis.labels.push_back(label);
+    short_labels.push_back(v.IsMap() && axis.field != "scenario" ? short_label(v) : label);
     double x = 0;
     if (v.IsScalar() && axis.field != "scenario" && parse_number(v.Scalar(), &x))
       axis.numbers.push_back(x);
@@ -240,6 +250,9 @@ SweepAxis parse_axis(const fs::path& file, const std::string& field, const YAML:
       axis.numeric = false;
   }
   if (!axis.numeric) axis.numbers.clear();
+  // mappings by their short labels where those tell them apart (figure tics, table cells)
+  if (std::set<std::string>(short_labels.begin(), short_labels.end()).size() == short_labels.size())
+    axis.labels = short_labels;
   return axis;
 }
 

@@ -13,6 +13,7 @@
 #include <thread>
 
 #include "../kfsim_runner.hpp"
+#include "kf/reports/sweep.hpp"
 
 namespace fs = std::filesystem;
 using kf::test::kfsim;
@@ -192,6 +193,18 @@ TEST_F(SweepTest, CollectedStatisticsAreThoseOfTheRuns) {
 }
 
 // An axis of one value only sets a field: no figure along it; with no other axis, the seeds are on x
+// mapping values are labelled short (figure tics and tables) by their values; flow YAML where the short labels
+// would not tell them apart
+TEST_F(SweepTest, MappingValuesGetShortLabels) {
+  const auto labels = [&](const std::string& axis) {
+    return kf::reports::load_sweep(write("m.yaml", std::string("name: m\n") + kTinyBase + "axes:\n" + axis)).axes[0].labels;
+  };
+  EXPECT_EQ(labels("  lidar: [{model: os0-32, columns: 512, rate_hz: 10}, {model: os1-128, columns: 512, rate_hz: 20}]\n"),
+            (std::vector<std::string>{"os0-32 512 10", "os1-128 512 20"}));
+  EXPECT_EQ(labels("  scene.hallway.glass: [{fraction: 0.2}, {transmission: 0.2}]\n"),
+            (std::vector<std::string>{"{fraction: 0.2}", "{transmission: 0.2}"}));
+}
+
 TEST_F(SweepTest, AxesOfOneValueGetNoFigure) {
   const std::string one_value = "  scene.hallway.wall_reflectivity: [60]\n";
   const fs::path two = write("two.yaml", std::string("name: two\n") + kTinyBase + "seeds: [1]\naxes:\n" +

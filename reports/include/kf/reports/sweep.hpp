@@ -58,7 +58,9 @@ class SweepError : public std::runtime_error {
 /// One axis: a scenario field by dotted path (or `scenario`) and its values.
 struct SweepAxis {
   std::string field;                     ///< e.g. "scene.hallway.feature_density"; "scenario" = base scenarios
-  std::vector<std::string> labels;       ///< each value as text (scalars as written, else flow YAML; files: stem)
+  /// each value as text: scalars as written; mappings by their values without the keys ("os0-32 1024 10"),
+  /// unless two would read the same (then flow YAML); files: stem
+  std::vector<std::string> labels;
   std::vector<std::string> values_yaml;  ///< each value as YAML text (a scenario axis: the scenario's YAML)
   bool numeric = false;                  ///< every value is a number (plots put it on a numeric x axis)
   std::vector<double> numbers;           ///< the values when numeric
