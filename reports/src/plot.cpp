@@ -123,6 +123,9 @@ std::string panel_data(const Panel& p, bool* any_point, double* x_min, double* x
   return out;
 }
 
+// a panel whose legend does not fit inside it: more than five series
+bool crowded(const Panel& p) { return p.series.size() > 5; }
+
 // the commands that draw one panel from @p data_file
 std::string panel_script(const Panel& p, const std::string& data_file, bool any_point, bool key, bool xy,
                          double x_min, double x_max) {
@@ -131,8 +134,12 @@ std::string panel_script(const Panel& p, const std::string& data_file, bool any_
   s += "set title " + quoted(p.title) + "\n";
   s += "set xlabel " + quoted(p.xlabel) + "\n";
   s += "set ylabel " + quoted(p.ylabel) + "\n";
-  // a top view keeps its legend beside it, off the tracks (the square plot leaves room on a wide figure)
-  s += !key ? "unset key\n" : xy ? "set key outside right top box\n" : "set key top right opaque box\n";
+  // a top view keeps its legend beside it, off the tracks (the square plot leaves room on a wide figure); so
+  // does a panel of many series, in one column in the right margin (draw widens it), not over the lines
+  s += !key                ? "unset key\n"
+       : xy                ? "set key outside right top box\n"
+       : crowded(p)        ? "set key outside right top vertical maxcols 1 spacing 0.85 font ',9' box\n"
+                           : "set key top right opaque box\n";
   if (p.log_y) s += "set logscale y\n";
   char buf[256];
   if (xy) {
@@ -270,7 +277,8 @@ void draw(const fs::path& png, const std::vector<Panel>& panels, const PlotOptio
     const std::size_t rows = (panels.size() + columns - 1) / columns;
     script += "set multiplot layout " + std::to_string(rows) + "," + std::to_string(std::min(columns, panels.size())) +
               " rowsfirst title " + quoted(o.title) + "\n";
-    script += "set lmargin 11\nset rmargin 3\n";
+    // the right margin holds the first panel's legend when it is crowded
+    script += std::string("set lmargin 11\nset rmargin ") + (!xy && crowded(panels[0]) ? "24" : "3") + "\n";
   }
   for (std::size_t k = 0; k < panels.size(); ++k) {
     Panel p = panels[k];
