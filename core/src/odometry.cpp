@@ -658,6 +658,7 @@ ScanRecord Odometry::dropped_record(const OdometryScan& scan, int index, Outcome
   // the pose stays where the last scan left it (identity before the first)
   if (initialized_) r.T_world_sensor = r.T_world_sensor_predicted = state_.T_world_imu * T_imu_sensor_;
   r.time = clock.times();
+  r.map_bytes = map_bytes();
   return r;
 }
 
@@ -680,6 +681,7 @@ ScanRecord Odometry::make_record(const OdometryScan& scan, int index, const Outc
   r.input_points = scan.points_sensor.size();
   r.valid_points = input.points_sensor.size();
   r.preprocessed_points = cloud.points;
+  r.map_bytes = map_bytes();
   r.descriptor = std::move(descriptor);
   // step 4: submap
   r.submap_keyframes = static_cast<int>(submap.selection.ids.size());

@@ -102,6 +102,8 @@ const ScanColumn kColumns[] = {
     {"remapped_x", "", "weakest held translation direction, world x (0: none)", "%.4f", remapped_axis<0>},
     {"remapped_y", "", "weakest held translation direction, world y (0: none)", "%.4f", remapped_axis<1>},
     {"remapped_z", "", "weakest held translation direction, world z (0: none)", "%.4f", remapped_axis<2>},
+    {"map_bytes", "B", "the map after this scan: keyframes and the merged submap (Odometry::map_bytes)", "",
+     field<&R::map_bytes>},
     {"message", "", "why the status, or a note", "", field<&R::message>},
 };
 

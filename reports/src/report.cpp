@@ -168,6 +168,32 @@ std::string md_submaps(const RunData& run) {
   return md;
 }
 
+// the memory figure: each strategy's map at the end and at its largest, the process's RSS at the start and end
+std::string md_memory(const RunData& run) {
+  std::string md = "\n## Memory over the run\n\n![map bytes per strategy, resident memory](report_memory.png)\n\n";
+  for (const StrategyData& d : run.strategies) {
+    const Stat m = stat_of(d.scans.map_mb);
+    if (m.n == 0) continue;
+    double last = kNaN;
+    for (double v : d.scans.map_mb) last = std::isfinite(v) ? v : last;
+    md += "- **" + d.name + "**: map " + format("%.1f", last) + " MB after the last scan (largest " +
+          format("%.1f", m.max) + " MB).\n";
+  }
+  const Stat r = stat_of(run.memory.rss_mb);
+  if (r.n > 0) {
+    double first = kNaN, last = kNaN;
+    for (double v : run.memory.rss_mb) {
+      if (!std::isfinite(v)) continue;
+      if (!std::isfinite(first)) first = v;
+      last = v;
+    }
+    md += "- Resident memory of the process (all strategies in one process): " + format("%.0f", first) +
+          " MB after the first scan, " + format("%.0f", last) + " MB after the last (largest " +
+          format("%.0f", r.max) + " MB). One process per strategy (`kfsim run --only NAME`) gives each its own.\n";
+  }
+  return md;
+}
+
 // the trajectory figure and each strategy's ATE, last error and path length
 std::string md_trajectory(const RunData& run) {
   std::string md = "\n## Trajectory\n\n![trajectory from above](report_trajectory.png)\n\n";
@@ -272,6 +298,7 @@ void write_report(const fs::path& run_dir, const ReportOptions& options, const f
   plot.height = options.plot_height;
   plot.gnuplot = options.gnuplot;
   draw_submap_figure(run, plot, files);
+  draw_memory_figure(run, plot, files);
   const Eigen::AlignedBox2d xy_box = draw_trajectory_figure(run, plot, files);
   draw_error_figure(run, plot, files);
   std::vector<std::string> snapshot_notes(run.strategies.size());
@@ -279,7 +306,7 @@ void write_report(const fs::path& run_dir, const ReportOptions& options, const f
 
   // report.md last, the figures' numbers in words
   const std::string name = text_at(run.scenario, "/name", run_dir.filename().string());
-  std::string md = md_summary(run, name) + md_tables(run) + md_submaps(run) + md_trajectory(run) + md_error(run);
+  std::string md = md_summary(run, name) + md_tables(run) + md_submaps(run) + md_memory(run) + md_trajectory(run) + md_error(run);
   if (options.snapshots) md += md_snapshots(run, snapshot_notes);
   md += md_manifest(run, options, name);
   io::write_file(files.path("report.md"), md);

@@ -156,6 +156,17 @@ void draw_submap_figure(const RunData& run, const PlotOptions& plot, const Repor
   plot_panels(files.path("report_submap.png"), {kf, lambda, time}, o);
 }
 
+void draw_memory_figure(const RunData& run, const PlotOptions& plot, const ReportFiles& files) {
+  Panel map{"map per strategy (keyframes and merged submap)", "", "MB", {}, {}, false};
+  Panel rss{"resident memory of the process (every strategy, the simulation and the scene)",
+            "time since the first scan [s]", "MB", {}, {}, false};
+  for (const StrategyData& d : run.strategies) map.series.push_back({d.name, d.scans.t_s, d.scans.map_mb, d.color});
+  rss.series.push_back({"RSS", run.memory.t_s, run.memory.rss_mb, kGroundTruthColor});
+  PlotOptions o = plot;
+  o.title = "memory over the run";
+  plot_panels(files.path("report_memory.png"), {map, rss}, o);
+}
+
 Eigen::AlignedBox2d draw_trajectory_figure(const RunData& run, const PlotOptions& plot, const ReportFiles& files) {
   // each estimate aligned by position + yaw
   Eigen::AlignedBox2d xy_box;

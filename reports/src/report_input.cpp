@@ -54,6 +54,9 @@ ScanTable read_scans(const fs::path& file) {
                     c_keyframe = column("keyframe_added"), c_error = column("position_error_m");
   const std::size_t needed = std::max({c_stamp, c_status, c_total, c_submap, c_lambda, c_degenerate, c_corr,
                                        c_keyframe, c_error}) + 1;
+  // map_bytes: not in the scans.csv of runs before it was recorded
+  const auto map_it = std::find(header.begin(), header.end(), "map_bytes");
+  const std::size_t c_map = map_it == header.end() ? header.size() : static_cast<std::size_t>(map_it - header.begin());
   ScanTable t;
   for (int row = 2; std::getline(in, line); ++row) {
     if (line.empty()) continue;
@@ -82,8 +85,29 @@ ScanTable read_scans(const fs::path& file) {
     const double correspondences = number(c_corr);
     t.correspondences.push_back(std::isfinite(correspondences) ? static_cast<int>(correspondences) : 0);
     t.keyframe_added.push_back(number(c_keyframe) == 1.0 ? 1 : 0);
+    t.map_mb.push_back(c_map < cells.size() ? number(c_map) * 1e-6 : kNaN);
   }
   return t;
+}
+
+MemoryTable read_memory(const fs::path& file) {
+  MemoryTable m;
+  if (!fs::exists(file)) return m;  // a run from before memory.csv
+  std::istringstream in(read_text(file, "memory over the run"));
+  std::string line;
+  std::getline(in, line);
+  if (line != "index,stamp_ns,rss_bytes") throw std::runtime_error(file.string() + ": unexpected header '" + line + "'");
+  TimeNs first = 0;
+  for (int row = 2; std::getline(in, line); ++row) {
+    if (line.empty()) continue;
+    long long index = 0, stamp = 0, rss = 0;
+    if (std::sscanf(line.c_str(), "%lld,%lld,%lld", &index, &stamp, &rss) != 3)
+      throw std::runtime_error(file.string() + ": line " + std::to_string(row) + ": expected index,stamp_ns,rss_bytes");
+    if (m.t_s.empty()) first = stamp;
+    m.t_s.push_back(static_cast<double>(stamp - first) * 1e-9);
+    m.rss_mb.push_back(rss > 0 ? static_cast<double>(rss) * 1e-6 : kNaN);
+  }
+  return m;
 }
 
 Iso3d align_to(const std::vector<StampedPose>& estimate, const std::vector<StampedPose>& ground_truth) {
@@ -188,6 +212,7 @@ RunData read_run(const fs::path& run_dir) {
     d.color = palette_color(run.strategies.size());
     run.strategies.push_back(std::move(d));
   }
+  run.memory = read_memory(run_dir / "memory.csv");
   run.scenario = run.metrics.scenario;
   run.failures = run.metrics.failures;
   return run;

@@ -29,11 +29,18 @@ struct ScanTable {
   std::vector<double> t_s;              ///< since the first scan [s]
   std::vector<std::string> status;
   std::vector<double> total_ms, submap_keyframes, lambda_min_tt, position_error_m;
+  std::vector<double> map_mb;           ///< the map after the scan [MB] (NaN: not recorded)
   std::vector<int> degenerate, correspondences, keyframe_added;
   std::vector<TimeNs> stamp_ns;
 
   /// A scan aligned against a submap (ok and not the first keyframe): the figures' samples.
   bool aligned(std::size_t i) const { return status[i] == "ok" && correspondences[i] > 0; }
+};
+
+/// memory.csv: the process's resident memory after each scan (empty for a run without the file).
+struct MemoryTable {
+  std::vector<double> t_s;     ///< since the first scan [s]
+  std::vector<double> rss_mb;  ///< [MB] (NaN: not measured)
 };
 
 /// One strategy as the report sees it.
@@ -53,6 +60,7 @@ struct RunData {
   std::vector<std::string> failures;      ///< its failures
   std::vector<StampedPose> ground_truth;  ///< DIR/groundtruth_tum.txt
   std::vector<StrategyData> strategies;   ///< in metrics.json's order, each with its palette colour
+  MemoryTable memory;                     ///< DIR/memory.csv
 };
 
 /// Reads every input of the report; throws std::runtime_error naming the file that is missing or unreadable.
@@ -99,6 +107,8 @@ std::vector<Interval> degenerate_stretches(const ScanTable& t);
 
 /// report_submap.png: keyframes per submap, lambda_min per correspondence, time per scan.
 void draw_submap_figure(const RunData& run, const PlotOptions& plot, const ReportFiles& files);
+/// report_memory.png: each strategy's map bytes and the process's resident memory over the run.
+void draw_memory_figure(const RunData& run, const PlotOptions& plot, const ReportFiles& files);
 /// report_trajectory.png: ground truth and every aligned estimate from above; returns the xy box of the tracks.
 Eigen::AlignedBox2d draw_trajectory_figure(const RunData& run, const PlotOptions& plot, const ReportFiles& files);
 /// report_error.png: the 4-DoF position error along the run, degenerate stretches shaded.

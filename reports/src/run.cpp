@@ -57,6 +57,23 @@ std::size_t peak_rss_bytes() {
   return static_cast<std::size_t>(usage.ru_maxrss) * 1024;  // Linux reports KiB
 }
 
+std::size_t current_rss_bytes() {
+  // /proc/self/statm: size, resident, ... in pages (proc(5)); 0 where it cannot be read
+  std::FILE* f = std::fopen("/proc/self/statm", "r");
+  if (f == nullptr) return 0;
+  unsigned long size = 0, resident = 0;
+  const int n = std::fscanf(f, "%lu %lu", &size, &resident);
+  std::fclose(f);
+  return n == 2 ? static_cast<std::size_t>(resident) * static_cast<std::size_t>(::sysconf(_SC_PAGESIZE)) : 0;
+}
+
+std::string memory_csv(const std::vector<MemorySample>& samples) {
+  std::string csv = "index,stamp_ns,rss_bytes\n";
+  for (std::size_t i = 0; i < samples.size(); ++i)
+    csv += std::to_string(i) + "," + std::to_string(samples[i].stamp) + "," + std::to_string(samples[i].rss_bytes) + "\n";
+  return csv;
+}
+
 io::DescriptorFile run_descriptors(const Odometry& odometry) {
   // one row per estimated pose, in trajectory order (the summarizer pairs them with estimate_tum.txt); a scan's
   // bytes are its returns as float32 x y z, as the summarizer counts dataset scans
@@ -109,6 +126,7 @@ StrategyRun::StrategyRun(std::vector<sim::Strategy> strategies) : strategies_(st
 
 void StrategyRun::add_scan(const OdometryScan& scan, std::span<const ImuSample> imu) {
   for (auto& odometry : odometries_) odometry->register_scan(scan, imu);
+  memory_.push_back({scan.stamp, current_rss_bytes()});
 }
 
 io::RunMetrics StrategyRun::write(const fs::path& out, bool force, io::RunMetrics m,
@@ -129,7 +147,7 @@ io::RunMetrics StrategyRun::write(const fs::path& out, bool force, io::RunMetric
   m.peak_rss_bytes = peak_rss_bytes();
 
   // write everything under DIR.partial-PID (metrics.json last), then swap it into place:
-  //   DIR/groundtruth_tum.txt, DIR/comparison.md,
+  //   DIR/groundtruth_tum.txt, DIR/comparison.md, DIR/memory.csv,
   //   DIR/<strategy>/{estimate_*, groundtruth_kitti.txt, scans.csv, metrics.json}
   io::StagedOutput staged(out, force, io::OutputKind::Folder, "run");
   const fs::path& tmp = staged.staging();
@@ -149,6 +167,7 @@ io::RunMetrics StrategyRun::write(const fs::path& out, bool force, io::RunMetric
     io::write_descriptors(dir / io::kDescriptorFileName, run_descriptors(*odometries_[i]));
     io::write_metrics(dir / "metrics.json", scores[i].metrics);
   }
+  io::write_file(tmp / "memory.csv", memory_csv(memory_));
   io::write_file(tmp / "comparison.md", comparison_table(m.strategies));
   io::write_metrics(tmp / "metrics.json", m);
   // report.md with its figures and snapshots, from the files just written (it needs ground truth)

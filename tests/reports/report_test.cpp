@@ -107,8 +107,8 @@ TEST_F(ReportTest, NamesEveryStrategyAndEveryFigureIsAPngWithContent) {
 
   // every linked image exists and is a PNG with something drawn; the figures and one snapshot per strategy
   const std::vector<std::string> images = linked_images(md);
-  const std::set<std::string> expected = {"report_submap.png", "report_trajectory.png", "report_error.png",
-                                          "dlio/snapshot.png", "alg1_alg2/snapshot.png"};
+  const std::set<std::string> expected = {"report_submap.png", "report_memory.png", "report_trajectory.png",
+                                          "report_error.png", "dlio/snapshot.png", "alg1_alg2/snapshot.png"};
   EXPECT_EQ(std::set<std::string>(images.begin(), images.end()), expected) << md;
   for (const std::string& file : images) {
     SCOPED_TRACE(file);
@@ -136,6 +136,24 @@ TEST_F(ReportTest, NumbersInTheTextAreTheMetricsAndTheManifestIsComplete) {
                   s["metrics"]["ate"]["position_yaw_aligned"]["rmse_m"].get<double>());
     EXPECT_NE(md.find(ate), std::string::npos) << ate;
   }
+  // the memory section: each strategy's map after the last scan, from scans.csv's map_bytes; the process's RSS
+  for (const auto& s : m["strategies"]) {
+    std::ifstream csv(dir_ / s["name"].get<std::string>() / "scans.csv");
+    std::string header, line, last;
+    std::getline(csv, header);
+    while (std::getline(csv, line)) last = line.empty() ? last : line;
+    std::vector<std::string> names, cells;
+    for (std::stringstream h(header); std::getline(h, line, ',');) names.push_back(line);
+    for (std::stringstream c(last); std::getline(c, line, ',');) cells.push_back(line);
+    const auto col = std::find(names.begin(), names.end(), "map_bytes") - names.begin();
+    ASSERT_LT(static_cast<std::size_t>(col), cells.size());
+    const double mb = std::stod(cells[col]) * 1e-6;
+    EXPECT_GT(mb, 0.0);
+    char text[128];
+    std::snprintf(text, sizeof(text), "**%s**: map %.1f MB after the last scan", s["name"].get<std::string>().c_str(), mb);
+    EXPECT_NE(md.find(text), std::string::npos) << text << "\n" << md;
+  }
+  EXPECT_NE(md.find("Resident memory of the process (all strategies in one process): "), std::string::npos) << md;
   for (const char* row : {"| scenario | tiny: campus, os0-32 512x10", "| seed | 1 |", "| git commit | ", "| build | ",
                           "| CPU | ", "| LiDAR threads | ", "Embree 3.", "MuJoCo ", "PCL 1.", "Eigen 3.",
                           "| content hash of the simulated scans | not computed |"})
@@ -229,8 +247,8 @@ TEST_F(ReportTest, WriteReportWorksOnAFolderOfAnyNameAndThrowsNamingTheFile) {
 
 TEST_F(ReportTest, AKilledReportLeavesTheOldOrTheNewReportNeverAMix) {
   // an old report whose every file says so
-  const std::vector<std::string> files = {"report.md", "report_submap.png", "report_trajectory.png",
-                                          "report_error.png", "dlio/snapshot.png"};
+  const std::vector<std::string> files = {"report.md", "report_submap.png", "report_memory.png",
+                                          "report_trajectory.png", "report_error.png", "dlio/snapshot.png"};
   for (const std::string& f : files) std::ofstream(dir_ / f) << "OLD";
   const std::set<std::string> before = listing(dir_);
   int saw_old = 0, saw_new = 0;

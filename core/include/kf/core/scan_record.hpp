@@ -63,6 +63,7 @@ struct ScanRecord {
   ScanTimings time;                           ///< [ms]
   std::size_t input_points = 0;               ///< points in the scan
   std::size_t valid_points = 0;               ///< finite, non-zero points
+  std::size_t map_bytes = 0;                  ///< the map after this scan: keyframes and merged submap [B]
   std::vector<float> descriptor;              ///< phi(E) of the deskewed scan (empty when the scan was dropped)
   std::size_t preprocessed_points = 0;        ///< after crop and voxel grid
   int submap_keyframes = 0;                   ///< keyframes in the submap the scan was aligned against

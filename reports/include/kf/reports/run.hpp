@@ -75,6 +75,19 @@ std::string scans_csv(const Odometry& odometry, const std::vector<PoseErrorSampl
 /// (",") where it has no matched pose (@p e null).
 std::string pose_error_cells(const PoseErrorSample* e);
 
+/// The process's resident memory after one scan (every strategy registered it).
+struct MemorySample {
+  TimeNs stamp = 0;           ///< the scan's stamp [ns]
+  std::size_t rss_bytes = 0;  ///< resident set size of the whole process [B] (0: /proc/self/statm unreadable)
+};
+
+/// The process's resident set size now, from /proc/self/statm [B]; 0 where it cannot be read.
+std::size_t current_rss_bytes();
+
+/// memory.csv: index,stamp_ns,rss_bytes, one row per scan (the process's RSS after every strategy registered it;
+/// like timings, it depends on the machine and is not part of the deterministic output).
+std::string memory_csv(const std::vector<MemorySample>& samples);
+
 /// Every strategy's odometry over one stream of scans (with the IMU samples since the previous scan) and the
 /// ground truth when there is one: the one runner `kfsim run` uses for a simulation in memory and for a bag
 /// (bag_run.hpp), so both are scored and written by the same code.
@@ -103,6 +116,7 @@ class StrategyRun {
   std::vector<std::unique_ptr<Odometry>> odometries_;
   std::vector<StampedPose> ground_truth_;
   AxisField degenerate_axis_;  // empty: the scene has none
+  std::vector<MemorySample> memory_;  // after each scan, for memory.csv
 };
 
 /// Runs @p scenario and writes the folder @p out (replaced only with @p force, and only if it is a kfsim
