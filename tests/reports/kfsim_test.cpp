@@ -68,6 +68,14 @@ lidar: {model: os0-32, columns: 512, rate_hz: 10}
   fs::path dir_;
 };
 
+/// A 3.5 s drive through @p scene (OS0-32 512 x 10) with two strategies: DLIO's rules and the paper's.
+std::string two_strategies(const std::string& scene) {
+  return "duration: 3.5\nscene: {type: " + scene + "}\nlidar: {model: os0-32, columns: 512, rate_hz: 10}\n"
+         "strategies:\n"
+         "  - {name: dlio, odometry: {keyframe_policy: dlio_adaptive, submap_policy: dlio}}\n"
+         "  - {name: paper, odometry: {keyframe_policy: descriptor, submap_policy: submodular}}\n";
+}
+
 }  // namespace
 
 TEST_F(KfsimTest, SimulateWritesACompleteDataset) {
@@ -239,13 +247,7 @@ TEST_F(KfsimTest, MissingScenarioFileAndMissingOutAreUsageErrors) {
 
 // several strategies run on the same scans, each in its folder, one comparison table
 TEST_F(KfsimTest, RunComparesStrategiesOnTheSameScans) {
-  write("cmp.yaml", R"(duration: 3.5
-scene: {type: campus}
-lidar: {model: os0-32, columns: 512, rate_hz: 10}
-strategies:
-  - {name: dlio, odometry: {keyframe_policy: dlio_adaptive, submap_policy: dlio}}
-  - {name: paper, odometry: {keyframe_policy: descriptor, submap_policy: submodular}}
-)");
+  write("cmp.yaml", two_strategies("campus"));
   const Result r = kfsim("run " + path("cmp.yaml") + " --out " + path("cmp"));
   ASSERT_EQ(r.code, 0) << r.output;
   const auto top = read_json(dir_ / "cmp/metrics.json");
@@ -301,13 +303,7 @@ using kf::test::without_timing;
 
 // the same scenario with 1 and 2 LiDAR threads: identical estimates and metrics apart from timing
 TEST_F(KfsimTest, RunIsReproducibleAcrossThreadCounts) {
-  write("rep.yaml", R"(duration: 3.5
-scene: {type: forest}
-lidar: {model: os0-32, columns: 512, rate_hz: 10}
-strategies:
-  - {name: dlio, odometry: {keyframe_policy: dlio_adaptive, submap_policy: dlio}}
-  - {name: paper, odometry: {keyframe_policy: descriptor, submap_policy: submodular}}
-)");
+  write("rep.yaml", two_strategies("forest"));
   const Result one = kfsim("run " + path("rep.yaml") + " --out " + path("rep1") + " --threads 1");
   const Result two = kfsim("run " + path("rep.yaml") + " --out " + path("rep2") + " --threads 2");
   ASSERT_EQ(one.code, 0) << one.output;
@@ -323,13 +319,7 @@ strategies:
 // --only runs a subset of the strategies on the same scans: the same estimate as in the full run; a name that is
 // not a strategy is exit 2 naming it and the strategies there are, with nothing written
 TEST_F(KfsimTest, RunOnlyKeepsTheNamedStrategiesWithTheSameEstimates) {
-  write("only.yaml", R"(duration: 3.5
-scene: {type: forest}
-lidar: {model: os0-32, columns: 512, rate_hz: 10}
-strategies:
-  - {name: dlio, odometry: {keyframe_policy: dlio_adaptive, submap_policy: dlio}}
-  - {name: paper, odometry: {keyframe_policy: descriptor, submap_policy: submodular}}
-)");
+  write("only.yaml", two_strategies("forest"));
   const Result all = kfsim("run " + path("only.yaml") + " --out " + path("all"));
   const Result only = kfsim("run " + path("only.yaml") + " --out " + path("only") + " --only paper");
   ASSERT_EQ(all.code, 0) << all.output;
