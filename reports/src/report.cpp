@@ -306,7 +306,8 @@ void write_report(const fs::path& run_dir, const ReportOptions& options, const f
 
   // report.md last, the figures' numbers in words
   const std::string name = text_at(run.scenario, "/name", run_dir.filename().string());
-  std::string md = md_summary(run, name) + md_tables(run) + md_submaps(run) + md_memory(run) + md_trajectory(run) + md_error(run);
+  std::string md = md_summary(run, name) + md_tables(run) + md_submaps(run) + md_memory(run) + md_trajectory(run) +
+                   md_error(run);
   if (options.snapshots) md += md_snapshots(run, snapshot_notes);
   md += md_manifest(run, options, name);
   io::write_file(files.path("report.md"), md);

@@ -96,7 +96,8 @@ MemoryTable read_memory(const fs::path& file) {
   std::istringstream in(read_text(file, "memory over the run"));
   std::string line;
   std::getline(in, line);
-  if (line != "index,stamp_ns,rss_bytes") throw std::runtime_error(file.string() + ": unexpected header '" + line + "'");
+  if (line != "index,stamp_ns,rss_bytes")
+    throw std::runtime_error(file.string() + ": unexpected header '" + line + "'");
   TimeNs first = 0;
   for (int row = 2; std::getline(in, line); ++row) {
     if (line.empty()) continue;

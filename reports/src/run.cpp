@@ -70,7 +70,8 @@ std::size_t current_rss_bytes() {
 std::string memory_csv(const std::vector<MemorySample>& samples) {
   std::string csv = "index,stamp_ns,rss_bytes\n";
   for (std::size_t i = 0; i < samples.size(); ++i)
-    csv += std::to_string(i) + "," + std::to_string(samples[i].stamp) + "," + std::to_string(samples[i].rss_bytes) + "\n";
+    csv += std::to_string(i) + "," + std::to_string(samples[i].stamp) + "," + std::to_string(samples[i].rss_bytes) +
+           "\n";
   return csv;
 }
 

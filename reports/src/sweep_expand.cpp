@@ -209,7 +209,8 @@ SweepFile read_sweep_file(const fs::path& file) {
 // rate_hz: 10} -> "os0-32 1024 10")
 std::string short_label(const YAML::Node& map) {
   std::string out;
-  for (const auto& kv : map) out += (out.empty() ? "" : " ") + (kv.second.IsScalar() ? kv.second.Scalar() : flow_yaml(kv.second));
+  for (const auto& kv : map)
+    out += (out.empty() ? "" : " ") + (kv.second.IsScalar() ? kv.second.Scalar() : flow_yaml(kv.second));
   return out;
 }
 

@@ -280,7 +280,7 @@ class Odometry {
     Mat3d R_world_imu = Mat3d::Identity();  // gravity-aligned start orientation
   } calibration_;
   bool initialized_ = false;       // the state has a pose (first usable IMU data or scan seen)
-  bool remapping_ = false;         // the last aligned scan held a direction (PreprocessConfig::plane_filter_while_remapped)
+  bool remapping_ = false;         // the last aligned scan held a direction (plane_filter_while_remapped)
   ImuState state_;                 // IMU state at the last scan stamp
   ConstantVelocity motion_;        // body motion of the IMU frame, for the constant-velocity model
   std::vector<ImuSample> imu_buffer_;  // samples from just before state_.t onwards
