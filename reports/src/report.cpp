@@ -168,29 +168,37 @@ std::string md_submaps(const RunData& run) {
   return md;
 }
 
+// the first and the last finite value of @p v (NaN where there is none)
+std::pair<double, double> finite_ends(const std::vector<double>& v) {
+  double first = kNaN, last = kNaN;
+  for (double x : v) {
+    if (!std::isfinite(x)) continue;
+    if (!std::isfinite(first)) first = x;
+    last = x;
+  }
+  return {first, last};
+}
+
 // the memory figure: each strategy's map at the end and at its largest, the process's RSS at the start and end
 std::string md_memory(const RunData& run) {
   std::string md = "\n## Memory over the run\n\n![map bytes per strategy, resident memory](report_memory.png)\n\n";
+  bool any = false;
   for (const StrategyData& d : run.strategies) {
     const Stat m = stat_of(d.scans.map_mb);
     if (m.n == 0) continue;
-    double last = kNaN;
-    for (double v : d.scans.map_mb) last = std::isfinite(v) ? v : last;
-    md += "- **" + d.name + "**: map " + format("%.1f", last) + " MB after the last scan (largest " +
-          format("%.1f", m.max) + " MB).\n";
+    any = true;
+    md += "- **" + d.name + "**: map " + format("%.1f", finite_ends(d.scans.map_mb).second) +
+          " MB after the last scan (largest " + format("%.1f", m.max) + " MB).\n";
   }
   const Stat r = stat_of(run.memory.rss_mb);
   if (r.n > 0) {
-    double first = kNaN, last = kNaN;
-    for (double v : run.memory.rss_mb) {
-      if (!std::isfinite(v)) continue;
-      if (!std::isfinite(first)) first = v;
-      last = v;
-    }
+    any = true;
+    const auto [first, last] = finite_ends(run.memory.rss_mb);
     md += "- Resident memory of the process (all strategies in one process): " + format("%.0f", first) +
           " MB after the first scan, " + format("%.0f", last) + " MB after the last (largest " +
           format("%.0f", r.max) + " MB). One process per strategy (`kfsim run --only NAME`) gives each its own.\n";
   }
+  if (!any) md += "Not recorded in this run (it predates scans.csv's map_bytes and memory.csv).\n";
   return md;
 }
 

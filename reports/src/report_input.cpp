@@ -43,10 +43,14 @@ ScanTable read_scans(const fs::path& file) {
   std::string line;
   if (!std::getline(in, line)) throw std::runtime_error(file.string() + ": empty (expected a header line)");
   const std::vector<std::string> header = split(line, ',');
+  // a column's position; an optional one past the last cell when absent
+  const auto find_column = [&](const char* name) {
+    return static_cast<std::size_t>(std::find(header.begin(), header.end(), name) - header.begin());
+  };
   const auto column = [&](const char* name) {
-    const auto it = std::find(header.begin(), header.end(), name);
-    if (it == header.end()) throw std::runtime_error(file.string() + ": no column '" + name + "' in the header");
-    return static_cast<std::size_t>(it - header.begin());
+    const std::size_t c = find_column(name);
+    if (c == header.size()) throw std::runtime_error(file.string() + ": no column '" + name + "' in the header");
+    return c;
   };
   const std::size_t c_stamp = column("stamp_ns"), c_status = column("status"), c_total = column("total_ms"),
                     c_submap = column("submap_keyframes"), c_lambda = column("lambda_min_tt"),
@@ -54,9 +58,7 @@ ScanTable read_scans(const fs::path& file) {
                     c_keyframe = column("keyframe_added"), c_error = column("position_error_m");
   const std::size_t needed = std::max({c_stamp, c_status, c_total, c_submap, c_lambda, c_degenerate, c_corr,
                                        c_keyframe, c_error}) + 1;
-  // map_bytes: not in the scans.csv of runs before it was recorded
-  const auto map_it = std::find(header.begin(), header.end(), "map_bytes");
-  const std::size_t c_map = map_it == header.end() ? header.size() : static_cast<std::size_t>(map_it - header.begin());
+  const std::size_t c_map = find_column("map_bytes");  // optional: runs from before it was recorded lack it
   ScanTable t;
   for (int row = 2; std::getline(in, line); ++row) {
     if (line.empty()) continue;

@@ -18,7 +18,6 @@ COLUMNS = ['scenario', 'layout', 'system', 'kind', 'scans_in_bag', 'poses_scored
            'ms_per_scan_what', 'peak_rss_mib', 'evo_ape_rmse_m', 'evo_agrees_6_digits', 'notes']
 
 
-
 def read_evo_check(path, row):
     """evo_check.sh's verdict in @p path (if it exists) into the row's evo columns."""
     if not os.path.isfile(path):
@@ -27,6 +26,7 @@ def read_evo_check(path, row):
     r = re.search(r'evo_ape -a rmse\s+(\S+)', t)
     row['evo_ape_rmse_m'] = fmt(float(r.group(1))) if r else ''
     row['evo_agrees_6_digits'] = 'yes' if ' agree:' in t else ('no' if 'DIFFER' in t else 'evo failed')
+
 
 def g(d, *path):
     for p in path:
