@@ -314,7 +314,14 @@ std::vector<fs::path> remove_stale_staging(const fs::path& target) {
     // only a folder that kfsim marked: its own staging (marker pid = PID), or an old output it swapped out
     MarkerOwner owner;
     std::error_code st;
-    if (!fs::is_directory(fs::symlink_status(it->path(), st)) || !read_output_marker(it->path(), &owner)) continue;
+    if (!fs::is_directory(fs::symlink_status(it->path(), st))) continue;
+    if (!read_output_marker(it->path(), &owner)) {
+      // an empty one is the staging of a kfsim stopped between creating it and marking it: nothing to lose
+      std::error_code rm;
+      if (fs::is_empty(it->path(), st) && !st && !process_runs(pid) && fs::remove(it->path(), rm))
+        removed.push_back(it->path());
+      continue;
+    }
     if (owner.host != host) {
       std::fprintf(stderr,
                    "kfsim: left %s: staging of kfsim on host '%s' (pid %ld), which cannot be checked from here; "

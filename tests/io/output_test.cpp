@@ -143,6 +143,14 @@ TEST_F(OutputTest, OnlyStagingThatKfsimMarkedIsSwept) {
   if (child == 0) ::_exit(0);
   ASSERT_EQ(::waitpid(child, nullptr, 0), child);
   make_staging(staging_path(dir_ / "res", child), host(), child);
+  // an empty, unmarked one of a gone process (stopped before it marked its staging): removed; of a running one:
+  // kept
+  const pid_t gone = ::fork();
+  ASSERT_GE(gone, 0);
+  if (gone == 0) ::_exit(0);
+  ASSERT_EQ(::waitpid(gone, nullptr, 0), gone);
+  fs::create_directories(staging_path(dir_ / "res", gone));
+  fs::create_directories(staging_path(dir_ / "res", ::getppid()));
   {
     StagedOutput staged(dir_ / "res", false, OutputKind::Folder, "run");
     write_file(staged.staging() / "metrics.json", "{}");
@@ -152,6 +160,8 @@ TEST_F(OutputTest, OnlyStagingThatKfsimMarkedIsSwept) {
   EXPECT_EQ(read(dir_ / "res.partial-2024"), "a user's file");
   EXPECT_TRUE(fs::exists(dir_ / "res.partial-2025"));
   EXPECT_FALSE(fs::exists(staging_path(dir_ / "res", child)));
+  EXPECT_FALSE(fs::exists(staging_path(dir_ / "res", gone)));
+  EXPECT_TRUE(fs::exists(staging_path(dir_ / "res", ::getppid())));
   EXPECT_TRUE(fs::exists(dir_ / "res/metrics.json"));
 }
 

@@ -158,7 +158,8 @@ class StagedOutput {
 std::filesystem::path staging_path(const std::filesystem::path& target, long pid);
 /// Removes the staging folders TARGET.partial-PID beside @p target that a kfsim process of this host made (or
 /// left after a swap) and that no longer runs (another boot, no such process, or a process started at another
-/// time); a marker of another host is left, with a note on stderr. Returns what it removed.
+/// time), and an empty unmarked one whose process no longer runs (stopped between creating and marking it); a
+/// marker of another host is left, with a note on stderr. Returns what it removed.
 std::vector<std::filesystem::path> remove_stale_staging(const std::filesystem::path& target);
 
 /// Makes @p file's folder and removes a file already there (a link into an older output), so the writer that
