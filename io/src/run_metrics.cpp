@@ -21,24 +21,27 @@ nlohmann::json to_json(const RunMetrics& metrics) {
 
 namespace {
 
-// what kfsim-run-4 added to a strategy's metrics; older files are read with them null
-constexpr const char* kAddedInRun4[] = {"degenerate_stretches", "corridor"};
+// what the formats after kfsim-run-3 added to a strategy's metrics; older files are read with them null
+constexpr const char* kAddedKeys[] = {"degenerate_stretches", "corridor",  // kfsim-run-4
+                                      "descriptor_overlap"};               // kfsim-run-5
 
-nlohmann::json with_run4_keys(nlohmann::json strategy) {
+nlohmann::json with_added_keys(nlohmann::json strategy) {
   if (strategy.is_object())
-    for (const char* key : kAddedInRun4)
+    for (const char* key : kAddedKeys)
       if (!strategy.contains(key)) strategy[key] = nullptr;
   return strategy;
 }
 
-// a kfsim-run-3 document as kfsim-run-4 (anything else unchanged: the reader names what is wrong)
+// a kfsim-run-3 or -4 document as kfsim-run-5 (anything else unchanged: the reader names what is wrong)
 nlohmann::json upgraded(const nlohmann::json& j) {
-  if (!j.is_object() || j.value("format", "") != "kfsim-run-3") return j;
+  if (!j.is_object()) return j;
+  const std::string format = j.value("format", "");
+  if (format != "kfsim-run-3" && format != "kfsim-run-4") return j;
   nlohmann::json out = j;
   out["format"] = kRunMetricsFormat;
   if (out.contains("strategies") && out["strategies"].is_array())
     for (nlohmann::json& s : out["strategies"])
-      if (s.is_object() && s.contains("metrics")) s["metrics"] = with_run4_keys(s["metrics"]);
+      if (s.is_object() && s.contains("metrics")) s["metrics"] = with_added_keys(s["metrics"]);
   return out;
 }
 
@@ -46,7 +49,7 @@ nlohmann::json upgraded(const nlohmann::json& j) {
 
 StrategyMetrics strategy_metrics_from_json(const nlohmann::json& j, const std::string& source) {
   StrategyMetrics metrics;
-  JsonReader::read_struct(with_run4_keys(j), source, "", metrics);
+  JsonReader::read_struct(with_added_keys(j), source, "", metrics);
   return metrics;
 }
 

@@ -3,18 +3,21 @@
 #include <sys/resource.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <map>
 #include <memory>
 #include <sstream>
 
+#include "kf/core/descriptor.hpp"
 #include "kf/core/metrics.hpp"
 #include "kf/core/odometry.hpp"
 #include "kf/io/bag.hpp"
 #include "kf/io/descriptor_file.hpp"
 #include "kf/reports/comparison.hpp"
 #include "kf/reports/report.hpp"
+#include "kf/reports/stats.hpp"
 #include "kf/sim/dataset.hpp"
 #include "kf/io/output.hpp"
 #include "kf/io/run_metrics.hpp"
@@ -86,6 +89,40 @@ io::DescriptorFile run_descriptors(const Odometry& odometry) {
   return file;
 }
 
+int overlap_sample_every(std::size_t scans) {
+  constexpr std::size_t kMaxSamples = 250;
+  return static_cast<int>(std::max<std::size_t>(5, (scans + kMaxSamples - 1) / kMaxSamples));
+}
+
+io::DescriptorOverlapMetrics descriptor_overlap(const io::DescriptorFile& descriptors,
+                                                std::span<const OverlapSample> samples, int every, double voxel_m) {
+  // the samples with a descriptor (a scan without a pose has none), in stamp order
+  std::map<TimeNs, int> row_at;
+  for (int i = 0; i < descriptors.count(); ++i) row_at[descriptors.stamps[static_cast<std::size_t>(i)]] = i;
+  std::vector<const OverlapSample*> kept;
+  std::vector<std::span<const float>> phi;
+  const auto p = static_cast<std::size_t>(descriptors.dimension);
+  for (const OverlapSample& s : samples)
+    if (const auto it = row_at.find(s.stamp); it != row_at.end()) {
+      kept.push_back(&s);
+      phi.emplace_back(descriptors.values.data() + static_cast<std::size_t>(it->second) * p, p);
+    }
+  // every pair: its true overlap and its descriptor distance
+  std::vector<double> overlap, distance;
+  for (std::size_t i = 0; i < kept.size(); ++i)
+    for (std::size_t j = i + 1; j < kept.size(); ++j) {
+      overlap.push_back(jaccard_index(kept[i]->voxels, kept[j]->voxels));
+      distance.push_back(descriptor_distance(phi[i], phi[j]));
+    }
+  io::DescriptorOverlapMetrics m;
+  m.scans = static_cast<int>(kept.size());
+  m.pairs = overlap.size();
+  m.every = every;
+  m.voxel_m = voxel_m;
+  if (overlap.size() >= 3) m.spearman = spearman(overlap, distance);
+  return m;
+}
+
 std::string scans_csv(const Odometry& odometry, const std::vector<PoseErrorSample>& pose_errors) {
   // pose errors (4-DoF aligned) by stamp
   std::map<TimeNs, PoseErrorSample> error_at;
@@ -141,7 +178,10 @@ io::RunMetrics StrategyRun::write(const fs::path& out, bool force, io::RunMetric
     if (score.scans_not_ok > 0) m.failures.push_back(name + ": " + std::to_string(score.scans_not_ok) + " scans not ok");
     if (score.frozen) m.failures.push_back(name + ": estimate frozen: it moved less than half the true path");
     if (odometries_[i]->trajectory().empty()) m.failures.push_back(name + ": no estimate: every scan was dropped");
-    m.strategies.push_back({name, score.metrics});
+    if (!overlap_.empty())
+      scores.back().metrics.descriptor_overlap =
+          descriptor_overlap(run_descriptors(*odometries_[i]), overlap_, overlap_every_, kOverlapVoxelM);
+    m.strategies.push_back({name, scores.back().metrics});
   }
   if (!ground_truth_.empty()) m.path_length_m = path_length(ground_truth_);
   // one process runs every strategy: its peak RSS covers all of them (keyframe bytes are per strategy, exact)
@@ -202,12 +242,19 @@ io::RunMetrics run_experiment(const sim::Scenario& scenario, const fs::path& out
   // as a bag or pose file carries it (rotation through its quaternion: a run on the simulation's bag is scored
   // against bit-identical poses)
   const scenes::Scene scene = scenes::make_scene(scenario.scene, scenario.seed);
+  const int overlap_every =
+      overlap_sample_every(static_cast<std::size_t>(std::ceil(scenario.duration * scenario.lidar.rate_hz)));
   if (scene.degenerate_axis)
     run.set_degenerate_axis([field = *scene.degenerate_axis](const Vec3d& p) { return field.at(p); });
   const sim::SimulationSummary sim_summary =
       sim::run_simulation(scenario, scene, threads, [&](const sim::SimulationStep& step) {
         run.add_scan(sim::to_odometry_scan(step.scan), step.imu);
         run.add_truth(StampedPose{step.scan.stamp, io::as_written_to_bag(step.T_world_sensor)});
+        // the true occupancy of every k-th scan, for the descriptor-overlap check
+        if (step.scan.index % overlap_every == 0)
+          run.add_overlap_sample({step.scan.stamp, voxel_keys(step.scan.world_points(), Iso3d::Identity(),
+                                                              kOverlapVoxelM)},
+                                 overlap_every);
       });
 
   // what the simulation adds to metrics.json: the scenario, the vehicle, its failure

@@ -214,6 +214,23 @@ std::string short_label(const YAML::Node& map) {
   return out;
 }
 
+// a dotted field name is well formed: no empty part
+bool dotted_field(const std::string& field) {
+  return !field.empty() && field.front() != '.' && field.back() != '.' && field.find("..") == std::string::npos;
+}
+
+// a value of the axis `set`: a mapping of a label and the dotted fields it sets together
+void check_set_value(const fs::path& file, const std::string& key, const YAML::Node& v) {
+  if (!v.IsMap() || !v["label"] || !v["label"].IsScalar() || v["label"].Scalar().empty())
+    fail(file, key, "got '" + flow_yaml(v) + "', expected a mapping {label: NAME, dotted.field: value, ...}");
+  for (const auto& kv : v) {
+    const std::string field = kv.first.Scalar();
+    if (field == "label") continue;
+    if (!dotted_field(field) || field == "seed" || field == "strategies" || field == "scenario")
+      fail(file, key + "." + field, "expected a dotted scenario field such as lidar.footprint");
+  }
+}
+
 // one axis `field: [values]`; @p values gets each value's YAML (a scenario axis: the loaded base scenario)
 SweepAxis parse_axis(const fs::path& file, const std::string& field, const YAML::Node& list,
                      std::vector<YAML::Node>* values) {
@@ -222,8 +239,7 @@ SweepAxis parse_axis(const fs::path& file, const std::string& field, const YAML:
   const std::string key = "axes." + axis.field;
   if (axis.field == "seed") fail(file, key, "seeds are given by the top-level key seeds");
   if (axis.field == "strategies") fail(file, key, "strategies are given by the top-level key strategies");
-  if (axis.field.empty() || axis.field.front() == '.' || axis.field.back() == '.' ||
-      axis.field.find("..") != std::string::npos)
+  if (!dotted_field(axis.field))
     fail(file, key, "expected a dotted scenario field such as scene.hallway.feature_density");
   if (!list.IsSequence()) fail(file, key, "got '" + flow_yaml(list) + "', expected a list of values");
   if (list.size() == 0) fail(file, key, "empty axis: give at least one value");
@@ -236,6 +252,11 @@ SweepAxis parse_axis(const fs::path& file, const std::string& field, const YAML:
     if (axis.field == "scenario") {
       values->push_back(load_base(file, key + "[" + std::to_string(i) + "]", v, &label));
       axis.values_yaml.push_back(YAML::Dump(values->back()));
+    } else if (axis.field == "set") {
+      check_set_value(file, key + "[" + std::to_string(i) + "]", v);
+      values->push_back(v);
+      label = v["label"].Scalar();
+      axis.values_yaml.push_back(YAML::Dump(v));
     } else {
       values->push_back(v);
       label = flow_yaml(v);
@@ -243,9 +264,10 @@ SweepAxis parse_axis(const fs::path& file, const std::string& field, const YAML:
     }
     if (!seen.insert(label).second) fail(file, key, "value '" + label + "' is listed twice");
     axis.labels.push_back(label);
-    short_labels.push_back(v.IsMap() && axis.field != "scenario" ? short_label(v) : label);
+    const bool named = axis.field == "scenario" || axis.field == "set";
+    short_labels.push_back(v.IsMap() && !named ? short_label(v) : label);
     double x = 0;
-    if (v.IsScalar() && axis.field != "scenario" && parse_number(v.Scalar(), &x))
+    if (v.IsScalar() && !named && parse_number(v.Scalar(), &x))
       axis.numbers.push_back(x);
     else
       axis.numeric = false;
@@ -324,7 +346,13 @@ void expand_grid(const fs::path& file, const SweepFile& f, const YAML::Node& bas
     std::string where;
     for (std::size_t k = 0; k < sweep.axes.size(); ++k) {
       where += (where.empty() ? "" : ", ") + sweep.axes[k].field + "=" + sweep.axes[k].labels[counter[k]];
-      if (static_cast<int>(k) != sa) apply_override(file, point, sweep.axes[k].field, axes.nodes[k][counter[k]]);
+      const YAML::Node& value = axes.nodes[k][counter[k]];
+      if (sweep.axes[k].field == "set") {  // several fields at once
+        for (const auto& kv : value)
+          if (kv.first.Scalar() != "label") apply_override(file, point, kv.first.Scalar(), kv.second);
+      } else if (static_cast<int>(k) != sa) {
+        apply_override(file, point, sweep.axes[k].field, value);
+      }
     }
     if (f.strategies) point["strategies"] = YAML::Clone(f.strategies);
     add_point_runs(file, point, counter, where, sweep);

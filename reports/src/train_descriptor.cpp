@@ -82,16 +82,9 @@ std::vector<Sample> simulate_samples(const sim::Scenario& scenario, int keep_eve
     Sample s;
     s.T_world_sensor = step.T_world_sensor;
     const Iso3d T_sensor_world = step.T_world_sensor.inverse();
-    std::vector<Vec3d> world;
-    world.reserve(step.scan.valid_count());
-    s.points_sensor.reserve(step.scan.valid_count());
-    for (std::size_t i = 0; i < step.scan.points.size(); ++i) {
-      const sim::LidarPoint& p = step.scan.points[i];
-      if (p.range == 0) continue;
-      const Iso3d& T_world_column = step.scan.T_world_sensor[i % static_cast<std::size_t>(step.scan.columns)];
-      world.push_back(T_world_column * Vec3d(p.x, p.y, p.z));
-      s.points_sensor.push_back(T_sensor_world * world.back());
-    }
+    const std::vector<Vec3d> world = step.scan.world_points();
+    s.points_sensor.reserve(world.size());
+    for (const Vec3d& p : world) s.points_sensor.push_back(T_sensor_world * p);
     if (voxel_m > 0.0) s.voxels = voxel_keys(world, Iso3d::Identity(), voxel_m);
     out.push_back(std::move(s));
   });

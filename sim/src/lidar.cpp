@@ -443,6 +443,16 @@ std::size_t Scan::valid_count() const {
       std::count_if(points.begin(), points.end(), [](const LidarPoint& p) { return p.range != 0; }));
 }
 
+std::vector<Vec3d> Scan::world_points() const {
+  std::vector<Vec3d> out;
+  out.reserve(valid_count());
+  for (std::size_t i = 0; i < points.size(); ++i) {
+    const LidarPoint& p = points[i];
+    if (p.range != 0) out.push_back(T_world_sensor[i % static_cast<std::size_t>(columns)] * Vec3d(p.x, p.y, p.z));
+  }
+  return out;
+}
+
 // ---------------------------------------------------------------------------------------------------------------
 // glass panes (scenes::GlassMaterial)
 

@@ -59,13 +59,14 @@ class RunMetricsTest : public ::testing::Test {
 };
 
 TEST_F(RunMetricsTest, AKfsimRunsMetricsReadAndWrittenAgainAreTheSameBytes) {
-  // committed runs (kfsim run's output; kfsim-run-4 and, the last, kfsim-run-3), top level and one strategy's file
+  // committed runs (kfsim run's output; kfsim-run-4 or -5 and, the last, kfsim-run-3), top level and one
+  // strategy's file
   for (const char* run : {"reports/paper_campus", "reports/paper_forest", "reports/tradeoffs/runs/campus_long_s11"}) {
     const fs::path file = fs::path(KF_SOURCE_DIR) / run / "metrics.json";
     const RunMetrics m = read_run_metrics(file);
     ASSERT_FALSE(m.strategies.empty()) << file;
     write_metrics(dir_ / "metrics.json", m);
-    // written again it is the same bytes (a kfsim-run-3 file: those of its kfsim-run-4 form)
+    // written again it is the same bytes (an older file: those of its kfsim-run-5 form)
     EXPECT_EQ(read(dir_ / "metrics.json"), metrics_text(upgraded_run_metrics(nlohmann::json::parse(read(file)))))
         << file;
     write_metrics(dir_ / "strategy.json", m.strategies.front().metrics);
@@ -75,7 +76,7 @@ TEST_F(RunMetricsTest, AKfsimRunsMetricsReadAndWrittenAgainAreTheSameBytes) {
   }
 }
 
-TEST_F(RunMetricsTest, ARun3FileReadsWithTheRun4BlocksNullAndARun4FileMustHaveThem) {
+TEST_F(RunMetricsTest, AnOlderFileReadsWithTheLaterBlocksNullAndARun5FileMustHaveThem) {
   // a committed kfsim-run-3 file (the trade-off study's runs were made before kfsim-run-4)
   const fs::path file = fs::path(KF_SOURCE_DIR) / "reports/tradeoffs/runs/campus_long_s11/metrics.json";
   nlohmann::json j = nlohmann::json::parse(read(file));
@@ -84,11 +85,12 @@ TEST_F(RunMetricsTest, ARun3FileReadsWithTheRun4BlocksNullAndARun4FileMustHaveTh
   EXPECT_EQ(m.format, kRunMetricsFormat);
   EXPECT_FALSE(m.strategies.front().metrics.degenerate_stretches.has_value());
   EXPECT_FALSE(m.strategies.front().metrics.corridor.has_value());
-  // the same content labelled kfsim-run-4 lacks the new keys: an error naming the key
+  EXPECT_FALSE(m.strategies.front().metrics.descriptor_overlap.has_value());
+  // the same content labelled kfsim-run-5 lacks the new keys: an error naming the key
   j["format"] = kRunMetricsFormat;
   try {
     (void)run_metrics_from_json(j, "new");
-    FAIL() << "a kfsim-run-4 file without degenerate_stretches was read";
+    FAIL() << "a kfsim-run-5 file without degenerate_stretches was read";
   } catch (const ConfigError& e) {
     EXPECT_NE(std::string(e.what()).find("degenerate_stretches: missing"), std::string::npos) << e.what();
   }

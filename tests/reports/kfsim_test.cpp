@@ -394,6 +394,12 @@ odometry: {keyframe_policy: fixed, preprocess: {voxel_size: 0.4}}
   EXPECT_GT(m["keyframes"]["bytes"].get<double>(), 0.0);
   EXPECT_GT(m["lambda_min_tt_per_correspondence"]["mean"].get<double>(), 0.0);
   EXPECT_EQ(m["lambda_min_tt_per_correspondence"]["scans_not_ok"], 0);
+  // the descriptor against the true overlap: every 5th of the 40 scans, those with a pose (not calibrating)
+  const auto& overlap = m["descriptor_overlap"];
+  EXPECT_EQ(overlap["every"], 5);
+  EXPECT_EQ(overlap["scans"], 6);  // scans 10, 15, ..., 35
+  EXPECT_EQ(overlap["pairs"], 15);
+  EXPECT_LT(overlap["spearman"].get<double>(), 0.0) << overlap;  // more overlap, closer descriptors
   // a 4 s drive (2 s of it standing still) has no 10 m segment: no drift figure, and the summary says so
   EXPECT_TRUE(m["rpe"]["short"]["translation_percent"].is_null());
   EXPECT_NE(r.output.find("drift n/a (short segments)"), std::string::npos) << r.output;

@@ -14,6 +14,7 @@
 
 #include "../kfsim_runner.hpp"
 #include "kf/reports/sweep.hpp"
+#include "kf/sim/scenario.hpp"
 
 namespace fs = std::filesystem;
 using kf::test::kfsim;
@@ -203,6 +204,33 @@ TEST_F(SweepTest, MappingValuesGetShortLabels) {
             (std::vector<std::string>{"os0-32 512 10", "os1-128 512 20"}));
   EXPECT_EQ(labels("  scene.hallway.glass: [{fraction: 0.2}, {transmission: 0.2}]\n"),
             (std::vector<std::string>{"{fraction: 0.2}", "{transmission: 0.2}"}));
+}
+
+TEST_F(SweepTest, ASetAxisValueSetsSeveralFieldsTogetherUnderItsLabel) {
+  const kf::reports::Sweep sweep = kf::reports::load_sweep(write(
+      "s.yaml", std::string("name: s\n") + kTinyBase +
+                    "axes:\n  set:\n    - {label: off}\n"
+                    "    - {label: both, scene.hallway.feature_density: 0.3, lidar.footprint: {sub_rays: 7}}\n"));
+  ASSERT_EQ(sweep.axes.size(), 1u);
+  EXPECT_EQ(sweep.axes[0].labels, (std::vector<std::string>{"off", "both"}));
+  ASSERT_EQ(sweep.runs.size(), 2u);
+  const kf::sim::Scenario off = kf::sim::parse_scenario(sweep.runs[0].scenario_yaml);
+  const kf::sim::Scenario both = kf::sim::parse_scenario(sweep.runs[1].scenario_yaml);
+  EXPECT_DOUBLE_EQ(off.scene.hallway.feature_density, 0.1);  // the base's
+  EXPECT_FALSE(off.lidar.footprint.has_value());
+  EXPECT_DOUBLE_EQ(both.scene.hallway.feature_density, 0.3);
+  ASSERT_TRUE(both.lidar.footprint.has_value());
+  EXPECT_EQ(both.lidar.footprint->sub_rays, 7);
+  EXPECT_EQ(both.lidar.columns, 512);  // the rest of the base's block kept
+  // a value without a label, or with a key that is not a dotted field, is an error naming it
+  for (const std::string bad : {"    - {lidar.columns: 1024}\n", "    - {label: x, lidar..columns: 1024}\n"}) {
+    try {
+      (void)kf::reports::load_sweep(write("bad.yaml", std::string("name: bad\n") + kTinyBase + "axes:\n  set:\n" + bad));
+      ADD_FAILURE() << "accepted: " << bad;
+    } catch (const std::exception& e) {
+      EXPECT_NE(std::string(e.what()).find("axes.set[0]"), std::string::npos) << e.what();
+    }
+  }
 }
 
 TEST_F(SweepTest, AxesOfOneValueGetNoFigure) {

@@ -6,8 +6,8 @@
 /// JsonWriter writes them (nlohmann::json's sorted keys, its number format), JsonReader reads them back, and a file
 /// read and written again is the same bytes. A figure without data (no RPE segment, no aligned scan, no ground
 /// truth) is an empty optional, written as null.
-/// Formats: kfsim-run-4 added each strategy's "degenerate_stretches" and "corridor"; a kfsim-run-3 file (and a
-/// strategy's file without them) is read with both null.
+/// Formats: kfsim-run-4 added each strategy's "degenerate_stretches" and "corridor", kfsim-run-5 its
+/// "descriptor_overlap"; an older file (and a strategy's file without them) is read with the keys it lacks null.
 
 #include <nlohmann/json.hpp>
 
@@ -23,7 +23,7 @@
 namespace kf::io {
 
 /// The format a run's metrics.json carries in "format".
-inline constexpr const char* kRunMetricsFormat = "kfsim-run-4";
+inline constexpr const char* kRunMetricsFormat = "kfsim-run-5";
 
 /// Summary of one per-scan time (core's TimeStats) [ms].
 struct TimeSummary {
@@ -216,6 +216,25 @@ struct CorridorMetrics {
   }
 };
 
+/// Does the strategy's scan descriptor tell overlap? Spearman's rho between the descriptor distance of two scans
+/// and their true overlap (Jaccard index of the scans' voxels in the world frame, each return at its true pose),
+/// over every pair of the sampled scans (every k-th scan with a pose). Negative is right: the more two scans
+/// overlap, the closer their descriptors; -1 orders every pair as the true overlap does.
+struct DescriptorOverlapMetrics {
+  int scans = 0;                                   ///< sampled scans with a descriptor
+  std::size_t pairs = 0;                           ///< scan pairs ranked
+  int every = 0;                                   ///< every k-th scan of the drive was sampled
+  double voxel_m = 0.0;                            ///< voxel edge of the overlap [m]
+  std::optional<double> spearman;                  ///< rho(overlap, descriptor distance); empty under 3 pairs
+  template <class V> void fields(V& v) {
+    v.num("scans", scans, "");
+    v.num("pairs", pairs, "");
+    v.num("every", every, "");
+    v.num("voxel_m", voxel_m, "m");
+    v.opt("spearman", spearman, "");
+  }
+};
+
 /// One strategy's run scored against ground truth: DIR/NAME/metrics.json.
 struct StrategyMetrics {
   std::optional<AteBlock> ate;                     ///< empty without ground truth
@@ -236,6 +255,7 @@ struct StrategyMetrics {
   DegenerateMetrics degenerate;
   std::optional<DegenerateStretchMetrics> degenerate_stretches;  ///< empty without ground truth
   std::optional<CorridorMetrics> corridor;         ///< empty without ground truth or a degenerate axis
+  std::optional<DescriptorOverlapMetrics> descriptor_overlap;  ///< empty without the simulation's true scans
 
   /// Timing column @p part's summary ("total", "alignment", ...; time_ms's key), or null when it was not timed.
   const TimeSummary* time(const std::string& part) const {
@@ -261,6 +281,7 @@ struct StrategyMetrics {
     v.sub("degenerate", degenerate);
     v.opt_sub("degenerate_stretches", degenerate_stretches);
     v.opt_sub("corridor", corridor);
+    v.opt_sub("descriptor_overlap", descriptor_overlap);
   }
 };
 
@@ -322,14 +343,15 @@ struct RunMetrics {
 nlohmann::json to_json(const StrategyMetrics& metrics);
 /// @p metrics as JSON (JsonWriter over its fields).
 nlohmann::json to_json(const RunMetrics& metrics);
-/// A strategy's metrics from JSON (without kfsim-run-4's keys: read as null); @p source names it in errors.
+/// A strategy's metrics from JSON (without the keys later formats added: read as null); @p source names it in
+/// errors.
 /// Throws ConfigError naming the key path.
 StrategyMetrics strategy_metrics_from_json(const nlohmann::json& j, const std::string& source);
-/// A run's metrics from JSON (a kfsim-run-3 document upgraded first); @p source names it in errors. Throws
+/// A run's metrics from JSON (an older document upgraded first); @p source names it in errors. Throws
 /// ConfigError naming the key path.
 RunMetrics run_metrics_from_json(const nlohmann::json& j, const std::string& source);
-/// A kfsim-run-3 document as the kfsim-run-4 one it reads as (format, and the added keys null); any other
-/// document unchanged.
+/// A kfsim-run-3 or kfsim-run-4 document as the kfsim-run-5 one it reads as (format, and the added keys null);
+/// any other document unchanged.
 nlohmann::json upgraded_run_metrics(const nlohmann::json& j);
 
 /// metrics.json's bytes: the JSON indented by 2, with a final line break.

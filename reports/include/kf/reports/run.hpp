@@ -88,6 +88,24 @@ std::size_t current_rss_bytes();
 /// like timings, it depends on the machine and is not part of the deterministic output).
 std::string memory_csv(const std::vector<MemorySample>& samples);
 
+/// One sampled scan's true occupancy for the descriptor-overlap check: its voxels in the world frame.
+struct OverlapSample {
+  TimeNs stamp = 0;                ///< the scan's stamp [ns]
+  std::vector<VoxelKey> voxels;    ///< sorted unique voxels of its returns at their true poses
+};
+
+/// The voxel edge of the descriptor-overlap check [m] (the learned descriptor's grading uses the same).
+inline constexpr double kOverlapVoxelM = 0.5;
+
+/// How many scans apart the overlap check samples a drive of @p scans: every 5th, or sparser so that at most 250
+/// are kept (31,125 pairs at most, whatever the drive's length).
+int overlap_sample_every(std::size_t scans);
+
+/// Spearman's rho between @p descriptors' distances and the Jaccard overlap of @p samples over every pair of the
+/// samples that have a descriptor (matched by stamp); the fields of io::DescriptorOverlapMetrics.
+io::DescriptorOverlapMetrics descriptor_overlap(const io::DescriptorFile& descriptors,
+                                                std::span<const OverlapSample> samples, int every, double voxel_m);
+
 /// Every strategy's odometry over one stream of scans (with the IMU samples since the previous scan) and the
 /// ground truth when there is one: the one runner `kfsim run` uses for a simulation in memory and for a bag
 /// (bag_run.hpp), so both are scored and written by the same code.
@@ -102,6 +120,12 @@ class StrategyRun {
   const std::vector<StampedPose>& ground_truth() const { return ground_truth_; }
   /// The scene's degenerate direction field (a corridor's axis): each strategy is also scored along and across it.
   void set_degenerate_axis(AxisField axis_at) { degenerate_axis_ = std::move(axis_at); }
+  /// A scan's true occupancy (a simulation knows it): every strategy's descriptor is checked against the true
+  /// overlap of these samples (metrics descriptor_overlap), taken every @p every scans.
+  void add_overlap_sample(OverlapSample sample, int every) {
+    overlap_.push_back(std::move(sample));
+    overlap_every_ = every;
+  }
 
   /// Scores every strategy and writes the folder @p out (layout above; replaced only with @p force, and only if
   /// it is a kfsim output) under DIR.partial-PID, then swaps it into place. @p header holds what the input adds
@@ -117,6 +141,8 @@ class StrategyRun {
   std::vector<StampedPose> ground_truth_;
   AxisField degenerate_axis_;  // empty: the scene has none
   std::vector<MemorySample> memory_;  // after each scan, for memory.csv
+  std::vector<OverlapSample> overlap_;  // empty: no descriptor_overlap (a bag has no true scans)
+  int overlap_every_ = 0;
 };
 
 /// Runs @p scenario and writes the folder @p out (replaced only with @p force, and only if it is a kfsim

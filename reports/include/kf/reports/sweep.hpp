@@ -57,7 +57,9 @@ class SweepError : public std::runtime_error {
 
 /// One axis: a scenario field by dotted path (or `scenario`) and its values.
 struct SweepAxis {
-  std::string field;                     ///< e.g. "scene.hallway.feature_density"; "scenario" = base scenarios
+  /// e.g. "scene.hallway.feature_density"; "scenario" = base scenarios; "set" = values that each set several
+  /// fields together ({label: NAME, dotted.field: value, ...}, labelled NAME)
+  std::string field;
   /// each value as text: scalars as written; mappings by their values without the keys ("os0-32 1024 10"),
   /// unless two would read the same (then flow YAML); files: stem
   std::vector<std::string> labels;

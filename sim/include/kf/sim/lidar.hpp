@@ -234,6 +234,9 @@ struct Scan {
   std::vector<Iso3d> T_world_sensor;   ///< pose each column was cast from (columns): T_world_sensor(stamp + t_m),
                                        ///< or T_world_sensor(stamp) for every column without motion distortion
   std::size_t valid_count() const;     ///< pixels with a return
+  /// The first returns in the world frame, each at its column's true pose (deskewed with ground truth), in
+  /// pixel order [m]
+  std::vector<Vec3d> world_points() const;
 };
 
 /// Sensor pose at a time: T_world_sensor(t).
