@@ -148,6 +148,16 @@ std::string md_tables(const RunData& run) {
           cell(t.rpe ? t.rpe->short_segments.rotation_deg_per_m : std::nullopt, "%.4f") +
           " | " + escape_cell(reasons.empty() ? "none" : reasons) + " |\n";
   }
+  // does each strategy's descriptor tell how much two scans overlap (against the true voxel overlap)?
+  std::string rho;
+  for (const StrategyData& d : run.strategies)
+    if (const auto& o = d.metrics.descriptor_overlap)
+      rho += (rho.empty() ? "" : ", ") + d.name + " " + cell(o->spearman, "%.2f") + " (" +
+             std::to_string(o->pairs) + " pairs of every " + std::to_string(o->every) + "th scan)";
+  if (!rho.empty())
+    md += "\nDescriptor against the true overlap (Spearman's rho between descriptor distance and the scans' voxel "
+          "Jaccard overlap at their true poses; -1: closer descriptors wherever scans overlap more, 0: no relation): " +
+          rho + ".\n";
   return md;
 }
 
