@@ -74,7 +74,8 @@ class SmallDisk {
 };
 
 /// The run folders @p memory (in-memory run) and @p bag (`kfsim run --bag` of kRoundTripScenario's bag) agree:
-/// trajectories, descriptors and per-scan records bit for bit, metrics apart from timing, and the bag's input
+/// trajectories, descriptors and per-scan records bit for bit, metrics apart from timing and the descriptor-overlap
+/// check (the bag has no true scans: null there), and the bag's input
 /// record (35 scans at 10 Hz, the IMU at 200 Hz over 0 .. 3.5 s, the simulation's time origin).
 inline void expect_bag_run_equals_memory_run(const std::filesystem::path& memory, const std::filesystem::path& bag) {
   namespace fs = std::filesystem;
@@ -87,8 +88,12 @@ inline void expect_bag_run_equals_memory_run(const std::filesystem::path& memory
   }
   for (const char* name : {"dlio", "paper"}) {
     const fs::path m = fs::path(name) / "metrics.json";
-    const nlohmann::json a = without_timing(read_json(memory / m));
+    nlohmann::json a = without_timing(read_json(memory / m));
     const nlohmann::json b = without_timing(read_json(bag / m));
+    // the descriptor-overlap check needs the true scans, which only the simulation has
+    EXPECT_TRUE(a["descriptor_overlap"]["spearman"].is_number()) << a["descriptor_overlap"];
+    EXPECT_TRUE(b["descriptor_overlap"].is_null()) << b["descriptor_overlap"];
+    a["descriptor_overlap"] = nullptr;
     EXPECT_EQ(a, b) << name << "\n" << nlohmann::json::diff(a, b).dump(1);
     EXPECT_FALSE(a["ate"].is_null());
     const fs::path csv = fs::path(name) / "scans.csv";
@@ -98,7 +103,9 @@ inline void expect_bag_run_equals_memory_run(const std::filesystem::path& memory
   const nlohmann::json top_bag = read_json(bag / "metrics.json");
   EXPECT_EQ(top_memory["path_length_m"], top_bag["path_length_m"]);
   EXPECT_EQ(top_memory["failures"], top_bag["failures"]);
-  EXPECT_EQ(without_timing(top_memory["strategies"]), without_timing(top_bag["strategies"]));
+  nlohmann::json strategies_memory = without_timing(top_memory["strategies"]);
+  for (nlohmann::json& s : strategies_memory) s["metrics"]["descriptor_overlap"] = nullptr;
+  EXPECT_EQ(strategies_memory, without_timing(top_bag["strategies"]));
   const nlohmann::json& in = top_bag["input"];
   EXPECT_EQ(in["scans"], 35);
   EXPECT_EQ(in["imu_samples"], 701);
