@@ -15,6 +15,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <cstdlib>
 #include <filesystem>
 #include <cstring>
@@ -605,4 +606,41 @@ TEST_F(KfsimTest, ConfigRunsTheSimulateChecksAndRefusesAFifo) {
   const Result fifo = kfsim("config " + path("fifo.yaml"));  // must not hang
   EXPECT_EQ(fifo.code, 2) << fifo.output;
   EXPECT_NE(fifo.output.find("not a regular file"), std::string::npos) << fifo.output;
+}
+
+// Open3D (python3-open3d), as a user opens a dataset: a dual-return scan's PCD with every field, the second return
+// where its range is set
+TEST_F(KfsimTest, Open3DReadsTheDualReturnPcds) {
+  if (std::system("/usr/bin/python3 -c 'import open3d' > /dev/null 2>&1") != 0)
+    GTEST_SKIP() << "python3 with open3d not found (Debian: python3-open3d)";
+  write("dual.yaml", R"(duration: 0.2
+scene: {type: hallway, hallway: {length: 30}}
+lidar: {model: os1-128, columns: 512, rate_hz: 10, footprint: {sub_rays: 7, dual_returns: true}}
+)");
+  const Result r = kfsim("simulate " + path("dual.yaml") + " --out " + path("dual"));
+  ASSERT_EQ(r.code, 0) << r.output;
+  write("read.py", R"PY(
+import sys, numpy as np, open3d as o3d
+c = o3d.t.io.read_point_cloud(sys.argv[1])
+names = {'positions', 'intensity', 't', 'reflectivity', 'ring', 'ambient', 'range',
+         'x2', 'y2', 'z2', 'intensity2', 'reflectivity2', 'range2'}
+for n in names:
+    assert n in c.point, n
+p = c.point.positions.numpy()
+assert p.shape == (512 * 128, 3), p.shape
+r1, r2 = c.point.range.numpy().ravel(), c.point.range2.numpy().ravel()
+x2 = np.hstack([c.point.x2.numpy(), c.point.y2.numpy(), c.point.z2.numpy()])
+assert (r1 > 0).sum() > 0 and (r2 > 0).sum() > 0, ((r1 > 0).sum(), (r2 > 0).sum())
+assert np.isfinite(p[r1 > 0]).all() and np.isnan(p[r1 == 0]).all()
+assert np.isfinite(x2[r2 > 0]).all() and np.isnan(x2[r2 == 0]).all()
+print('ok', (r1 > 0).sum(), (r2 > 0).sum())
+)PY");
+  const std::string cmd = "/usr/bin/python3 " + path("read.py") + " " + path("dual/scans/000000.pcd") + " 2>&1";
+  std::string out;
+  FILE* pipe = ::popen(cmd.c_str(), "r");
+  ASSERT_NE(pipe, nullptr);
+  char buf[512];
+  while (std::fgets(buf, sizeof(buf), pipe)) out += buf;
+  EXPECT_EQ(::pclose(pipe), 0) << out;
+  EXPECT_EQ(out.rfind("ok ", 0), 0u) << out;
 }
