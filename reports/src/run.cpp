@@ -171,6 +171,7 @@ io::RunMetrics StrategyRun::write(const fs::path& out, bool force, io::RunMetric
                                   const ReportOptions* report) const {
   // score each strategy against ground truth; what went wrong, in words (empty: nothing)
   std::vector<RunScore> scores;
+  std::vector<io::DescriptorFile> descriptors;  // per strategy: descriptors.bin, and the overlap check's input
   for (std::size_t i = 0; i < strategies_.size(); ++i) {
     scores.push_back(score_run(*odometries_[i], ground_truth_, degenerate_axis_ ? &degenerate_axis_ : nullptr));
     const RunScore& score = scores.back();
@@ -178,9 +179,10 @@ io::RunMetrics StrategyRun::write(const fs::path& out, bool force, io::RunMetric
     if (score.scans_not_ok > 0) m.failures.push_back(name + ": " + std::to_string(score.scans_not_ok) + " scans not ok");
     if (score.frozen) m.failures.push_back(name + ": estimate frozen: it moved less than half the true path");
     if (odometries_[i]->trajectory().empty()) m.failures.push_back(name + ": no estimate: every scan was dropped");
+    descriptors.push_back(run_descriptors(*odometries_[i]));
     if (!overlap_.empty())
       scores.back().metrics.descriptor_overlap =
-          descriptor_overlap(run_descriptors(*odometries_[i]), overlap_, overlap_every_, kOverlapVoxelM);
+          descriptor_overlap(descriptors.back(), overlap_, overlap_every_, kOverlapVoxelM);
     m.strategies.push_back({name, scores.back().metrics});
   }
   if (!ground_truth_.empty()) m.path_length_m = path_length(ground_truth_);
@@ -205,7 +207,7 @@ io::RunMetrics StrategyRun::write(const fs::path& out, bool force, io::RunMetric
       std::fprintf(stderr, "kfsim: %s: some estimate poses have no ground truth at their stamp: no "
                    "groundtruth_kitti.txt (pair the TUM files by time)\n", strategies_[i].name.c_str());
     io::write_file(dir / "scans.csv", scans_csv(*odometries_[i], scores[i].pose_errors));
-    io::write_descriptors(dir / io::kDescriptorFileName, run_descriptors(*odometries_[i]));
+    io::write_descriptors(dir / io::kDescriptorFileName, descriptors[i]);
     io::write_metrics(dir / "metrics.json", scores[i].metrics);
   }
   io::write_file(tmp / "memory.csv", memory_csv(memory_));
