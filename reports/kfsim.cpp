@@ -206,12 +206,14 @@ int cmd_run(const std::string& scenario_path, const std::string& out, bool force
     const io::StrategyMetrics& sm = s.metrics;
     const io::AteBlock& ate = *sm.ate;  // a simulated run has ground truth
     std::printf("  %s: %zu scans (%d not ok, %d calibrating), ATE %.3f m 4-DoF (%.3f m SE(3), tilt %.2f deg rms), "
-                "drift %s (short segments), %zu keyframes (%.1f MB), %s keyframes/submap, degenerate %d of %d, "
+                "drift %s (short segments), %zu keyframes (%.1f MB; map %.1f MB), %s keyframes/submap, "
+                "degenerate %d of %d, "
                 "%.1f ms/scan mean%s\n",
                 s.name.c_str(), sm.scans, sm.scans_not_ok, sm.scans_imu_calibrating, ate.position_yaw_aligned.rmse_m,
                 ate.se3_aligned.rmse_m, ate.position_yaw_aligned.tilt_rmse_deg,
                 fixed_or_na(sm.rpe->short_segments.translation_percent, "%.2f %%").c_str(), sm.keyframes.count,
-                static_cast<double>(sm.keyframes.bytes) / 1e6, fixed_or_na(sm.submap_keyframes.mean, "%.1f").c_str(),
+                static_cast<double>(sm.keyframes.bytes) / 1e6, static_cast<double>(sm.odometry_map_bytes) / 1e6,
+                fixed_or_na(sm.submap_keyframes.mean, "%.1f").c_str(),
                 sm.degenerate.scans, sm.degenerate.scans_aligned, total_ms(sm), sm.estimate_frozen ? ", ESTIMATE FROZEN" : "");
   }
   std::printf("%s/report.md: the report (comparison.md: the table)\n", out.c_str());

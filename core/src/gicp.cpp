@@ -246,6 +246,29 @@ Iso3d sensor_centred_increment(const Vec6d& delta_centred, const Iso3d& T) {
 
 namespace {
 
+// whether every point and covariance of @p c is finite
+bool cloud_finite(const PointCloud& c) {
+  for (std::size_t i = 0; i < c.size(); ++i)
+    if (!c.points[i].allFinite() || !c.covariances[i].allFinite()) return false;
+  return true;
+}
+
+// the source's own checks, for a target that needs none of its own (the moving-cube map)
+RegistrationStatus validate_source(const PointCloud& source, const Iso3d& T, std::string* message) {
+  auto bad = [message](RegistrationStatus s, std::string text) {
+    *message = std::move(text);
+    return s;
+  };
+  if (source.empty()) return bad(RegistrationStatus::kEmptySource, "source cloud has no points");
+  if (!source.has_covariances())
+    return bad(RegistrationStatus::kMissingCovariances,
+               "source needs one covariance per point (run estimate_covariances)");
+  if (!T.matrix().allFinite()) return bad(RegistrationStatus::kNonFiniteInput, "initial pose is not finite");
+  if (!cloud_finite(source))
+    return bad(RegistrationStatus::kNonFiniteInput, "source has non-finite points or covariances");
+  return RegistrationStatus::kOk;
+}
+
 // checks shared by align_gicp and hessian_tt, for one target or a list of keyframe targets; empty message means ok
 RegistrationStatus validate(const PointCloud& source, std::span<const KeyframeTarget> targets, const Iso3d& T,
                             std::string* message) {
@@ -281,15 +304,10 @@ RegistrationStatus validate(const PointCloud& source, std::span<const KeyframeTa
     if (!targets[k].T_world_keyframe.matrix().allFinite())
       return bad(RegistrationStatus::kNonFiniteInput, name(k) + " pose is not finite");
   // one pass over every cloud for NaN / inf
-  auto finite = [](const PointCloud& c) {
-    for (std::size_t i = 0; i < c.size(); ++i)
-      if (!c.points[i].allFinite() || !c.covariances[i].allFinite()) return false;
-    return true;
-  };
-  if (!finite(source))
+  if (!cloud_finite(source))
     return bad(RegistrationStatus::kNonFiniteInput, "source has non-finite points or covariances");
   for (std::size_t k = 0; k < targets.size(); ++k)
-    if (!finite(*targets[k].cloud))
+    if (!cloud_finite(*targets[k].cloud))
       return bad(RegistrationStatus::kNonFiniteInput, name(k) + " has non-finite points or covariances");
   return RegistrationStatus::kOk;
 }
@@ -380,6 +398,24 @@ class KeyframeSetTarget {
   std::span<const KeyframeTarget> targets_;
   std::vector<Iso3d> T_keyframe_world_;
   std::vector<std::uint32_t> offsets_;  // first target-wide index of each keyframe
+};
+
+// the moving-cube map (local_map.hpp): one world-frame cloud behind its dynamic kd-tree
+struct LocalMapTarget {
+  const MovingCubeMap& map;
+  template <class Fn>
+  bool match(std::size_t, const Vec3d& q_world, double max_sq, Fn&& fn) const {
+    std::uint32_t j = 0;
+    double d2 = 0.0;
+    if (!map.nearest(q_world, max_sq, &j, &d2)) return false;
+    fn(j, map.point(j), map.covariance(j));
+    return true;
+  }
+  void at(std::uint32_t j, TargetMatch* m) const {
+    m->b = map.point(j);
+    m->C_b = map.covariance(j);
+    m->index = j;
+  }
 };
 
 // for every (masked) source point with a target match within range: on_factor(i, index, q, b, M, acc) with
@@ -534,10 +570,10 @@ void report_at(const Iso3d& T, const GicpLinearSystem& lin, const DegenerateDire
   result.remapped_axis = held.weakest_translation;
 }
 
-// the iteration, for either correspondence driver; @p checked are the targets' clouds, trees and poses, checked
-// here before @p make_target builds the driver over them
-template <class MakeTarget>
-GicpResult align_with(const PointCloud& source, std::span<const KeyframeTarget> checked, MakeTarget&& make_target,
+// the iteration, for any correspondence driver; @p check validates the input (returns the status and writes the
+// message) before @p make_target builds the driver
+template <class Check, class MakeTarget>
+GicpResult align_with(const PointCloud& source, Check&& check, MakeTarget&& make_target,
                       const Iso3d& T_target_source_guess, const GicpConfig& config) {
   GicpResult result;
   result.T_target_source = T_target_source_guess;
@@ -549,7 +585,7 @@ GicpResult align_with(const PointCloud& source, std::span<const KeyframeTarget> 
 
   // input checks
   std::string message;
-  const RegistrationStatus valid = validate(source, checked, T_target_source_guess, &message);
+  const RegistrationStatus valid = check(&message);
   if (valid != RegistrationStatus::kOk) return fail(valid, message);
   std::vector<NearestMemo> memo(source.size());  // per source point, for a target that keeps search memos
   const auto target = make_target(&memo);
@@ -621,7 +657,10 @@ GicpResult align_gicp(const PointCloud& source, const PointCloud& target, const 
                       const Iso3d& T_target_source_guess, const GicpConfig& config) {
   const KeyframeTarget one{&target, &target_tree, Iso3d::Identity()};
   return align_with(
-      source, std::span<const KeyframeTarget>(&one, 1),
+      source,
+      [&](std::string* message) {
+        return validate(source, std::span<const KeyframeTarget>(&one, 1), T_target_source_guess, message);
+      },
       [&](std::vector<NearestMemo>* memo) {
         const double max_sq = config.max_correspondence_distance_m * config.max_correspondence_distance_m;
         return CloudTarget{target, target_tree, memo, CloudTarget::kMemoRadiusFactor * std::sqrt(max_sq)};
@@ -632,7 +671,23 @@ GicpResult align_gicp(const PointCloud& source, const PointCloud& target, const 
 GicpResult align_gicp(const PointCloud& source, std::span<const KeyframeTarget> targets,
                       const Iso3d& T_world_source_guess, const GicpConfig& config) {
   return align_with(
-      source, targets, [&](std::vector<NearestMemo>*) { return KeyframeSetTarget(targets); }, T_world_source_guess, config);
+      source, [&](std::string* message) { return validate(source, targets, T_world_source_guess, message); },
+      [&](std::vector<NearestMemo>*) { return KeyframeSetTarget(targets); }, T_world_source_guess, config);
+}
+
+GicpResult align_gicp(const PointCloud& source, const MovingCubeMap& map, const Iso3d& T_world_source_guess,
+                      const GicpConfig& config) {
+  return align_with(
+      source,
+      [&](std::string* message) {
+        if (map.empty()) {
+          *message = "local map has no points";
+          return RegistrationStatus::kEmptyTarget;
+        }
+        // the source's checks (the map's points and covariances were checked as they were inserted)
+        return validate_source(source, T_world_source_guess, message);
+      },
+      [&](std::vector<NearestMemo>*) { return LocalMapTarget{map}; }, T_world_source_guess, config);
 }
 
 }  // namespace kf

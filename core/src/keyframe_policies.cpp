@@ -214,7 +214,9 @@ KeyframePolicyRegistry& keyframe_policies() {
                       "dlio_keyframes", &C::dlio),
                   R::of<DescriptorKeyframePolicy>(
                       "the paper's Alg. 1: descriptor distance above alpha, or degeneracy at or above beta",
-                      "descriptor_keyframes", &C::descriptor)});
+                      "descriptor_keyframes", &C::descriptor),
+                  {NoKeyframePolicy::kName, "no keyframes: for a keyframe-free map (submap_policy moving_cube)", "",
+                   [](const C&) { return std::make_unique<NoKeyframePolicy>(); }}});
   return table;
 }
 

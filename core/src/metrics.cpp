@@ -395,6 +395,7 @@ std::vector<VoxelKey> voxel_keys(const std::vector<Vec3d>& points, const Iso3d& 
   }
   std::sort(keys.begin(), keys.end());
   keys.erase(std::unique(keys.begin(), keys.end()), keys.end());
+  keys.shrink_to_fit();  // a kept sample holds its voxels, not room for every point (3 MB for an OS1-128 scan)
   return keys;
 }
 

@@ -218,6 +218,7 @@ struct Odometry::Submap {
   Outcome outcome;                        // the policy selected no keyframe
   SubmapSelection selection;              // the policy's answer (empty before the first keyframe)
   const PreparedCloud* cloud = nullptr;   // the merged keyframes, world frame; null: nothing to align against
+  const MovingCubeMap* map = nullptr;     // or a keyframe-free policy's map (not empty)
   bool rebuilt = false;                   // the merged cloud was rebuilt for this selection
   double select_ms = 0.0;                 // the policy's time [ms]
 };
@@ -294,8 +295,13 @@ Odometry::Odometry(const OdometryConfig& config) : config_(config), T_imu_sensor
   // the strategies, by name from their tables (these throw std::invalid_argument naming the key)
   descriptor_ = make_descriptor(config_.descriptor);
   keyframe_policy_ = make_keyframe_policy(config_.keyframe_policy, config_.keyframes, "odometry.keyframe_policy");
-  SubmapPolicyConfigs submap_configs{config_.dlio_submap, config_.submodular_submap, config_.gicp};
+  SubmapPolicyConfigs submap_configs{config_.dlio_submap, config_.submodular_submap, config_.gicp,
+                                      config_.moving_cube_map};
   submap_policy_ = make_submap_policy(config_.submap_policy, submap_configs, "odometry.submap_policy");
+  // without keyframes only a policy with its own map has anything to align against
+  if (config_.keyframe_policy == NoKeyframePolicy::kName && submap_policy_->local_map() == nullptr)
+    throw std::invalid_argument("odometry.keyframe_policy: 'none' keeps no keyframes, so odometry.submap_policy must "
+                                "keep its own map (\"moving_cube\"), not '" + config_.submap_policy + "'");
   if (!T_imu_sensor_.matrix().allFinite())
     throw std::invalid_argument("odometry: the extrinsic T_imu_sensor is not finite");
   degeneracy_.config = config_.degeneracy;
@@ -305,6 +311,11 @@ Odometry::Odometry(const OdometryConfig& config) : config_(config), T_imu_sensor
 }
 
 Odometry::~Odometry() = default;
+
+std::size_t Odometry::map_bytes() const {
+  const MovingCubeMap* map = submap_policy_->local_map();
+  return store_.total_bytes() + submap_builder_.bytes() + (map != nullptr ? map->bytes() : 0);
+}
 
 const ScanRecord& Odometry::register_scan(const OdometryScan& scan, std::span<const ImuSample> imu) {
   Stopwatch clock;
@@ -329,16 +340,21 @@ const ScanRecord& Odometry::register_scan(const OdometryScan& scan, std::span<co
   // 4. submap for this scan (none before the first keyframe)
   const Submap submap = usable ? select_submap(cloud.cloud, predicted, index) : Submap{};
   clock.lap(&ScanTimings::submap_ms);
-  // 5. align scan-to-submap from the prediction; the first usable scan becomes the first keyframe
-  const Alignment alignment = submap.cloud != nullptr ? align(cloud.cloud, *submap.cloud, predicted)
-                                                      : Alignment::none(predicted, usable && store_.empty());
+  // 5. align scan-to-submap from the prediction; the first usable scan becomes the first keyframe (or map scan)
+  const MovingCubeMap* local_map = submap_policy_->local_map();
+  const bool first = usable && (local_map != nullptr ? local_map->empty() : store_.empty());
+  const Alignment alignment = submap.cloud != nullptr || submap.map != nullptr ? align(cloud.cloud, submap, predicted)
+                                                                                : Alignment::none(predicted, first);
   clock.lap(&ScanTimings::alignment_ms);
   // the scan's status: that of the first step that failed (else ok, with the alignment's note)
   const Outcome& outcome = Outcome::of_scan({&input.outcome, &cloud.outcome, &submap.outcome, &alignment.outcome});
   // 6. update pose, velocity and biases
   update_state(predicted, alignment.T_world_sensor, scan.stamp);
-  if (submap.cloud != nullptr && alignment.outcome.ok())
+  if ((submap.cloud != nullptr || submap.map != nullptr) && alignment.outcome.ok())
     remapping_ = alignment.remapped_translations + alignment.remapped_rotations > 0;
+  // a keyframe-free map takes every scan at its estimated pose (FAST-LIO2's map_incremental)
+  if (MovingCubeMap* map = submap_policy_->local_map(); map != nullptr && outcome.ok())
+    map->insert(transform_cloud(cloud.cloud.cloud, alignment.T_world_sensor));
   // 7. degeneracy, then the keyframe policy; a keyframe keeps the scan, its pose and its descriptor
   const Degeneracy degeneracy = assess_degeneracy(cloud, alignment, usable, outcome.ok());
   KeyframeChoice keyframe;
@@ -510,9 +526,17 @@ Odometry::Preprocessed Odometry::preprocess_scan(const std::vector<Vec3d>& point
 
 Odometry::Submap Odometry::select_submap(const PreparedCloud& scan, const Predicted& predicted, int index) {
   Submap out;
+  const Clock::time_point t0 = Clock::now();
+  // a keyframe-free policy: its cube follows the predicted pose (FAST-LIO2's lasermap_fov_segment), and the scan is
+  // aligned against its map
+  if (MovingCubeMap* map = submap_policy_->local_map()) {
+    map->follow(predicted.T_world_sensor.translation());
+    if (!map->empty()) out.map = map;
+    out.select_ms = ms_since(t0);
+    return out;
+  }
   if (store_.empty()) return out;
   // the policy picks keyframes for this scan
-  const Clock::time_point t0 = Clock::now();
   const SubmapQuery query{scan.cloud, predicted.T_world_sensor,
                           trajectory_.empty() ? predicted.T_world_sensor : trajectory_.back().T,
                           static_cast<std::uint64_t>(index), keyframe_policy_->distance_threshold_m()};
@@ -531,15 +555,18 @@ Odometry::Submap Odometry::select_submap(const PreparedCloud& scan, const Predic
   return out;
 }
 
-Odometry::Alignment Odometry::align(const PreparedCloud& scan, const PreparedCloud& submap,
+Odometry::Alignment Odometry::align(const PreparedCloud& scan, const Submap& submap,
                                     const Predicted& predicted) const {
   Alignment out = Alignment::none(predicted, false);
-  if (submap.cloud.empty()) {
+  if (submap.map == nullptr && submap.cloud->cloud.empty()) {
     out.outcome = {ScanStatus::kAlignmentFailed, "submap is empty"};
     return out;
   }
-  // gicp from the prediction
-  const GicpResult r = align_gicp(scan.cloud, submap.cloud, submap.tree, predicted.T_world_sensor, config_.gicp);
+  // gicp from the prediction, against the merged keyframes or the keyframe-free map
+  const GicpResult r =
+      submap.map != nullptr
+          ? align_gicp(scan.cloud, *submap.map, predicted.T_world_sensor, config_.gicp)
+          : align_gicp(scan.cloud, submap.cloud->cloud, submap.cloud->tree, predicted.T_world_sensor, config_.gicp);
   out.correspondences = r.num_correspondences;
   out.iterations = r.iterations;
   out.converged = r.converged;

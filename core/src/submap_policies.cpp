@@ -444,7 +444,9 @@ SubmapPolicyRegistry& submap_policies() {
         "the paper's Alg. 2: greedy keyframes maximising the alignment's information (lambda_min of H_tt)",
         options_of<SubmodularSubmapConfig>("submodular_submap"), [](const SubmapPolicyConfigs& c) {
           return std::make_unique<SubmodularSubmapPolicy>(c.submodular, c.gicp);
-        }}});
+        }},
+       R::of<MovingCubeSubmapPolicy>("no keyframes: FAST-LIO2's incremental voxel map in a moving cube, with our GICP",
+                                     "moving_cube_map", &SubmapPolicyConfigs::moving_cube)});
   return table;
 }
 

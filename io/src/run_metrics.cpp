@@ -23,7 +23,8 @@ namespace {
 
 // what the formats after kfsim-run-3 added to a strategy's metrics; older files are read with them null
 constexpr const char* kAddedKeys[] = {"degenerate_stretches", "corridor",  // kfsim-run-4
-                                      "descriptor_overlap"};               // kfsim-run-5
+                                      "descriptor_overlap",                // kfsim-run-5
+                                      "map_check"};                        // kfsim-run-6
 
 nlohmann::json with_added_keys(nlohmann::json strategy) {
   if (strategy.is_object())
@@ -32,11 +33,11 @@ nlohmann::json with_added_keys(nlohmann::json strategy) {
   return strategy;
 }
 
-// a kfsim-run-3 or -4 document as kfsim-run-5 (anything else unchanged: the reader names what is wrong)
+// a kfsim-run-3, -4 or -5 document as kfsim-run-6 (anything else unchanged: the reader names what is wrong)
 nlohmann::json upgraded(const nlohmann::json& j) {
   if (!j.is_object()) return j;
   const std::string format = j.value("format", "");
-  if (format != "kfsim-run-3" && format != "kfsim-run-4") return j;
+  if (format != "kfsim-run-3" && format != "kfsim-run-4" && format != "kfsim-run-5") return j;
   nlohmann::json out = j;
   out["format"] = kRunMetricsFormat;
   if (out.contains("strategies") && out["strategies"].is_array())

@@ -47,6 +47,7 @@ const std::vector<Column>& comparison_columns() {
   static const std::vector<Column> columns = {
       {"keyframes", [](const StrategyMetrics& m) { return std::optional<double>(m.keyframes.count); }, "%.0f", 1.0},
       {"keyframe MB", [](const StrategyMetrics& m) { return std::optional<double>(m.keyframes.bytes); }, "%.2f", 1e-6},
+      {"map MB", [](const StrategyMetrics& m) { return std::optional<double>(m.odometry_map_bytes); }, "%.2f", 1e-6},
       {"ATE 4-DoF [m]", ate(&io::AteMetrics::rmse_m), "%.3f", 1.0},
       {"ATE SE(3) [m]", ate(&io::AteMetrics::rmse_m, true), "%.3f", 1.0},
       {"tilt rms [deg]", ate(&io::AteMetrics::tilt_rmse_deg), "%.2f", 1.0},

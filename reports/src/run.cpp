@@ -4,11 +4,13 @@
 #include <unistd.h>
 
 #include <algorithm>
+#include <atomic>
 #include <cmath>
 #include <cstdio>
 #include <map>
 #include <memory>
 #include <sstream>
+#include <thread>
 
 #include "kf/core/descriptor.hpp"
 #include "kf/core/metrics.hpp"
@@ -16,6 +18,7 @@
 #include "kf/io/bag.hpp"
 #include "kf/io/descriptor_file.hpp"
 #include "kf/reports/comparison.hpp"
+#include "kf/reports/map_check.hpp"
 #include "kf/reports/report.hpp"
 #include "kf/reports/stats.hpp"
 #include "kf/sim/dataset.hpp"
@@ -158,12 +161,26 @@ std::string pose_error_cells(const PoseErrorSample* e) {
 // ---------------------------------------------------------------------------------------------------------------
 // the experiment
 
-StrategyRun::StrategyRun(std::vector<sim::Strategy> strategies) : strategies_(std::move(strategies)) {
+StrategyRun::StrategyRun(std::vector<sim::Strategy> strategies, int threads)
+    : strategies_(std::move(strategies)),
+      threads_(threads > 0 ? threads : static_cast<int>(std::max(1u, std::thread::hardware_concurrency()))) {
   for (const sim::Strategy& s : strategies_) odometries_.push_back(std::make_unique<Odometry>(s.odometry));
 }
 
 void StrategyRun::add_scan(const OdometryScan& scan, std::span<const ImuSample> imu) {
-  for (auto& odometry : odometries_) odometry->register_scan(scan, imu);
+  const std::size_t workers = std::min(odometries_.size(), static_cast<std::size_t>(threads_));
+  if (workers <= 1) {
+    for (auto& odometry : odometries_) odometry->register_scan(scan, imu);
+  } else {
+    // each worker takes the next strategy until none is left; the scan and the imu are only read
+    std::atomic<std::size_t> next{0};
+    std::vector<std::thread> pool;
+    for (std::size_t w = 0; w < workers; ++w)
+      pool.emplace_back([&] {
+        for (std::size_t i = next++; i < odometries_.size(); i = next++) odometries_[i]->register_scan(scan, imu);
+      });
+    for (std::thread& t : pool) t.join();
+  }
   memory_.push_back({scan.stamp, current_rss_bytes()});
 }
 
@@ -183,6 +200,13 @@ io::RunMetrics StrategyRun::write(const fs::path& out, bool force, io::RunMetric
     if (!overlap_.empty())
       scores.back().metrics.descriptor_overlap =
           descriptor_overlap(descriptors.back(), overlap_, overlap_every_, kOverlapVoxelM);
+    if (map_check_) {
+      const std::vector<StampedPose>& estimate = odometries_[i]->trajectory();
+      const PoseAssociation pairs = associate_by_time(estimate, ground_truth_);
+      if (!pairs.empty())
+        scores.back().metrics.map_check = map_check_(
+            *odometries_[i], ground_truth_[pairs.front().second].T * estimate[pairs.front().first].T.inverse());
+    }
     m.strategies.push_back({name, scores.back().metrics});
   }
   if (!ground_truth_.empty()) m.path_length_m = path_length(ground_truth_);
@@ -238,7 +262,7 @@ io::RunMetrics run_experiment(const sim::Scenario& scenario, const fs::path& out
           << s.odometry.imu_calibration_s + 2.0 * scan_period_s << " s";
       throw sim::ConfigError(msg.str());
     }
-  StrategyRun run(std::move(strategies));
+  StrategyRun run(std::move(strategies), scenario.strategy_threads);
 
   // simulate once; every strategy estimates scan by scan on the same scans; keep the ground truth at the stamps
   // as a bag or pose file carries it (rotation through its quaternion: a run on the simulation's bag is scored
@@ -248,8 +272,12 @@ io::RunMetrics run_experiment(const sim::Scenario& scenario, const fs::path& out
       overlap_sample_every(static_cast<std::size_t>(std::ceil(scenario.duration * scenario.lidar.rate_hz)));
   if (scene.degenerate_axis)
     run.set_degenerate_axis([field = *scene.degenerate_axis](const Vec3d& p) { return field.at(p); });
+  // the map check's ground truth: the voxels of every true return (what the sensor saw)
+  sim::VoxelSet seen(scenario.map_check.voxel_m);
   const sim::SimulationSummary sim_summary =
       sim::run_simulation(scenario, scene, threads, [&](const sim::SimulationStep& step) {
+        if (scenario.map_check.enabled)
+          for (const Vec3d& p : step.scan.world_points()) seen.insert(p);
         run.add_scan(sim::to_odometry_scan(step.scan), step.imu);
         run.add_truth(StampedPose{step.scan.stamp, io::as_written_to_bag(step.T_world_sensor)});
         // the true occupancy of every k-th scan, for the descriptor-overlap check
@@ -270,6 +298,16 @@ io::RunMetrics run_experiment(const sim::Scenario& scenario, const fs::path& out
   m.wall_seconds = sim_summary.wall_seconds;
   ReportOptions report;
   report.threads = threads;
+  // each map against the true surfaces (the scene's BVH built again: the simulation's is gone)
+  std::unique_ptr<sim::RayCaster> caster;
+  std::unique_ptr<sim::SurfaceDistance> surfaces;
+  if (scenario.map_check.enabled) {
+    caster = std::make_unique<sim::RayCaster>(scene);
+    surfaces = std::make_unique<sim::SurfaceDistance>(scene, *caster);
+    run.set_map_check([&](const Odometry& odometry, const Iso3d& T_truth_estimate) {
+      return check_map(odometry, T_truth_estimate, *surfaces, seen, scenario.map_check.max_distance_m, {}, threads);
+    });
+  }
   return run.write(out, force, m, &report);
 }
 

@@ -163,6 +163,7 @@ void tally_metrics(const Odometry& odometry, const ScanTally& s, io::StrategyMet
   }
   // per-scan means and the degenerate scans
   m.submap_keyframes = scan_mean(s.submap_sum, s.aligned, s.not_ok);
+  if (odometry.submap_policy().local_map() != nullptr) m.submap_keyframes.mean.reset();  // no keyframes to count
   m.lambda_min_tt_per_correspondence = scan_mean(s.lambda_sum, s.aligned, s.not_ok);
   m.degenerate.scans = s.degenerate;
   if (s.aligned > 0) m.degenerate.share = static_cast<double>(s.degenerate) / s.aligned;

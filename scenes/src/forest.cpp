@@ -1,9 +1,13 @@
-// Forest: noise terrain, a wobbly trail loop, trees (trunk + cone or sphere canopy), shrubs and rocks placed in
-// tiles within a band around the trail, so kilometre loops stay small in memory.
+// Forest: noise terrain, a trail (a wobbly loop, a mission loop or a winding out-and-back), trees (trunk + cone
+// or sphere canopy), shrubs and rocks placed in tiles within a band around the trail, so kilometre trails stay
+// small in memory.
 #include <algorithm>
 #include <array>
 #include <cmath>
+#include <stdexcept>
 #include <string>
+#include <utility>
+#include <vector>
 
 #include "kf/core/random.hpp"
 #include "kf/scenes/primitives.hpp"
@@ -47,35 +51,66 @@ constexpr double kRockJitter = 0.15;                     // relative radial jitt
 constexpr double kRockReflectivity[2] = {20.0, 40.0};    // [%]
 constexpr double kTerrainReflectivity = 25.0;            // soil and leaf litter [%]
 
-/// The trail: a wobbly circle around the origin, sampled at uniform angle (waypoint k at angle 2 pi k / n).
+/// The trail: a polyline of waypoints (closed for a loop), with a grid of its segments for distance queries.
 struct Trail {
-  std::vector<Vec2d> points;  ///< closed loop; the last point connects back to the first [m]
-  double r_min = 0.0;         ///< least distance of any trail segment from the origin [m]
-  double r_max = 0.0;         ///< largest waypoint radius [m]
+  std::vector<Vec2d> points;  ///< waypoints; a loop's last point connects back to the first [m]
+  bool closed = true;
+  double reach = 0.0;         ///< largest waypoint distance from the origin [m]
 
-  /// min(distance from @p p to the trail, @p cutoff) [m]; scans only the segments that can be nearer than cutoff.
+  /// Buckets every segment into the grid cells its bounding box overlaps (call once the points are final).
+  void index() {
+    reach = 0.0;
+    Vec2d lo = points.front(), hi = points.front();
+    for (const Vec2d& p : points) {
+      reach = std::max(reach, p.norm());
+      lo = lo.cwiseMin(p), hi = hi.cwiseMax(p);
+    }
+    origin_ = lo;
+    nx_ = static_cast<int>((hi.x() - lo.x()) / kSegmentCell) + 1;
+    ny_ = static_cast<int>((hi.y() - lo.y()) / kSegmentCell) + 1;
+    cells_.assign(static_cast<size_t>(nx_) * static_cast<size_t>(ny_), {});
+    for (int k = 0; k < segments(); ++k) {
+      const Vec2d& a = points[static_cast<size_t>(k)];
+      const Vec2d& b = points[static_cast<size_t>((k + 1) % static_cast<int>(points.size()))];
+      const auto [i0, j0] = cell_of(a.cwiseMin(b));
+      const auto [i1, j1] = cell_of(a.cwiseMax(b));
+      for (int j = j0; j <= j1; ++j)
+        for (int i = i0; i <= i1; ++i) cells_[static_cast<size_t>(j * nx_ + i)].push_back(k);
+    }
+  }
+
+  /// min(distance from @p p to the trail, @p cutoff) [m]: the segments of the cells within cutoff of p (a segment
+  /// nearer than cutoff has a point in one of them, and is bucketed there), each once.
   double distance(const Vec2d& p, double cutoff) const {
-    const int n = static_cast<int>(points.size());
-    int first = 0, count = n;
-    // a trail point within cutoff of p lies within asin(cutoff / r_min) of p's angle (law of sines)
-    if (cutoff < r_min) {
-      const double step = 2.0 * M_PI / n;
-      const double alpha = std::asin(cutoff / r_min);
-      const double theta = std::atan2(p.y(), p.x());
-      first = static_cast<int>(std::floor((theta - alpha) / step));
-      count = std::min(n, static_cast<int>(std::floor((theta + alpha) / step)) - first + 1);
-    }
+    const auto [i0, j0] = cell_of(p - Vec2d::Constant(cutoff));
+    const auto [i1, j1] = cell_of(p + Vec2d::Constant(cutoff));
     double best = cutoff;
-    for (int k = first; k < first + count; ++k) {
-      const int a = ((k % n) + n) % n, b = (a + 1) % n;
-      best = std::min(best, detail::distance_to_segment(p, points[static_cast<size_t>(a)],
-                                                        points[static_cast<size_t>(b)]));
-    }
+    for (int j = j0; j <= j1; ++j)
+      for (int i = i0; i <= i1; ++i)
+        for (int k : cells_[static_cast<size_t>(j * nx_ + i)]) {
+          const Vec2d& a = points[static_cast<size_t>(k)];
+          const Vec2d& b = points[static_cast<size_t>((k + 1) % static_cast<int>(points.size()))];
+          best = std::min(best, detail::distance_to_segment(p, a, b));
+        }
     return best;
   }
+
+ private:
+  static constexpr double kSegmentCell = 20.0;  // grid cell for the segment buckets [m]
+  int segments() const { return static_cast<int>(points.size()) - (closed ? 0 : 1); }
+  std::pair<int, int> cell_of(const Vec2d& p) const {
+    auto clamp_cell = [](double u, int n) {
+      return std::clamp(static_cast<int>(std::floor(u / kSegmentCell)), 0, n - 1);
+    };
+    return {clamp_cell(p.x() - origin_.x(), nx_), clamp_cell(p.y() - origin_.y(), ny_)};
+  }
+  Vec2d origin_ = Vec2d::Zero();
+  int nx_ = 1, ny_ = 1;
+  std::vector<std::vector<int>> cells_;
 };
 
-Trail make_trail(double radius, std::uint64_t seed) {
+/// The default trail: a wobbly circle around the origin, sampled at uniform angle (waypoint k at angle 2 pi k / n).
+Trail wobbly_loop(double radius, std::uint64_t seed) {
   // draw the wobble harmonics
   CounterRng rng(seed, stream_id("forest/trail"));
   std::array<double, kWobbleHarmonics.size()> amp{}, phase{};
@@ -91,18 +126,121 @@ Trail make_trail(double radius, std::uint64_t seed) {
   const int n = std::max(kMinWaypoints, static_cast<int>(std::ceil(2.0 * M_PI * max_speed / kWaypointSpacing)));
   Trail trail;
   trail.points.reserve(static_cast<size_t>(n));
-  double r_low = radius * 10;
   for (int i = 0; i < n; ++i) {
     const double a = 2.0 * M_PI * i / n;
     double r = radius;
     for (size_t k = 0; k < kWobbleHarmonics.size(); ++k)
       r += radius * amp[k] * std::sin(kWobbleHarmonics[k] * a + phase[k]);
     trail.points.emplace_back(r * std::cos(a), r * std::sin(a));
-    r_low = std::min(r_low, r);
-    trail.r_max = std::max(trail.r_max, r);
   }
-  // a chord spanning angle step dips below its end points by at most a factor cos(step / 2)
-  trail.r_min = r_low * std::cos(M_PI / n);
+  return trail;
+}
+
+/// Straight legs between @p corners joined by circular fillets, scaled to @p length [m] and sampled at most
+/// kWaypointSpacing apart. Corner i's fillet starts and ends share[i] x kMaxTangentShare of its shorter leg
+/// before and after it (so fillets never overlap); a loop rounds every corner, an open path the inner ones.
+constexpr double kMaxTangentShare = 0.45;
+Trail rounded_path(const std::vector<Vec2d>& corners, const std::vector<double>& share, bool closed, double length) {
+  const int n = static_cast<int>(corners.size());
+  auto at = [&](int i) { return corners[static_cast<size_t>(((i % n) + n) % n)]; };
+  // per corner: fillet start a, end b, centre, radius and signed turn (none at an open path's ends)
+  struct Fillet {
+    Vec2d a, b, centre = Vec2d::Zero();
+    double radius = 0.0, turn = 0.0;
+  };
+  std::vector<Fillet> fillets(static_cast<size_t>(n));
+  for (int i = 0; i < n; ++i) {
+    Fillet& f = fillets[static_cast<size_t>(i)];
+    f.a = f.b = at(i);
+    if (!closed && (i == 0 || i == n - 1)) continue;
+    const Vec2d in = at(i) - at(i - 1), out = at(i + 1) - at(i);
+    const Vec2d u = in.normalized(), v = out.normalized();
+    f.turn = std::atan2(u.x() * v.y() - u.y() * v.x(), u.dot(v));
+    if (std::abs(f.turn) < 1e-6) continue;
+    const double t = share[static_cast<size_t>(i)] * kMaxTangentShare * std::min(in.norm(), out.norm());
+    f.radius = t / std::tan(0.5 * std::abs(f.turn));
+    f.a = at(i) - t * u;
+    f.b = at(i) + t * v;
+    f.centre = f.a + (f.turn > 0 ? 1.0 : -1.0) * f.radius * Vec2d(-u.y(), u.x());
+  }
+  // the path's length at unit scale, then the scale that gives the asked length
+  double unit = 0.0;
+  const int legs = closed ? n : n - 1;
+  for (int i = 0; i < legs; ++i)
+    unit += (fillets[static_cast<size_t>((i + 1) % n)].a - fillets[static_cast<size_t>(i)].b).norm();
+  for (const Fillet& f : fillets) unit += f.radius * std::abs(f.turn);
+  const double scale = length / unit;
+  // sample: each corner's arc, then the straight to the next corner's arc (end points excluded but the last)
+  Trail trail;
+  trail.closed = closed;
+  auto piece = [&](double piece_length, const auto& point_at) {
+    const int steps = std::max(1, static_cast<int>(std::ceil(scale * piece_length / kWaypointSpacing)));
+    for (int k = 0; k < steps; ++k) trail.points.push_back(scale * point_at(static_cast<double>(k) / steps));
+  };
+  for (int i = 0; i < n; ++i) {
+    const Fillet& f = fillets[static_cast<size_t>(i)];
+    if (f.radius > 0) {
+      const double start = std::atan2(f.a.y() - f.centre.y(), f.a.x() - f.centre.x());
+      piece(f.radius * std::abs(f.turn), [&](double s) {
+        const double angle = start + s * f.turn;
+        return Vec2d(f.centre + f.radius * Vec2d(std::cos(angle), std::sin(angle)));
+      });
+    }
+    if (i < legs) {
+      const Vec2d a = f.b, b = fillets[static_cast<size_t>((i + 1) % n)].a;
+      piece((b - a).norm(), [&](double s) { return Vec2d(a + s * (b - a)); });
+    }
+  }
+  if (!closed) trail.points.push_back(scale * corners.back());
+  return trail;
+}
+
+/// A mission loop (trail "closed_curve"): a star-shaped polygon of kMissionCorners corners at jittered angles
+/// and radii, rounded by fillets of random size: straights of varying length, turns of varying radius.
+constexpr int kMissionCorners = 9;
+Trail closed_curve(double length, std::uint64_t seed) {
+  CounterRng rng(seed, stream_id("forest/closed_curve"));
+  std::vector<Vec2d> corners;
+  std::vector<double> share;
+  for (int i = 0; i < kMissionCorners; ++i) {
+    const double angle = 2.0 * M_PI * (i + uniform(rng, -0.3, 0.3)) / kMissionCorners;
+    const double radius = uniform(rng, 0.6, 1.25);
+    corners.emplace_back(radius * std::cos(angle), radius * std::sin(angle));
+    share.push_back(uniform(rng, 0.3, 1.0));
+  }
+  return rounded_path(corners, share, true, length);
+}
+
+/// A winding out-and-back trail (trail "out_and_back"): kWindingLegs legs of varying length whose headings swing
+/// left and right of +x by 20-55 degrees (so the path never crosses itself), rounded by random fillets and
+/// centred on the origin.
+constexpr int kWindingLegs = 12;
+Trail winding_path(double length, std::uint64_t seed) {
+  CounterRng rng(seed, stream_id("forest/winding_path"));
+  std::vector<Vec2d> corners = {Vec2d::Zero()};
+  std::vector<double> share = {0.0};
+  for (int i = 0; i < kWindingLegs; ++i) {
+    const double heading = (i % 2 == 0 ? 1.0 : -1.0) * uniform(rng, 20.0, 55.0) * M_PI / 180.0;
+    corners.push_back(corners.back() + uniform(rng, 0.6, 1.4) * Vec2d(std::cos(heading), std::sin(heading)));
+    share.push_back(uniform(rng, 0.3, 1.0));
+  }
+  Trail trail = rounded_path(corners, share, false, length);
+  Vec2d lo = trail.points.front(), hi = lo;
+  for (const Vec2d& p : trail.points) lo = lo.cwiseMin(p), hi = hi.cwiseMax(p);
+  for (Vec2d& p : trail.points) p -= 0.5 * (lo + hi);
+  return trail;
+}
+
+/// The configured trail, indexed.
+Trail make_trail(const ForestConfig& config, std::uint64_t seed) {
+  if (std::find_if(kForestTrailNames.begin(), kForestTrailNames.end(),
+                   [&](const char* name) { return config.trail == name; }) == kForestTrailNames.end())
+    throw std::invalid_argument("scene.forest.trail: '" + config.trail +
+                                "' is not one of \"loop\", \"closed_curve\", \"out_and_back\"");
+  Trail trail = config.trail == "closed_curve"   ? closed_curve(config.trail_length, seed)
+                : config.trail == "out_and_back" ? winding_path(config.trail_length, seed)
+                                                 : wobbly_loop(config.loop_radius, seed);
+  trail.index();
   return trail;
 }
 
@@ -264,9 +402,9 @@ Scene make_forest(const ForestConfig& config, std::uint64_t seed) {
   scene.type = "forest";
   scene.seed = seed;
 
-  // trail loop and the square that holds it (the configured extent, grown if the loop needs more room)
-  const Trail trail = make_trail(config.loop_radius, seed);
-  const double side = std::max(config.extent, 2.0 * (trail.r_max + kTerrainMargin));
+  // the trail and the square that holds it (the configured extent, grown if the trail needs more room)
+  const Trail trail = make_trail(config, seed);
+  const double side = std::max(config.extent, 2.0 * (trail.reach + kTerrainMargin));
   const double half = 0.5 * side;
   const double corridor = std::max(0.5 * config.trail_width, kRouteClearance);  // clear half-width [m]
 
@@ -303,7 +441,7 @@ Scene make_forest(const ForestConfig& config, std::uint64_t seed) {
 
   // the trail is the route
   scene.route.waypoints = trail.points;
-  scene.route.mode = RouteMode::Loop;
+  scene.route.mode = trail.closed ? RouteMode::Loop : RouteMode::OutAndBack;
   detail::update_bounds(scene);
   return scene;
 }

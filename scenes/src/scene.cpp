@@ -163,7 +163,9 @@ SceneRegistry& scene_types() {
   using Seed = std::uint64_t;
   static SceneRegistry table(
       "scene.type",
-      {{"forest", "noise terrain, a trail loop, trees, shrubs and rocks", options_of<ForestConfig>("scene.forest"),
+      {{"forest",
+        "noise terrain, a trail (a wobbly loop, a mission loop or a winding out-and-back), trees, shrubs and rocks",
+        options_of<ForestConfig>("scene.forest"),
         [](const SceneConfig& c, Seed seed) { return make_forest(c.forest, seed); }},
        {"hallway", "a corridor, straight, bent at a constant radius or straight legs joined at right-angle corners, "
         "featureless (flat or rough walls) or with doors, pillars and openings; a T junction (straight only), a "

@@ -437,10 +437,15 @@ TEST_P(KeyframePolicyEntry, BuildsItsNameDocumentsItsOptionsAndAddsTheFirstScan)
     const std::string block = entry.options.substr(0, entry.options.find(':'));
     EXPECT_NE(std::find(lister.blocks.begin(), lister.blocks.end(), block), lister.blocks.end()) << entry.options;
   }
-  // built by name (also through make_keyframe_policy); the first scan is always a keyframe
+  // built by name (also through make_keyframe_policy); the first scan is always a keyframe, except for "none"
+  // (a keyframe-free map), which never adds one
   const std::unique_ptr<KeyframePolicy> policy = make_keyframe_policy(GetParam(), KeyframePolicyConfigs{});
   EXPECT_EQ(policy->name(), GetParam());
   const KeyframeDecision first = policy->decide(Iso3d::Identity(), ScanStats{}, {});
+  if (GetParam() == NoKeyframePolicy::kName) {
+    EXPECT_FALSE(first.add);
+    return;
+  }
   EXPECT_TRUE(first.add);
   EXPECT_STREQ(first.reason, "first");
 }

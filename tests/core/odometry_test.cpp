@@ -322,6 +322,47 @@ TEST_P(OdometryPolicies, TracksTheSyntheticRoomSequence) {
 
 INSTANTIATE_TEST_SUITE_P(Baselines, OdometryPolicies, ::testing::Values("fixed", "dlio_adaptive"));
 
+// the keyframe-free map (FAST-LIO2's rules, local_map.hpp): no keyframes, the map grows with the scans, the
+// estimate as good as with keyframes; a cube small enough to move inside the room deletes what it leaves
+TEST(OdometryMovingCube, TracksTheSyntheticRoomSequenceWithoutKeyframes) {
+  for (const double cube_side : {1000.0, 14.0}) {
+    OdometryConfig c = test_config("none");
+    c.submap_policy = "moving_cube";
+    c.moving_cube_map.voxel_m = 0.3;
+    c.moving_cube_map.cube_side_m = cube_side;
+    c.moving_cube_map.detection_range_m = 3.0;  // small cube: it moves when the sensor is 4.5 m from a face
+    const SequenceResult r = run_sequence(c, 80, {}, true);
+    for (const ScanRecord& rec : r.records) {
+      EXPECT_TRUE(rec.ok()) << rec.index << ": " << to_string(rec.status) << " " << rec.message;
+      EXPECT_FALSE(rec.keyframe_added);
+      EXPECT_EQ(rec.submap_keyframes, 0);
+      EXPECT_GT(rec.map_bytes, 0u);
+      if (rec.index > 0) {
+        EXPECT_GT(rec.correspondences, 100u);
+      }
+    }
+    EXPECT_EQ(r.keyframes, 0u);
+    // every scan goes into the map at its estimate, so the map carries the estimate's own error (measured:
+    // 1.4 mm; 4.3 mm with the small cube, which deletes the far walls as it moves)
+    EXPECT_LT(r.ate.rmse_m, cube_side > 100 ? 0.005 : 0.01) << cube_side;
+    EXPECT_LT(r.ate.rotation_rmse_deg, 0.05) << cube_side;
+    // the map's bytes grow as it fills
+    EXPECT_GT(r.records.back().map_bytes, r.records.front().map_bytes);
+  }
+}
+
+TEST(OdometryMovingCube, NoKeyframesNeedsAPolicyWithItsOwnMap) {
+  OdometryConfig c = test_config("none");
+  c.submap_policy = "dlio";
+  try {
+    Odometry odom(c);
+    FAIL() << "no error";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("odometry.keyframe_policy: 'none'"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("moving_cube"), std::string::npos) << e.what();
+  }
+}
+
 // deskewing matters at 1 rad/s: without it the error grows several times
 TEST(Odometry, DeskewLowersTheError) {
   OdometryConfig c = test_config("dlio_adaptive");

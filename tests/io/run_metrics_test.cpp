@@ -66,7 +66,7 @@ TEST_F(RunMetricsTest, AKfsimRunsMetricsReadAndWrittenAgainAreTheSameBytes) {
     const RunMetrics m = read_run_metrics(file);
     ASSERT_FALSE(m.strategies.empty()) << file;
     write_metrics(dir_ / "metrics.json", m);
-    // written again it is the same bytes (an older file: those of its kfsim-run-5 form)
+    // written again it is the same bytes (an older file: those of its kfsim-run-6 form)
     EXPECT_EQ(read(dir_ / "metrics.json"), metrics_text(upgraded_run_metrics(nlohmann::json::parse(read(file)))))
         << file;
     write_metrics(dir_ / "strategy.json", m.strategies.front().metrics);
@@ -86,11 +86,12 @@ TEST_F(RunMetricsTest, AnOlderFileReadsWithTheLaterBlocksNullAndARun5FileMustHav
   EXPECT_FALSE(m.strategies.front().metrics.degenerate_stretches.has_value());
   EXPECT_FALSE(m.strategies.front().metrics.corridor.has_value());
   EXPECT_FALSE(m.strategies.front().metrics.descriptor_overlap.has_value());
-  // the same content labelled kfsim-run-5 lacks the new keys: an error naming the key
+  EXPECT_FALSE(m.strategies.front().metrics.map_check.has_value());
+  // the same content labelled kfsim-run-6 lacks the new keys: an error naming the key
   j["format"] = kRunMetricsFormat;
   try {
     (void)run_metrics_from_json(j, "new");
-    FAIL() << "a kfsim-run-5 file without degenerate_stretches was read";
+    FAIL() << "a kfsim-run-6 file without degenerate_stretches was read";
   } catch (const ConfigError& e) {
     EXPECT_NE(std::string(e.what()).find("degenerate_stretches: missing"), std::string::npos) << e.what();
   }

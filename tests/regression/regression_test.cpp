@@ -128,5 +128,6 @@ TEST_P(Regression, RunMatchesItsBaseline) {
 INSTANTIATE_TEST_SUITE_P(Scenarios, Regression,
                          ::testing::Values(Case{"forest", false}, Case{"campus", false},
                                            Case{"hallway_featureless", true}, Case{"hallway_sparse", false},
-                                           Case{"hallway_remap", false}),
+                                           Case{"hallway_remap", false}, Case{"mission_forest", false},
+                                           Case{"mission_out_and_back", false}, Case{"mission_campus", false}),
                          [](const ::testing::TestParamInfo<Case>& p) { return std::string(p.param.name); });

@@ -302,19 +302,54 @@ lidar: {model: os0-32, columns: 512, rate_hz: 10}
 
 using kf::test::without_timing;
 
-// the same scenario with 1 and 2 LiDAR threads: identical estimates and metrics apart from timing
+// the same scenario with 1 and 2 LiDAR threads, the strategies one after another or two at once: identical
+// estimates and metrics apart from timing
 TEST_F(KfsimTest, RunIsReproducibleAcrossThreadCounts) {
   write("rep.yaml", two_strategies("forest"));
+  write("rep_parallel.yaml", two_strategies("forest") + "strategy_threads: 2\n");
   const Result one = kfsim("run " + path("rep.yaml") + " --out " + path("rep1") + " --threads 1");
-  const Result two = kfsim("run " + path("rep.yaml") + " --out " + path("rep2") + " --threads 2");
+  const Result two = kfsim("run " + path("rep_parallel.yaml") + " --out " + path("rep2") + " --threads 2");
   ASSERT_EQ(one.code, 0) << one.output;
   ASSERT_EQ(two.code, 0) << two.output;
   for (const char* f : {"dlio/estimate_tum.txt", "paper/estimate_tum.txt", "groundtruth_tum.txt", "paper/descriptors.bin"})
     EXPECT_EQ(read_text(dir_ / "rep1" / f), read_text(dir_ / "rep2" / f)) << f;
   nlohmann::json a = without_timing(read_json(dir_ / "rep1/metrics.json"));
   nlohmann::json b = without_timing(read_json(dir_ / "rep2/metrics.json"));
-  a["scenario"].erase("threads"), b["scenario"].erase("threads");
+  for (const char* key : {"threads", "strategy_threads"}) a["scenario"].erase(key), b["scenario"].erase(key);
   EXPECT_EQ(a, b) << nlohmann::json::diff(a, b).dump(1);
+}
+
+// the keyframe-free map beside a keyframe strategy, both maps judged on the true scene (map_check): close to the
+// true surfaces, covering part of what the sensor saw; the keyframe-free map keeps no keyframes but has bytes
+TEST_F(KfsimTest, RunJudgesEachMapOnTheTrueSceneAndRunsTheKeyframeFreeMap) {
+  write("map.yaml", "duration: 4.0\nscene: {type: forest}\nlidar: {model: os0-32, columns: 512, rate_hz: 10}\n"
+                    "map_check: {enabled: true, voxel: 0.5}\n"
+                    "strategies:\n"
+                    "  - {name: dlio, odometry: {front_end: dlio, keyframe_policy: dlio_adaptive}}\n"
+                    "  - {name: cube, odometry: {front_end: dlio, keyframe_policy: none, "
+                    "submap_policy: moving_cube}}\n");
+  const Result r = kfsim("run " + path("map.yaml") + " --out " + path("map"));
+  ASSERT_EQ(r.code, 0) << r.output;
+  const auto m = read_json(dir_ / "map/metrics.json");
+  for (const auto& s : m["strategies"]) {
+    SCOPED_TRACE(s["name"].get<std::string>());
+    const auto& check = s["metrics"]["map_check"];
+    ASSERT_TRUE(check.is_object()) << s["metrics"];
+    EXPECT_GT(check["seen_voxels"].get<int>(), 1000);
+    const auto& dense = check["dense"];
+    EXPECT_GT(dense["points"].get<int>(), 1000);
+    EXPECT_LT(dense["mean_m"].get<double>(), 0.05);  // a 4 s drive: millimetres of error, centimetres of blur
+    EXPECT_LT(dense["p95_m"].get<double>(), 0.15);
+    EXPECT_GT(dense["coverage"].get<double>(), 0.2);
+    EXPECT_LE(dense["coverage"].get<double>(), 1.0);
+    EXPECT_TRUE(check["summary_75"].is_null());  // a handful of keyframes
+  }
+  const auto& cube = m["strategies"][1]["metrics"];
+  EXPECT_EQ(cube["keyframes"]["count"], 0);
+  EXPECT_EQ(cube["map_check"]["dense"]["keyframes"], 0);
+  EXPECT_GT(cube["odometry_map_bytes"].get<double>(), 1e6);
+  EXPECT_TRUE(cube["submap_keyframes"]["mean"].is_null());
+  EXPECT_NE(read_text(dir_ / "map/comparison.md").find("map MB"), std::string::npos);
 }
 
 // --only runs a subset of the strategies on the same scans: the same estimate as in the full run; a name that is

@@ -334,6 +334,110 @@ TEST(Forest, KilometreLoopStaysBounded) {
   expect_route_drivable(s, kRouteClearance);
 }
 
+// ---- mission trails ----
+
+/// Signed curvature at each inner waypoint of a polyline (turn angle over the mean of the two legs) [1/m].
+std::vector<double> curvatures(const std::vector<Vec2d>& w, bool closed) {
+  std::vector<double> out;
+  const int n = static_cast<int>(w.size());
+  for (int i = closed ? 0 : 1; i < (closed ? n : n - 1); ++i) {
+    const Vec2d a = w[static_cast<size_t>((i - 1 + n) % n)], b = w[static_cast<size_t>(i)],
+                c = w[static_cast<size_t>((i + 1) % n)];
+    const Vec2d u = b - a, v = c - b;
+    out.push_back(std::atan2(u.x() * v.y() - u.y() * v.x(), u.dot(v)) / (0.5 * (u.norm() + v.norm())));
+  }
+  return out;
+}
+
+/// Whether segments ab and cd cross (proper intersection).
+bool crosses(const Vec2d& a, const Vec2d& b, const Vec2d& c, const Vec2d& d) {
+  auto side = [](const Vec2d& p, const Vec2d& q, const Vec2d& r) {
+    const Vec2d u = q - p, v = r - p;
+    return u.x() * v.y() - u.y() * v.x();
+  };
+  return side(a, b, c) * side(a, b, d) < 0 && side(c, d, a) * side(c, d, b) < 0;
+}
+
+bool self_crossing(const Route& route) {
+  const auto legs = route_legs(route);
+  for (size_t i = 0; i < legs.size(); ++i)
+    for (size_t j = i + 2; j < legs.size(); ++j) {
+      if (i == 0 && j + 1 == legs.size() && route.mode == RouteMode::Loop) continue;  // the closing neighbours
+      if (crosses(legs[i].first, legs[i].second, legs[j].first, legs[j].second)) return true;
+    }
+  return false;
+}
+
+// the mission loop: the asked length, closed, drivable, never crossing itself, and not a circle: straights and
+// turns of varying radius (a circle of that length has one curvature, 2 pi / L, everywhere)
+TEST(Forest, MissionLoopHasItsLengthStraightsAndTurnsOfVaryingRadius) {
+  for (std::uint64_t seed : {1, 2, 3}) {
+    ForestConfig config;
+    config.trail = "closed_curve";
+    config.trail_length = 2300.0;
+    config.tree_density = 0.005;  // the trail's shape is the point here; objects only for clearance
+    config.undergrowth_density = 0.0;
+    const Scene s = make_forest(config, seed);
+    EXPECT_EQ(s.route.mode, RouteMode::Loop);
+    EXPECT_NEAR(s.route.length(), config.trail_length, 0.002 * config.trail_length) << seed;
+    expect_route_drivable(s, kRouteClearance);
+    EXPECT_FALSE(self_crossing(s.route)) << seed;
+    const std::vector<double> k = curvatures(s.route.waypoints, true);
+    const double circle = 2 * M_PI / config.trail_length;
+    std::vector<double> turning;  // |curvature| of the waypoints on turns
+    double straight = 0;
+    for (double ki : k) std::abs(ki) < 1e-6 ? straight += 1 : (turning.push_back(std::abs(ki)), 0.0);
+    EXPECT_GT(straight / k.size(), 0.15) << seed;  // straights
+    ASSERT_FALSE(turning.empty());
+    const auto [lo, hi] = std::minmax_element(turning.begin(), turning.end());
+    EXPECT_GT(*hi, 3 * circle) << seed;    // turns much tighter than the circle's
+    EXPECT_GT(*hi / *lo, 3.0) << seed;     // of varying radius
+    // about the origin, at radii that vary by more than a wobble
+    double r_min = 1e9, r_max = 0;
+    for (const Vec2d& w : s.route.waypoints) r_min = std::min(r_min, w.norm()), r_max = std::max(r_max, w.norm());
+    EXPECT_GT(r_max / r_min, 1.3) << seed;
+  }
+}
+
+// the winding out-and-back: the asked length one way, driven out and back, always heading +x within 55 degrees
+// (so it never crosses itself), centred on the origin
+TEST(Forest, WindingOutAndBackHasItsLengthAndNeverTurnsBack) {
+  for (std::uint64_t seed : {1, 2}) {
+    ForestConfig config;
+    config.trail = "out_and_back";
+    config.trail_length = 3100.0;
+    config.tree_density = 0.005;
+    config.undergrowth_density = 0.0;
+    const Scene s = make_forest(config, seed);
+    EXPECT_EQ(s.route.mode, RouteMode::OutAndBack);
+    EXPECT_NEAR(s.route.length(), config.trail_length, 0.002 * config.trail_length) << seed;
+    expect_route_drivable(s, kRouteClearance);
+    const auto& w = s.route.waypoints;
+    for (size_t i = 1; i < w.size(); ++i) {
+      const Vec2d d = w[i] - w[i - 1];
+      ASSERT_GT(d.x(), 0.0) << seed << " " << i;
+      EXPECT_LE(std::abs(std::atan2(d.y(), d.x())), 55.0 * M_PI / 180 + 1e-9);
+    }
+    Vec2d lo = w.front(), hi = lo;
+    for (const Vec2d& p : w) lo = lo.cwiseMin(p), hi = hi.cwiseMax(p);
+    EXPECT_LT((0.5 * (lo + hi)).norm(), 1e-6);
+    const std::vector<double> k = curvatures(w, false);
+    EXPECT_GT(std::count_if(k.begin(), k.end(), [](double ki) { return std::abs(ki) < 1e-6; }), k.size() / 6);
+  }
+}
+
+TEST(Forest, UnknownTrailIsAnErrorNamingTheFieldAndTheShapes) {
+  ForestConfig config;
+  config.trail = "spiral";
+  try {
+    make_forest(config, 1);
+    FAIL() << "no error";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_EQ(std::string(e.what()),
+              "scene.forest.trail: 'spiral' is not one of \"loop\", \"closed_curve\", \"out_and_back\"");
+  }
+}
+
 // ---- hallway ----
 
 TEST(Hallway, FeaturelessIsATubeWhoseNormalsArePerpendicularToX) {
@@ -600,6 +704,20 @@ TEST(Hallway, FlatStraightCorridorsAreBitIdenticalToBeforeBendsAndRoughness) {
   featured.closed_end = true;
   EXPECT_EQ(geometry_hash(make_hallway(plain, 1)), 0xbc0a547226bd96ecull);
   EXPECT_EQ(geometry_hash(make_hallway(featured, 2)), 0x1c455e3a71e5e0b7ull);
+}
+
+TEST(Forest, LoopTrailsAreBitIdenticalToBeforeMissionTrails) {
+  // the hashes of the generator before the mission trails came (its segment grid must find the same nearest
+  // segments as the old angular window): the default, a 1 km loop, and a denser, larger one
+  ForestConfig one_km;
+  one_km.loop_radius = 1000.0 / (2 * M_PI);
+  ForestConfig dense;
+  dense.tree_density = 0.05;
+  dense.extent = 200;
+  dense.loop_radius = 80;
+  EXPECT_EQ(geometry_hash(make_forest(ForestConfig{}, 11)), 0x13b1f8b14b900d94ull);
+  EXPECT_EQ(geometry_hash(make_forest(one_km, 3)), 0xed417175e96e6ecfull);
+  EXPECT_EQ(geometry_hash(make_forest(dense, 7)), 0xcd8ab1d97bb45a6dull);
 }
 
 TEST(Hallway, CorridorsWithoutCornersAreBitIdenticalToBeforeCorners) {

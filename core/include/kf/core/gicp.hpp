@@ -45,6 +45,7 @@
 /// iteration, and it is then held where plain GICP might have pulled it in.
 
 #include "kf/core/geometry.hpp"
+#include "kf/core/local_map.hpp"
 #include "kf/core/point_cloud.hpp"
 
 #include <Eigen/Core>
@@ -178,6 +179,13 @@ struct KeyframeTarget {
 /// Keyframes with empty clouds are skipped; no points in any is kEmptyTarget.
 GicpResult align_gicp(const PointCloud& source, std::span<const KeyframeTarget> targets,
                       const Iso3d& T_world_source_guess, const GicpConfig& config = {});
+
+/// Aligns @p source against the moving-cube map (local_map.hpp): each source point q_world = T a is matched to the
+/// map's nearest live point within max_correspondence_distance_m, with the covariance it was inserted with. Same
+/// factor, reduction and iteration as the merged align_gicp. An empty map is kEmptyTarget. The result's
+/// T_target_source is T_world_source.
+GicpResult align_gicp(const PointCloud& source, const MovingCubeMap& map, const Iso3d& T_world_source_guess,
+                      const GicpConfig& config = {});
 
 /// Result of hessian_tt.
 struct HessianTtResult {

@@ -94,6 +94,15 @@ class FixedDistanceKeyframePolicy final : public KeyframePolicy {
   FixedDistanceKeyframeConfig config_;
 };
 
+/// No keyframes at all: for a keyframe-free map (the "moving_cube" submap policy, local_map.hpp), which keeps its
+/// own map of every scan. The odometry refuses it with a submap policy that aligns against keyframes.
+class NoKeyframePolicy final : public KeyframePolicy {
+ public:
+  KeyframeDecision decide(const Iso3d&, const ScanStats&, const std::vector<KeyframeInfo>&) override { return {}; }
+  static constexpr const char* kName = "none";
+  const char* name() const override { return kName; }
+};
+
 /// DLIO keyframe rule options (Chen, Nemiroff, Lopez 2023; defaults as in DLIO's cfg and DESIGN.md).
 struct DlioKeyframeConfig {
   bool adaptive = true;            ///< threshold = clamp(spaciousness, min, max); false: threshold = distance_m
@@ -260,7 +269,8 @@ struct KeyframePolicyConfigs {
 
 /// The keyframe policy table: name, description, options and factory of each (registry.hpp).
 using KeyframePolicyRegistry = Registry<std::unique_ptr<KeyframePolicy>(const KeyframePolicyConfigs&)>;
-/// The table, in order "fixed", "dlio_adaptive", "descriptor"; add() registers another policy (tests, extensions).
+/// The table, in order "fixed", "dlio_adaptive", "descriptor", "none"; add() registers another policy (tests,
+/// extensions).
 KeyframePolicyRegistry& keyframe_policies();
 /// keyframe_policies().names().
 const std::vector<std::string>& keyframe_policy_names();

@@ -8,10 +8,11 @@
 ///     2. preprocess: drop invalid points and the vehicle footprint, voxel downsample, kd-tree, covariances
 ///     3. descriptor phi(E) of the deskewed scan (descriptor.hpp)
 ///     4. submap: the submap policy (submap_policies.hpp: DLIO's, or Alg. 2) picks keyframes for this scan;
-///        SubmapBuilder merges them (cached while the set is unchanged)
+///        SubmapBuilder merges them (cached while the set is unchanged). A keyframe-free policy (moving_cube)
+///        instead moves its map's cube with the predicted pose, and the scan is aligned against that map
 ///     5. align: GICP scan-to-submap from the prediction; returns H, H_tt, lambda_min and its eigenvector (the
 ///        first usable scan becomes the first keyframe at the IMU-initialised pose: gravity aligned, zero yaw)
-///     6. update: pose, velocity and biases from the alignment
+///     6. update: pose, velocity and biases from the alignment (and a keyframe-free map takes the aligned scan)
 ///     7. keyframe: degeneracy d (degeneracy.hpp), then the keyframe policy (keyframe_policies.hpp: the DLIO
 ///        baselines, or Alg. 1) decides; KeyframeStore keeps the scan, its pose and its descriptor
 ///
@@ -104,6 +105,7 @@ struct OdometryConfig {
   std::string submap_policy = "dlio";             ///< one of submap_policy_names()
   DlioSubmapConfig dlio_submap;                   ///< options of "dlio" (knn + convex + concave hull keyframes)
   SubmodularSubmapConfig submodular_submap;       ///< options of "submodular" (Alg. 2)
+  MovingCubeMapConfig moving_cube_map;            ///< options of "moving_cube" (keyframe-free, local_map.hpp)
   DegeneracyConfig degeneracy;       ///< smoothing of spaciousness and density, the degenerate flag
 
   bool deskew = true;                ///< deskew points to the scan stamp with the predicted motion
@@ -150,6 +152,7 @@ struct OdometryConfig {
     v.choice("submap_policy", submap_policy, submap_policy_names());
     v.sub("dlio_submap", dlio_submap);
     v.sub("submodular_submap", submodular_submap);
+    v.sub("moving_cube_map", moving_cube_map);
     v.sub("degeneracy", degeneracy);
     v.flag("deskew", deskew);
     v.flag("use_imu", use_imu);
@@ -218,9 +221,9 @@ class Odometry {
   const KeyframeStore& keyframes() const { return store_; }
   /// Exact bytes held by keyframes (KeyframeStore::total_bytes) [B].
   std::size_t keyframe_bytes() const { return store_.total_bytes(); }
-  /// Bytes the odometry holds for its map: keyframe_bytes() plus the merged submap's buffers [B] (the IMU buffer,
-  /// the records and the trajectory are not counted).
-  std::size_t map_bytes() const { return store_.total_bytes() + submap_builder_.bytes(); }
+  /// Bytes the odometry holds for its map: keyframe_bytes() plus the merged submap's buffers, plus a keyframe-free
+  /// policy's own map (MovingCubeMap::bytes) [B] (the IMU buffer, the records and the trajectory are not counted).
+  std::size_t map_bytes() const;
   /// Current IMU state (at the last scan's stamp).
   const ImuState& imu_state() const { return state_; }
   const OdometryConfig& config() const { return config_; }
@@ -251,7 +254,7 @@ class Odometry {
   std::vector<Vec3d> deskew(const Input& input, const Predicted& predicted) const;
   Preprocessed preprocess_scan(const std::vector<Vec3d>& points_sensor) const;
   Submap select_submap(const PreparedCloud& scan, const Predicted& predicted, int index);
-  Alignment align(const PreparedCloud& scan, const PreparedCloud& submap, const Predicted& predicted) const;
+  Alignment align(const PreparedCloud& scan, const Submap& submap, const Predicted& predicted) const;
   void update_state(const Predicted& predicted, const Iso3d& T_world_sensor, TimeNs stamp);
   Degeneracy assess_degeneracy(const Preprocessed& scan, const Alignment& alignment, bool usable, bool aligned);
   KeyframeChoice decide_keyframe(TimeNs stamp, const Alignment& alignment, const Degeneracy& degeneracy,

@@ -8,6 +8,7 @@
 #include "kf/core/geometry.hpp"
 #include "kf/core/gicp.hpp"
 #include "kf/core/keyframe_store.hpp"
+#include "kf/core/local_map.hpp"
 #include "kf/core/registry.hpp"
 #include "kf/core/submap_generation.hpp"
 
@@ -52,6 +53,10 @@ class SubmapPolicy {
   virtual SubmapSelection select(const SubmapQuery& query, const KeyframeStore& store) = 0;
   /// Name for reports and configuration (its entry's in submap_policies()).
   virtual const char* name() const = 0;
+  /// A keyframe-free policy's own map, which the odometry aligns against and inserts every aligned scan into
+  /// instead of asking select() (nullptr: the policy selects keyframes).
+  virtual MovingCubeMap* local_map() { return nullptr; }
+  const MovingCubeMap* local_map() const { return const_cast<SubmapPolicy*>(this)->local_map(); }
 };
 
 
@@ -185,6 +190,25 @@ class SubmodularSubmapPolicy final : public SubmapPolicy {
 };
 
 // ---------------------------------------------------------------------------------------------------------------
+// keyframe-free
+
+/// FAST-LIO2's map rules with our registration (local_map.hpp): no keyframes; the odometry moves the cube with
+/// the predicted pose, aligns the scan against the map and inserts the aligned scan (src/laserMapping.cpp's order:
+/// lasermap_fov_segment, the update, map_incremental). select() is never asked and returns nothing. Use with
+/// keyframe_policy "none".
+class MovingCubeSubmapPolicy final : public SubmapPolicy {
+ public:
+  explicit MovingCubeSubmapPolicy(const MovingCubeMapConfig& config = {}) : map_(config) {}
+  SubmapSelection select(const SubmapQuery&, const KeyframeStore&) override { return {}; }
+  MovingCubeMap* local_map() override { return &map_; }
+  static constexpr const char* kName = "moving_cube";
+  const char* name() const override { return kName; }
+
+ private:
+  MovingCubeMap map_;
+};
+
+// ---------------------------------------------------------------------------------------------------------------
 // the name table
 
 /// Options of every submap policy.
@@ -192,11 +216,12 @@ struct SubmapPolicyConfigs {
   DlioSubmapConfig dlio;
   SubmodularSubmapConfig submodular;
   GicpConfig gicp;  ///< the alignment's settings (Alg. 2 matches points as GICP will)
+  MovingCubeMapConfig moving_cube;
 };
 
 /// The submap policy table: name, description, options and factory of each (registry.hpp).
 using SubmapPolicyRegistry = Registry<std::unique_ptr<SubmapPolicy>(const SubmapPolicyConfigs&)>;
-/// The table, in order "dlio", "submodular"; add() registers another policy (tests, extensions).
+/// The table, in order "dlio", "submodular", "moving_cube"; add() registers another policy (tests, extensions).
 SubmapPolicyRegistry& submap_policies();
 /// submap_policies().names().
 const std::vector<std::string>& submap_policy_names();

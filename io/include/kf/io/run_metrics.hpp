@@ -7,7 +7,8 @@
 /// read and written again is the same bytes. A figure without data (no RPE segment, no aligned scan, no ground
 /// truth) is an empty optional, written as null.
 /// Formats: kfsim-run-4 added each strategy's "degenerate_stretches" and "corridor", kfsim-run-5 its
-/// "descriptor_overlap"; an older file (and a strategy's file without them) is read with the keys it lacks null.
+/// "descriptor_overlap", kfsim-run-6 its "map_check"; an older file (and a strategy's file without them) is read
+/// with the keys it lacks null.
 
 #include <nlohmann/json.hpp>
 
@@ -23,7 +24,7 @@
 namespace kf::io {
 
 /// The format a run's metrics.json carries in "format".
-inline constexpr const char* kRunMetricsFormat = "kfsim-run-5";
+inline constexpr const char* kRunMetricsFormat = "kfsim-run-6";
 
 /// Summary of one per-scan time (core's TimeStats) [ms].
 struct TimeSummary {
@@ -235,6 +236,52 @@ struct DescriptorOverlapMetrics {
   }
 };
 
+/// One map judged on the true scene (sim/surface_distance.hpp): its points' distance to the true surfaces and its
+/// share of the voxels the sensor saw.
+struct MapAccuracyEntry {
+  int keyframes = 0;                               ///< keyframes in the map (0: a keyframe-free map)
+  std::size_t points = 0;                          ///< map points judged
+  std::size_t bytes = 0;                           ///< what the map holds (its keyframes' bytes, or the map's) [B]
+  double mean_m = 0.0;                             ///< mean distance to the nearest true surface (capped) [m]
+  double p95_m = 0.0;                              ///< its 95th percentile [m]
+  std::size_t far_points = 0;                      ///< points at or beyond the cap
+  std::size_t covered_voxels = 0;                  ///< seen voxels holding a map point
+  double coverage = 0.0;                           ///< covered / seen voxels
+  double seconds = 0.0;                            ///< summaries: the summarizer's wall time [s] (0 for the dense map)
+  template <class V> void fields(V& v) {
+    v.num("keyframes", keyframes, "");
+    v.num("points", points, "");
+    v.num("bytes", bytes, "B");
+    v.num("mean_m", mean_m, "m");
+    v.num("p95_m", p95_m, "m");
+    v.num("far_points", far_points, "");
+    v.num("covered_voxels", covered_voxels, "");
+    v.num("coverage", coverage, "");
+    v.num("seconds", seconds, "s");
+  }
+};
+
+/// The strategy's map against the true scene (scenario map_check): the dense map (every keyframe at its estimated
+/// pose, or a keyframe-free map's points) and, where there are more keyframes, Alg. 3 summaries of 75 and 300.
+struct MapCheckMetrics {
+  double voxel_m = 0.0;                            ///< coverage voxel edge [m]
+  double max_m = 0.0;                              ///< distance cap [m]
+  std::size_t seen_voxels = 0;                     ///< voxels holding a true return of any scan
+  std::string summarizer;                          ///< the summaries' method
+  MapAccuracyEntry dense;
+  std::optional<MapAccuracyEntry> summary_75;      ///< empty with 75 keyframes or fewer
+  std::optional<MapAccuracyEntry> summary_300;     ///< empty with 300 keyframes or fewer
+  template <class V> void fields(V& v) {
+    v.num("voxel_m", voxel_m, "m");
+    v.num("max_m", max_m, "m");
+    v.num("seen_voxels", seen_voxels, "");
+    v.text("summarizer", summarizer);
+    v.sub("dense", dense);
+    v.opt_sub("summary_75", summary_75);
+    v.opt_sub("summary_300", summary_300);
+  }
+};
+
 /// One strategy's run scored against ground truth: DIR/NAME/metrics.json.
 struct StrategyMetrics {
   std::optional<AteBlock> ate;                     ///< empty without ground truth
@@ -256,6 +303,7 @@ struct StrategyMetrics {
   std::optional<DegenerateStretchMetrics> degenerate_stretches;  ///< empty without ground truth
   std::optional<CorridorMetrics> corridor;         ///< empty without ground truth or a degenerate axis
   std::optional<DescriptorOverlapMetrics> descriptor_overlap;  ///< empty without the simulation's true scans
+  std::optional<MapCheckMetrics> map_check;        ///< empty unless the scenario's map_check is on (a simulation)
 
   /// Timing column @p part's summary ("total", "alignment", ...; time_ms's key), or null when it was not timed.
   const TimeSummary* time(const std::string& part) const {
@@ -282,6 +330,7 @@ struct StrategyMetrics {
     v.opt_sub("degenerate_stretches", degenerate_stretches);
     v.opt_sub("corridor", corridor);
     v.opt_sub("descriptor_overlap", descriptor_overlap);
+    v.opt_sub("map_check", map_check);
   }
 };
 
@@ -350,7 +399,7 @@ StrategyMetrics strategy_metrics_from_json(const nlohmann::json& j, const std::s
 /// A run's metrics from JSON (an older document upgraded first); @p source names it in errors. Throws
 /// ConfigError naming the key path.
 RunMetrics run_metrics_from_json(const nlohmann::json& j, const std::string& source);
-/// A kfsim-run-3 or kfsim-run-4 document as the kfsim-run-5 one it reads as (format, and the added keys null);
+/// A kfsim-run-3, -4 or -5 document as the kfsim-run-6 one it reads as (format, and the added keys null);
 /// any other document unchanged.
 nlohmann::json upgraded_run_metrics(const nlohmann::json& j);
 

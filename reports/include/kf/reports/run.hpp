@@ -111,8 +111,10 @@ io::DescriptorOverlapMetrics descriptor_overlap(const io::DescriptorFile& descri
 /// (bag_run.hpp), so both are scored and written by the same code.
 class StrategyRun {
  public:
-  /// @p strategies with their odometry configuration as run (extrinsic set).
-  explicit StrategyRun(std::vector<sim::Strategy> strategies);
+  /// @p strategies with their odometry configuration as run (extrinsic set); up to @p threads of them register
+  /// each scan at once (1: one after another; <= 0: all hardware threads). Exact for any count: a strategy's
+  /// estimate depends on its own state only; only the measured times change.
+  explicit StrategyRun(std::vector<sim::Strategy> strategies, int threads = 1);
   /// Every strategy registers @p scan with @p imu (samples since the previous scan, time order).
   void add_scan(const OdometryScan& scan, std::span<const ImuSample> imu);
   /// Ground-truth T_world_sensor at a scan stamp (none at all: the run is reported without ATE and RPE).
@@ -127,6 +129,12 @@ class StrategyRun {
     overlap_every_ = every;
   }
 
+  /// Judges every strategy's map with @p check when writing (metrics map_check; a simulation with map_check on).
+  /// check gets T_truth_estimate, which places the estimate's world frame in the true one by the first scan with
+  /// both (the map as the robot built it, started at its true pose: drift shows as map error).
+  using MapCheck = std::function<io::MapCheckMetrics(const Odometry&, const Iso3d& T_truth_estimate)>;
+  void set_map_check(MapCheck check) { map_check_ = std::move(check); }
+
   /// Scores every strategy and writes the folder @p out (layout above; replaced only with @p force, and only if
   /// it is a kfsim output) under DIR.partial-PID, then swaps it into place. @p header holds what the input adds
   /// to metrics.json (format, scenario, vehicle, input, failures so far, wall_seconds); this adds the
@@ -138,11 +146,13 @@ class StrategyRun {
  private:
   std::vector<sim::Strategy> strategies_;
   std::vector<std::unique_ptr<Odometry>> odometries_;
+  int threads_ = 1;  // strategies registering a scan at once
   std::vector<StampedPose> ground_truth_;
   AxisField degenerate_axis_;  // empty: the scene has none
   std::vector<MemorySample> memory_;  // after each scan, for memory.csv
   std::vector<OverlapSample> overlap_;  // empty: no descriptor_overlap (a bag has no true scans)
   int overlap_every_ = 0;
+  MapCheck map_check_;  // empty: no map check
 };
 
 /// Runs @p scenario and writes the folder @p out (replaced only with @p force, and only if it is a kfsim

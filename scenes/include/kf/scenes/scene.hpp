@@ -5,6 +5,7 @@
 /// z up. Generators are pure functions of (config, seed).
 
 #include <Eigen/Geometry>
+#include <array>
 #include <cstdint>
 #include <optional>
 #include <string>
@@ -130,9 +131,20 @@ struct Scene {
 
 // ---- generator configurations (defaults give a short scene that runs quickly) ----
 
+/// The forest trail shapes (ForestConfig::trail).
+inline constexpr std::array<const char*, 3> kForestTrailNames = {"loop", "closed_curve", "out_and_back"};
+
 struct ForestConfig {
-  double extent = 80.0;              ///< square side of the forest [m]
-  double loop_radius = 25.0;         ///< mean radius of the trail loop [m]; up to ~2000 for kilometre loops
+  double extent = 80.0;              ///< square side of the forest [m] (grown to hold the trail)
+  /// The trail, which is the route: "loop", a circle of loop_radius with a slight wobble (a few percent);
+  /// "closed_curve", a mission loop of trail_length: a star-shaped polygon of 9 corners at seeded angles and
+  /// radii, joined by straights and rounded by fillets of seeded size (straights of varying length, turns of
+  /// varying radius; about a third of its length is straight); "out_and_back", a winding trail of trail_length
+  /// one way (driven out and back, so twice that): 12 legs of seeded length swinging 20-55 degrees left and right
+  /// of +x, rounded the same way, never crossing itself. Both are centred on the origin.
+  std::string trail = "loop";
+  double loop_radius = 25.0;         ///< trail "loop": mean radius [m]; up to ~2000 for kilometre loops
+  double trail_length = 2300.0;      ///< trails "closed_curve" (the loop) and "out_and_back" (one way): length [m]
   double trail_width = 3.0;          ///< clear width along the trail [m]
   double tree_density = 0.04;        ///< trees per square metre
   double trunk_radius_mean = 0.18;   ///< [m]
@@ -147,7 +159,9 @@ struct ForestConfig {
 
   template <class V> void fields(V& v) {
     v.num("extent", extent, 20.0, 5000.0, "m");
+    v.choice("trail", trail, kForestTrailNames);
     v.num("loop_radius", loop_radius, 5.0, 2000.0, "m");
+    v.num("trail_length", trail_length, 100.0, 20000.0, "m");
     v.num("trail_width", trail_width, 2.0, 20.0, "m");
     v.num("tree_density", tree_density, 0.0, 1.0, "1/m^2");
     v.num("trunk_radius_mean", trunk_radius_mean, 0.03, 2.0, "m");

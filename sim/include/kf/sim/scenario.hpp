@@ -31,12 +31,30 @@ struct Strategy {
   }
 };
 
+/// `kfsim run`: judge every strategy's map on the true scene (reports/map_check.hpp, metrics map_check). Off by
+/// default: it keeps the voxels of every true return (about 30 B per voxel) and builds the scene's BVH again.
+struct MapCheckConfig {
+  bool enabled = false;
+  double voxel_m = 0.5;         ///< coverage voxel edge [m]
+  double max_distance_m = 5.0;  ///< distances are capped here [m]
+
+  template <class V> void fields(V& v) {
+    v.flag("enabled", enabled);
+    v.num("voxel", voxel_m, 0.05, 10.0, "m");
+    v.num("max_distance", max_distance_m, 0.1, 100.0, "m");
+  }
+};
+
 /// The top-level configuration; defaults are the built-in default scenario.
 struct Scenario {
   std::string name = "default";  ///< free text, copied into the manifest
   std::uint64_t seed = 1;        ///< master seed for the scene, the vehicle's IMU and the LiDAR noise
   double duration = 5.0;         ///< simulated time [s]
   int threads = 0;               ///< LiDAR worker threads; 0 = all hardware threads (output does not depend on it)
+  /// `kfsim run`: strategies run at once on each scan (0 = all hardware threads). 1, the default, runs them one
+  /// after another, so each one's ms/scan is measured alone; more is exact (each strategy's estimate depends on
+  /// its own state only, so every output but the timings is bit-identical) but their times then share the CPUs
+  int strategy_threads = 1;
   scenes::SceneConfig scene;
   VehicleConfig vehicle;
   ImuConfig imu;
@@ -44,18 +62,21 @@ struct Scenario {
   OdometryConfig odometry;       ///< used by `kfsim run`; its IMU-sensor extrinsic is taken from `vehicle`
   /// `kfsim run` compares these (each starts from `odometry`); empty: one strategy, `odometry` itself
   std::vector<Strategy> strategies;
+  MapCheckConfig map_check;      ///< `kfsim run`: each map judged on the true scene
 
   template <class V> void fields(V& v) {
     v.text("name", name);
     v.num("seed", seed, 0.0, 1.8e19, "");
     v.num("duration", duration, 0.05, 86400.0, "s");
     v.num("threads", threads, 0, 256, "");
+    v.num("strategy_threads", strategy_threads, 0, 256, "");
     v.sub("scene", scene);
     v.sub("vehicle", vehicle);
     v.sub("imu", imu);
     v.sub("lidar", lidar);
     v.sub("odometry", odometry);
     v.list("strategies", strategies, Strategy{"", odometry});
+    v.sub("map_check", map_check);
   }
 };
 
