@@ -12,9 +12,10 @@ scene:
 vehicle: {speed: 1.4, route_mode: scene}
 lidar: {model: os1-128, columns: 1024, rate_hz: 20}
 imu: {rate_hz: 200}
-# every strategy's map judged on the true scene; the strategies run two at once (exact; their ms/scan then share
-# the two cores, so time ratios come from runs with strategy_threads 1)
-map_check: {enabled: true, voxel: 0.5}
+# every strategy's map judged on the true scene and kept (DIR/NAME/keyframes/*.pcd, 12 B per point);
+# the strategies run two at once (exact; their ms/scan then share the two cores, so time ratios come
+# from runs with strategy_threads 1)
+map_check: {enabled: true, voxel: 0.5, keep_clouds: true}
 strategy_threads: 2
 strategies:
   - {name: dlio, odometry: {front_end: dlio, keyframe_policy: dlio_adaptive, submap_policy: dlio}}

@@ -57,7 +57,7 @@ def maps(m):
     print('| strategy | map | keyframes | points | MB | mean distance [m] | p95 [m] | coverage | summary s |')
     print('|---|---|---|---|---|---|---|---|---|')
     for name, key, e, _ in rows:
-        print('| %s | %s | %d | %d | %.1f | %.3f | %.3f | %.1f %% | %.2f |' % (
+        print('| %s | %s | %d | %d | %.1f | %.3f | %.3f | %.1f %% | %.3f |' % (
             name, key, e['keyframes'], e['points'], e['bytes'] / 1e6, e['mean_m'], e['p95_m'], 100 * e['coverage'],
             e['seconds']))
     print()

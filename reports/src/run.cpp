@@ -24,6 +24,7 @@
 #include "kf/sim/dataset.hpp"
 #include "kf/io/output.hpp"
 #include "kf/io/run_metrics.hpp"
+#include "kf/io/scan_folder.hpp"
 #include "kf/sim/simulation.hpp"
 
 namespace kf::reports {
@@ -158,6 +159,26 @@ std::string pose_error_cells(const PoseErrorSample* e) {
   return buf;
 }
 
+namespace {
+
+// the strategy's map in the estimate's frame: one PCD per keyframe (its points at its pose), or the keyframe-free
+// map as map.pcd
+void write_map_clouds(const fs::path& dir, const Odometry& odometry) {
+  fs::create_directories(dir);
+  if (const MovingCubeMap* map = odometry.submap_policy().local_map()) {
+    io::write_file(dir / "map.pcd", io::pcd_xyz_bytes(map->points()));
+    return;
+  }
+  const KeyframeStore& store = odometry.keyframes();
+  for (int id = 0; id < static_cast<int>(store.size()); ++id) {
+    char name[32];
+    std::snprintf(name, sizeof name, "%06d.pcd", id);
+    io::write_file(dir / name, io::pcd_xyz_bytes(keyframe_map_points(store, {id})));
+  }
+}
+
+}  // namespace
+
 // ---------------------------------------------------------------------------------------------------------------
 // the experiment
 
@@ -233,6 +254,7 @@ io::RunMetrics StrategyRun::write(const fs::path& out, bool force, io::RunMetric
     io::write_file(dir / "scans.csv", scans_csv(*odometries_[i], scores[i].pose_errors));
     io::write_descriptors(dir / io::kDescriptorFileName, descriptors[i]);
     io::write_metrics(dir / "metrics.json", scores[i].metrics);
+    if (keep_clouds_) write_map_clouds(dir / "keyframes", *odometries_[i]);
   }
   io::write_file(tmp / "memory.csv", memory_csv(memory_));
   io::write_file(tmp / "comparison.md", comparison_table(m.strategies));
@@ -304,6 +326,7 @@ io::RunMetrics run_experiment(const sim::Scenario& scenario, const fs::path& out
   if (scenario.map_check.enabled) {
     caster = std::make_unique<sim::RayCaster>(scene);
     surfaces = std::make_unique<sim::SurfaceDistance>(scene, *caster);
+    run.keep_map_clouds(scenario.map_check.keep_clouds);
     run.set_map_check([&](const Odometry& odometry, const Iso3d& T_truth_estimate) {
       return check_map(odometry, T_truth_estimate, *surfaces, seen, scenario.map_check.max_distance_m, {}, threads);
     });

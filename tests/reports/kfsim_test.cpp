@@ -323,7 +323,7 @@ TEST_F(KfsimTest, RunIsReproducibleAcrossThreadCounts) {
 // true surfaces, covering part of what the sensor saw; the keyframe-free map keeps no keyframes but has bytes
 TEST_F(KfsimTest, RunJudgesEachMapOnTheTrueSceneAndRunsTheKeyframeFreeMap) {
   write("map.yaml", "duration: 4.0\nscene: {type: forest}\nlidar: {model: os0-32, columns: 512, rate_hz: 10}\n"
-                    "map_check: {enabled: true, voxel: 0.5}\n"
+                    "map_check: {enabled: true, voxel: 0.5, keep_clouds: true}\n"
                     "strategies:\n"
                     "  - {name: dlio, odometry: {front_end: dlio, keyframe_policy: dlio_adaptive}}\n"
                     "  - {name: cube, odometry: {front_end: dlio, keyframe_policy: none, "
@@ -350,6 +350,12 @@ TEST_F(KfsimTest, RunJudgesEachMapOnTheTrueSceneAndRunsTheKeyframeFreeMap) {
   EXPECT_GT(cube["odometry_map_bytes"].get<double>(), 1e6);
   EXPECT_TRUE(cube["submap_keyframes"]["mean"].is_null());
   EXPECT_NE(read_text(dir_ / "map/comparison.md").find("map MB"), std::string::npos);
+  // the maps kept for snapshots: one PCD per keyframe, the keyframe-free map as one; the report draws them
+  EXPECT_TRUE(fs::exists(dir_ / "map/dlio/keyframes/000000.pcd"));
+  const auto clouds = std::distance(fs::directory_iterator(dir_ / "map/dlio/keyframes"), fs::directory_iterator());
+  EXPECT_EQ(static_cast<int>(clouds), m["strategies"][0]["metrics"]["keyframes"]["count"].get<int>());
+  EXPECT_TRUE(fs::exists(dir_ / "map/cube/keyframes/map.pcd"));
+  EXPECT_NE(read_text(dir_ / "map/report.md").find("keyframe clouds"), std::string::npos);
 }
 
 // --only runs a subset of the strategies on the same scans: the same estimate as in the full run; a name that is

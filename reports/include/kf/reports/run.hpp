@@ -134,6 +134,8 @@ class StrategyRun {
   /// both (the map as the robot built it, started at its true pose: drift shows as map error).
   using MapCheck = std::function<io::MapCheckMetrics(const Odometry&, const Iso3d& T_truth_estimate)>;
   void set_map_check(MapCheck check) { map_check_ = std::move(check); }
+  /// Writes each strategy's map as DIR/NAME/keyframes/*.pcd (sim::MapCheckConfig::keep_clouds).
+  void keep_map_clouds(bool keep) { keep_clouds_ = keep; }
 
   /// Scores every strategy and writes the folder @p out (layout above; replaced only with @p force, and only if
   /// it is a kfsim output) under DIR.partial-PID, then swaps it into place. @p header holds what the input adds
@@ -153,6 +155,7 @@ class StrategyRun {
   std::vector<OverlapSample> overlap_;  // empty: no descriptor_overlap (a bag has no true scans)
   int overlap_every_ = 0;
   MapCheck map_check_;  // empty: no map check
+  bool keep_clouds_ = false;
 };
 
 /// Runs @p scenario and writes the folder @p out (replaced only with @p force, and only if it is a kfsim

@@ -37,11 +37,16 @@ struct MapCheckConfig {
   bool enabled = false;
   double voxel_m = 0.5;         ///< coverage voxel edge [m]
   double max_distance_m = 5.0;  ///< distances are capped here [m]
+  /// Also keep each strategy's map in its run folder, as DIR/NAME/keyframes/*.pcd in the estimate's frame (one per
+  /// keyframe, or the keyframe-free map as map.pcd; 12 B per point), so report.md's snapshot and `kfsim render`
+  /// draw the map itself instead of the scene
+  bool keep_clouds = false;
 
   template <class V> void fields(V& v) {
     v.flag("enabled", enabled);
     v.num("voxel", voxel_m, 0.05, 10.0, "m");
     v.num("max_distance", max_distance_m, 0.1, 100.0, "m");
+    v.flag("keep_clouds", keep_clouds);
   }
 };
 
