@@ -12,7 +12,8 @@
 //   BM_SubmapAndAlign/<policy>   the same + align_gicp against the merged submap: steps 4 and 5
 // <policy>: dlio (DLIO's knn + hull rule); alg2 (the paper's Alg. 2, faithful, with the exact bounds test);
 //   alg2_nobounds (the bounds test off: what the bounds test saves); alg2_keep1 (the keep rule at 1 m / 10 deg,
-//   beyond the paper); alg2_pose (objective "pose", beyond the paper); alg2_pose_keep1 (both).
+//   beyond the paper); alg2_pose (objective "pose", beyond the paper); alg2_pose_keep1 (both); alg2_steady (the
+//   policy "submodular_steady": a 300-point sample and the steady rule, beyond the paper).
 // Counters per scan: keyframes (per submap), rebuilt (share of scans whose merged submap was rebuilt), generated
 // (share of scans that ran Alg. 2), queries (Alg. 2's kd-tree searches), evaluations (Alg. 2's gain evaluations).
 // Counts do not depend on the machine; times do: run it on an idle machine.
@@ -92,6 +93,7 @@ std::unique_ptr<SubmapPolicy> make_policy(const std::string& name, const GicpCon
   if (name == "alg2_nobounds") c.submodular.skip_outside_bounds = false;
   if (name == "alg2_keep1" || name == "alg2_pose_keep1") c.submodular.keep_distance_m = 1.0;
   if (name == "alg2_pose" || name == "alg2_pose_keep1") c.submodular.objective = "pose";
+  if (name == "alg2_steady") return make_submap_policy("submodular_steady", c);
   return make_submap_policy("submodular", c);
 }
 
@@ -162,7 +164,8 @@ void BM_SubmapAndAlign(benchmark::State& state, const std::string& name) { run(s
   BENCHMARK_CAPTURE(fn, alg2_nobounds, std::string("alg2_nobounds"))->Unit(benchmark::kMillisecond)->UseRealTime(); \
   BENCHMARK_CAPTURE(fn, alg2_keep1, std::string("alg2_keep1"))->Unit(benchmark::kMillisecond)->UseRealTime();   \
   BENCHMARK_CAPTURE(fn, alg2_pose, std::string("alg2_pose"))->Unit(benchmark::kMillisecond)->UseRealTime();     \
-  BENCHMARK_CAPTURE(fn, alg2_pose_keep1, std::string("alg2_pose_keep1"))->Unit(benchmark::kMillisecond)->UseRealTime();
+  BENCHMARK_CAPTURE(fn, alg2_pose_keep1, std::string("alg2_pose_keep1"))->Unit(benchmark::kMillisecond)->UseRealTime(); \
+  BENCHMARK_CAPTURE(fn, alg2_steady, std::string("alg2_steady"))->Unit(benchmark::kMillisecond)->UseRealTime();
 KF_SUBMAP_BENCH(BM_SubmapStep)
 KF_SUBMAP_BENCH(BM_SubmapAndAlign)
 

@@ -56,6 +56,16 @@ void validate(const SubmodularSubmapConfig& config) {
     bad_config("keep_distance", number_text(config.keep_distance_m), "a finite value >= 0 [m]");
   if (!(config.keep_angle_deg >= 0.0 && config.keep_angle_deg <= 180.0))
     bad_config("keep_angle", number_text(config.keep_angle_deg), "in [0, 180] [deg]");
+  if (config.sample_budget < -1)
+    bad_config("sample_budget", std::to_string(config.sample_budget), ">= 0 (0: off), or -1 (the policy's default)");
+  if (!((config.steady_ratio >= 0.0 && config.steady_ratio < 1.0) || config.steady_ratio == -1.0))
+    bad_config("steady_ratio", number_text(config.steady_ratio), "in [0, 1) (0: off), or -1 (the policy's default)");
+}
+
+SubmodularSubmapConfig resolve_policy_defaults(SubmodularSubmapConfig config, bool steady) {
+  if (config.sample_budget == -1) config.sample_budget = steady ? kSteadySampleBudget : 0;
+  if (config.steady_ratio == -1.0) config.steady_ratio = steady ? kSteadyRatio : 0.0;
+  return config;
 }
 
 const char* to_string(SubmapStopReason reason) {
@@ -114,11 +124,15 @@ double eig_max(const Mat6d& H) { return Eigen::SelfAdjointEigenSolver<Mat6d>(H, 
 // the seeded sample: indices of scan points kept (finite point and covariance), ascending
 std::vector<std::uint32_t> sample_points(const PointCloud& scan, const SubmodularSubmapConfig& config,
                                          std::uint64_t scan_index) {
+  // the share: the paper's, or less where it would exceed the budget
+  double share = config.sample_fraction;
+  if (config.sample_budget > 0 && !scan.points.empty())
+    share = std::min(share, static_cast<double>(config.sample_budget) / static_cast<double>(scan.size()));
   std::vector<std::uint32_t> sample;
-  sample.reserve(static_cast<std::size_t>(static_cast<double>(scan.size()) * config.sample_fraction) + 16);
+  sample.reserve(static_cast<std::size_t>(static_cast<double>(scan.size()) * share) + 16);
   for (std::size_t i = 0; i < scan.size(); ++i) {
     CounterRng rng(config.seed, stream_id("submap_sample"), scan_index, i);
-    if (rng.uniform() >= config.sample_fraction) continue;
+    if (rng.uniform() >= share) continue;
     if (!scan.points[i].allFinite() || !scan.covariances[i].allFinite()) continue;
     sample.push_back(static_cast<std::uint32_t>(i));
   }
@@ -305,7 +319,7 @@ KeyframeBounds bounds_of(const PointCloud& cloud) {
 
 std::size_t SubmapGenerationCache::update(const KeyframeStore& store) {
   // a smaller store is another store: start afresh; then the keyframes not seen yet
-  if (store.size() < bounds_.size()) bounds_.clear();
+  if (store.size() < bounds_.size()) bounds_.clear(), last_order.clear();
   const std::size_t before = bounds_.size();
   for (std::size_t k = before; k < store.size(); ++k) bounds_.push_back(bounds_of(store[static_cast<int>(k)].cloud.cloud));
   return store.size() - before;
@@ -461,6 +475,38 @@ SubmapGeneration generate(const PointCloud& scan_sensor, const Iso3d& T_world_se
     out.gains.push_back(best_gain);
     remaining.erase(std::find(remaining.begin(), remaining.end(), best));
   }
+
+  // the steady rule: the previous submap stands when every keyframe of it is still a candidate and the greedy's
+  // is barely better on this sample (its own order, each point counted for its first keyframe)
+  if (config.steady_ratio > 0.0 && cache != nullptr && !cache->last_order.empty() && !out.order.empty()) {
+    Greedy<D> prev(sample.size());
+    std::vector<double> gains;
+    bool all_candidates = true;
+    for (int id : cache->last_order) {
+      const auto it = std::lower_bound(ids.begin(), ids.end(), id);
+      if (it == ids.end() || *it != id) {
+        all_candidates = false;
+        break;
+      }
+      const Candidate<D>& c = candidates[static_cast<std::size_t>(it - ids.begin())];
+      prev.H = prev.H + masked_sum(c, prev.matched);
+      const EigMin<D> lam = eig_min(prev.H);
+      gains.push_back(lam.value - prev.lam.value);
+      prev.lam = lam;
+      for (std::uint32_t k : c.points)
+        if (prev.matched[k] == 0) prev.matched[k] = 1, --prev.unmatched;
+    }
+    std::vector<int> prev_ids = cache->last_order, new_ids = out.order;
+    std::sort(prev_ids.begin(), prev_ids.end());
+    std::sort(new_ids.begin(), new_ids.end());
+    if (all_candidates && prev_ids != new_ids && prev.lam.value >= (1.0 - config.steady_ratio) * g.lam.value) {
+      g = std::move(prev);
+      out.order = cache->last_order;
+      out.gains = std::move(gains);
+      out.stop_reason = SubmapStopReason::kSteady;
+    }
+  }
+  if (cache != nullptr) cache->last_order = out.order;
 
   // the chosen submap
   out.ids = out.order;

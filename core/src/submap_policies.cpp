@@ -387,8 +387,9 @@ SubmapSelection DlioSubmapPolicy::select(const SubmapQuery& query, const Keyfram
 // ---------------------------------------------------------------------------------------------------------------
 // the paper's Alg. 2
 
-SubmodularSubmapPolicy::SubmodularSubmapPolicy(const SubmodularSubmapConfig& config, const GicpConfig& gicp)
-    : config_(config), gicp_(gicp) {
+SubmodularSubmapPolicy::SubmodularSubmapPolicy(const SubmodularSubmapConfig& config, const GicpConfig& gicp,
+                                               bool steady)
+    : config_(resolve_policy_defaults(config, steady)), gicp_(gicp), steady_(steady) {
   validate(config_);
 }
 
@@ -444,6 +445,13 @@ SubmapPolicyRegistry& submap_policies() {
         "the paper's Alg. 2: greedy keyframes maximising the alignment's information (lambda_min of H_tt)",
         options_of<SubmodularSubmapConfig>("submodular_submap"), [](const SubmapPolicyConfigs& c) {
           return std::make_unique<SubmodularSubmapPolicy>(c.submodular, c.gicp);
+        }},
+       // beyond the paper: the same greedy on a fixed-size sample, keeping its last submap unless clearly beaten
+       {SubmodularSubmapPolicy::kSteadyName,
+        "Alg. 2 with a 300-point sample and the steady rule (beyond the paper: keeps its last submap unless the "
+        "greedy's is 10 % better)",
+        options_of<SubmodularSubmapConfig>("submodular_submap"), [](const SubmapPolicyConfigs& c) {
+          return std::make_unique<SubmodularSubmapPolicy>(c.submodular, c.gicp, true);
         }},
        R::of<MovingCubeSubmapPolicy>("no keyframes: FAST-LIO2's incremental voxel map in a moving cube, with our GICP",
                                      "moving_cube_map", &SubmapPolicyConfigs::moving_cube)});

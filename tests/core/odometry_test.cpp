@@ -3,6 +3,7 @@
 #include "kf/core/odometry.hpp"
 
 #include "kf/core/metrics.hpp"
+#include "kf/core/submap_policies.hpp"
 #include "synthetic_clouds.hpp"
 
 #include <gtest/gtest.h>
@@ -665,6 +666,45 @@ TEST(OdometryAlg2, KeepRuleKeepsOnlyWhileNoKeyframeWasAddedAndThePoseMovedLittle
   // off: never kept
   c.submodular_submap.keep_distance_m = 0.0;
   for (const ScanRecord& x : run_sequence(c, 15).records) EXPECT_NE(x.submap_stop_reason, "kept");
+}
+
+// the steady variant (beyond the paper): a scan whose stop reason is "steady" has the previous scan's submap, so
+// the merged submap changes on fewer scans than with the paper's loop on the same drive; its defaults resolve to
+// the sample budget and ratio, and a value set in the block wins
+TEST(OdometryAlg2, SteadyVariantKeepsThePreviousSubmapAndRebuildsLess) {
+  OdometryConfig paper = test_config("fixed");
+  paper.submap_policy = "submodular";
+  paper.keyframes.fixed.distance_m = 0.5;
+  OdometryConfig steady = paper;
+  steady.submap_policy = "submodular_steady";
+  const SequenceResult a = run_sequence(paper, 40), b = run_sequence(steady, 40);
+  ASSERT_EQ(a.records.size(), b.records.size());
+  int changes_paper = 0, changes_steady = 0, kept = 0;
+  for (std::size_t k = 2; k < b.records.size(); ++k) {
+    changes_paper += a.records[k].submap_rebuilt ? 1 : 0;
+    changes_steady += b.records[k].submap_rebuilt ? 1 : 0;
+    EXPECT_NE(a.records[k].submap_stop_reason, "steady") << k;
+    if (b.records[k].submap_stop_reason != "steady") continue;
+    ++kept;
+    EXPECT_EQ(b.records[k].submap_ids, b.records[k - 1].submap_ids) << k;
+  }
+  std::printf("[ info ] merged submap rebuilt on %d scans (paper's loop) and %d (steady; %d kept)\n", changes_paper,
+              changes_steady, kept);
+  EXPECT_GT(a.keyframes, 3u);
+  EXPECT_GT(kept, 0);
+  EXPECT_LT(changes_steady, changes_paper);
+  EXPECT_LT(b.ate.rmse_m, 0.05);
+
+  SubmodularSubmapConfig c;
+  EXPECT_EQ(SubmodularSubmapPolicy(c, {}).config().sample_budget, 0);
+  EXPECT_EQ(SubmodularSubmapPolicy(c, {}).config().steady_ratio, 0.0);
+  EXPECT_EQ(SubmodularSubmapPolicy(c, {}, true).config().sample_budget, kSteadySampleBudget);
+  EXPECT_EQ(SubmodularSubmapPolicy(c, {}, true).config().steady_ratio, kSteadyRatio);
+  EXPECT_STREQ(SubmodularSubmapPolicy(c, {}, true).name(), "submodular_steady");
+  c.steady_ratio = 0.0;
+  c.sample_budget = 50;
+  EXPECT_EQ(SubmodularSubmapPolicy(c, {}, true).config().steady_ratio, 0.0);
+  EXPECT_EQ(SubmodularSubmapPolicy(c, {}, true).config().sample_budget, 50);
 }
 
 // ---------------------------------------------------------------------------------------------------------------

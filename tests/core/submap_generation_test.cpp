@@ -132,6 +132,14 @@ TEST(SubmapGenerationConfig, BadValuesNameTheirKey) {
   c = {};
   c.keep_angle_deg = 200.0;
   expect_error(c, "keep_angle");
+  c = {};
+  c.sample_budget = -2;
+  expect_error(c, "sample_budget");
+  for (double r : {-0.1, -2.0, 1.0, std::numeric_limits<double>::quiet_NaN()}) {
+    c = {};
+    c.steady_ratio = r;
+    expect_error(c, "steady_ratio");
+  }
   // generate_submap checks too
   c = {};
   c.max_keyframes = 0;
@@ -204,6 +212,28 @@ TEST(SubmapGeneration, SampleIsSeededAndAboutTheConfiguredFraction) {
   const SubmapGeneration reseeded = generate_submap(l.scan, l.T_world_scan, l.store, c, {}, 11);
   EXPECT_NE(other.H_tt_world, a.H_tt_world);
   EXPECT_NE(reseeded.H_tt_world, a.H_tt_world);
+}
+
+// the budget lowers the share to budget / points, and leaves a sample already within it alone (bit for bit)
+TEST(SubmapGeneration, SampleBudgetCapsTheSampleAndOtherwiseChangesNothing) {
+  const Layout l = random_room_layout(5, 4);
+  const double n = static_cast<double>(l.scan.size());
+  ASSERT_GT(n, 2000.0);
+  SubmodularSubmapConfig c;
+  const SubmapGeneration paper = generate_submap(l.scan, l.T_world_scan, l.store, c, {}, 11);
+  c.sample_budget = static_cast<int>(n);  // above 0.25 n: the paper's sample
+  const SubmapGeneration above = generate_submap(l.scan, l.T_world_scan, l.store, c, {}, 11);
+  EXPECT_EQ(above.sampled_points, paper.sampled_points);
+  EXPECT_EQ(above.H_tt_world, paper.H_tt_world);
+  EXPECT_EQ(above.order, paper.order);
+  for (int budget : {100, 300}) {
+    c.sample_budget = budget;
+    const SubmapGeneration capped = generate_submap(l.scan, l.T_world_scan, l.store, c, {}, 11);
+    // binomial(n, budget / n): within 5 sigma of the budget
+    const double p = budget / n;
+    EXPECT_NEAR(static_cast<double>(capped.sampled_points), budget, 5 * std::sqrt(n * p * (1 - p))) << budget;
+    EXPECT_LT(capped.queries, paper.queries);
+  }
 }
 
 TEST(SubmapGeneration, ThreadCountNeverChangesTheAnswer) {
@@ -325,6 +355,56 @@ TEST(SubmapGenerationBounds, CacheComputesEachKeyframeOnce) {
   // an empty cloud: lo > hi
   const KeyframeBounds none = bounds_of(PointCloud{});
   EXPECT_GT(none.lo.x(), none.hi.x());
+}
+
+// ------------------------------------------------------------------------------------------------------------
+// the steady rule (beyond the paper)
+
+// a second scan over the same store keeps the first scan's submap exactly when every keyframe of it is a candidate,
+// it is another set and its H_tt on the second scan's sample (submap_hessian, in its order) is at least
+// (1 - steady_ratio) times the greedy's; then the answer is that submap with that Hessian
+TEST(SubmapGenerationSteady, KeepsThePreviousSubmapExactlyWhenItIsNearlyAsGood) {
+  int kept = 0, replaced = 0;
+  for (int s = 0; s < 24; ++s) {
+    SCOPED_TRACE("layout " + std::to_string(s));
+    const Layout l = random_room_layout(500 + static_cast<std::uint64_t>(s), 10);
+    // the second scan: the first one's room seen from 1-5 m away, turned by up to 90 deg
+    CounterRng rng(static_cast<std::uint64_t>(s), stream_id("test_steady"));
+    const Iso3d T_second = l.T_world_scan * test::make_pose(0, 0, 90 * rng.uniform(),
+                                                            Vec3d(1.0 + 4.0 * rng.uniform(), 0.5, 0.0));
+    const PointCloud second = scan_of(test::room_points(1000 + 500 + static_cast<std::uint64_t>(s), 0.2), T_second, 8);
+    SubmodularSubmapConfig c = config_with(1 + s % 3, "loewner");
+    c.steady_ratio = (s % 4 == 0) ? 0.02 : (s % 4 == 1) ? 0.1 : (s % 4 == 2) ? 0.3 : 0.9;
+    SubmapGenerationCache cache;
+    const SubmapGeneration first = generate_submap(l.scan, l.T_world_scan, l.store, c, {}, 0, &cache);
+    EXPECT_EQ(cache.last_order, first.order);
+    const SubmapGeneration steady = generate_submap(second, T_second, l.store, c, {}, 1, &cache);
+    const SubmapGeneration greedy = generate_submap(second, T_second, l.store, config_with(1 + s % 3, "loewner"), {}, 1);
+    const SubmapHessian prev = submap_hessian(second, T_second, l.store, first.order, c, {}, 1);
+    std::vector<int> first_ids = first.ids;
+    const bool keep = !first.order.empty() && !greedy.order.empty() && first_ids != greedy.ids &&
+                      prev.lambda_min >= (1.0 - c.steady_ratio) * greedy.lambda_min;
+    if (keep) {
+      ++kept;
+      EXPECT_EQ(steady.stop_reason, SubmapStopReason::kSteady);
+      EXPECT_EQ(steady.order, first.order);
+      EXPECT_EQ(steady.ids, first.ids);
+      EXPECT_LT((steady.H_tt_world - prev.H_tt_world).norm(), 1e-12 * (1.0 + prev.H_tt_world.norm()));
+      EXPECT_NEAR(steady.lambda_min, prev.lambda_min, 1e-9 * (1.0 + prev.lambda_min));
+      EXPECT_EQ(steady.matched_points, prev.matched_points);
+      EXPECT_NEAR(std::accumulate(steady.gains.begin(), steady.gains.end(), 0.0), steady.lambda_min,
+                  1e-9 * (1.0 + steady.lambda_min));
+    } else {
+      if (first_ids != greedy.ids) ++replaced;
+      EXPECT_EQ(steady.order, greedy.order);
+      EXPECT_EQ(steady.H_tt_world, greedy.H_tt_world);
+      EXPECT_EQ(steady.stop_reason, greedy.stop_reason);
+    }
+    EXPECT_EQ(cache.last_order, steady.order);
+  }
+  std::printf("[ info ] steady rule: %d kept, %d replaced of 24\n", kept, replaced);
+  EXPECT_GT(kept, 0);
+  EXPECT_GT(replaced, 0);
 }
 
 // ------------------------------------------------------------------------------------------------------------

@@ -811,7 +811,7 @@ TEST(SubmapPolicyTable, UnknownNamesAreErrorsNamingTheKeyAndTheNames) {
   } catch (const std::invalid_argument& e) {
     what = e.what();
   }
-  EXPECT_EQ(what, "odometry.submap_policy: 'nearest_three' is not one of \"dlio\", \"submodular\", \"moving_cube\"");
+  EXPECT_EQ(what, "odometry.submap_policy: 'nearest_three' is not one of \"dlio\", \"submodular\", \"submodular_steady\", \"moving_cube\"");
 }
 
 }  // namespace

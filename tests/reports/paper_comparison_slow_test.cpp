@@ -2,7 +2,8 @@
 // tuned on (alpha from reports/tradeoffs, beta from reports/degeneracy; these use the shipped scenarios), every
 // strategy on DLIO's front end:
 //   1. keyframe selection: Alg. 1 (descriptor) against DLIO's adaptive rule, both with DLIO's submap;
-//   2. submap generation with identical keyframes (every 5 m): Alg. 2 (submodular) against DLIO's submap.
+//   2. submap generation with identical keyframes (every 5 m): Alg. 2 (submodular, and the steady variant beyond
+//      the paper) against DLIO's submap.
 // The directions the paper reports are asserted with margins; the measured table is printed.
 #include "kf/reports/comparison.hpp"
 #include "kf/reports/run.hpp"
@@ -26,6 +27,7 @@ strategies:
   - {name: alg1, odometry: {front_end: dlio, keyframe_policy: descriptor, submap_policy: dlio}}
   - {name: fixed5_dlio, odometry: {front_end: dlio, keyframe_policy: fixed, fixed_keyframes: {distance: 5}, submap_policy: dlio}}
   - {name: fixed5_alg2, odometry: {front_end: dlio, keyframe_policy: fixed, fixed_keyframes: {distance: 5}, submap_policy: submodular}}
+  - {name: fixed5_steady, odometry: {front_end: dlio, keyframe_policy: fixed, fixed_keyframes: {distance: 5}, submap_policy: submodular_steady}}
 )";
 
 // a shipped scenario with its duration and sensor replaced, and the four strategies
@@ -67,12 +69,15 @@ void compare(const sim::Scenario& s) {
 
   // 2. with the same keyframes, Alg. 2's submaps hold far fewer keyframes and constrain the weakest direction
   //    at least as well (lambda_min per correspondence, same definition for both)
+  //    (the steady variant too, on its 300-point sample)
   const auto& fixed_dlio = strategy(m, "fixed5_dlio");
-  const auto& fixed_alg2 = strategy(m, "fixed5_alg2");
-  EXPECT_EQ(at(fixed_dlio, "/keyframes/count"), at(fixed_alg2, "/keyframes/count"));
-  EXPECT_LT(at(fixed_alg2, "/submap_keyframes/mean"), 0.8 * at(fixed_dlio, "/submap_keyframes/mean"));
-  EXPECT_GT(at(fixed_alg2, "/lambda_min_tt_per_correspondence/mean"),
-            0.95 * at(fixed_dlio, "/lambda_min_tt_per_correspondence/mean"));
+  for (const char* name : {"fixed5_alg2", "fixed5_steady"}) {
+    const auto& alg2 = strategy(m, name);
+    EXPECT_EQ(at(fixed_dlio, "/keyframes/count"), at(alg2, "/keyframes/count")) << name;
+    EXPECT_LT(at(alg2, "/submap_keyframes/mean"), 0.8 * at(fixed_dlio, "/submap_keyframes/mean")) << name;
+    EXPECT_GT(at(alg2, "/lambda_min_tt_per_correspondence/mean"),
+              0.95 * at(fixed_dlio, "/lambda_min_tt_per_correspondence/mean")) << name;
+  }
 }
 
 }  // namespace

@@ -105,7 +105,7 @@ struct OdometryConfig {
   KeyframePolicyConfigs keyframes;                ///< options of each keyframe policy
   std::string submap_policy = "dlio";             ///< one of submap_policy_names()
   DlioSubmapConfig dlio_submap;                   ///< options of "dlio" (knn + convex + concave hull keyframes)
-  SubmodularSubmapConfig submodular_submap;       ///< options of "submodular" (Alg. 2)
+  SubmodularSubmapConfig submodular_submap;       ///< options of "submodular" (Alg. 2) and "submodular_steady"
   MovingCubeMapConfig moving_cube_map;            ///< options of "moving_cube" (keyframe-free, local_map.hpp)
   DegeneracyConfig degeneracy;       ///< smoothing of spaciousness and density, the degenerate flag
 

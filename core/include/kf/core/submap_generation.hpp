@@ -6,7 +6,8 @@
 ///
 /// Definitions (fixed for the whole file):
 ///  - Sample: scan point i is kept when CounterRng(seed, stream_id("submap_sample"), scan_index, i).uniform() <
-///    sample_fraction (a seeded ~25% sample; points with non-finite coordinates or covariances are skipped).
+///    the share f = sample_fraction (a seeded ~25% sample), or min(f, sample_budget / scan points) with a budget;
+///    points with non-finite coordinates or covariances are skipped.
 ///  - Correspondence of a sampled point a with keyframe K: the nearest point b of K's cloud (K's own kd-tree,
 ///    sensor frame of K) to q = T_K_scan a, T_K_scan = T_world_K^-1 T_world_scan, within
 ///    gicp.max_correspondence_distance_m; weight M = (C_b + R C_a R^T)^-1 (gicp_factor), exactly as hessian_tt.
@@ -91,6 +92,15 @@ struct SubmodularSubmapConfig {
   /// pose lies within keep_distance_m of the pose it was generated at and within keep_angle_deg of its heading [m]
   double keep_distance_m = 0.0;
   double keep_angle_deg = 10.0;     ///< the keep rule's rotation limit [deg]
+  /// Sample budget (beyond the paper; 0 = off = the paper's share; -1 = the policy's default, resolve_policy_defaults):
+  /// at most about this many points are sampled; the share becomes min(sample_fraction, sample_budget / scan
+  /// points), so the search costs the same for a 32-beam and a 128-beam scan [points]
+  int sample_budget = -1;
+  /// Steady rule (generate_submap with a cache; beyond the paper; 0 = off; -1 = the policy's default): the
+  /// previous call's submap is kept when every keyframe of it is still a candidate and its objective on this
+  /// scan's sample is at least (1 - steady_ratio) times the greedy's, so the merged submap is not rebuilt for a
+  /// choice barely better [-]
+  double steady_ratio = -1.0;
 
   template <class V> void fields(V& v) {
     v.num("max_keyframes", max_keyframes, 1, 1000000, "");
@@ -105,11 +115,23 @@ struct SubmodularSubmapConfig {
     v.flag("skip_outside_bounds", skip_outside_bounds);
     v.num("keep_distance", keep_distance_m, 0.0, 1e5, "m");
     v.num("keep_angle", keep_angle_deg, 0.0, 180.0, "deg");
+    v.num("sample_budget", sample_budget, -1, 100000000, "");
+    v.num("steady_ratio", steady_ratio, -1.0, 0.999, "");
   }
 
   /// Radius around the scan position within which keyframes are candidates: 2 sensor_range_m [m].
   double candidate_radius_m() const { return 2.0 * sensor_range_m; }
 };
+
+/// The steady variant (submap policy "submodular_steady", beyond the paper): Alg. 2 with a sample budget and the
+/// steady rule. Chosen in reports/alg2_study/steady/README.md: the largest budget of {200, 300, 500, 1000} whose
+/// generation stays within 10 % of the scan time on both calibration drives, and the ratio of {0.05, 0.1, 0.2}
+/// that keeps merged-submap rebuilds near 10 % of the scans without moving the ATE.
+inline constexpr int kSteadySampleBudget = 300;   ///< [points]
+inline constexpr double kSteadyRatio = 0.1;       ///< [-]
+/// @p config with the fields left at -1 (the policy's default) resolved: off for the paper's Alg. 2 (@p steady
+/// false), kSteadySampleBudget and kSteadyRatio for the steady variant.
+SubmodularSubmapConfig resolve_policy_defaults(SubmodularSubmapConfig config, bool steady);
 
 /// Checks @p config; throws std::invalid_argument naming the key and the bad value ("submap_generation.<key>").
 void validate(const SubmodularSubmapConfig& config);
@@ -124,10 +146,12 @@ enum class SubmapStopReason {
   kCandidatesExhausted,  ///< every candidate was chosen
   kAllPointsMatched,     ///< every sampled point has a correspondence in the chosen keyframes
   kEmptySample,          ///< the sample is empty (scan without usable points)
+  kSteady,               ///< the steady rule kept the previous call's submap
 };
 /// The one name table of SubmapStopReason (index = enum value).
-inline constexpr std::array<const char*, 6> kSubmapStopReasonNames = {
-    "cardinality", "zero_gain", "no_candidates", "candidates_exhausted", "all_points_matched", "empty_sample"};
+inline constexpr std::array<const char*, 7> kSubmapStopReasonNames = {
+    "cardinality", "zero_gain", "no_candidates", "candidates_exhausted", "all_points_matched", "empty_sample",
+    "steady"};
 /// Short name of a stop reason ("cardinality", ...).
 const char* to_string(SubmapStopReason reason);
 
@@ -169,8 +193,8 @@ struct KeyframeBounds {
 KeyframeBounds bounds_of(const PointCloud& cloud);
 
 /// What generate_submap reuses across scans: each keyframe's bounds, computed once when the keyframe is first
-/// seen (stored keyframes never change and ids are never reused). For one KeyframeStore, which only grows; a
-/// store with fewer keyframes than the cache starts it afresh.
+/// seen (stored keyframes never change and ids are never reused), and the last submap (for the steady rule).
+/// For one KeyframeStore, which only grows; a store with fewer keyframes than the cache starts it afresh.
 class SubmapGenerationCache {
  public:
   /// Computes the bounds of keyframes added to @p store since the last call; returns how many it computed.
@@ -179,6 +203,8 @@ class SubmapGenerationCache {
   const KeyframeBounds& bounds(int id) const { return bounds_[static_cast<std::size_t>(id)]; }
   /// Keyframes whose bounds are held.
   std::size_t size() const { return bounds_.size(); }
+  /// The last submap generate_submap returned with this cache, in its order (empty: none yet).
+  std::vector<int> last_order;
 
  private:
   std::vector<KeyframeBounds> bounds_;

@@ -169,11 +169,15 @@ class DlioSubmapPolicy final : public SubmapPolicy {
 /// the previous answer with stop_reason "kept" and no evaluations. One policy serves one KeyframeStore.
 class SubmodularSubmapPolicy final : public SubmapPolicy {
  public:
-  /// @p gicp gives the correspondence distance (the alignment's own); throws std::invalid_argument on a bad config.
-  SubmodularSubmapPolicy(const SubmodularSubmapConfig& config, const GicpConfig& gicp);
+  /// @p gicp gives the correspondence distance (the alignment's own); @p steady: the steady variant's defaults for
+  /// the fields left at -1 (resolve_policy_defaults), else the paper's; throws std::invalid_argument on a bad config.
+  SubmodularSubmapPolicy(const SubmodularSubmapConfig& config, const GicpConfig& gicp, bool steady = false);
   SubmapSelection select(const SubmapQuery& query, const KeyframeStore& store) override;
   static constexpr const char* kName = "submodular";
-  const char* name() const override { return kName; }
+  static constexpr const char* kSteadyName = "submodular_steady";
+  const char* name() const override { return steady_ ? kSteadyName : kName; }
+  /// The configuration in use (policy defaults resolved).
+  const SubmodularSubmapConfig& config() const { return config_; }
   /// Calls that ran generate_submap (the others kept the previous submap).
   std::size_t generations() const { return generations_; }
 
@@ -182,6 +186,7 @@ class SubmodularSubmapPolicy final : public SubmapPolicy {
   bool keeps(const Iso3d& T_world_sensor, const KeyframeStore& store) const;
   SubmodularSubmapConfig config_;
   GicpConfig gicp_;
+  bool steady_;
   SubmapGenerationCache cache_;
   SubmapSelection last_;                   // the last generated answer
   Iso3d last_pose_ = Iso3d::Identity();    // the pose it was generated at
@@ -221,7 +226,7 @@ struct SubmapPolicyConfigs {
 
 /// The submap policy table: name, description, options and factory of each (registry.hpp).
 using SubmapPolicyRegistry = Registry<std::unique_ptr<SubmapPolicy>(const SubmapPolicyConfigs&)>;
-/// The table, in order "dlio", "submodular", "moving_cube"; add() registers another policy (tests, extensions).
+/// The table, in order "dlio", "submodular", "submodular_steady", "moving_cube"; add() registers another policy (tests, extensions).
 SubmapPolicyRegistry& submap_policies();
 /// submap_policies().names().
 const std::vector<std::string>& submap_policy_names();

@@ -90,8 +90,9 @@ using ConfigError = io::ConfigError;
 
 /// The built-in comparison `kfsim run` uses without a scenario file: a 40 s campus drive with an OS0-32 1024x10
 /// and the paper's two experiments as strategies, all on DLIO's front end (odometry.front_end dlio): dlio
-/// (dlio_adaptive + dlio), alg1 (descriptor + dlio),
-/// alg1_alg2 (descriptor + submodular), and with keyframes every 5 m fixed5_dlio and fixed5_alg2.
+/// (dlio_adaptive + dlio), alg1 (descriptor + dlio), alg1_alg2 (descriptor + submodular_steady, the steady variant
+/// of Alg. 2: reports/alg2_study/steady), and with keyframes every 5 m fixed5_dlio and fixed5_alg2 (the paper's
+/// Alg. 2, submodular).
 Scenario default_comparison_scenario();
 
 /// Parses YAML text; @p source names it in messages (a file path or "<string>"). Throws ConfigError.
