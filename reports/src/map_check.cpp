@@ -62,10 +62,11 @@ io::MapCheckMetrics check_map(const Odometry& odometry, const Iso3d& T_truth_est
     for (int id : r.chosen) bytes += store[id].bytes();
     std::vector<int> ids = r.chosen;
     std::sort(ids.begin(), ids.end());
-    const io::MapAccuracyEntry e = entry_of(
+    io::MapAccuracyEntry e = entry_of(
         sim::map_accuracy(surfaces, keyframe_map_points(store, ids, T_truth_estimate), seen, max_m, num_threads),
         static_cast<int>(ids.size()), bytes, r.seconds);
-    (k == 75 ? out.summary_75 : out.summary_300) = e;
+    e.ids = std::move(ids);
+    (k == 75 ? out.summary_75 : out.summary_300) = std::move(e);
   }
   return out;
 }

@@ -260,13 +260,13 @@ std::string md_error(const RunData& run) {
 }
 
 // the snapshots, each with what its map is
-std::string md_snapshots(const RunData& run, const std::vector<std::string>& notes) {
-  std::string md = "\n## Snapshots\n\nTop views rendered off-screen (OSMesa): ground truth black, the strategy's "
-                   "estimate orange (aligned by position + yaw), its keyframes as small axes, the map coloured by "
-                   "height.\n\n";
+std::string md_snapshots(const RunData& run, const std::vector<std::vector<Snapshot>>& snapshots) {
+  std::string md = "\n## Snapshots\n\nRendered off-screen (OSMesa): ground truth black, the strategy's estimate "
+                   "orange (aligned by position + yaw), its keyframes as small axes, the map coloured by height.\n\n";
   for (std::size_t i = 0; i < run.strategies.size(); ++i)
-    md += "**" + run.strategies[i].name + "** (" + notes[i] + ")\n\n![" + run.strategies[i].name + " snapshot](" +
-          run.strategies[i].name + "/snapshot.png)\n\n";
+    for (const Snapshot& s : snapshots[i])
+      md += "**" + run.strategies[i].name + "** (" + s.caption + ")\n\n![" + run.strategies[i].name + " snapshot](" +
+            s.file + ")\n\n";
   return md;
 }
 
@@ -326,14 +326,14 @@ void write_report(const fs::path& run_dir, const ReportOptions& options, const f
   draw_memory_figure(run, plot, files);
   const Eigen::AlignedBox2d xy_box = draw_trajectory_figure(run, plot, files);
   draw_error_figure(run, plot, files);
-  std::vector<std::string> snapshot_notes(run.strategies.size());
-  if (options.snapshots) snapshot_notes = draw_snapshots(run_dir, run, options, xy_box, files);
+  std::vector<std::vector<Snapshot>> snapshots(run.strategies.size());
+  if (options.snapshots) snapshots = draw_snapshots(run_dir, run, options, xy_box, files);
 
   // report.md last, the figures' numbers in words
   const std::string name = text_at(run.scenario, "/name", run_dir.filename().string());
   std::string md = md_summary(run, name) + md_tables(run) + md_submaps(run) + md_memory(run) + md_trajectory(run) +
                    md_error(run);
-  if (options.snapshots) md += md_snapshots(run, snapshot_notes);
+  if (options.snapshots) md += md_snapshots(run, snapshots);
   md += md_manifest(run, options, name);
   io::write_file(files.path("report.md"), md);
 }

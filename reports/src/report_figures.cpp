@@ -1,10 +1,15 @@
-// report.md's figures (report_parts.hpp): three gnuplot figures over the run and one OSMesa snapshot per strategy.
+// report.md's figures (report_parts.hpp): gnuplot figures over the run and OSMesa snapshots per strategy.
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <fstream>
 #include <map>
+#include <optional>
+#include <set>
+#include <stdexcept>
 
 #include "kf/core/point_cloud.hpp"
+#include "kf/reports/map_check.hpp"
 #include "kf/reports/map_source.hpp"
 #include "kf/reports/render.hpp"
 #include "kf/scenes/scene.hpp"
@@ -85,23 +90,58 @@ SceneMap scene_map(const nlohmann::json& scenario_json, const Eigen::AlignedBox2
   return out;
 }
 
-// the strategy's keyframe clouds in the ground-truth frame, when the run kept them (DIR/NAME/keyframes/*.pcd)
-std::vector<Vec3d> keyframe_map(const fs::path& dir, const Iso3d& T_gt_est, double voxel, int* clouds) {
+// what a run kept of a strategy's map (DIR/NAME/keyframes/*.pcd), in the ground-truth frame
+struct KeptMap {
+  std::vector<Vec3d> points;          // voxel-filtered [m]
+  std::vector<Iso3d> T_gt_sensor;     // each cloud's viewpoint: its keyframe's estimated pose, aligned
+  int clouds = 0;
+};
+
+// the kept clouds, only those of keyframes @p only (the PCDs' names) when given
+KeptMap keyframe_map(const fs::path& dir, const Iso3d& T_gt_est, double voxel, const std::set<int>* only = nullptr) {
   std::vector<fs::path> files;
   std::error_code ec;
   if (fs::is_directory(dir / "keyframes", ec))
-    for (const auto& e : fs::directory_iterator(dir / "keyframes", ec))
-      if (e.path().extension() == ".pcd") files.push_back(e.path());
+    for (const auto& e : fs::directory_iterator(dir / "keyframes", ec)) {
+      if (e.path().extension() != ".pcd") continue;
+      const std::string stem = e.path().stem().string();
+      const bool numbered = !stem.empty() && std::all_of(stem.begin(), stem.end(), ::isdigit);
+      if (only == nullptr || (numbered && only->count(std::stoi(stem)))) files.push_back(e.path());
+    }
   std::sort(files.begin(), files.end());
+  KeptMap kept;
   std::vector<Vec3d> map;
   for (const fs::path& file : files) {
     Iso3d T_viewpoint;
     for (const Vec3d& p : read_pcd_points(file, &T_viewpoint)) map.push_back(T_gt_est * (T_viewpoint * p));
+    kept.T_gt_sensor.push_back(T_gt_est * T_viewpoint);
   }
-  *clouds = static_cast<int>(files.size());
-  return voxel_downsample(map, voxel);
+  kept.clouds = static_cast<int>(files.size());
+  kept.points = voxel_downsample(map, voxel);
+  return kept;
 }
 
+// the keyframe ids of an Alg. 3 summary the run wrote (NAME/keyframes/summary_K.txt, one per line); empty when
+// there is none
+std::set<int> summary_ids(const fs::path& file) {
+  std::set<int> ids;
+  std::ifstream in(file);
+  std::string line;
+  for (int n = 1; std::getline(in, line); ++n) {
+    if (line.empty()) continue;
+    std::size_t used = 0;
+    int id = -1;
+    try {
+      id = std::stoi(line, &used);
+    } catch (const std::exception&) {
+    }
+    if (id < 0 || used != line.size())
+      throw std::runtime_error(file.string() + ": line " + std::to_string(n) + ": '" + line +
+                               "' is not a keyframe id (a non-negative integer)");
+    ids.insert(id);
+  }
+  return ids;
+}
 
 // what strategy @p d's snapshot draws, in the ground-truth frame: ground truth, the aligned estimate and its
 // keyframes (the scans.csv rows that added one, matched to the estimate by stamp)
@@ -209,37 +249,68 @@ void draw_error_figure(const RunData& run, const PlotOptions& plot, const Report
   plot_lines(files.path("report_error.png"), p, o);
 }
 
-std::vector<std::string> draw_snapshots(const fs::path& run_dir, const RunData& run, const ReportOptions& options,
-                                        const Eigen::AlignedBox2d& xy_box, const ReportFiles& files) {
+std::vector<std::vector<Snapshot>> draw_snapshots(const fs::path& run_dir, const RunData& run,
+                                                  const ReportOptions& options, const Eigen::AlignedBox2d& xy_box,
+                                                  const ReportFiles& files) {
   // the trajectories' box with a margin, sampled at about 1.5 px per sample
   const Vec2d size = xy_box.sizes();
   const double margin = std::max(5.0, 0.08 * size.maxCoeff());
   const Eigen::AlignedBox2d box(xy_box.min() - Vec2d::Constant(margin), xy_box.max() + Vec2d::Constant(margin));
   const double spacing = std::max(0.05, box.sizes().maxCoeff() / (options.snapshot_width / 1.5));
+  const auto draw = [&](const std::string& file, const RenderInput& input, const char* view) {
+    RenderOptions o = snapshot_view(input, options, box, spacing);
+    o.view = view;
+    write_png(files.path(file), render_map(input, o));
+  };
   // the map: the strategy's keyframe clouds, else the scene (built once, for the first strategy that needs it)
-  std::vector<std::string> notes(run.strategies.size());
+  std::vector<std::vector<Snapshot>> out(run.strategies.size());
   SceneMap scene;
   bool scene_built = false;
   for (std::size_t i = 0; i < run.strategies.size(); ++i) {
     const StrategyData& d = run.strategies[i];
+    const fs::path dir = run_dir / d.name;
     RenderInput input = snapshot_tracks(run, d);
-    int clouds = 0;
-    input.points_world = keyframe_map(run_dir / d.name, d.T_gt_est, spacing, &clouds);
-    if (clouds > 0) {
-      notes[i] = d.metrics.submap_keyframes.mean
-                     ? "the map is the strategy's " + std::to_string(clouds) + " keyframe clouds, aligned"
-                     : std::string("the map is the strategy's own keyframe-free map, aligned");
+    const KeptMap kept = keyframe_map(dir, d.T_gt_est, spacing);
+    std::string note;
+    if (kept.clouds > 0) {
+      input.points_world = kept.points;
+      note = d.metrics.submap_keyframes.mean
+                 ? "the map is the strategy's " + std::to_string(kept.clouds) + " keyframe clouds, aligned"
+                 : std::string("the map is the strategy's own keyframe-free map, aligned");
     } else if (options.scene_map) {
       if (!scene_built) scene = scene_map(run.scenario, box, spacing);
       scene_built = true;
       input.points_world = scene.points;
-      notes[i] = "the map is " + scene.note;
+      note = "the map is " + scene.note;
     } else {
-      notes[i] = "no map drawn";
+      note = "no map drawn";
     }
-    write_png(files.path(fs::path(d.name) / "snapshot.png"), render_map(input, snapshot_view(input, options, box, spacing)));
+    draw(d.name + "/snapshot.png", input, "top");
+    out[i].push_back({d.name + "/snapshot.png", "top view; " + note});
+    if (kept.clouds == 0) continue;
+    // a map the run kept: also in perspective, and each Alg. 3 summary it wrote, alone (its keyframes' axes only)
+    draw(d.name + "/snapshot_oblique.png", input, "oblique");
+    out[i].push_back({d.name + "/snapshot_oblique.png", "perspective view; " + note});
+    const std::optional<io::MapCheckMetrics>& check = d.metrics.map_check;
+    for (const int k : kMapCheckSummaries) {
+      const std::set<int> ids = summary_ids(dir / "keyframes" / ("summary_" + std::to_string(k) + ".txt"));
+      if (ids.empty()) continue;
+      const KeptMap summary = keyframe_map(dir, d.T_gt_est, spacing, &ids);
+      RenderInput s = input;
+      s.points_world = summary.points;
+      s.keyframes_T_world_sensor = summary.T_gt_sensor;
+      std::string caption = "top view; Alg. 3 summary: " + std::to_string(summary.clouds) + " of the " +
+                            std::to_string(kept.clouds) + " keyframe clouds";
+      const auto& e = !check ? std::nullopt : (k == 75 ? check->summary_75 : check->summary_300);
+      if (e)
+        caption += " (on the true scene: mean distance " + format("%.3f", e->mean_m) + " m, coverage " +
+                   format("%.1f", 100.0 * e->coverage) + " %, " + format("%.1f", e->bytes / 1e6) + " MB)";
+      const std::string file = d.name + "/snapshot_summary_" + std::to_string(k) + ".png";
+      draw(file, s, "top");
+      out[i].push_back({file, caption});
+    }
   }
-  return notes;
+  return out;
 }
 
 }  // namespace kf::reports::report_parts

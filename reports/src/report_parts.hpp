@@ -113,9 +113,16 @@ void draw_memory_figure(const RunData& run, const PlotOptions& plot, const Repor
 Eigen::AlignedBox2d draw_trajectory_figure(const RunData& run, const PlotOptions& plot, const ReportFiles& files);
 /// report_error.png: the 4-DoF position error along the run, degenerate stretches shaded.
 void draw_error_figure(const RunData& run, const PlotOptions& plot, const ReportFiles& files);
-/// NAME/snapshot.png for every strategy, framing @p xy_box; returns per strategy what its map is, in words.
-std::vector<std::string> draw_snapshots(const std::filesystem::path& run_dir, const RunData& run,
-                                        const ReportOptions& options, const Eigen::AlignedBox2d& xy_box,
-                                        const ReportFiles& files);
+/// One snapshot image (its path in the run folder) and what it shows, in words.
+struct Snapshot {
+  std::string file;
+  std::string caption;
+};
+/// NAME/snapshot.png (top view) for every strategy, framing @p xy_box; where the run kept the strategy's map
+/// (NAME/keyframes/) also NAME/snapshot_oblique.png (perspective) and NAME/snapshot_summary_K.png for each Alg. 3
+/// summary it wrote (NAME/keyframes/summary_K.txt: those keyframe clouds only). Returns each strategy's snapshots.
+std::vector<std::vector<Snapshot>> draw_snapshots(const std::filesystem::path& run_dir, const RunData& run,
+                                                  const ReportOptions& options, const Eigen::AlignedBox2d& xy_box,
+                                                  const ReportFiles& files);
 
 }  // namespace kf::reports::report_parts

@@ -136,8 +136,8 @@ std::string pose_error_cells(const PoseErrorSample* e) {
 namespace {
 
 // the strategy's map in the estimate's frame: one PCD per keyframe (its points at its pose), or the keyframe-free
-// map as map.pcd
-void write_map_clouds(const fs::path& dir, const Odometry& odometry) {
+// map as map.pcd; with the map check, its Alg. 3 summaries as summary_K.txt (one keyframe id per line)
+void write_map_clouds(const fs::path& dir, const Odometry& odometry, const std::optional<io::MapCheckMetrics>& check) {
   fs::create_directories(dir);
   if (const MovingCubeMap* map = odometry.submap_policy().local_map()) {
     io::write_file(dir / "map.pcd", io::pcd_xyz_bytes(map->points()));
@@ -148,6 +148,13 @@ void write_map_clouds(const fs::path& dir, const Odometry& odometry) {
     char name[32];
     std::snprintf(name, sizeof name, "%06d.pcd", id);
     io::write_file(dir / name, io::pcd_xyz_bytes(keyframe_map_points(store, {id})));
+  }
+  if (!check) return;
+  for (const auto* summary : {&check->summary_75, &check->summary_300}) {
+    if (!*summary) continue;
+    std::string ids;
+    for (const int id : (*summary)->ids) ids += std::to_string(id) + "\n";
+    io::write_file(dir / ("summary_" + std::to_string((*summary)->keyframes) + ".txt"), ids);
   }
 }
 
@@ -321,7 +328,7 @@ io::RunMetrics StrategyRun::write(io::RunMetrics m, const ReportOptions* report)
       bin.close();
     }
     io::write_metrics(dir / "metrics.json", scores[i].metrics);
-    if (keep_clouds_) write_map_clouds(dir / "keyframes", *odometries_[i]);
+    if (keep_clouds_) write_map_clouds(dir / "keyframes", *odometries_[i], scores[i].metrics.map_check);
   }
   io::write_file(tmp / "comparison.md", comparison_table(m.strategies));
   io::write_metrics(tmp / "metrics.json", m);

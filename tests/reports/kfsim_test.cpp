@@ -358,6 +358,53 @@ TEST_F(KfsimTest, RunJudgesEachMapOnTheTrueSceneAndRunsTheKeyframeFreeMap) {
   EXPECT_NE(read_text(dir_ / "map/report.md").find("keyframe clouds"), std::string::npos);
 }
 
+// a map with more keyframes than the smaller summary: the run writes the summary's keyframe ids beside the kept
+// clouds, and the report draws it alone beside the dense map (top and perspective); a corrupted id list is
+// named by kfsim report, which then leaves the folder as it was
+TEST_F(KfsimTest, RunKeepsTheSummariesAndTheReportDrawsThem) {
+  write("sum.yaml", "duration: 8.0\nscene: {type: forest}\nlidar: {model: os0-32, columns: 512, rate_hz: 20}\n"
+                    "map_check: {enabled: true, voxel: 0.5, keep_clouds: true}\n"
+                    "strategies:\n"
+                    "  - {name: dense, odometry: {front_end: dlio, keyframe_policy: fixed, "
+                    "fixed_keyframes: {distance: 0.02}}}\n");
+  const Result r = kfsim("run " + path("sum.yaml") + " --out " + path("sum"));
+  ASSERT_EQ(r.code, 0) << r.output;
+  const auto m = read_json(dir_ / "sum/metrics.json")["strategies"][0]["metrics"];
+  const int keyframes = m["keyframes"]["count"].get<int>();
+  ASSERT_GT(keyframes, 75) << "the drive must give more keyframes than the summary keeps";
+  ASSERT_LE(keyframes, 300);
+  EXPECT_EQ(m["map_check"]["summary_75"]["keyframes"], 75);
+  EXPECT_TRUE(m["map_check"]["summary_300"].is_null());
+  // the ids: 75 distinct keyframes of the map, ascending, each with its PCD
+  const fs::path kept = dir_ / "sum/dense/keyframes";
+  std::istringstream ids(read_text(kept / "summary_75.txt"));
+  std::vector<int> chosen;
+  for (int id; ids >> id;) chosen.push_back(id);
+  ASSERT_EQ(chosen.size(), 75u);
+  EXPECT_TRUE(std::is_sorted(chosen.begin(), chosen.end()));
+  EXPECT_EQ(std::adjacent_find(chosen.begin(), chosen.end()), chosen.end());
+  char name[32];
+  std::snprintf(name, sizeof name, "%06d.pcd", chosen.back());
+  EXPECT_TRUE(fs::exists(kept / name));
+  EXPECT_FALSE(fs::exists(kept / "summary_300.txt"));
+  // the snapshots: the dense map in two views and the summary alone, each in report.md
+  const std::string report = read_text(dir_ / "sum/report.md");
+  for (const char* png : {"dense/snapshot.png", "dense/snapshot_oblique.png", "dense/snapshot_summary_75.png"}) {
+    EXPECT_TRUE(fs::exists(dir_ / "sum" / png)) << png;
+    EXPECT_NE(report.find(std::string("](") + png + ")"), std::string::npos) << png;
+  }
+  EXPECT_NE(read_text(dir_ / "sum/dense/snapshot.png"), read_text(dir_ / "sum/dense/snapshot_summary_75.png"));
+  EXPECT_NE(report.find("Alg. 3 summary: 75 of the " + std::to_string(keyframes) + " keyframe clouds"),
+            std::string::npos) << report;
+
+  // a corrupted id list: named with its line, exit non-zero, the report as it was
+  write("sum/dense/keyframes/summary_75.txt", "3\nx7\n");
+  const Result bad = kfsim("report " + path("sum"));
+  EXPECT_NE(bad.code, 0);
+  EXPECT_NE(bad.output.find("summary_75.txt: line 2: 'x7' is not a keyframe id"), std::string::npos) << bad.output;
+  EXPECT_EQ(read_text(dir_ / "sum/report.md"), report);
+}
+
 // --only runs a subset of the strategies on the same scans: the same estimate as in the full run; a name that is
 // not a strategy is exit 2 naming it and the strategies there are, with nothing written
 TEST_F(KfsimTest, RunOnlyKeepsTheNamedStrategiesWithTheSameEstimates) {

@@ -248,6 +248,9 @@ struct MapAccuracyEntry {
   std::size_t covered_voxels = 0;                  ///< seen voxels holding a map point
   double coverage = 0.0;                           ///< covered / seen voxels
   double seconds = 0.0;                            ///< summaries: the summarizer's wall time [s] (0 for the dense map)
+  /// summaries: the chosen keyframe ids, ascending. Not in metrics.json: a run that keeps its clouds writes them
+  /// as NAME/keyframes/summary_K.txt beside the keyframes' PCDs (kf/reports/run.hpp)
+  std::vector<int> ids;
   template <class V> void fields(V& v) {
     v.num("keyframes", keyframes, "");
     v.num("points", points, "");

@@ -11,6 +11,9 @@
 ///                                 where a strategy flagged its scan degenerate
 ///   DIR/NAME/snapshot.png         off-screen top view (OSMesa): the map, ground truth (black), strategy NAME's
 ///                                 aligned estimate (orange) and its keyframes (axes)
+///   DIR/NAME/snapshot_oblique.png the same in perspective, where the run kept the strategy's map
+///   DIR/NAME/snapshot_summary_K.png  top view of an Alg. 3 summary the run wrote (NAME/keyframes/summary_K.txt,
+///                                 K = 75, 300): those keyframe clouds and axes only, framed as snapshot.png
 /// The map of a snapshot is the strategy's keyframe clouds when DIR/NAME/keyframes/*.pcd exist (placed by their
 /// PCD viewpoint, then aligned), else the scene itself, rebuilt from metrics.json's "scenario" and sampled on its
 /// surfaces (canopy and ceilings left out so the top view shows the ground plan); the report says which.

@@ -163,7 +163,9 @@ class StrategyRun {
   /// both (the map as the robot built it, started at its true pose: drift shows as map error).
   using MapCheck = std::function<io::MapCheckMetrics(const Odometry&, const Iso3d& T_truth_estimate)>;
   void set_map_check(MapCheck check) { map_check_ = std::move(check); }
-  /// Writes each strategy's map as DIR/NAME/keyframes/*.pcd (sim::MapCheckConfig::keep_clouds).
+  /// Writes each strategy's map as DIR/NAME/keyframes/*.pcd (sim::MapCheckConfig::keep_clouds), and with the map
+  /// check its summaries as DIR/NAME/keyframes/summary_75.txt and summary_300.txt (the chosen ids, one per line,
+  /// ascending; the NNNNNN of the PCDs).
   void keep_map_clouds(bool keep) { keep_clouds_ = keep; }
 
   /// Scores every strategy, finishes the files (layout above) and swaps the staging into place; call once, after
