@@ -6,7 +6,8 @@ usage: dod.py SWEEP_FOLDER [--csv OUT.csv]
 Reads every run's metrics.json under SWEEP_FOLDER/runs/*/run and prints, per drive (scenario x seed):
   1. keyframe selection: every strategy's keyframes, keyframe MB and 4-DoF ATE as ratios to dlio's, the share of
      scans flagged degenerate and the keyframes added by the degeneracy rule, and whether the estimate froze;
-  2. submap generation with identical keyframes (fixed5_alg2 against fixed5_dlio, and alg1_alg2 against alg1):
+  2. submap generation with identical keyframes (fixed5_alg2 and the steady variant fixed5_steady against
+     fixed5_dlio, and alg1_alg2 against alg1):
      keyframes per submap, 4-DoF ATE ratio, ms per scan ratio (the strategies of one run share its process and
      scans, so the ratio is side by side; the machine's load is not controlled here);
   3. the verdict per criterion, PASS or FAIL, and what failed. A drive whose run failed, whose vehicle left its
@@ -86,7 +87,7 @@ def main():
             for name, f in s.items():
                 if f['degenerate_share'] > DEGENERATE_SHARE:
                     fails.append(f"{drive}: {name} degenerate on {100 * f['degenerate_share']:.1f} % of scans")
-        for alg2, base in (('fixed5_alg2', 'fixed5_dlio'), ('alg1_alg2', 'alg1')):
+        for alg2, base in (('fixed5_alg2', 'fixed5_dlio'), ('fixed5_steady', 'fixed5_dlio'), ('alg1_alg2', 'alg1')):
             if alg2 in s and base in s:
                 g, b = s[alg2], s[base]
                 if g['per_submap'] > SUBMAP_KEYFRAMES:
