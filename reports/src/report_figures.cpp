@@ -92,8 +92,7 @@ SceneMap scene_map(const nlohmann::json& scenario_json, const Eigen::AlignedBox2
 
 // what a run kept of a strategy's map (DIR/NAME/keyframes/*.pcd), in the ground-truth frame
 struct KeptMap {
-  std::vector<Vec3d> points;          // voxel-filtered [m]
-  std::vector<Iso3d> T_gt_sensor;     // each cloud's viewpoint: its keyframe's estimated pose, aligned
+  std::vector<Vec3d> points;  // voxel-filtered [m]
   int clouds = 0;
 };
 
@@ -114,7 +113,6 @@ KeptMap keyframe_map(const fs::path& dir, const Iso3d& T_gt_est, double voxel, c
   for (const fs::path& file : files) {
     Iso3d T_viewpoint;
     for (const Vec3d& p : read_pcd_points(file, &T_viewpoint)) map.push_back(T_gt_est * (T_viewpoint * p));
-    kept.T_gt_sensor.push_back(T_gt_est * T_viewpoint);
   }
   kept.clouds = static_cast<int>(files.size());
   kept.points = voxel_downsample(map, voxel);
@@ -296,9 +294,13 @@ std::vector<std::vector<Snapshot>> draw_snapshots(const fs::path& run_dir, const
       const std::set<int> ids = summary_ids(dir / "keyframes" / ("summary_" + std::to_string(k) + ".txt"));
       if (ids.empty()) continue;
       const KeptMap summary = keyframe_map(dir, d.T_gt_est, spacing, &ids);
+      // its keyframes' axes: keyframe id n is the n-th keyframe of scans.csv (none drawn where they disagree)
       RenderInput s = input;
       s.points_world = summary.points;
-      s.keyframes_T_world_sensor = summary.T_gt_sensor;
+      s.keyframes_T_world_sensor.clear();
+      if (static_cast<int>(input.keyframes_T_world_sensor.size()) == kept.clouds)
+        for (const int id : ids)
+          if (id < kept.clouds) s.keyframes_T_world_sensor.push_back(input.keyframes_T_world_sensor[id]);
       std::string caption = "top view; Alg. 3 summary: " + std::to_string(summary.clouds) + " of the " +
                             std::to_string(kept.clouds) + " keyframe clouds";
       const auto& e = !check ? std::nullopt : (k == 75 ? check->summary_75 : check->summary_300);
