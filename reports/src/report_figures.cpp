@@ -1,8 +1,8 @@
 // report.md's figures (report_parts.hpp): gnuplot figures over the run and OSMesa snapshots per strategy.
 #include <algorithm>
 #include <cmath>
-#include <limits>
 #include <fstream>
+#include <limits>
 #include <map>
 #include <optional>
 #include <set>
@@ -104,7 +104,8 @@ KeptMap keyframe_map(const fs::path& dir, const Iso3d& T_gt_est, double voxel, c
     for (const auto& e : fs::directory_iterator(dir / "keyframes", ec)) {
       if (e.path().extension() != ".pcd") continue;
       const std::string stem = e.path().stem().string();
-      const bool numbered = !stem.empty() && std::all_of(stem.begin(), stem.end(), ::isdigit);
+      const bool numbered =
+          !stem.empty() && stem.size() <= 9 && std::all_of(stem.begin(), stem.end(), ::isdigit);
       if (only == nullptr || (numbered && only->count(std::stoi(stem)))) files.push_back(e.path());
     }
   std::sort(files.begin(), files.end());
@@ -303,10 +304,11 @@ std::vector<std::vector<Snapshot>> draw_snapshots(const fs::path& run_dir, const
           if (id < kept.clouds) s.keyframes_T_world_sensor.push_back(input.keyframes_T_world_sensor[id]);
       std::string caption = "top view; Alg. 3 summary: " + std::to_string(summary.clouds) + " of the " +
                             std::to_string(kept.clouds) + " keyframe clouds";
-      const auto& e = !check ? std::nullopt : (k == 75 ? check->summary_75 : check->summary_300);
-      if (e)
-        caption += " (on the true scene: mean distance " + format("%.3f", e->mean_m) + " m, coverage " +
-                   format("%.1f", 100.0 * e->coverage) + " %, " + format("%.1f", e->bytes / 1e6) + " MB)";
+      const std::optional<io::MapAccuracyEntry>* e =
+          !check ? nullptr : (k == 75 ? &check->summary_75 : &check->summary_300);
+      if (e != nullptr && *e)
+        caption += " (on the true scene: mean distance " + format("%.3f", (*e)->mean_m) + " m, coverage " +
+                   format("%.1f", 100.0 * (*e)->coverage) + " %, " + format("%.1f", (*e)->bytes / 1e6) + " MB)";
       const std::string file = d.name + "/snapshot_summary_" + std::to_string(k) + ".png";
       draw(file, s, "top");
       out[i].push_back({file, caption});

@@ -3,7 +3,9 @@
 (metrics.json) and the relative pose error over 1 and 100 scans (mean translation, diagnose.py's rpe), then per
 scene their geometric mean over the seeds and the number of seeds within 1.1x. Markdown on stdout.
 
-usage: seeds_table.py SWEEP_FOLDER   (pairs: alg1 / dlio, fixed5_alg2 / fixed5_dlio, fixed5_steady / fixed5_dlio)"""
+usage: seeds_table.py SWEEP_FOLDER [NAME/REFERENCE ...]
+       (default pairs: alg1/dlio fixed5_alg2/fixed5_dlio fixed5_steady/fixed5_dlio; a pair absent from a run is
+       left out)"""
 import glob, json, math, os, sys
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
@@ -13,8 +15,9 @@ PAIRS = (('alg1', 'dlio'), ('fixed5_alg2', 'fixed5_dlio'), ('fixed5_steady', 'fi
 
 
 def main():
-    if len(sys.argv) != 2:
+    if len(sys.argv) < 2:
         sys.exit(__doc__)
+    pairs = [tuple(p.split('/')) for p in sys.argv[2:]] or PAIRS
     ratios = {}  # (scene, strategy) -> list of (ate, rpe1, rpe100) ratios
     print('| drive | strategy | keyframes (x ref) | ATE 4-DoF [m] (x ref) | RPE 1 scan [mm] (x ref) | RPE 100 scans [mm] (x ref) |')
     print('|---|---|---|---|---|---|')
@@ -24,7 +27,7 @@ def main():
         by = {s['name']: s['metrics'] for s in m['strategies']}
         gt = tum(os.path.join(run, 'groundtruth_tum.txt'))
         err = {n: [rpe(tum(os.path.join(run, n, 'estimate_tum.txt')), gt, lag)[0] for lag in (1, 100)] for n in by}
-        for name, ref in PAIRS:
+        for name, ref in pairs:
             if name not in by or ref not in by:
                 continue
             a, b = by[name], by[ref]
