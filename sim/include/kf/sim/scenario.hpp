@@ -38,8 +38,9 @@ struct MapCheckConfig {
   double voxel_m = 0.5;         ///< coverage voxel edge [m]
   double max_distance_m = 5.0;  ///< distances are capped here [m]
   /// Also keep each strategy's map in its run folder, as DIR/NAME/keyframes/*.pcd in the estimate's frame (one per
-  /// keyframe, or the keyframe-free map as map.pcd; 12 B per point), so report.md's snapshot and `kfsim render`
-  /// draw the map itself instead of the scene
+  /// keyframe, or the keyframe-free map as map.pcd; 12 B per point) and the map check's summaries' keyframe ids
+  /// (summary_75.txt, summary_300.txt), so report.md's snapshots and `kfsim render` draw the map itself instead
+  /// of the scene, and each summary alone
   bool keep_clouds = false;
 
   template <class V> void fields(V& v) {
