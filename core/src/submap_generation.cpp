@@ -337,6 +337,13 @@ template <int D> struct Greedy {
   std::vector<std::uint8_t> matched;
   std::size_t unmatched = 0;
   explicit Greedy(std::size_t sample_size) : matched(sample_size, 0), unmatched(sample_size) {}
+  // take keyframe @p c, whose sub-Hessian on the still unmatched points is @p dH: add it, mark its points matched
+  void take(const Candidate<D>& c, const MatD<D>& dH) {
+    H = H + dH;
+    lam = eig_min(H);
+    for (std::uint32_t s : c.points)
+      if (matched[s] == 0) matched[s] = 1, --unmatched;
+  }
 };
 
 // whether the greedy stops before a round, and why
@@ -467,10 +474,7 @@ SubmapGeneration generate(const PointCloud& scan_sensor, const Iso3d& T_world_se
 
     // take it: add its sub-Hessian, remove its matched points from the sample
     const Candidate<D>& chosen = candidates[best];
-    g.H = g.H + best_dH;
-    g.lam = eig_min(g.H);
-    for (std::uint32_t s : chosen.points)
-      if (g.matched[s] == 0) g.matched[s] = 1, --g.unmatched;
+    g.take(chosen, best_dH);
     out.order.push_back(chosen.id);
     out.gains.push_back(best_gain);
     remaining.erase(std::find(remaining.begin(), remaining.end(), best));
@@ -489,12 +493,9 @@ SubmapGeneration generate(const PointCloud& scan_sensor, const Iso3d& T_world_se
         break;
       }
       const Candidate<D>& c = candidates[static_cast<std::size_t>(it - ids.begin())];
-      prev.H = prev.H + masked_sum(c, prev.matched);
-      const EigMin<D> lam = eig_min(prev.H);
-      gains.push_back(lam.value - prev.lam.value);
-      prev.lam = lam;
-      for (std::uint32_t k : c.points)
-        if (prev.matched[k] == 0) prev.matched[k] = 1, --prev.unmatched;
+      const double before = prev.lam.value;
+      prev.take(c, masked_sum(c, prev.matched));
+      gains.push_back(prev.lam.value - before);
     }
     std::vector<int> prev_ids = cache->last_order, new_ids = out.order;
     std::sort(prev_ids.begin(), prev_ids.end());

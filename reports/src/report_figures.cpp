@@ -90,34 +90,31 @@ SceneMap scene_map(const nlohmann::json& scenario_json, const Eigen::AlignedBox2
   return out;
 }
 
-// what a run kept of a strategy's map (DIR/NAME/keyframes/*.pcd), in the ground-truth frame
-struct KeptMap {
-  std::vector<Vec3d> points;  // voxel-filtered [m]
-  int clouds = 0;
-};
+// what a run kept of a strategy's map (DIR/NAME/keyframes/*.pcd), in the ground-truth frame: each cloud's points,
+// by keyframe id (the PCD's name; -1 for the keyframe-free map.pcd)
+using KeptClouds = std::map<int, std::vector<Vec3d>>;
 
-// the kept clouds, only those of keyframes @p only (the PCDs' names) when given
-KeptMap keyframe_map(const fs::path& dir, const Iso3d& T_gt_est, double voxel, const std::set<int>* only = nullptr) {
-  std::vector<fs::path> files;
+KeptClouds kept_clouds(const fs::path& dir, const Iso3d& T_gt_est) {
+  KeptClouds kept;
   std::error_code ec;
-  if (fs::is_directory(dir / "keyframes", ec))
-    for (const auto& e : fs::directory_iterator(dir / "keyframes", ec)) {
-      if (e.path().extension() != ".pcd") continue;
-      const std::string stem = e.path().stem().string();
-      const bool numbered =
-          !stem.empty() && stem.size() <= 9 && std::all_of(stem.begin(), stem.end(), ::isdigit);
-      if (only == nullptr || (numbered && only->count(std::stoi(stem)))) files.push_back(e.path());
-    }
-  std::sort(files.begin(), files.end());
-  KeptMap kept;
-  std::vector<Vec3d> map;
-  for (const fs::path& file : files) {
+  if (!fs::is_directory(dir / "keyframes", ec)) return kept;
+  for (const auto& e : fs::directory_iterator(dir / "keyframes", ec)) {
+    if (e.path().extension() != ".pcd") continue;
+    const std::string stem = e.path().stem().string();
+    const bool numbered = !stem.empty() && stem.size() <= 9 && std::all_of(stem.begin(), stem.end(), ::isdigit);
     Iso3d T_viewpoint;
-    for (const Vec3d& p : read_pcd_points(file, &T_viewpoint)) map.push_back(T_gt_est * (T_viewpoint * p));
+    std::vector<Vec3d>& points = kept[numbered ? std::stoi(stem) : -1 - static_cast<int>(kept.size())];
+    for (const Vec3d& p : read_pcd_points(e.path(), &T_viewpoint)) points.push_back(T_gt_est * (T_viewpoint * p));
   }
-  kept.clouds = static_cast<int>(files.size());
-  kept.points = voxel_downsample(map, voxel);
   return kept;
+}
+
+// the kept clouds merged and voxel-filtered, only those of keyframes @p only when given
+std::vector<Vec3d> merged_map(const KeptClouds& kept, double voxel, const std::set<int>* only = nullptr) {
+  std::vector<Vec3d> map;
+  for (const auto& [id, points] : kept)
+    if (only == nullptr || only->count(id)) map.insert(map.end(), points.begin(), points.end());
+  return voxel_downsample(map, voxel);
 }
 
 // the keyframe ids of an Alg. 3 summary the run wrote (NAME/keyframes/summary_K.txt, one per line); empty when
@@ -269,12 +266,13 @@ std::vector<std::vector<Snapshot>> draw_snapshots(const fs::path& run_dir, const
     const StrategyData& d = run.strategies[i];
     const fs::path dir = run_dir / d.name;
     RenderInput input = snapshot_tracks(run, d);
-    const KeptMap kept = keyframe_map(dir, d.T_gt_est, spacing);
+    const KeptClouds kept = kept_clouds(dir, d.T_gt_est);
+    const int clouds = static_cast<int>(kept.size());
     std::string note;
-    if (kept.clouds > 0) {
-      input.points_world = kept.points;
+    if (clouds > 0) {
+      input.points_world = merged_map(kept, spacing);
       note = d.metrics.submap_keyframes.mean
-                 ? "the map is the strategy's " + std::to_string(kept.clouds) + " keyframe clouds, aligned"
+                 ? "the map is the strategy's " + std::to_string(clouds) + " keyframe clouds, aligned"
                  : std::string("the map is the strategy's own keyframe-free map, aligned");
     } else if (options.scene_map) {
       if (!scene_built) scene = scene_map(run.scenario, box, spacing);
@@ -286,7 +284,7 @@ std::vector<std::vector<Snapshot>> draw_snapshots(const fs::path& run_dir, const
     }
     draw(d.name + "/snapshot.png", input, "top");
     out[i].push_back({d.name + "/snapshot.png", "top view; " + note});
-    if (kept.clouds == 0) continue;
+    if (clouds == 0) continue;
     // a map the run kept: also in perspective, and each Alg. 3 summary it wrote, alone (its keyframes' axes only)
     draw(d.name + "/snapshot_oblique.png", input, "oblique");
     out[i].push_back({d.name + "/snapshot_oblique.png", "perspective view; " + note});
@@ -294,16 +292,17 @@ std::vector<std::vector<Snapshot>> draw_snapshots(const fs::path& run_dir, const
     for (const int k : kMapCheckSummaries) {
       const std::set<int> ids = summary_ids(dir / "keyframes" / ("summary_" + std::to_string(k) + ".txt"));
       if (ids.empty()) continue;
-      const KeptMap summary = keyframe_map(dir, d.T_gt_est, spacing, &ids);
       // its keyframes' axes: keyframe id n is the n-th keyframe of scans.csv (none drawn where they disagree)
       RenderInput s = input;
-      s.points_world = summary.points;
+      s.points_world = merged_map(kept, spacing, &ids);
       s.keyframes_T_world_sensor.clear();
-      if (static_cast<int>(input.keyframes_T_world_sensor.size()) == kept.clouds)
+      if (static_cast<int>(input.keyframes_T_world_sensor.size()) == clouds)
         for (const int id : ids)
-          if (id < kept.clouds) s.keyframes_T_world_sensor.push_back(input.keyframes_T_world_sensor[id]);
-      std::string caption = "top view; Alg. 3 summary: " + std::to_string(summary.clouds) + " of the " +
-                            std::to_string(kept.clouds) + " keyframe clouds";
+          if (id < clouds) s.keyframes_T_world_sensor.push_back(input.keyframes_T_world_sensor[id]);
+      int chosen = 0;
+      for (const int id : ids) chosen += static_cast<int>(kept.count(id));
+      std::string caption = "top view; Alg. 3 summary: " + std::to_string(chosen) + " of the " +
+                            std::to_string(clouds) + " keyframe clouds";
       const std::optional<io::MapAccuracyEntry>* e =
           !check ? nullptr : (k == 75 ? &check->summary_75 : &check->summary_300);
       if (e != nullptr && *e)
