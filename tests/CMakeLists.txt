@@ -14,7 +14,9 @@ function(kf_add_tests part libs)
     if(name MATCHES "_slow_test$")
       set(label slow)
     endif()
-    gtest_discover_tests(${name} PROPERTIES LABELS ${label} DISCOVERY_TIMEOUT 60)
+    # listing a test's cases loads its ~290 shared libraries; on a 2-core machine running other jobs that took
+    # 31-37 s of wall time for 0.8 s of CPU (2026-12-25), and a discovery timeout fails the build
+    gtest_discover_tests(${name} PROPERTIES LABELS ${label} DISCOVERY_TIMEOUT 300)
   endforeach()
 endfunction()
 
